@@ -1,0 +1,165 @@
+//! Behaviour priors: the state-conditional RealNVP normalizing flow `T(z; s) -> a` and the
+//! identity flow of the prior-free actor, behind one [`Prior`] interface.
+//!
+//! A prior is fitted once on demonstrations (see [`fit`]) and frozen: online, a latent `z` from
+//! a latent policy becomes the action `T(z; s)`, and reward sharing maps any executed action back
+//! with the inverse `T~(a; s)`.
+
+mod fit;
+mod realnvp;
+
+pub use fit::{DemoSet, EpochStats, FitError, FitReport, fit};
+pub use realnvp::{Coupling, RealNvp};
+
+use crate::nn::{from_rows, to_vec};
+use burn::module::Module;
+use burn::tensor::Device;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Architecture and fitting hyper-parameters of a flow prior (the paper's App. B, Tab. 2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FlowConfig {
+    /// Number of affine coupling layers (a flip follows each).
+    pub couplings: usize,
+    /// Hidden widths of each coupling's scale and shift nets.
+    pub hidden: Vec<usize>,
+    /// Hidden activation of those nets.
+    pub activation: crate::nn::Activation,
+    /// Variance of the isotropic Gaussian base distribution.
+    pub base_variance: f64,
+    /// Log-scales are soft-clamped to `[-scale_clamp, scale_clamp]` (keeps `exp` finite).
+    pub scale_clamp: f64,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Passes over the training split.
+    pub epochs: usize,
+    /// Global gradient-norm clip.
+    pub grad_clip: f64,
+    /// Weight of the inverse-consistency penalty.
+    pub lambda_ic: f64,
+    /// Weight of the forward-smoothness penalty.
+    pub lambda_fs: f64,
+    /// Standard deviation of the penalties' perturbations.
+    pub noise_std: f64,
+    /// Fraction of the demonstrations held out to report NLL on.
+    pub holdout_fraction: f64,
+    /// Stop after this many epochs without a better held-out NLL (`null`: never stop early).
+    pub patience: Option<usize>,
+}
+
+impl Default for FlowConfig {
+    fn default() -> Self {
+        Self {
+            couplings: 10,
+            hidden: vec![256],
+            activation: crate::nn::Activation::Relu,
+            base_variance: 0.2,
+            scale_clamp: 5.0,
+            lr: 1e-4,
+            batch_size: 64,
+            epochs: 100,
+            grad_clip: 1.0,
+            lambda_ic: 1e-3,
+            lambda_fs: 1e-3,
+            noise_std: 0.01,
+            holdout_fraction: 0.1,
+            patience: None,
+        }
+    }
+}
+
+/// The flow of one actor.
+#[derive(Clone, Debug)]
+pub enum Prior {
+    /// `T(z; s) = z`: the prior-free actor acts in action space.
+    Identity {
+        /// Action width.
+        dim: usize,
+    },
+    /// A fitted conditional RealNVP (held without autodiff: priors are frozen online).
+    Flow(Box<RealNvp>),
+}
+
+impl Prior {
+    /// A frozen prior from a fitted flow.
+    pub fn from_flow(flow: RealNvp) -> Self {
+        Prior::Flow(Box::new(flow.valid()))
+    }
+
+    /// Whether this is the identity.
+    pub fn is_identity(&self) -> bool {
+        matches!(self, Prior::Identity { .. })
+    }
+
+    /// Action (and latent) width.
+    pub fn dim(&self) -> usize {
+        match self {
+            Prior::Identity { dim } => *dim,
+            Prior::Flow(f) => f.act_dim(),
+        }
+    }
+
+    /// `T(z; s)` and `log |det dT/dz|` for one state.
+    pub fn forward(&self, z: &[f32], s: &[f32]) -> (Vec<f32>, f32) {
+        match self {
+            Prior::Identity { .. } => (z.to_vec(), 0.0),
+            Prior::Flow(f) => {
+                let device = f.device();
+                let (a, logdet) = f.forward(
+                    from_rows(z.to_vec(), 1, f.act_dim(), &device),
+                    from_rows(s.to_vec(), 1, f.obs_dim(), &device),
+                );
+                (to_vec(a), to_vec(logdet)[0])
+            }
+        }
+    }
+
+    /// `T~(a; s)` and `log |det dT~/da|` for one state.
+    pub fn inverse(&self, a: &[f32], s: &[f32]) -> (Vec<f32>, f32) {
+        match self {
+            Prior::Identity { .. } => (a.to_vec(), 0.0),
+            Prior::Flow(f) => {
+                let device = f.device();
+                let (z, logdet) = f.inverse(
+                    from_rows(a.to_vec(), 1, f.act_dim(), &device),
+                    from_rows(s.to_vec(), 1, f.obs_dim(), &device),
+                );
+                (to_vec(z), to_vec(logdet)[0])
+            }
+        }
+    }
+
+    /// A latent drawn from the base distribution (the warm-up's random latent). For the identity
+    /// prior, uniform in `[-bound, bound]` (a random action, as SAC's warm-up draws it); for a
+    /// flow, `N(0, base_variance I)` clipped to `[-bound, bound]`.
+    pub fn sample_base<R: Rng + ?Sized>(&self, bound: f32, rng: &mut R) -> Vec<f32> {
+        match self {
+            Prior::Identity { dim } => (0..*dim).map(|_| rng.random_range(-bound..=bound)).collect(),
+            Prior::Flow(f) => {
+                let std = f.base_variance().sqrt() as f32;
+                crate::rng::normal_vec(rng, f.act_dim())
+                    .into_iter()
+                    .map(|x| (x * std).clamp(-bound, bound))
+                    .collect()
+            }
+        }
+    }
+}
+
+/// The device a frozen flow lives on.
+trait FlowDevice {
+    fn device(&self) -> Device;
+}
+
+impl FlowDevice for RealNvp {
+    fn device(&self) -> Device {
+        self.devices()
+            .into_iter()
+            .next()
+            .unwrap_or_else(Device::flex)
+    }
+}

@@ -1,0 +1,9 @@
+//! # apc_rl
+//!
+//! Adaptive Policy Composition (APC) for robots.
+pub mod backend;
+pub mod flow;
+pub mod nn;
+pub mod replay;
+pub mod rng;
+pub mod sac;

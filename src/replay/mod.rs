@@ -1,0 +1,413 @@
+//! Replay storage for n + 1 actors that share their experience.
+//!
+//! With reward sharing every actor learns from every executed step: the transition
+//! `(s, a, r, s', terminated, truncated)` is the same for all of them and only the latent action
+//! `z_i = T~_i(a; s)` differs. [`SharedReplay`] therefore stores the shared part once, in one ring
+//! buffer, and each actor keeps a [`LatentStore`]: the ids of the transitions it has and its own
+//! latent for each. Without reward sharing only the chosen actor's store receives the step.
+//!
+//! Memory: the shared ring holds `2 * obs + act + 1` floats and two flags per step; an actor's
+//! store holds `act` floats and one id per step it has. For FrankaKitchen (obs 59, act 9) that is
+//! 514 bytes shared and 44 bytes per actor, so n + 1 actors cost about (1 + 0.09 (n + 1)) times
+//! one plain SAC buffer.
+
+use rand::Rng;
+use std::collections::VecDeque;
+
+/// One executed step, as every actor sees it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transition {
+    /// Observation before the step.
+    pub obs: Vec<f32>,
+    /// The executed (real) action.
+    pub action: Vec<f32>,
+    /// Reward of the step.
+    pub reward: f32,
+    /// Observation after the step (the final one if the episode ended).
+    pub next_obs: Vec<f32>,
+    /// The episode ended in a terminal state: no bootstrapping.
+    pub terminated: bool,
+    /// The episode was cut by a time limit: bootstrap from `next_obs`.
+    pub truncated: bool,
+}
+
+/// A minibatch for one actor, row-major.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Batch {
+    /// `[len, obs_dim]`
+    pub obs: Vec<f32>,
+    /// The actor's own (latent) actions, `[len, act_dim]`.
+    pub action: Vec<f32>,
+    /// `[len]`
+    pub reward: Vec<f32>,
+    /// `[len, obs_dim]`
+    pub next_obs: Vec<f32>,
+    /// `[len]`
+    pub terminated: Vec<bool>,
+    /// `[len]`
+    pub truncated: Vec<bool>,
+    /// Number of rows.
+    pub len: usize,
+}
+
+/// The shared ring buffer of transitions; ids are global step counts.
+#[derive(Clone, Debug)]
+pub struct SharedReplay {
+    obs_dim: usize,
+    act_dim: usize,
+    capacity: usize,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    action: Vec<f32>,
+    reward: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    /// Id the next pushed transition gets.
+    next_id: u64,
+}
+
+/// Why a transition was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ReplayError {
+    /// A vector had the wrong length.
+    #[error("transition field `{field}` has length {got}, expected {expected}")]
+    Shape {
+        /// Field name.
+        field: &'static str,
+        /// Its length.
+        got: usize,
+        /// The expected length.
+        expected: usize,
+    },
+    /// A value was NaN or infinite.
+    #[error("transition field `{field}` holds a non-finite value")]
+    NonFinite {
+        /// Field name.
+        field: &'static str,
+    },
+}
+
+fn check(field: &'static str, v: &[f32], expected: usize) -> Result<(), ReplayError> {
+    if v.len() != expected {
+        return Err(ReplayError::Shape {
+            field,
+            got: v.len(),
+            expected,
+        });
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(ReplayError::NonFinite { field });
+    }
+    Ok(())
+}
+
+impl SharedReplay {
+    /// An empty buffer holding at most `capacity` transitions.
+    pub fn new(obs_dim: usize, act_dim: usize, capacity: usize) -> Self {
+        let capacity = capacity.max(1);
+        Self {
+            obs_dim,
+            act_dim,
+            capacity,
+            obs: Vec::new(),
+            next_obs: Vec::new(),
+            action: Vec::new(),
+            reward: Vec::new(),
+            terminated: Vec::new(),
+            truncated: Vec::new(),
+            next_id: 0,
+        }
+    }
+
+    /// Number of transitions held.
+    pub fn len(&self) -> usize {
+        (self.next_id as usize).min(self.capacity)
+    }
+
+    /// Whether nothing is held.
+    pub fn is_empty(&self) -> bool {
+        self.next_id == 0
+    }
+
+    /// Capacity in transitions.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Smallest id still held.
+    pub fn oldest_id(&self) -> u64 {
+        self.next_id.saturating_sub(self.capacity as u64)
+    }
+
+    /// Checks a transition's shapes and values without storing it.
+    pub fn validate(&self, t: &Transition) -> Result<(), ReplayError> {
+        check("obs", &t.obs, self.obs_dim)?;
+        check("action", &t.action, self.act_dim)?;
+        check("next_obs", &t.next_obs, self.obs_dim)?;
+        check("reward", &[t.reward], 1)
+    }
+
+    /// Stores a transition, overwriting the oldest when full; returns its id.
+    pub fn push(&mut self, t: &Transition) -> Result<u64, ReplayError> {
+        self.validate(t)?;
+        let id = self.next_id;
+        let slot = (id % self.capacity as u64) as usize;
+        if self.reward.len() < self.capacity {
+            self.obs.extend_from_slice(&t.obs);
+            self.next_obs.extend_from_slice(&t.next_obs);
+            self.action.extend_from_slice(&t.action);
+            self.reward.push(t.reward);
+            self.terminated.push(t.terminated);
+            self.truncated.push(t.truncated);
+        } else {
+            let (o, a) = (self.obs_dim, self.act_dim);
+            self.obs[slot * o..(slot + 1) * o].copy_from_slice(&t.obs);
+            self.next_obs[slot * o..(slot + 1) * o].copy_from_slice(&t.next_obs);
+            self.action[slot * a..(slot + 1) * a].copy_from_slice(&t.action);
+            self.reward[slot] = t.reward;
+            self.terminated[slot] = t.terminated;
+            self.truncated[slot] = t.truncated;
+        }
+        self.next_id += 1;
+        Ok(id)
+    }
+
+    /// The transition with `id`, if still held.
+    pub fn get(&self, id: u64) -> Option<Transition> {
+        if id >= self.next_id || id < self.oldest_id() {
+            return None;
+        }
+        let slot = (id % self.capacity as u64) as usize;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        Some(Transition {
+            obs: self.obs[slot * o..(slot + 1) * o].to_vec(),
+            action: self.action[slot * a..(slot + 1) * a].to_vec(),
+            reward: self.reward[slot],
+            next_obs: self.next_obs[slot * o..(slot + 1) * o].to_vec(),
+            terminated: self.terminated[slot],
+            truncated: self.truncated[slot],
+        })
+    }
+
+    /// Bytes held by the stored data (excluding the struct itself).
+    pub fn memory_bytes(&self) -> usize {
+        4 * (self.obs.capacity() + self.next_obs.capacity() + self.action.capacity())
+            + 4 * self.reward.capacity()
+            + self.terminated.capacity()
+            + self.truncated.capacity()
+    }
+
+    /// Uniformly samples `batch_size` of `store`'s transitions (with replacement).
+    pub fn sample<R: Rng + ?Sized>(
+        &self,
+        store: &LatentStore,
+        batch_size: usize,
+        rng: &mut R,
+    ) -> Option<Batch> {
+        if store.is_empty() {
+            return None;
+        }
+        let o = self.obs_dim;
+        let la = store.latent_dim;
+        let mut b = Batch {
+            obs: Vec::with_capacity(batch_size * o),
+            action: Vec::with_capacity(batch_size * la),
+            reward: Vec::with_capacity(batch_size),
+            next_obs: Vec::with_capacity(batch_size * o),
+            terminated: Vec::with_capacity(batch_size),
+            truncated: Vec::with_capacity(batch_size),
+            len: batch_size,
+        };
+        for _ in 0..batch_size {
+            let k = rng.random_range(0..store.len());
+            let id = store.ids[k];
+            let slot = (id % self.capacity as u64) as usize;
+            b.obs.extend_from_slice(&self.obs[slot * o..(slot + 1) * o]);
+            b.next_obs
+                .extend_from_slice(&self.next_obs[slot * o..(slot + 1) * o]);
+            b.action
+                .extend(store.latents.range(k * la..(k + 1) * la));
+            b.reward.push(self.reward[slot]);
+            b.terminated.push(self.terminated[slot]);
+            b.truncated.push(self.truncated[slot]);
+        }
+        Some(b)
+    }
+}
+
+/// One actor's share of the replay: which transitions it has and its latent action for each.
+#[derive(Clone, Debug)]
+pub struct LatentStore {
+    latent_dim: usize,
+    ids: VecDeque<u64>,
+    latents: VecDeque<f32>,
+}
+
+impl LatentStore {
+    /// An empty store for latents of `latent_dim`.
+    pub fn new(latent_dim: usize) -> Self {
+        Self {
+            latent_dim,
+            ids: VecDeque::new(),
+            latents: VecDeque::new(),
+        }
+    }
+
+    /// Number of transitions this actor can learn from.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Whether it has none.
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// Records that this actor has transition `id` with latent `z`, forgetting the entries the
+    /// shared ring no longer holds (those older than `oldest_id`).
+    pub fn push(&mut self, id: u64, z: &[f32], oldest_id: u64) -> Result<(), ReplayError> {
+        check("latent", z, self.latent_dim)?;
+        while self.ids.front().is_some_and(|&front| front < oldest_id) {
+            self.ids.pop_front();
+            self.latents.drain(..self.latent_dim);
+        }
+        self.ids.push_back(id);
+        self.latents.extend(z.iter().copied());
+        Ok(())
+    }
+
+    /// The latent stored for transition `id`, if this actor has it.
+    pub fn latent(&self, id: u64) -> Option<Vec<f32>> {
+        let k = self.ids.binary_search(&id).ok()?;
+        Some(
+            self.latents
+                .range(k * self.latent_dim..(k + 1) * self.latent_dim)
+                .copied()
+                .collect(),
+        )
+    }
+
+    /// Id of the most recent transition this actor has.
+    pub fn last_id(&self) -> Option<u64> {
+        self.ids.back().copied()
+    }
+
+    /// Bytes held by the stored data.
+    pub fn memory_bytes(&self) -> usize {
+        8 * self.ids.capacity() + 4 * self.latents.capacity()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn step(i: usize) -> Transition {
+        Transition {
+            obs: vec![i as f32, 0.0],
+            action: vec![0.5],
+            reward: i as f32,
+            next_obs: vec![i as f32 + 1.0, 0.0],
+            terminated: i % 2 == 0,
+            truncated: false,
+        }
+    }
+
+    #[test]
+    fn push_overwrites_oldest_when_full() {
+        let mut r = SharedReplay::new(2, 1, 3);
+        for i in 0..5 {
+            r.push(&step(i)).unwrap();
+        }
+        assert_eq!(r.len(), 3);
+        assert_eq!(r.oldest_id(), 2);
+        assert!(r.get(1).is_none());
+        assert_eq!(r.get(4).unwrap().reward, 4.0);
+        assert_eq!(r.get(2).unwrap().obs, vec![2.0, 0.0]);
+    }
+
+    #[test]
+    fn latent_store_forgets_overwritten_transitions() {
+        let mut r = SharedReplay::new(2, 1, 3);
+        let mut s = LatentStore::new(1);
+        for i in 0..6 {
+            let id = r.push(&step(i)).unwrap();
+            if i % 2 == 0 {
+                s.push(id, &[i as f32], r.oldest_id()).unwrap();
+            }
+        }
+        // ids 0, 2, 4 pushed; the ring holds 3..=5, so only 4 remains.
+        assert_eq!(s.len(), 1);
+        assert_eq!(s.latent(4), Some(vec![4.0]));
+        assert_eq!(s.latent(0), None);
+    }
+
+    #[test]
+    fn sample_pairs_shared_data_with_the_actors_latent() {
+        let mut r = SharedReplay::new(2, 1, 100);
+        let mut s = LatentStore::new(1);
+        for i in 0..10 {
+            let id = r.push(&step(i)).unwrap();
+            s.push(id, &[10.0 * i as f32], r.oldest_id()).unwrap();
+        }
+        let b = r
+            .sample(&s, 32, &mut ChaCha8Rng::seed_from_u64(3))
+            .unwrap();
+        assert_eq!(b.len, 32);
+        for k in 0..32 {
+            let i = b.reward[k];
+            assert_eq!(b.obs[2 * k], i);
+            assert_eq!(b.next_obs[2 * k], i + 1.0);
+            assert_eq!(b.action[k], 10.0 * i);
+            assert_eq!(b.terminated[k], (i as usize) % 2 == 0);
+        }
+    }
+
+    #[test]
+    fn bad_transitions_are_refused_with_the_field_named() {
+        let mut r = SharedReplay::new(2, 1, 10);
+        let mut t = step(0);
+        t.obs = vec![1.0];
+        assert_eq!(
+            r.push(&t),
+            Err(ReplayError::Shape {
+                field: "obs",
+                got: 1,
+                expected: 2
+            })
+        );
+        let mut t = step(0);
+        t.reward = f32::NAN;
+        assert_eq!(r.push(&t), Err(ReplayError::NonFinite { field: "reward" }));
+        assert!(r.is_empty());
+    }
+
+    #[test]
+    fn shared_storage_costs_far_less_than_one_buffer_per_actor() {
+        // FrankaKitchen sizes: obs 59, act 9, 5 actors sharing every step.
+        let (obs, act, cap, actors) = (59, 9, 2000, 5);
+        let mut r = SharedReplay::new(obs, act, cap);
+        let mut stores: Vec<LatentStore> = (0..actors).map(|_| LatentStore::new(act)).collect();
+        let t = Transition {
+            obs: vec![0.0; obs],
+            action: vec![0.0; act],
+            reward: 0.0,
+            next_obs: vec![0.0; obs],
+            terminated: false,
+            truncated: false,
+        };
+        for _ in 0..cap {
+            let id = r.push(&t).unwrap();
+            for s in &mut stores {
+                s.push(id, &t.action, r.oldest_id()).unwrap();
+            }
+        }
+        let one_buffer = r.memory_bytes() as f64;
+        let total = one_buffer + stores.iter().map(|s| s.memory_bytes() as f64).sum::<f64>();
+        let n = (actors - 1) as f64;
+        // Allow for VecDeque's power-of-two growth of the per-actor stores.
+        assert!(total <= (1.0 + 0.2 * n) * one_buffer, "{total} vs {one_buffer}");
+    }
+}

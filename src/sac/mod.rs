@@ -1,0 +1,428 @@
+//! One Soft Actor-Critic learner (Haarnoja et al., 2018), written to read like the paper and
+//! CleanRL's `sac_continuous_action.py`: a tanh-squashed Gaussian actor, twin critics with Polyak
+//! targets, a fixed or auto-tuned entropy coefficient, and an optional imitation term (IL, or
+//! Q-filtered IL after Nair et al., 2018) fed from a demonstration set.
+//!
+//! APC runs n + 1 of these, one per actor; the actions a learner sees are its own *latent*
+//! actions (for the prior-free actor, the real actions). Bootstrapping stops on termination
+//! only: a truncated episode still bootstraps from its last observation.
+
+mod networks;
+
+pub use networks::{Actor, TwinCritic};
+
+use crate::nn::{Activation, MlpConfig, from_rows, to_vec};
+use crate::replay::Batch;
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Hyper-parameters of one SAC learner (the paper's App. B, Tab. 1; PointMaze values by default).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Discount factor gamma.
+    pub gamma: f64,
+    /// Polyak coefficient tau of the target critics.
+    pub tau: f64,
+    /// Entropy coefficient alpha (the initial value when `autotune_alpha` is on).
+    pub alpha: f64,
+    /// Learn alpha towards `target_entropy` instead of keeping it fixed.
+    pub autotune_alpha: bool,
+    /// Target entropy for auto-tuning; `null` means `-action_dim`.
+    pub target_entropy: Option<f64>,
+    /// Minibatch size of every update.
+    pub batch_size: usize,
+    /// Adam learning rate of the actor (policy).
+    pub policy_lr: f64,
+    /// Adam learning rate of the critics (and of alpha).
+    pub q_lr: f64,
+    /// Hidden widths of the actor.
+    pub actor_hidden: Vec<usize>,
+    /// Hidden widths of each critic.
+    pub critic_hidden: Vec<usize>,
+    /// Hidden activation of actor and critics.
+    pub activation: Activation,
+    /// Lower bound of the actor's log standard deviation.
+    pub log_std_min: f64,
+    /// Upper bound of the actor's log standard deviation.
+    pub log_std_max: f64,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        Self {
+            gamma: 0.99,
+            tau: 0.01,
+            alpha: 0.1,
+            autotune_alpha: false,
+            target_entropy: None,
+            batch_size: 256,
+            policy_lr: 3e-4,
+            q_lr: 1e-3,
+            actor_hidden: vec![512, 256],
+            critic_hidden: vec![512, 256],
+            activation: Activation::Tanh,
+            log_std_min: -5.0,
+            log_std_max: 2.0,
+        }
+    }
+}
+
+/// The imitation term added to the actor loss (the IL and QFilter baselines).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ImitationMode {
+    /// No imitation term.
+    #[default]
+    None,
+    /// `- weight * log pi(a_demo | s_demo)` on every demonstration in the batch.
+    Il,
+    /// The same, only where `Q(s_demo, a_demo) > Q(s_demo, pi(s_demo))`.
+    QFilter,
+}
+
+/// A demonstration minibatch in the learner's action space.
+#[derive(Clone, Debug)]
+pub struct DemoBatch {
+    /// Row-major `[batch, obs_dim]`.
+    pub obs: Vec<f32>,
+    /// Row-major `[batch, act_dim]`.
+    pub actions: Vec<f32>,
+    /// Number of rows.
+    pub len: usize,
+}
+
+/// The imitation term's settings for one update.
+#[derive(Clone, Debug)]
+pub struct Imitation {
+    /// Which term.
+    pub mode: ImitationMode,
+    /// Its weight in the actor loss.
+    pub weight: f64,
+    /// The demonstrations to imitate in this update.
+    pub batch: DemoBatch,
+}
+
+/// What one update measured.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    /// Sum of the two critics' mean squared TD errors.
+    pub q_loss: f32,
+    /// The actor loss, imitation term included.
+    pub actor_loss: f32,
+    /// The entropy coefficient after the update.
+    pub alpha: f32,
+    /// Mean of `min(Q1, Q2)` on the batch.
+    pub mean_q: f32,
+    /// Mean log-probability of the actor's fresh actions.
+    pub mean_log_pi: f32,
+    /// Fraction of the demonstrations the imitation term used (1 for IL, the filter's pass rate
+    /// for QFilter, 0 without imitation).
+    pub imitation_fraction: f32,
+}
+
+/// Adam on the single scalar `log alpha`; kept by hand because it is one number.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScalarAdam {
+    /// First moment.
+    pub m: f64,
+    /// Second moment.
+    pub v: f64,
+    /// Steps taken.
+    pub t: u64,
+}
+
+impl ScalarAdam {
+    fn step(&mut self, param: f64, grad: f64, lr: f64) -> f64 {
+        let (b1, b2, eps) = (0.9, 0.999, 1e-8);
+        self.t += 1;
+        self.m = b1 * self.m + (1.0 - b1) * grad;
+        self.v = b2 * self.v + (1.0 - b2) * grad * grad;
+        let m_hat = self.m / (1.0 - b1.powi(self.t as i32));
+        let v_hat = self.v / (1.0 - b2.powi(self.t as i32));
+        param - lr * m_hat / (v_hat.sqrt() + eps)
+    }
+}
+
+/// One SAC learner: networks, targets, optimisers and the entropy coefficient.
+pub struct Sac {
+    /// Its hyper-parameters.
+    pub config: SacConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    bound: f64,
+    /// The training device (with autodiff).
+    device: Device,
+    pub(crate) actor: Actor,
+    pub(crate) critic: TwinCritic,
+    pub(crate) critic_target: TwinCritic,
+    pub(crate) actor_optim: ModuleOptimizer,
+    pub(crate) critic_optim: ModuleOptimizer,
+    pub(crate) log_alpha: f64,
+    pub(crate) alpha_optim: ScalarAdam,
+    pub(crate) updates: u64,
+}
+
+fn adam() -> AdamConfig {
+    // PyTorch's epsilon, as the reference implementation uses.
+    AdamConfig::new().with_epsilon(1e-8)
+}
+
+impl Sac {
+    /// A new learner for observations of `obs_dim` and actions in `[-bound, bound]^act_dim`,
+    /// trained on `device` (an autodiff device), its weights drawn from `rng`.
+    pub fn new<R: Rng + ?Sized>(
+        config: SacConfig,
+        obs_dim: usize,
+        act_dim: usize,
+        bound: f64,
+        device: &Device,
+        rng: &mut R,
+    ) -> Self {
+        let device = device.clone().autodiff();
+        let actor = Actor {
+            net: MlpConfig::new(
+                obs_dim,
+                config.actor_hidden.clone(),
+                2 * act_dim,
+                config.activation,
+            )
+            .init(&device, rng),
+            act_dim,
+            bound,
+            log_std_min: config.log_std_min,
+            log_std_max: config.log_std_max,
+        };
+        let critic_config = MlpConfig::new(
+            obs_dim + act_dim,
+            config.critic_hidden.clone(),
+            1,
+            config.activation,
+        );
+        let critic = TwinCritic {
+            q1: critic_config.init(&device, rng),
+            q2: critic_config.init(&device, rng),
+        };
+        let critic_target = critic.valid();
+        let log_alpha = config.alpha.ln();
+        Self {
+            config,
+            obs_dim,
+            act_dim,
+            bound,
+            device,
+            actor,
+            critic,
+            critic_target,
+            actor_optim: adam().init(),
+            critic_optim: adam().init(),
+            log_alpha,
+            alpha_optim: ScalarAdam::default(),
+            updates: 0,
+        }
+    }
+
+    /// The current entropy coefficient.
+    pub fn alpha(&self) -> f64 {
+        self.log_alpha.exp()
+    }
+
+    /// Updates performed so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Observation width.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Action (latent) width.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// Bound of the actions this learner emits.
+    pub fn bound(&self) -> f64 {
+        self.bound
+    }
+
+    /// The device it trains on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    fn target_entropy(&self) -> f64 {
+        self.config
+            .target_entropy
+            .unwrap_or(-(self.act_dim as f64))
+    }
+
+    /// Samples an action for one observation (the mean action when `deterministic`).
+    pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
+        let actor = self.actor.valid();
+        let device = self.device.clone().inner();
+        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &device);
+        let action = if deterministic {
+            actor.mean_action(obs)
+        } else {
+            let eps = from_rows(crate::rng::normal_vec(rng, self.act_dim), 1, self.act_dim, &device);
+            actor.sample(obs, eps).0
+        };
+        to_vec(action)
+    }
+
+    /// `min(Q1, Q2)(s, a)` for one observation and action.
+    pub fn q_value(&self, obs: &[f32], action: &[f32]) -> f32 {
+        let critic = self.critic.valid();
+        let device = self.device.clone().inner();
+        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &device);
+        let action = from_rows(action.to_vec(), 1, self.act_dim, &device);
+        to_vec(critic.min_q(obs, action))[0]
+    }
+
+    /// The critics' TD target `r + gamma * (1 - terminated) * (min Q_target(s', a') - alpha log pi(a'|s'))`
+    /// with `a' ~ pi(s')` drawn with the noise `eps`.
+    ///
+    /// # Shapes
+    /// - returns `[batch, 1]` (no gradient)
+    fn td_target(&self, batch: &Batch, eps: Tensor<2>) -> Tensor<2> {
+        let device = self.device.clone().inner();
+        let actor = self.actor.valid();
+        let n = batch.len;
+        let next_obs = from_rows(batch.next_obs.clone(), n, self.obs_dim, &device);
+        let reward = from_rows(batch.reward.clone(), n, 1, &device); // [batch, 1]
+        let not_done = from_rows(
+            batch
+                .terminated
+                .iter()
+                .map(|&t| if t { 0.0 } else { 1.0 })
+                .collect(),
+            n,
+            1,
+            &device,
+        ); // [batch, 1]
+        let (next_action, next_log_pi) = actor.sample(next_obs.clone(), eps);
+        let min_q_next_target = self.critic_target.min_q(next_obs, next_action)
+            - next_log_pi.mul_scalar(self.alpha()); // [batch, 1]
+        reward + not_done * min_q_next_target.mul_scalar(self.config.gamma)
+    }
+
+    /// One gradient step of critics, actor and (if tuned) alpha on `batch`, then a Polyak step
+    /// of the target critics. `imitation` adds the IL / QFilter term to the actor loss.
+    pub fn update<R: Rng + ?Sized>(
+        &mut self,
+        batch: &Batch,
+        imitation: Option<&Imitation>,
+        rng: &mut R,
+    ) -> UpdateStats {
+        let n = batch.len;
+        let device = self.device.clone();
+        let plain = device.clone().inner();
+        let eps_next = from_rows(crate::rng::normal_vec(rng, n * self.act_dim), n, self.act_dim, &plain);
+        let eps_pi = from_rows(crate::rng::normal_vec(rng, n * self.act_dim), n, self.act_dim, &device);
+
+        // Critics.
+        let next_q_value = self.td_target(batch, eps_next); // [batch, 1]
+        let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &device);
+        let actions = from_rows(batch.action.clone(), n, self.act_dim, &device);
+        let (qf1, qf2) = self.critic.forward(obs.clone(), actions);
+        let qf1_loss = (qf1.clone() - next_q_value.clone()).powi_scalar(2).mean();
+        let qf2_loss = (qf2.clone() - next_q_value).powi_scalar(2).mean();
+        let qf_loss = qf1_loss + qf2_loss;
+        let mean_q = to_vec(qf1.min_pair(qf2).detach().mean().unsqueeze::<2>())[0];
+        let q_loss_value = to_vec(qf_loss.clone().detach().unsqueeze::<2>())[0];
+        let grads = GradientsParams::from_grads(qf_loss.backward(), &self.critic);
+        self.critic = self
+            .critic_optim
+            .step(self.config.q_lr, self.critic.clone(), grads);
+
+        // Actor: the critics are constants here; gradients flow only into the actor.
+        let critic = self.critic.clone().no_grad();
+        let (pi, log_pi) = self.actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
+        let min_qf_pi = critic.min_q(obs, pi);
+        let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
+        let mut imitation_fraction = 0.0;
+        if let Some(im) = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0) {
+            let (term, fraction) = self.imitation_loss(im, &critic, rng);
+            actor_loss = actor_loss + term.mul_scalar(im.weight);
+            imitation_fraction = fraction;
+        }
+        let actor_loss_value = to_vec(actor_loss.clone().detach().unsqueeze::<2>())[0];
+        let mean_log_pi = to_vec(log_pi.detach().mean().unsqueeze::<2>())[0];
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        self.actor = self
+            .actor_optim
+            .step(self.config.policy_lr, self.actor.clone(), grads);
+
+        // Entropy coefficient: d/d(log alpha) of -(log alpha * (log pi + H_target)).mean().
+        if self.config.autotune_alpha {
+            let grad = -(f64::from(mean_log_pi) + self.target_entropy());
+            self.log_alpha = self
+                .alpha_optim
+                .step(self.log_alpha, grad, self.config.q_lr);
+        }
+
+        self.critic_target = self
+            .critic_target
+            .clone()
+            .soft_update(&self.critic, self.config.tau);
+        self.updates += 1;
+
+        UpdateStats {
+            q_loss: q_loss_value,
+            actor_loss: actor_loss_value,
+            alpha: self.alpha() as f32,
+            mean_q,
+            mean_log_pi,
+            imitation_fraction,
+        }
+    }
+
+    /// The imitation term (to be minimised) and the fraction of demonstrations it used.
+    fn imitation_loss<R: Rng + ?Sized>(
+        &self,
+        im: &Imitation,
+        critic: &TwinCritic,
+        rng: &mut R,
+    ) -> (Tensor<1>, f32) {
+        let device = &self.device;
+        let n = im.batch.len;
+        let demo_obs = from_rows(im.batch.obs.clone(), n, self.obs_dim, device);
+        let demo_act = from_rows(im.batch.actions.clone(), n, self.act_dim, device);
+        let log_prob = self.actor.log_prob(demo_obs.clone(), demo_act.clone()); // [batch, 1]
+        match im.mode {
+            ImitationMode::QFilter => {
+                let plain = device.clone().inner();
+                let critic = critic.valid();
+                let actor = self.actor.valid();
+                let s = demo_obs.inner();
+                let eps = from_rows(crate::rng::normal_vec(rng, n * self.act_dim), n, self.act_dim, &plain);
+                let q_demo = critic.min_q(s.clone(), demo_act.inner());
+                let q_pi = critic.min_q(s.clone(), actor.sample(s, eps).0);
+                let mask = q_demo.greater(q_pi).float(); // [batch, 1]
+                let kept = to_vec(mask.clone().sum().unsqueeze::<2>())[0];
+                let loss = -(log_prob * mask).sum().div_scalar(kept.max(1.0));
+                (loss, kept / n as f32)
+            }
+            _ => (-log_prob.mean(), 1.0),
+        }
+    }
+}
+
+impl std::fmt::Debug for Sac {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sac")
+            .field("obs_dim", &self.obs_dim)
+            .field("act_dim", &self.act_dim)
+            .field("updates", &self.updates)
+            .field("alpha", &self.alpha())
+            .finish()
+    }
+}
+
+#[cfg(test)]
+mod tests;
