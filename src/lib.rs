@@ -7,3 +7,5 @@ pub mod nn;
 pub mod replay;
 pub mod rng;
 pub mod sac;
+pub mod apc;
+pub mod env;

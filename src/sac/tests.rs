@@ -1,1 +1,181 @@
+use super::*;
+use crate::apc::{Agent, ApcConfig, Method, evaluate, train};
+use crate::backend::test_device;
+use crate::env::{PointMass, PointMassConfig};
+use crate::nn::from_rows;
+use crate::rng::stream;
 
+fn small() -> SacConfig {
+    SacConfig {
+        actor_hidden: vec![32, 32],
+        critic_hidden: vec![32, 32],
+        batch_size: 4,
+        ..SacConfig::default()
+    }
+}
+
+#[test]
+fn td_target_stops_bootstrapping_on_termination_only() {
+    let sac = Sac::new(small(), 2, 1, 1.0, &test_device(), &mut stream(0, "sac"));
+    let batch = Batch {
+        obs: vec![0.0; 8],
+        action: vec![0.0; 4],
+        reward: vec![1.0, 2.0, 3.0, -1.0],
+        next_obs: vec![0.5, -0.5, 0.5, -0.5, 0.1, 0.2, 0.1, 0.2],
+        terminated: vec![true, false, false, true],
+        truncated: vec![false, true, false, true],
+        len: 4,
+    };
+    let plain = test_device();
+    let eps = vec![0.3f32, 0.3, -0.7, -0.7];
+    let y = to_vec(sac.td_target(&batch, from_rows(eps.clone(), 4, 1, &plain)));
+
+    // By hand: soft value of s' under the target critics, with the same noise.
+    let actor = sac.actor.valid();
+    let (a_next, logp) = actor.sample(from_rows(batch.next_obs.clone(), 4, 2, &plain), from_rows(eps, 4, 1, &plain));
+    let q = to_vec(sac.critic_target.min_q(from_rows(batch.next_obs.clone(), 4, 2, &plain), a_next));
+    let logp = to_vec(logp);
+    let soft_v: Vec<f32> = q.iter().zip(&logp).map(|(q, l)| q - 0.1 * l).collect();
+    let gamma = 0.99f32;
+    let expected = [
+        1.0,                          // terminated: no bootstrap
+        2.0 + gamma * soft_v[1],      // truncated: bootstraps
+        3.0 + gamma * soft_v[2],      // neither
+        -1.0,                         // both: termination wins
+    ];
+    for (got, want) in y.iter().zip(expected) {
+        assert!((got - want).abs() < 1e-5, "{y:?} vs {expected:?}");
+    }
+    assert!(soft_v[1].abs() > 1e-3, "the bootstrap term should not vanish in this check");
+}
+
+#[test]
+fn an_update_moves_the_critics_towards_the_target() {
+    let mut sac = Sac::new(small(), 2, 1, 1.0, &test_device(), &mut stream(1, "sac"));
+    let batch = Batch {
+        obs: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
+        action: vec![0.5, -0.5, 0.0, 0.9],
+        reward: vec![5.0; 4],
+        next_obs: vec![0.0; 8],
+        terminated: vec![true; 4],
+        truncated: vec![false; 4],
+        len: 4,
+    };
+    let mut rng = stream(1, "u");
+    let first = sac.update(&batch, None, &mut rng).q_loss;
+    let mut last = first;
+    for _ in 0..200 {
+        last = sac.update(&batch, None, &mut rng).q_loss;
+    }
+    assert!(last < 0.05 * first, "critic loss {first} -> {last}");
+    assert_eq!(sac.updates(), 201);
+    assert!((sac.q_value(&batch.obs[..2], &batch.action[..1]) - 5.0).abs() < 0.5);
+}
+
+#[test]
+fn autotuned_alpha_rises_when_entropy_is_below_target() {
+    let config = SacConfig {
+        autotune_alpha: true,
+        target_entropy: Some(10.0), // unreachably high: alpha must grow
+        ..small()
+    };
+    let mut sac = Sac::new(config, 2, 1, 1.0, &test_device(), &mut stream(2, "sac"));
+    let batch = Batch {
+        obs: vec![0.0; 8],
+        action: vec![0.0; 4],
+        reward: vec![0.0; 4],
+        next_obs: vec![0.0; 8],
+        terminated: vec![false; 4],
+        truncated: vec![false; 4],
+        len: 4,
+    };
+    let a0 = sac.alpha();
+    let mut rng = stream(2, "u");
+    for _ in 0..20 {
+        sac.update(&batch, None, &mut rng);
+    }
+    assert!(sac.alpha() > a0 * 1.002, "{a0} -> {}", sac.alpha());
+}
+
+#[test]
+fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
+    let mut sac = Sac::new(small(), 1, 1, 1.0, &test_device(), &mut stream(3, "sac"));
+    // Teach the critic Q(s, a) = 10 a on s = 0.
+    let batch = Batch {
+        obs: vec![0.0; 4],
+        action: vec![-1.0, -0.5, 0.5, 1.0],
+        reward: vec![-10.0, -5.0, 5.0, 10.0],
+        next_obs: vec![0.0; 4],
+        terminated: vec![true; 4],
+        truncated: vec![false; 4],
+        len: 4,
+    };
+    let mut rng = stream(3, "u");
+    for _ in 0..300 {
+        sac.update(&batch, None, &mut rng);
+    }
+    let critic = sac.critic.clone().no_grad();
+    let demos = |a: f32| Imitation {
+        mode: ImitationMode::QFilter,
+        weight: 1.0,
+        batch: DemoBatch {
+            obs: vec![0.0; 8],
+            actions: vec![a; 8],
+            len: 8,
+        },
+    };
+    let (_, good) = sac.imitation_loss(&demos(0.99), &critic, &mut rng);
+    let (_, bad) = sac.imitation_loss(&demos(-0.99), &critic, &mut rng);
+    assert!(good > 0.7, "a demo better than the policy passes the filter ({good})");
+    assert!(bad < 0.3, "a demo worse than the policy is filtered out ({bad})");
+}
+
+pub(crate) fn point_mass_sac(seed: u64) -> (Agent, PointMass) {
+    let sac = SacConfig {
+        actor_hidden: vec![64, 64],
+        critic_hidden: vec![64, 64],
+        batch_size: 64,
+        gamma: 0.97,
+        ..SacConfig::default()
+    };
+    let apc = ApcConfig {
+        method: Method::Sac,
+        learning_starts: 300,
+        ..ApcConfig::default()
+    };
+    let agent = Agent::new(apc, sac, 4, 2, 1.0, vec![], None, &test_device(), seed).unwrap();
+    let env = PointMass::new(PointMassConfig::default(), stream(seed, "env"));
+    (agent, env)
+}
+
+#[test]
+fn sac_learns_the_point_mass_task_better_than_random() {
+    let (mut agent, mut env) = point_mass_sac(0);
+    // The random policy's return, measured on the same task.
+    let mut random_returns = Vec::new();
+    {
+        use crate::env::Env;
+        use rand::Rng;
+        let mut rng = stream(0, "random");
+        for _ in 0..10 {
+            env.reset().unwrap();
+            let mut ret = 0.0;
+            loop {
+                let r = env.step(&[rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).unwrap();
+                ret += f64::from(r.reward);
+                if r.terminated || r.truncated {
+                    break;
+                }
+            }
+            random_returns.push(ret);
+        }
+    }
+    let random_mean = random_returns.iter().sum::<f64>() / 10.0;
+    train(&mut agent, &mut env, 3000, |_| {}).unwrap();
+    let eval = evaluate(&mut agent, &mut env, 10).unwrap();
+    let learned_mean = eval.iter().map(|e| e.episode_return).sum::<f64>() / 10.0;
+    assert!(
+        learned_mean > random_mean + 25.0,
+        "learned {learned_mean:.1} vs random {random_mean:.1}"
+    );
+}

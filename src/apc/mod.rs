@@ -1,0 +1,519 @@
+//! The APC agent (the paper's Sec. 3): n + 1 actors, each a SAC latent policy behind a frozen
+//! flow (actor 0: the identity), composed per step by a selector.
+//!
+//! - [`Agent::act`]: every actor samples a latent `z_l`; the arbitrator scores
+//!   `Q_l = min(Q1, Q2)(s, z_l)` and draws `l ~ softmax(Q / eta)` (or a learned selector draws
+//!   `l`); the action is `a = T_l(z_l; s)`.
+//! - [`Agent::observe`]: with reward sharing, the executed `a` is mapped into every prior's
+//!   latent space with `T~_i(a; s)` and stored for every actor; without it, only for the chosen.
+//! - [`Agent::update`]: one SAC update per actor per step once the warm-up is over.
+//!
+//! The baselines are configurations of the same parts ([`Method`]): SAC (actor 0 alone), PARROT
+//! (one prior, no actor 0, no selector), IL and QFilter (actor 0 with an imitation term).
+
+mod selector;
+mod train;
+
+pub use selector::{LearnedSelector, SelectorConfig, softmax};
+pub use train::{EpisodeRecord, LoopError, evaluate, train};
+
+use crate::flow::{DemoSet, Prior, RealNvp};
+use crate::replay::{LatentStore, ReplayError, SharedReplay, Transition};
+use crate::rng::{ChaCha8Rng, stream};
+use crate::sac::{DemoBatch, Imitation, ImitationMode, Sac, SacConfig, UpdateStats};
+use burn::tensor::Device;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Which algorithm the agent runs: APC or one of the paper's baselines.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Actor 0 and one actor per prior, composed by the selector.
+    #[default]
+    Apc,
+    /// Actor 0 alone (priors unused).
+    Sac,
+    /// One prior-based actor alone.
+    Parrot,
+    /// Actor 0 with the imitation term on the demonstrations.
+    Il,
+    /// Actor 0 with the Q-filtered imitation term.
+    Qfilter,
+}
+
+/// How the acting actor is chosen each step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectorKind {
+    /// The learning-free arbitrator: `softmax(Q / eta)`.
+    #[default]
+    Arbitrator,
+    /// A discrete SAC over the actor index (the ablation).
+    Learned,
+}
+
+/// A prior named in the config.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PriorSpec {
+    /// The actor's name in logs and messages.
+    pub name: String,
+    /// Directory of the pre-trained prior.
+    pub path: String,
+}
+
+/// Settings of the agent (APC's own and the run's).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ApcConfig {
+    /// APC or a baseline.
+    pub method: Method,
+    /// Arbitrator temperature eta.
+    pub eta: f64,
+    /// Store every step for every actor (the reward-sharing trick).
+    pub reward_sharing: bool,
+    /// Arbitrator or learned selector.
+    pub selector: SelectorKind,
+    /// Steps of random actions (random actor, latent from the base distribution) before learning.
+    pub learning_starts: u64,
+    /// Shared replay capacity in steps.
+    pub buffer_size: usize,
+    /// Prior-based actors' latents lie in `[-latent_bound, latent_bound]`.
+    pub latent_bound: f64,
+    /// Weight of the IL / QFilter imitation term.
+    pub imitation_weight: f64,
+    /// The learned selector's settings (used with `selector: learned`).
+    pub learned_selector: SelectorConfig,
+    /// The behaviour priors, one actor each.
+    pub priors: Vec<PriorSpec>,
+}
+
+impl Default for ApcConfig {
+    fn default() -> Self {
+        Self {
+            method: Method::Apc,
+            eta: 1.0,
+            reward_sharing: true,
+            selector: SelectorKind::Arbitrator,
+            learning_starts: 1000,
+            buffer_size: 1_000_000,
+            latent_bound: 1.0,
+            imitation_weight: 1.0,
+            learned_selector: SelectorConfig::default(),
+            priors: Vec::new(),
+        }
+    }
+}
+
+/// Why the agent refused something.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// The observation or transition was malformed.
+    #[error(transparent)]
+    Input(#[from] ReplayError),
+    /// The configuration does not fit the priors or demonstrations given.
+    #[error("agent setup: {0}")]
+    Setup(String),
+    /// A network produced a non-finite action.
+    #[error("actor `{actor}` produced a non-finite action")]
+    NonFiniteAction {
+        /// The actor's name.
+        actor: String,
+    },
+}
+
+/// How [`Agent::act`] draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActMode {
+    /// Training: random during the warm-up, then sampled latents and a sampled actor.
+    Explore,
+    /// Evaluation: mean latents and the most probable actor.
+    Deterministic,
+}
+
+/// What the selector decided in one step (for diagnostics and for [`Agent::observe`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// Index of the acting actor.
+    pub chosen: usize,
+    /// Selection probability of every actor.
+    pub probabilities: Vec<f64>,
+    /// `min(Q1, Q2)(s, z_l)` of every actor's latent.
+    pub q_values: Vec<f64>,
+    /// The chosen actor's latent action.
+    pub latent: Vec<f32>,
+    /// Whether this was a warm-up (random) step.
+    pub warmup: bool,
+    /// Whether the flow's action fell outside the action bounds and was clamped.
+    pub action_clamped: bool,
+}
+
+/// One actor: its flow, its latent SAC and its share of the replay.
+#[derive(Debug)]
+pub struct ActorSlot {
+    /// Name (`prior_free` or the prior's name).
+    pub name: String,
+    /// `T(z; s)`.
+    pub prior: Prior,
+    /// The latent policy and its critics.
+    pub sac: Sac,
+    /// Its transitions.
+    pub store: LatentStore,
+    /// Latents lie in `[-bound, bound]`.
+    pub bound: f32,
+    /// Latents from `T~(a; s)` that fell outside the bound and were clipped.
+    pub clipped_latents: u64,
+    /// Latents from `T~(a; s)` that were non-finite and were not stored.
+    pub dropped_latents: u64,
+}
+
+/// Counters of the agent.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Steps observed.
+    pub steps: u64,
+    /// Updates done (one per actor per step after the warm-up).
+    pub update_rounds: u64,
+    /// Actions clamped to the action bounds.
+    pub clamped_actions: u64,
+}
+
+/// The APC agent.
+#[derive(Debug)]
+pub struct Agent {
+    config: ApcConfig,
+    sac_config: SacConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    action_bound: f32,
+    /// The actors, prior-free first when present.
+    pub actors: Vec<ActorSlot>,
+    replay: SharedReplay,
+    selector: Option<LearnedSelector>,
+    selector_store: LatentStore,
+    demos: Option<DemoSet>,
+    pub(crate) act_rng: ChaCha8Rng,
+    pub(crate) update_rng: ChaCha8Rng,
+    pub(crate) counters: Counters,
+}
+
+impl Agent {
+    /// Builds the agent for `config.method`: actor 0 (unless PARROT), one actor per prior (APC,
+    /// PARROT), the learned selector if asked for. `demos` feed IL / QFilter, in action space.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        config: ApcConfig,
+        sac_config: SacConfig,
+        obs_dim: usize,
+        act_dim: usize,
+        action_bound: f64,
+        priors: Vec<(String, RealNvp)>,
+        demos: Option<DemoSet>,
+        device: &Device,
+        seed: u64,
+    ) -> Result<Self, AgentError> {
+        for (name, flow) in &priors {
+            if flow.obs_dim() != obs_dim || flow.act_dim() != act_dim {
+                return Err(AgentError::Setup(format!(
+                    "prior `{name}` maps {} -> {} but the task has observations of {obs_dim} and actions of {act_dim}",
+                    flow.obs_dim(),
+                    flow.act_dim()
+                )));
+            }
+        }
+        let use_prior_free = config.method != Method::Parrot;
+        let prior_actors: Vec<(String, RealNvp)> = match config.method {
+            Method::Apc => priors,
+            Method::Parrot => {
+                if priors.len() != 1 {
+                    return Err(AgentError::Setup(format!(
+                        "PARROT uses exactly one prior; {} given",
+                        priors.len()
+                    )));
+                }
+                priors
+            }
+            Method::Sac | Method::Il | Method::Qfilter => Vec::new(),
+        };
+        if matches!(config.method, Method::Il | Method::Qfilter) {
+            match &demos {
+                None => {
+                    return Err(AgentError::Setup(
+                        "IL and QFilter need a demonstration set".into(),
+                    ));
+                }
+                Some(d) if d.obs_dim != obs_dim || d.act_dim != act_dim || d.is_empty() => {
+                    return Err(AgentError::Setup(format!(
+                        "the demonstration set ({} pairs of {} -> {}) does not fit the task ({obs_dim} -> {act_dim})",
+                        d.len(),
+                        d.obs_dim,
+                        d.act_dim
+                    )));
+                }
+                Some(_) => {}
+            }
+        }
+        let mut slots = Vec::new();
+        let mut add = |name: String, prior: Prior, bound: f64| {
+            let index = slots.len();
+            let mut init = stream(seed, &format!("actor{index}/init"));
+            let sac = Sac::new(sac_config.clone(), obs_dim, act_dim, bound, device, &mut init);
+            slots.push(ActorSlot {
+                name,
+                prior,
+                sac,
+                store: LatentStore::new(act_dim),
+                bound: bound as f32,
+                clipped_latents: 0,
+                dropped_latents: 0,
+            });
+        };
+        if use_prior_free {
+            add("prior_free".into(), Prior::Identity { dim: act_dim }, action_bound);
+        }
+        for (name, flow) in prior_actors {
+            add(name, Prior::from_flow(flow), config.latent_bound);
+        }
+        let selector = (config.selector == SelectorKind::Learned && slots.len() > 1).then(|| {
+            LearnedSelector::new(
+                config.learned_selector.clone(),
+                obs_dim,
+                slots.len(),
+                device,
+                &mut stream(seed, "selector/init"),
+            )
+        });
+        Ok(Self {
+            replay: SharedReplay::new(obs_dim, act_dim, config.buffer_size),
+            config,
+            sac_config,
+            obs_dim,
+            act_dim,
+            action_bound: action_bound as f32,
+            actors: slots,
+            selector,
+            selector_store: LatentStore::new(1),
+            demos,
+            act_rng: stream(seed, "act"),
+            update_rng: stream(seed, "update"),
+            counters: Counters::default(),
+        })
+    }
+
+    /// The agent's settings.
+    pub fn config(&self) -> &ApcConfig {
+        &self.config
+    }
+
+    /// The SAC settings every actor shares.
+    pub fn sac_config(&self) -> &SacConfig {
+        &self.sac_config
+    }
+
+    /// Counters (steps, update rounds, clamped actions).
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The actors' names, in index order.
+    pub fn actor_names(&self) -> Vec<String> {
+        self.actors.iter().map(|a| a.name.clone()).collect()
+    }
+
+    /// The shared replay.
+    pub fn replay(&self) -> &SharedReplay {
+        &self.replay
+    }
+
+    /// Whether the warm-up is over.
+    pub fn learning(&self) -> bool {
+        self.counters.steps >= self.config.learning_starts
+    }
+
+    fn check_obs(&self, obs: &[f32]) -> Result<(), AgentError> {
+        if obs.len() != self.obs_dim {
+            return Err(ReplayError::Shape {
+                field: "obs",
+                got: obs.len(),
+                expected: self.obs_dim,
+            }
+            .into());
+        }
+        if obs.iter().any(|x| !x.is_finite()) {
+            return Err(ReplayError::NonFinite { field: "obs" }.into());
+        }
+        Ok(())
+    }
+
+    /// Chooses an actor and returns the action to execute with the decision behind it.
+    pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<(Vec<f32>, Decision), AgentError> {
+        self.check_obs(obs)?;
+        let k = self.actors.len();
+        let warmup = mode == ActMode::Explore && !self.learning();
+        let deterministic = mode == ActMode::Deterministic;
+        let (chosen, latent, probabilities, q_values) = if warmup {
+            let chosen = self.act_rng.random_range(0..k);
+            let actor = &self.actors[chosen];
+            let latent = actor.prior.sample_base(actor.bound, &mut self.act_rng);
+            (chosen, latent, vec![1.0 / k as f64; k], vec![0.0; k])
+        } else {
+            let mut latents = Vec::with_capacity(k);
+            let mut q_values = Vec::with_capacity(k);
+            for actor in &self.actors {
+                let z = actor.sac.act(obs, deterministic, &mut self.act_rng);
+                q_values.push(f64::from(actor.sac.q_value(obs, &z)));
+                latents.push(z);
+            }
+            let probabilities = match &self.selector {
+                Some(sel) => sel.probabilities(obs),
+                None => softmax(&q_values, self.config.eta),
+            };
+            let chosen = if deterministic {
+                argmax(&probabilities)
+            } else {
+                sample_categorical(&probabilities, &mut self.act_rng)
+            };
+            let latent = latents.swap_remove(chosen);
+            (chosen, latent, probabilities, q_values)
+        };
+        let actor = &self.actors[chosen];
+        let (mut action, _) = actor.prior.forward(&latent, obs);
+        if action.iter().any(|x| !x.is_finite()) {
+            return Err(AgentError::NonFiniteAction {
+                actor: actor.name.clone(),
+            });
+        }
+        let b = self.action_bound;
+        let action_clamped = action.iter().any(|x| x.abs() > b);
+        if action_clamped {
+            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
+            self.counters.clamped_actions += 1;
+        }
+        Ok((
+            action,
+            Decision {
+                chosen,
+                probabilities,
+                q_values,
+                latent,
+                warmup,
+                action_clamped,
+            },
+        ))
+    }
+
+    /// Stores an executed step. `decision` is what [`Agent::act`] returned for it.
+    pub fn observe(&mut self, transition: &Transition, decision: &Decision) -> Result<(), AgentError> {
+        self.replay.validate(transition)?;
+        if decision.chosen >= self.actors.len() || decision.latent.len() != self.act_dim {
+            return Err(AgentError::Setup(format!(
+                "decision names actor {} with a latent of {} values; the agent has {} actors of width {}",
+                decision.chosen,
+                decision.latent.len(),
+                self.actors.len(),
+                self.act_dim
+            )));
+        }
+        let id = self.replay.push(transition)?;
+        let oldest = self.replay.oldest_id();
+        for (i, actor) in self.actors.iter_mut().enumerate() {
+            if i != decision.chosen && !self.config.reward_sharing {
+                continue;
+            }
+            let z = if i == decision.chosen {
+                decision.latent.clone()
+            } else {
+                actor.prior.inverse(&transition.action, &transition.obs).0
+            };
+            if z.iter().any(|x| !x.is_finite()) {
+                actor.dropped_latents += 1;
+                continue;
+            }
+            let b = actor.bound;
+            let z: Vec<f32> = if z.iter().any(|x| x.abs() > b) {
+                actor.clipped_latents += 1;
+                z.iter().map(|x| x.clamp(-b, b)).collect()
+            } else {
+                z
+            };
+            actor.store.push(id, &z, oldest)?;
+        }
+        if self.selector.is_some() {
+            self.selector_store
+                .push(id, &[decision.chosen as f32], oldest)?;
+        }
+        self.counters.steps += 1;
+        Ok(())
+    }
+
+    /// One update of every actor (and of the learned selector), once the warm-up is over.
+    /// Returns one entry per actor; `None` for an actor with nothing to learn from yet.
+    pub fn update(&mut self) -> Vec<Option<UpdateStats>> {
+        if !self.learning() {
+            return vec![None; self.actors.len()];
+        }
+        let batch_size = self.sac_config.batch_size;
+        let imitation_mode = match self.config.method {
+            Method::Il => ImitationMode::Il,
+            Method::Qfilter => ImitationMode::QFilter,
+            _ => ImitationMode::None,
+        };
+        let mut out = Vec::with_capacity(self.actors.len());
+        for (i, actor) in self.actors.iter_mut().enumerate() {
+            let Some(batch) = self.replay.sample(&actor.store, batch_size, &mut self.update_rng)
+            else {
+                out.push(None);
+                continue;
+            };
+            let imitation = match (&self.demos, imitation_mode) {
+                (Some(demos), mode) if mode != ImitationMode::None && i == 0 => {
+                    let idx: Vec<usize> = (0..batch_size)
+                        .map(|_| self.update_rng.random_range(0..demos.len()))
+                        .collect();
+                    let (obs, actions) = demos.gather(&idx);
+                    Some(Imitation {
+                        mode,
+                        weight: self.config.imitation_weight,
+                        batch: DemoBatch {
+                            obs,
+                            actions,
+                            len: batch_size,
+                        },
+                    })
+                }
+                _ => None,
+            };
+            out.push(Some(actor.sac.update(&batch, imitation.as_ref(), &mut self.update_rng)));
+        }
+        if let Some(selector) = &mut self.selector
+            && let Some(batch) = self.replay.sample(&self.selector_store, batch_size, &mut self.update_rng)
+        {
+            selector.update(&batch, &mut self.update_rng);
+        }
+        self.counters.update_rounds += 1;
+        out
+    }
+}
+
+fn argmax(p: &[f64]) -> usize {
+    p.iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| if v > bv { (i, v) } else { (bi, bv) })
+        .0
+}
+
+fn sample_categorical<R: Rng + ?Sized>(p: &[f64], rng: &mut R) -> usize {
+    let u: f64 = rng.random();
+    let mut acc = 0.0;
+    for (i, &pi) in p.iter().enumerate() {
+        acc += pi;
+        if u < acc {
+            return i;
+        }
+    }
+    p.len() - 1
+}
+
+#[cfg(test)]
+mod tests;
