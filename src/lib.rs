@@ -9,3 +9,4 @@ pub mod rng;
 pub mod sac;
 pub mod apc;
 pub mod env;
+pub mod config;

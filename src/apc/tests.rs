@@ -1,1 +1,292 @@
+use super::*;
+use crate::backend::test_device;
+use crate::env::{Env, PointMass, PointMassConfig};
+use crate::flow::{FlowConfig, fit};
+use crate::sac::SacConfig;
 
+fn small_sac() -> SacConfig {
+    SacConfig {
+        actor_hidden: vec![64, 64],
+        critic_hidden: vec![64, 64],
+        batch_size: 64,
+        gamma: 0.97,
+        ..SacConfig::default()
+    }
+}
+
+fn random_prior(seed: u64) -> RealNvp {
+    let config = FlowConfig {
+        couplings: 3,
+        hidden: vec![16],
+        ..FlowConfig::default()
+    };
+    RealNvp::new_random(&config, 4, 2, &test_device(), &mut stream(seed, "prior"))
+}
+
+fn agent_with(config: ApcConfig, priors: Vec<(String, RealNvp)>) -> Agent {
+    Agent::new(config, small_sac(), 4, 2, 1.0, priors, None, &test_device(), 0).unwrap()
+}
+
+#[test]
+fn selector_probabilities_are_softmax_of_q_over_eta() {
+    let q = [1.0, 2.0, 3.5];
+    let eta = 0.5;
+    let p = softmax(&q, eta);
+    let z: f64 = q.iter().map(|x| (x / eta).exp()).sum();
+    for (pi, qi) in p.iter().zip(q) {
+        assert!((pi - (qi / eta).exp() / z).abs() < 1e-12);
+    }
+    // Extreme values: no overflow, no NaN.
+    assert_eq!(softmax(&[1e300, -1e300, 0.0], 1.0), vec![1.0, 0.0, 0.0]);
+    let p = softmax(&[1e6, 1e6], 1e-3);
+    assert!((p[0] - 0.5).abs() < 1e-12 && (p[1] - 0.5).abs() < 1e-12);
+    let p = softmax(&[-1e9, -1e9 + 1.0], 1.0);
+    assert!((p[1] - 1.0 / (1.0 + (-1.0f64).exp())).abs() < 1e-12);
+    // A non-finite estimate is never chosen; all non-finite gives uniform.
+    assert_eq!(softmax(&[f64::NAN, 0.0], 1.0), vec![0.0, 1.0]);
+    assert_eq!(softmax(&[f64::NAN, f64::INFINITY], 1.0), vec![0.5, 0.5]);
+}
+
+#[test]
+fn act_reports_probabilities_matching_its_q_values() {
+    let config = ApcConfig {
+        learning_starts: 0,
+        eta: 0.3,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1)), ("p2".into(), random_prior(2))]);
+    let (action, d) = agent.act(&[0.1, 0.2, 0.0, 0.0], ActMode::Explore).unwrap();
+    assert_eq!(action.len(), 2);
+    assert_eq!(d.probabilities.len(), 3);
+    assert_eq!(d.probabilities, softmax(&d.q_values, 0.3));
+    assert!(action.iter().all(|a| a.abs() <= 1.0));
+    // The action is the chosen actor's flow applied to its latent (clamped to the bounds).
+    let (a, _) = agent.actors[d.chosen].prior.forward(&d.latent, &[0.1, 0.2, 0.0, 0.0]);
+    let a: Vec<f32> = a.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
+    assert_eq!(a, action);
+}
+
+fn transition(obs: &[f32], action: &[f32]) -> Transition {
+    Transition {
+        obs: obs.to_vec(),
+        action: action.to_vec(),
+        reward: -0.5,
+        next_obs: obs.iter().map(|x| x + 0.1).collect(),
+        terminated: false,
+        truncated: false,
+    }
+}
+
+#[test]
+fn with_reward_sharing_every_actor_stores_every_step_with_its_own_latent() {
+    let config = ApcConfig {
+        learning_starts: 0,
+        latent_bound: 1e3, // no clipping in this check
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1)), ("p2".into(), random_prior(2))]);
+    let mut rng = stream(5, "obs");
+    for step in 1..=12 {
+        let obs: Vec<f32> = crate::rng::normal_vec(&mut rng, 4);
+        let (action, d) = agent.act(&obs, ActMode::Explore).unwrap();
+        agent.observe(&transition(&obs, &action), &d).unwrap();
+        let id = step as u64 - 1;
+        for (i, actor) in agent.actors.iter().enumerate() {
+            assert_eq!(actor.store.len(), step, "actor {i} after step {step}");
+            let stored = actor.store.latent(id).unwrap();
+            if i == d.chosen {
+                assert_eq!(stored, d.latent);
+            } else {
+                let (z, _) = actor.prior.inverse(&action, &obs);
+                assert_eq!(stored, z, "actor {i} stores T~_i(a; s)");
+            }
+        }
+    }
+}
+
+#[test]
+fn without_reward_sharing_only_the_chosen_actor_stores_the_step() {
+    let config = ApcConfig {
+        learning_starts: 0,
+        reward_sharing: false,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1))]);
+    let mut counts = [0usize; 2];
+    let mut rng = stream(6, "obs");
+    for _ in 0..20 {
+        let obs: Vec<f32> = crate::rng::normal_vec(&mut rng, 4);
+        let (action, d) = agent.act(&obs, ActMode::Explore).unwrap();
+        agent.observe(&transition(&obs, &action), &d).unwrap();
+        counts[d.chosen] += 1;
+        assert_eq!(agent.actors[0].store.len(), counts[0]);
+        assert_eq!(agent.actors[1].store.len(), counts[1]);
+    }
+    assert_eq!(agent.replay().len(), 20);
+}
+
+#[test]
+fn latents_outside_the_bound_are_clipped_and_counted_never_nan() {
+    let config = ApcConfig {
+        learning_starts: 0,
+        latent_bound: 0.01,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(3))]);
+    let obs = [0.5, -0.5, 0.0, 0.0];
+    for _ in 0..10 {
+        // Actions at the bounds map far outside a latent bound of 0.01.
+        let d = Decision {
+            chosen: 0,
+            probabilities: vec![0.5, 0.5],
+            q_values: vec![0.0, 0.0],
+            latent: vec![1.0, -1.0],
+            warmup: false,
+            action_clamped: false,
+        };
+        agent.observe(&transition(&obs, &[1.0, -1.0]), &d).unwrap();
+    }
+    let prior_actor = &agent.actors[1];
+    assert_eq!(prior_actor.clipped_latents, 10);
+    let z = prior_actor.store.latent(9).unwrap();
+    assert!(z.iter().all(|x| x.is_finite() && x.abs() <= 0.01), "{z:?}");
+}
+
+#[test]
+fn bad_inputs_are_named_errors() {
+    let mut agent = agent_with(ApcConfig::default(), vec![]);
+    let err = agent.act(&[0.0, 1.0], ActMode::Explore).unwrap_err().to_string();
+    assert!(err.contains("obs") && err.contains('2') && err.contains('4'), "{err}");
+    let err = agent.act(&[0.0, f32::NAN, 0.0, 0.0], ActMode::Explore).unwrap_err().to_string();
+    assert!(err.contains("obs") && err.contains("non-finite"), "{err}");
+    let parrot = ApcConfig {
+        method: Method::Parrot,
+        ..ApcConfig::default()
+    };
+    let two = vec![("a".into(), random_prior(1)), ("b".into(), random_prior(2))];
+    let err = Agent::new(parrot, small_sac(), 4, 2, 1.0, two, None, &test_device(), 0).unwrap_err();
+    assert!(err.to_string().contains("exactly one prior"), "{err}");
+    let il = ApcConfig {
+        method: Method::Il,
+        ..ApcConfig::default()
+    };
+    let err = Agent::new(il, small_sac(), 4, 2, 1.0, vec![], None, &test_device(), 0).unwrap_err();
+    assert!(err.to_string().contains("demonstration"), "{err}");
+    let wrong = RealNvp::new_random(&FlowConfig { couplings: 1, hidden: vec![4], ..FlowConfig::default() }, 3, 2, &test_device(), &mut stream(0, "w"));
+    let err = Agent::new(ApcConfig::default(), small_sac(), 4, 2, 1.0, vec![("w".into(), wrong)], None, &test_device(), 0).unwrap_err();
+    assert!(err.to_string().contains("prior `w`"), "{err}");
+}
+
+#[test]
+fn baselines_have_the_paper_s_actor_sets() {
+    let prior = || vec![("p".to_string(), random_prior(1))];
+    let names = |method, priors| {
+        let config = ApcConfig { method, ..ApcConfig::default() };
+        let demos = {
+            let mut d = DemoSet::new(4, 2);
+            d.push(&[0.0; 4], &[0.0; 2]);
+            Some(d)
+        };
+        Agent::new(config, small_sac(), 4, 2, 1.0, priors, demos, &test_device(), 0)
+            .unwrap()
+            .actor_names()
+    };
+    assert_eq!(names(Method::Apc, prior()), vec!["prior_free", "p"]);
+    assert_eq!(names(Method::Sac, prior()), vec!["prior_free"]);
+    assert_eq!(names(Method::Parrot, prior()), vec!["p"]);
+    assert_eq!(names(Method::Il, vec![]), vec!["prior_free"]);
+    assert_eq!(names(Method::Qfilter, vec![]), vec!["prior_free"]);
+}
+
+#[test]
+fn the_learned_selector_learns_from_its_own_choices() {
+    let config = ApcConfig {
+        learning_starts: 10,
+        selector: SelectorKind::Learned,
+        learned_selector: SelectorConfig { hidden: vec![16], ..SelectorConfig::default() },
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1))]);
+    let mut env = PointMass::new(PointMassConfig::default(), stream(0, "env"));
+    let mut obs = env.reset().unwrap();
+    let before = agent.selector.as_ref().unwrap().probabilities(&obs);
+    for _ in 0..40 {
+        let (action, d) = agent.act(&obs, ActMode::Explore).unwrap();
+        let step = env.step(&action).unwrap();
+        let t = Transition { obs: obs.clone(), action, reward: step.reward, next_obs: step.obs.clone(), terminated: step.terminated, truncated: step.truncated };
+        agent.observe(&t, &d).unwrap();
+        agent.update();
+        if !d.warmup {
+            let sum: f64 = d.probabilities.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-5);
+        }
+        obs = step.obs;
+    }
+    assert_eq!(agent.selector_store.len(), 40);
+    let after = agent.selector.as_ref().unwrap().probabilities(&obs);
+    assert_ne!(before, after, "selector updates change its probabilities");
+}
+
+/// Expert demonstrations of the point-mass task (a noisy PD controller), as a prior would be
+/// fitted on.
+pub(crate) fn expert_demos(config: &PointMassConfig, episodes: usize, seed: u64) -> DemoSet {
+    let mut env = PointMass::new(config.clone(), stream(seed, "demo-env"));
+    let mut rng = stream(seed, "demo-noise");
+    let mut demos = DemoSet::new(4, 2);
+    for _ in 0..episodes {
+        let mut obs = env.reset().unwrap();
+        loop {
+            let noise = crate::rng::normal_vec(&mut rng, 2);
+            let a: Vec<f32> = PointMass::expert_action(config, &obs)
+                .iter()
+                .zip(noise)
+                .map(|(a, n)| (a + 0.1 * n).clamp(-1.0, 1.0))
+                .collect();
+            demos.push(&obs, &a);
+            let r = env.step(&a).unwrap();
+            obs = r.obs;
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+    }
+    demos
+}
+
+#[test]
+fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
+    let task = PointMassConfig::default();
+    let flow_config = FlowConfig {
+        couplings: 4,
+        hidden: vec![64],
+        lr: 1e-3,
+        batch_size: 64,
+        epochs: 30,
+        ..FlowConfig::default()
+    };
+    let demos = expert_demos(&task, 30, 0);
+    let (prior, _) = fit(&flow_config, &demos, &test_device(), &mut stream(0, "fit"), |_| {}).unwrap();
+    let budget = 1500;
+    let mut successes = [0usize; 2]; // [SAC, APC]
+    for seed in 0..2 {
+        for (k, method) in [Method::Sac, Method::Apc].into_iter().enumerate() {
+            let config = ApcConfig {
+                method,
+                learning_starts: 300,
+                ..ApcConfig::default()
+            };
+            let priors = vec![("aligned".to_string(), prior.clone())];
+            let mut agent = Agent::new(config, small_sac(), 4, 2, 1.0, priors, None, &test_device(), seed).unwrap();
+            let mut env = PointMass::new(task.clone(), stream(seed, "env"));
+            let episodes = crate::apc::train(&mut agent, &mut env, budget, |_| {}).unwrap();
+            successes[k] += episodes.iter().filter(|e| e.success).count();
+        }
+    }
+    eprintln!("successes SAC {} APC {}", successes[0], successes[1]);
+    assert!(
+        successes[1] > 2 * successes[0] + 10,
+        "successful episodes in {budget} steps x 2 seeds: SAC {} vs APC {}",
+        successes[0],
+        successes[1]
+    );
+}

@@ -174,8 +174,9 @@ fn sac_learns_the_point_mass_task_better_than_random() {
     train(&mut agent, &mut env, 3000, |_| {}).unwrap();
     let eval = evaluate(&mut agent, &mut env, 10).unwrap();
     let learned_mean = eval.iter().map(|e| e.episode_return).sum::<f64>() / 10.0;
+    eprintln!("learned {learned_mean} random {random_mean}");
     assert!(
-        learned_mean > random_mean + 25.0,
+        learned_mean > random_mean + 50.0,
         "learned {learned_mean:.1} vs random {random_mean:.1}"
     );
 }

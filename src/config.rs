@@ -1,0 +1,277 @@
+//! The run configuration: one YAML file per task, with the paper's values as defaults.
+//!
+//! Unknown keys are rejected (a typo must not silently fall back to a default) and every value
+//! is range-checked; errors name the file, the key and the reason.
+
+use crate::apc::{ApcConfig, Method, SelectorKind};
+use crate::backend::BackendKind;
+use crate::flow::FlowConfig;
+use crate::sac::SacConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The task's interface as the learner sees it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Task name (`pointmaze`, `franka_kitchen`, `car_racing`, ...), used in run folders.
+    pub name: String,
+    /// Width of the observation vector.
+    pub obs_dim: usize,
+    /// Width of the action vector.
+    pub action_dim: usize,
+    /// Actions lie in `[-action_bound, action_bound]`.
+    #[serde(default = "one")]
+    pub action_bound: f64,
+    /// Episode length limit (truncation).
+    pub max_episode_steps: usize,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Everything a run needs, as loaded from YAML.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The task.
+    pub task: TaskConfig,
+    /// Seed of every random stream of the run.
+    #[serde(default)]
+    pub seed: u64,
+    /// Compute backend.
+    #[serde(default)]
+    pub backend: BackendKind,
+    /// The SAC learners (shared by every actor).
+    #[serde(default)]
+    pub sac: SacConfig,
+    /// The flow priors' architecture and fitting.
+    #[serde(default)]
+    pub flow: FlowConfig,
+    /// The agent: method, selector, reward sharing, priors.
+    #[serde(default)]
+    pub apc: ApcConfig,
+}
+
+/// A configuration that could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The YAML is malformed, has an unknown key or a value of the wrong type.
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// The parser's message (it names the key and the line).
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{file}: `{key}` {reason}")]
+    Invalid {
+        /// The file.
+        file: String,
+        /// Dotted key path, e.g. `sac.gamma`.
+        key: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+impl Config {
+    /// Loads and validates a YAML file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_yaml(&text, &file)
+    }
+
+    /// Parses and validates YAML text; `origin` names it in errors.
+    pub fn from_yaml(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let config: Config = serde_yaml::from_str(text).map_err(|e| ConfigError::Parse {
+            file: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    /// The config as YAML (what a run folder stores as its resolved config).
+    pub fn to_yaml(&self) -> String {
+        serde_yaml::to_string(self).unwrap_or_default()
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let mut v = Validator {
+            file: origin,
+            error: None,
+        };
+        let t = &self.task;
+        v.check("task.name", !t.name.trim().is_empty(), "must not be empty");
+        v.check("task.obs_dim", t.obs_dim >= 1, "must be at least 1");
+        v.check("task.action_dim", t.action_dim >= 1, "must be at least 1");
+        v.positive("task.action_bound", t.action_bound);
+        v.check("task.max_episode_steps", t.max_episode_steps >= 1, "must be at least 1");
+
+        let s = &self.sac;
+        v.check("sac.gamma", (0.0..1.0).contains(&s.gamma), &format!("must be in [0, 1), got {}", s.gamma));
+        v.check("sac.tau", s.tau > 0.0 && s.tau <= 1.0, &format!("must be in (0, 1], got {}", s.tau));
+        v.positive("sac.alpha", s.alpha);
+        v.check("sac.batch_size", s.batch_size >= 1, "must be at least 1");
+        v.positive("sac.policy_lr", s.policy_lr);
+        v.positive("sac.q_lr", s.q_lr);
+        v.widths("sac.actor_hidden", &s.actor_hidden);
+        v.widths("sac.critic_hidden", &s.critic_hidden);
+        v.check(
+            "sac.log_std_min",
+            s.log_std_min.is_finite() && s.log_std_max.is_finite() && s.log_std_min < s.log_std_max,
+            "must be finite and below sac.log_std_max",
+        );
+
+        let f = &self.flow;
+        v.check("flow.couplings", f.couplings >= 1, "must be at least 1");
+        v.widths("flow.hidden", &f.hidden);
+        v.positive("flow.base_variance", f.base_variance);
+        v.positive("flow.scale_clamp", f.scale_clamp);
+        v.positive("flow.lr", f.lr);
+        v.check("flow.batch_size", f.batch_size >= 1, "must be at least 1");
+        v.check("flow.epochs", f.epochs >= 1, "must be at least 1");
+        v.positive("flow.grad_clip", f.grad_clip);
+        v.check("flow.lambda_ic", f.lambda_ic >= 0.0 && f.lambda_ic.is_finite(), "must be finite and >= 0");
+        v.check("flow.lambda_fs", f.lambda_fs >= 0.0 && f.lambda_fs.is_finite(), "must be finite and >= 0");
+        v.positive("flow.noise_std", f.noise_std);
+        v.check("flow.holdout_fraction", (0.0..1.0).contains(&f.holdout_fraction), "must be in [0, 1)");
+
+        let a = &self.apc;
+        v.positive("apc.eta", a.eta);
+        v.check("apc.buffer_size", a.buffer_size >= 1, "must be at least 1");
+        v.positive("apc.latent_bound", a.latent_bound);
+        v.check("apc.imitation_weight", a.imitation_weight >= 0.0 && a.imitation_weight.is_finite(), "must be finite and >= 0");
+        if a.method == Method::Parrot {
+            v.check("apc.priors", a.priors.len() == 1, &format!("PARROT needs exactly one prior, {} listed", a.priors.len()));
+        }
+        let mut names: Vec<&str> = a.priors.iter().map(|p| p.name.as_str()).collect();
+        names.sort_unstable();
+        v.check("apc.priors", names.windows(2).all(|w| w[0] != w[1]), "prior names must be unique");
+        v.check("apc.priors", !names.contains(&"prior_free"), "`prior_free` is the name of actor 0");
+        if a.selector == SelectorKind::Learned {
+            let l = &a.learned_selector;
+            v.widths("apc.learned_selector.hidden", &l.hidden);
+            v.positive("apc.learned_selector.lr", l.lr);
+            v.positive("apc.learned_selector.alpha", l.alpha);
+            v.check("apc.learned_selector.gamma", (0.0..1.0).contains(&l.gamma), "must be in [0, 1)");
+            v.check("apc.learned_selector.tau", l.tau > 0.0 && l.tau <= 1.0, "must be in (0, 1]");
+        }
+        match v.error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+struct Validator<'a> {
+    file: &'a str,
+    error: Option<ConfigError>,
+}
+
+impl Validator<'_> {
+    fn check(&mut self, key: &str, ok: bool, reason: &str) {
+        if !ok && self.error.is_none() {
+            self.error = Some(ConfigError::Invalid {
+                file: self.file.to_string(),
+                key: key.to_string(),
+                reason: reason.to_string(),
+            });
+        }
+    }
+
+    fn positive(&mut self, key: &str, x: f64) {
+        self.check(key, x.is_finite() && x > 0.0, &format!("must be a finite number > 0, got {x}"));
+    }
+
+    fn widths(&mut self, key: &str, w: &[usize]) {
+        self.check(key, w.iter().all(|&x| x >= 1), "every width must be at least 1");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SHIPPED: [&str; 3] = ["pointmaze.yaml", "franka_kitchen.yaml", "car_racing.yaml"];
+
+    fn shipped(name: &str) -> String {
+        format!("{}/config/{name}", env!("CARGO_MANIFEST_DIR"))
+    }
+
+    #[test]
+    fn every_shipped_config_loads_with_the_paper_s_values() {
+        for name in SHIPPED {
+            let c = Config::load(shipped(name)).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(c.sac.actor_hidden, vec![512, 256], "{name}");
+            assert_eq!(c.sac.batch_size, 256, "{name}");
+            assert_eq!(c.flow.couplings, 10, "{name}");
+            assert_eq!(c.flow.base_variance, 0.2, "{name}");
+            assert!(!c.sac.autotune_alpha, "{name}");
+        }
+        let car = Config::load(shipped("car_racing.yaml")).unwrap();
+        assert_eq!((car.sac.gamma, car.sac.tau, car.sac.alpha, car.flow.batch_size), (0.995, 0.005, 0.005, 1024));
+        let kitchen = Config::load(shipped("franka_kitchen.yaml")).unwrap();
+        assert_eq!((kitchen.task.obs_dim, kitchen.task.action_dim, kitchen.sac.gamma), (59, 9, 0.995));
+        let maze = Config::load(shipped("pointmaze.yaml")).unwrap();
+        assert_eq!((maze.task.obs_dim, maze.sac.gamma, maze.sac.tau, maze.sac.alpha), (4, 0.99, 0.01, 0.1));
+    }
+
+    fn base() -> String {
+        std::fs::read_to_string(shipped("pointmaze.yaml")).unwrap()
+    }
+
+    #[test]
+    fn an_unknown_key_is_an_error_naming_it() {
+        let text = base().replace("  eta:", "  etaa:");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(err.contains("etaa") && err.contains("x.yaml"), "{err}");
+        let text = format!("{}\nbogus_top_level: 1\n", base());
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(err.contains("bogus_top_level"), "{err}");
+    }
+
+    #[test]
+    fn an_out_of_range_value_is_an_error_naming_the_key() {
+        let text = base().replace("gamma: 0.99", "gamma: 1.5");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err();
+        assert!(matches!(&err, ConfigError::Invalid { key, .. } if key == "sac.gamma"), "{err}");
+        assert!(err.to_string().contains("sac.gamma") && err.to_string().contains("1.5"));
+        let text = base().replace("base_variance: 0.2", "base_variance: -1");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err();
+        assert!(err.to_string().contains("flow.base_variance"), "{err}");
+        let text = base().replace("  eta: 1.0", "  eta: 0");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err();
+        assert!(err.to_string().contains("apc.eta"), "{err}");
+    }
+
+    #[test]
+    fn a_wrongly_typed_value_is_an_error_naming_the_key() {
+        let text = base().replace("batch_size: 256", "batch_size: many");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(err.contains("batch_size"), "{err}");
+    }
+
+    #[test]
+    fn the_resolved_config_round_trips_through_yaml() {
+        let c = Config::load(shipped("franka_kitchen.yaml")).unwrap();
+        assert_eq!(Config::from_yaml(&c.to_yaml(), "resolved").unwrap(), c);
+    }
+}
