@@ -10,3 +10,4 @@ pub mod sac;
 pub mod apc;
 pub mod env;
 pub mod config;
+pub mod checkpoint;

@@ -190,7 +190,7 @@ pub struct Agent {
     /// The actors, prior-free first when present.
     pub actors: Vec<ActorSlot>,
     replay: SharedReplay,
-    selector: Option<LearnedSelector>,
+    pub(crate) selector: Option<LearnedSelector>,
     selector_store: LatentStore,
     demos: Option<DemoSet>,
     pub(crate) act_rng: ChaCha8Rng,

@@ -58,22 +58,22 @@ impl Default for SelectorConfig {
 }
 
 #[derive(Module, Debug)]
-struct SelectorNets {
+pub(crate) struct SelectorNets {
     q1: Mlp,
     q2: Mlp,
 }
 
 /// A discrete SAC over the choice of actor.
 pub struct LearnedSelector {
-    config: SelectorConfig,
+    pub(crate) config: SelectorConfig,
     obs_dim: usize,
     choices: usize,
     device: Device,
-    policy: Mlp,
-    critics: SelectorNets,
-    targets: SelectorNets,
-    policy_optim: ModuleOptimizer,
-    critic_optim: ModuleOptimizer,
+    pub(crate) policy: Mlp,
+    pub(crate) critics: SelectorNets,
+    pub(crate) targets: SelectorNets,
+    pub(crate) policy_optim: ModuleOptimizer,
+    pub(crate) critic_optim: ModuleOptimizer,
 }
 
 impl std::fmt::Debug for LearnedSelector {

@@ -1,0 +1,391 @@
+//! Whole-agent checkpoints: every actor's networks, target critics, optimiser states, alpha,
+//! counters, the random generators' states and the resolved config, in one file written
+//! atomically (write a temporary file beside it, fsync, rename, fsync the folder), so a crash
+//! mid-save leaves the previous checkpoint as it was.
+//!
+//! Layout: `APCCKPT1` | header length (u64 LE) | header (JSON) | sections (burnpack bytes of
+//! each module and optimiser, in the header's order) | CRC-32 of everything before it (u32 LE).
+//! The replay buffer and the (frozen, separately stored) priors are not in it; each prior's
+//! weights are fingerprinted so a checkpoint is never resumed against a different prior.
+//!
+//! The container is hand-written because burn's burnpack stores one module or one optimiser
+//! per file, and an agent is many of both that must be replaced together or not at all.
+
+use crate::apc::{Agent, Counters};
+use crate::config::Config;
+use crate::flow::Prior;
+use crate::rng::ChaCha8Rng;
+use crate::sac::ScalarAdam;
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Tensor};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"APCCKPT1";
+const FORMAT: u32 = 1;
+
+/// Why a checkpoint could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// File-system failure.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Not an apc_rl checkpoint.
+    #[error("{path}: not an apc_rl checkpoint (bad magic bytes)")]
+    NotACheckpoint {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file is shorter than its header says (an interrupted copy or write).
+    #[error("{path}: checkpoint truncated: {found} bytes, expected {expected}")]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Bytes expected.
+        expected: u64,
+        /// Bytes found.
+        found: u64,
+    },
+    /// The contents fail their checksum or cannot be decoded.
+    #[error("{path}: checkpoint corrupt: {reason}")]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
+    /// The checkpoint was written under another config.
+    #[error("{path}: checkpoint was written with a different config: `{key}` is {saved} in the checkpoint and {current} now")]
+    ConfigMismatch {
+        /// The file.
+        path: PathBuf,
+        /// First differing key (dotted path).
+        key: String,
+        /// Its value in the checkpoint.
+        saved: String,
+        /// Its value in the current config.
+        current: String,
+    },
+    /// The agent's actors differ from the checkpoint's.
+    #[error("{path}: checkpoint actors do not match the agent: {reason}")]
+    ActorMismatch {
+        /// The file.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header {
+    format: u32,
+    config: serde_json::Value,
+    counters: Counters,
+    act_rng: ChaCha8Rng,
+    update_rng: ChaCha8Rng,
+    actors: Vec<ActorHeader>,
+    sections: Vec<(String, u64)>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ActorHeader {
+    name: String,
+    prior_fingerprint: u32,
+    log_alpha: f64,
+    alpha_optim: ScalarAdam,
+    updates: u64,
+    clipped_latents: u64,
+    dropped_latents: u64,
+}
+
+/// A CRC-32 of a prior's weights (0 for the identity).
+pub fn prior_fingerprint(prior: &Prior) -> u32 {
+    struct Hash(crc32fast::Hasher);
+    impl ModuleVisitor for Hash {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let data = param.val().into_data().convert::<f32>();
+            if let Ok(values) = data.as_slice::<f32>() {
+                for v in values {
+                    self.0.update(&v.to_le_bytes());
+                }
+            }
+        }
+    }
+    match prior {
+        Prior::Identity { .. } => 0,
+        Prior::Flow(flow) => {
+            let mut h = Hash(crc32fast::Hasher::new());
+            flow.visit(&mut h);
+            h.0.finalize()
+        }
+    }
+}
+
+fn module_bytes<M: Module>(m: &M) -> Result<Vec<u8>, String> {
+    m.clone()
+        .into_record()
+        .into_bytes()
+        .map(|b| b.to_vec())
+        .map_err(|e| format!("{e:?}"))
+}
+
+fn optim_bytes(o: &ModuleOptimizer) -> Result<Vec<u8>, String> {
+    o.into_bytes().map(|b| b.to_vec()).map_err(|e| format!("{e:?}"))
+}
+
+/// Writes `agent` (trained under `config`) to `path` atomically.
+pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+    let path = path.as_ref();
+    let corrupt = |reason: String| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let mut sections: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut actors = Vec::new();
+    for (i, a) in agent.actors.iter().enumerate() {
+        let s = &a.sac;
+        sections.push((format!("actor{i}/actor"), module_bytes(&s.actor).map_err(corrupt)?));
+        sections.push((format!("actor{i}/critic"), module_bytes(&s.critic).map_err(corrupt)?));
+        sections.push((format!("actor{i}/critic_target"), module_bytes(&s.critic_target).map_err(corrupt)?));
+        sections.push((format!("actor{i}/actor_optim"), optim_bytes(&s.actor_optim).map_err(corrupt)?));
+        sections.push((format!("actor{i}/critic_optim"), optim_bytes(&s.critic_optim).map_err(corrupt)?));
+        actors.push(ActorHeader {
+            name: a.name.clone(),
+            prior_fingerprint: prior_fingerprint(&a.prior),
+            log_alpha: s.log_alpha,
+            alpha_optim: s.alpha_optim.clone(),
+            updates: s.updates,
+            clipped_latents: a.clipped_latents,
+            dropped_latents: a.dropped_latents,
+        });
+    }
+    if let Some(sel) = &agent.selector {
+        sections.push(("selector/policy".into(), module_bytes(&sel.policy).map_err(corrupt)?));
+        sections.push(("selector/critics".into(), module_bytes(&sel.critics).map_err(corrupt)?));
+        sections.push(("selector/targets".into(), module_bytes(&sel.targets).map_err(corrupt)?));
+        sections.push(("selector/policy_optim".into(), optim_bytes(&sel.policy_optim).map_err(corrupt)?));
+        sections.push(("selector/critic_optim".into(), optim_bytes(&sel.critic_optim).map_err(corrupt)?));
+    }
+    let header = Header {
+        format: FORMAT,
+        config: serde_json::to_value(config).map_err(|e| corrupt(e.to_string()))?,
+        counters: agent.counters.clone(),
+        act_rng: agent.act_rng.clone(),
+        update_rng: agent.update_rng.clone(),
+        actors,
+        sections: sections.iter().map(|(n, b)| (n.clone(), b.len() as u64)).collect(),
+    };
+    let header = serde_json::to_vec(&header).map_err(|e| corrupt(e.to_string()))?;
+    let mut buf = Vec::with_capacity(header.len() + sections.iter().map(|s| s.1.len()).sum::<usize>() + 20);
+    buf.extend_from_slice(MAGIC);
+    buf.extend_from_slice(&(header.len() as u64).to_le_bytes());
+    buf.extend_from_slice(&header);
+    for (_, bytes) in &sections {
+        buf.extend_from_slice(bytes);
+    }
+    let crc = crc32fast::hash(&buf);
+    buf.extend_from_slice(&crc.to_le_bytes());
+    write_atomically(path, &buf)
+}
+
+/// Writes `bytes` to `path` so that a reader sees either the old file or the new one, whole.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+    let io = |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)?;
+        // Make the rename itself durable.
+        std::fs::File::open(dir)?.sync_all()
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// The first key (dotted path) where two JSON values differ.
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, prefix: &str) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            keys.into_iter().find_map(|k| {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => first_difference(p, q, &key),
+                    (p, q) => Some((key, show(p), show(q))),
+                }
+            })
+        }
+        _ if a == b => None,
+        _ => Some((prefix.to_string(), a.to_string(), b.to_string())),
+    }
+}
+
+fn show(v: Option<&serde_json::Value>) -> String {
+    v.map_or_else(|| "absent".into(), |v| v.to_string())
+}
+
+/// Restores `agent` (built from `config` and the same priors) from `path`. On any error the
+/// agent is left exactly as it was.
+pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+    let path = path.as_ref();
+    let p = || path.to_path_buf();
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: p(), source })?;
+    let found = bytes.len() as u64;
+    if found < 16 {
+        return Err(if bytes.starts_with(&MAGIC[..bytes.len().min(8)]) {
+            CheckpointError::Truncated { path: p(), expected: 16, found }
+        } else {
+            CheckpointError::NotACheckpoint { path: p() }
+        });
+    }
+    if &bytes[..8] != MAGIC {
+        return Err(CheckpointError::NotACheckpoint { path: p() });
+    }
+    let header_len = u64::from_le_bytes(bytes[8..16].try_into().unwrap_or([0; 8]));
+    let header_end = 16u64.saturating_add(header_len);
+    if header_end > found {
+        return Err(CheckpointError::Truncated { path: p(), expected: header_end + 4, found });
+    }
+    let corrupt = |reason: String| CheckpointError::Corrupt { path: p(), reason };
+    let header: Header = serde_json::from_slice(&bytes[16..header_end as usize])
+        .map_err(|e| corrupt(format!("header: {e}")))?;
+    let expected = header_end + header.sections.iter().map(|s| s.1).sum::<u64>() + 4;
+    if found < expected {
+        return Err(CheckpointError::Truncated { path: p(), expected, found });
+    }
+    if found > expected {
+        return Err(corrupt(format!("{} bytes after the end", found - expected)));
+    }
+    let body_end = (expected - 4) as usize;
+    let crc = u32::from_le_bytes(bytes[body_end..].try_into().unwrap_or([0; 4]));
+    if crc != crc32fast::hash(&bytes[..body_end]) {
+        return Err(corrupt("checksum mismatch".into()));
+    }
+    if header.format != FORMAT {
+        return Err(corrupt(format!("format {} (this build reads {FORMAT})", header.format)));
+    }
+    let current = serde_json::to_value(config).map_err(|e| corrupt(e.to_string()))?;
+    if let Some((key, saved, current)) = first_difference(&header.config, &current, "") {
+        return Err(CheckpointError::ConfigMismatch { path: p(), key, saved, current });
+    }
+    let mismatch = |reason: String| CheckpointError::ActorMismatch { path: p(), reason };
+    if header.actors.len() != agent.actors.len() {
+        return Err(mismatch(format!(
+            "{} actors saved, the agent has {}",
+            header.actors.len(),
+            agent.actors.len()
+        )));
+    }
+    for (h, a) in header.actors.iter().zip(&agent.actors) {
+        if h.name != a.name {
+            return Err(mismatch(format!("saved actor `{}` where the agent has `{}`", h.name, a.name)));
+        }
+        if h.prior_fingerprint != prior_fingerprint(&a.prior) {
+            return Err(mismatch(format!("the prior of actor `{}` has other weights than when saved", a.name)));
+        }
+    }
+    let mut offset = header_end as usize;
+    let mut section = std::collections::HashMap::new();
+    for (name, len) in &header.sections {
+        section.insert(name.clone(), &bytes[offset..offset + *len as usize]);
+        offset += *len as usize;
+    }
+    let get = |name: &str| {
+        section
+            .get(name)
+            .map(|b| Bytes::from_bytes_vec(b.to_vec()))
+            .ok_or_else(|| corrupt(format!("section `{name}` missing")))
+    };
+    let record = |name: &str| -> Result<ModuleRecord, CheckpointError> {
+        ModuleRecord::from_bytes(get(name)?).map_err(|e| corrupt(format!("{name}: {e:?}")))
+    };
+    let optim = |name: &str| -> Result<ModuleOptimizer, CheckpointError> {
+        AdamConfig::new()
+            .with_epsilon(1e-8)
+            .init()
+            .from_bytes(get(name)?)
+            .map_err(|e| corrupt(format!("{name}: {e:?}")))
+    };
+
+    // Decode everything first, then swap in: a failure leaves the agent untouched.
+    let mut restored = Vec::new();
+    for (i, a) in agent.actors.iter().enumerate() {
+        let s = &a.sac;
+        let load = |m: &str| record(&format!("actor{i}/{m}"));
+        let actor = s.actor.clone().try_load_record(load("actor")?).map_err(|e| corrupt(format!("actor{i}/actor: {e:?}")))?;
+        let critic = s.critic.clone().try_load_record(load("critic")?).map_err(|e| corrupt(format!("actor{i}/critic: {e:?}")))?;
+        let target = s
+            .critic_target
+            .clone()
+            .try_load_record(load("critic_target")?)
+            .map_err(|e| corrupt(format!("actor{i}/critic_target: {e:?}")))?;
+        let actor_optim = optim(&format!("actor{i}/actor_optim"))?;
+        let critic_optim = optim(&format!("actor{i}/critic_optim"))?;
+        restored.push((actor, critic, target, actor_optim, critic_optim));
+    }
+    let selector = match &agent.selector {
+        Some(sel) => Some((
+            sel.policy.clone().try_load_record(record("selector/policy")?).map_err(|e| corrupt(format!("selector/policy: {e:?}")))?,
+            sel.critics.clone().try_load_record(record("selector/critics")?).map_err(|e| corrupt(format!("selector/critics: {e:?}")))?,
+            sel.targets.clone().try_load_record(record("selector/targets")?).map_err(|e| corrupt(format!("selector/targets: {e:?}")))?,
+            optim("selector/policy_optim")?,
+            optim("selector/critic_optim")?,
+        )),
+        None => None,
+    };
+
+    for ((slot, h), (actor, critic, target, actor_optim, critic_optim)) in
+        agent.actors.iter_mut().zip(&header.actors).zip(restored)
+    {
+        let s = &mut slot.sac;
+        s.actor = actor;
+        s.critic = critic;
+        s.critic_target = target;
+        s.actor_optim = actor_optim;
+        s.critic_optim = critic_optim;
+        s.log_alpha = h.log_alpha;
+        s.alpha_optim = h.alpha_optim.clone();
+        s.updates = h.updates;
+        slot.clipped_latents = h.clipped_latents;
+        slot.dropped_latents = h.dropped_latents;
+    }
+    if let (Some(sel), Some((policy, critics, targets, po, co))) = (agent.selector.as_mut(), selector) {
+        sel.policy = policy;
+        sel.critics = critics;
+        sel.targets = targets;
+        sel.policy_optim = po;
+        sel.critic_optim = co;
+    }
+    agent.counters = header.counters;
+    agent.act_rng = header.act_rng;
+    agent.update_rng = header.update_rng;
+    Ok(())
+}
+
+#[cfg(test)]
+#[path = "checkpoint_tests.rs"]
+mod tests;

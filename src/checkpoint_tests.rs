@@ -1,0 +1,166 @@
+use super::*;
+use crate::apc::{ActMode, Agent, SelectorKind, SelectorConfig};
+use crate::backend::test_device;
+use crate::env::{PointMass, PointMassConfig};
+use crate::flow::{FlowConfig, RealNvp};
+use crate::rng::stream;
+
+fn config() -> Config {
+    let mut c = Config::load(format!("{}/config/pointmaze.yaml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    c.sac.actor_hidden = vec![16];
+    c.sac.critic_hidden = vec![16];
+    c.sac.batch_size = 8;
+    c.apc.learning_starts = 20;
+    c
+}
+
+fn prior() -> RealNvp {
+    let f = FlowConfig { couplings: 2, hidden: vec![8], ..FlowConfig::default() };
+    RealNvp::new_random(&f, 4, 2, &test_device(), &mut stream(3, "prior"))
+}
+
+fn agent(c: &Config, seed: u64) -> Agent {
+    Agent::new(
+        c.apc.clone(),
+        c.sac.clone(),
+        c.task.obs_dim,
+        c.task.action_dim,
+        c.task.action_bound,
+        vec![("p".into(), prior())],
+        None,
+        &test_device(),
+        seed,
+    )
+    .unwrap()
+}
+
+fn trained(c: &Config) -> Agent {
+    let mut a = agent(c, 0);
+    let mut env = PointMass::new(PointMassConfig::default(), stream(0, "env"));
+    crate::apc::train(&mut a, &mut env, 60, |_| {}).unwrap();
+    assert!(a.actors[0].sac.updates() > 0);
+    a
+}
+
+const OBS: [f32; 4] = [0.3, -0.2, 0.1, 0.0];
+
+#[test]
+fn save_then_load_gives_the_same_actions() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let mut original = trained(&c);
+    save(&original, &c, &path).unwrap();
+
+    let mut restored = agent(&c, 99); // other initial weights and generators
+    let before = restored.act(&OBS, ActMode::Deterministic).unwrap().0;
+    load(&mut restored, &c, &path).unwrap();
+    let (a1, d1) = original.act(&OBS, ActMode::Deterministic).unwrap();
+    let (a2, d2) = restored.act(&OBS, ActMode::Deterministic).unwrap();
+    assert_ne!(before, a1, "the check must be able to fail");
+    assert_eq!(a1, a2);
+    assert_eq!(d1.q_values, d2.q_values);
+    assert_eq!(original.counters(), restored.counters());
+    // The generators are restored too: exploration continues identically.
+    assert_eq!(original.act(&OBS, ActMode::Explore).unwrap(), restored.act(&OBS, ActMode::Explore).unwrap());
+    for (x, y) in original.actors.iter().zip(&restored.actors) {
+        assert_eq!(x.sac.updates(), y.sac.updates());
+        assert_eq!(x.sac.alpha(), y.sac.alpha());
+    }
+}
+
+#[test]
+fn a_truncated_checkpoint_is_a_named_error_and_the_previous_one_still_loads() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let original = trained(&c);
+    save(&original, &c, &path).unwrap();
+
+    // An interrupted copy of it.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.ckpt");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let mut fresh = agent(&c, 5);
+    let untouched = fresh.act(&OBS, ActMode::Deterministic).unwrap().0;
+    let err = load(&mut fresh, &c, &cut).unwrap_err();
+    assert!(matches!(err, CheckpointError::Truncated { .. }), "{err}");
+    assert!(err.to_string().contains("cut.ckpt") && err.to_string().contains("truncated"));
+    assert_eq!(fresh.act(&OBS, ActMode::Deterministic).unwrap().0, untouched, "a failed load changes nothing");
+
+    // A crash in the middle of a later save leaves a partial temporary file, not a partial
+    // checkpoint.
+    std::fs::write(dir.path().join(format!(".agent.ckpt.tmp-{}", std::process::id() + 1)), &bytes[..100]).unwrap();
+    load(&mut fresh, &c, &path).unwrap();
+
+    // A flipped byte is caught by the checksum.
+    let mut flipped = bytes.clone();
+    let k = flipped.len() - 10;
+    flipped[k] ^= 0xff;
+    std::fs::write(&cut, &flipped).unwrap();
+    let err = load(&mut fresh, &c, &cut).unwrap_err();
+    assert!(matches!(err, CheckpointError::Corrupt { .. }), "{err}");
+    std::fs::write(&cut, b"hello").unwrap();
+    assert!(matches!(load(&mut fresh, &c, &cut).unwrap_err(), CheckpointError::NotACheckpoint { .. }));
+}
+
+#[test]
+fn saving_over_an_existing_checkpoint_replaces_it_whole() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let a = agent(&c, 1);
+    save(&a, &c, &path).unwrap();
+    let b = trained(&c);
+    save(&b, &c, &path).unwrap();
+    let mut r = agent(&c, 2);
+    load(&mut r, &c, &path).unwrap();
+    assert_eq!(r.counters(), b.counters());
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn loading_under_a_different_config_names_the_differing_key() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    save(&agent(&c, 0), &c, &path).unwrap();
+    let mut other = c.clone();
+    other.sac.gamma = 0.95;
+    let err = load(&mut agent(&other, 0), &other, &path).unwrap_err();
+    match &err {
+        CheckpointError::ConfigMismatch { key, .. } => assert_eq!(key, "sac.gamma"),
+        e => panic!("{e}"),
+    }
+    assert!(err.to_string().contains("0.99") && err.to_string().contains("0.95"));
+}
+
+#[test]
+fn a_checkpoint_is_not_resumed_against_another_prior() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    save(&agent(&c, 0), &c, &path).unwrap();
+    let f = FlowConfig { couplings: 2, hidden: vec![8], ..FlowConfig::default() };
+    let other_prior = RealNvp::new_random(&f, 4, 2, &test_device(), &mut stream(4, "prior"));
+    let mut a = Agent::new(c.apc.clone(), c.sac.clone(), 4, 2, 1.0, vec![("p".into(), other_prior)], None, &test_device(), 0).unwrap();
+    let err = load(&mut a, &c, &path).unwrap_err();
+    assert!(matches!(err, CheckpointError::ActorMismatch { .. }), "{err}");
+}
+
+#[test]
+fn the_learned_selector_is_checkpointed_too() {
+    let mut c = config();
+    c.apc.selector = SelectorKind::Learned;
+    c.apc.learned_selector = SelectorConfig { hidden: vec![8], ..SelectorConfig::default() };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let mut a = trained(&c);
+    save(&a, &c, &path).unwrap();
+    let mut b = agent(&c, 7);
+    load(&mut b, &c, &path).unwrap();
+    let pa = a.act(&OBS, ActMode::Deterministic).unwrap().1.probabilities;
+    let pb = b.act(&OBS, ActMode::Deterministic).unwrap().1.probabilities;
+    assert_eq!(pa, pb);
+}
