@@ -1,1 +1,378 @@
-fn main(){}
+//! `apc`: the apc_rl command line.
+//!
+//! This build has the ROS-free core: config checking, training on the built-in point-mass task,
+//! and benchmarks of the learning core. The ROS 2 node (`apc run`), bag tools and pre-training
+//! from bags come with later releases.
+
+use anyhow::{Context, Result, bail};
+use apc_rl::apc::{ActMode, Agent, EpisodeRecord, Method, evaluate, train};
+use apc_rl::config::Config;
+use apc_rl::env::{Env, PointMass, PointMassConfig};
+use apc_rl::flow::{DemoSet, RealNvp, fit};
+use apc_rl::replay::Batch;
+use apc_rl::rng::stream;
+use apc_rl::sac::{Sac, SacConfig};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "apc", version, about = "Adaptive Policy Composition for ROS 2 robots", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check configuration files: parse, reject unknown keys, range-check every value.
+    Check {
+        /// YAML files to check.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Also print each resolved config (defaults filled in).
+        #[arg(long)]
+        show: bool,
+    },
+    /// Train on the built-in point-mass task (pure Rust, no ROS): a quick look at the learning core.
+    ///
+    /// The task is a 2-D point mass pushed towards a goal (observation x, y, vx, vy; action a
+    /// force). Priors for APC / PARROT are fitted on a scripted expert's demonstrations, either
+    /// for the task's own goal (aligned) or for the opposite corner (misaligned).
+    Sim {
+        /// Task config (its sac, flow and apc sections are used; obs 4 / action 2).
+        #[arg(long, default_value = "config/pointmaze.yaml")]
+        config: PathBuf,
+        /// Environment steps to train for.
+        #[arg(long, default_value_t = 5000)]
+        steps: u64,
+        /// Override the config's method (apc, sac, parrot, il, qfilter).
+        #[arg(long)]
+        method: Option<String>,
+        /// Which expert the prior (and IL demonstrations) come from.
+        #[arg(long, default_value = "aligned", value_parser = ["aligned", "misaligned"])]
+        prior: String,
+        /// Override network widths for speed, e.g. 64,64 (the paper's are 512,256).
+        #[arg(long, value_delimiter = ',')]
+        hidden: Option<Vec<usize>>,
+        /// Override the seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Folder for episodes.csv, config.yaml and agent.ckpt.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Benchmarks of the learning core; they print figures, they assert nothing.
+    Bench {
+        #[command(subcommand)]
+        what: Bench,
+    },
+}
+
+#[derive(Subcommand)]
+enum Bench {
+    /// SAC updates per second on random data (the paper's sizes by default).
+    SacUpdate {
+        /// Observation width.
+        #[arg(long, default_value_t = 59)]
+        obs: usize,
+        /// Action width.
+        #[arg(long, default_value_t = 9)]
+        act: usize,
+        /// Batch size.
+        #[arg(long, default_value_t = 256)]
+        batch: usize,
+        /// Hidden widths of actor and critics.
+        #[arg(long, value_delimiter = ',', default_value = "512,256")]
+        hidden: Vec<usize>,
+        /// Timed updates (after 3 warm-up updates).
+        #[arg(long, default_value_t = 30)]
+        iters: usize,
+    },
+    /// Latency of `Agent::act` for n priors + the prior-free actor (single observation).
+    Act {
+        /// Observation width.
+        #[arg(long, default_value_t = 59)]
+        obs: usize,
+        /// Action width.
+        #[arg(long, default_value_t = 9)]
+        act: usize,
+        /// Number of priors.
+        #[arg(long, default_value_t = 1)]
+        priors: usize,
+        /// Timed calls.
+        #[arg(long, default_value_t = 500)]
+        iters: usize,
+    },
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Check { files, show } => {
+            let mut failed = 0;
+            for f in &files {
+                match Config::load(f) {
+                    Ok(c) => {
+                        println!(
+                            "{}: ok (task {}, obs {}, action {}, method {:?}, {} prior(s))",
+                            f.display(),
+                            c.task.name,
+                            c.task.obs_dim,
+                            c.task.action_dim,
+                            c.apc.method,
+                            c.apc.priors.len()
+                        );
+                        if show {
+                            println!("{}", c.to_yaml());
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!("{e}");
+                        failed += 1;
+                    }
+                }
+            }
+            if failed > 0 {
+                bail!("{failed} of {} config file(s) are invalid", files.len());
+            }
+            Ok(())
+        }
+        Command::Sim { config, steps, method, prior, hidden, seed, out } => {
+            sim(config, steps, method, &prior, hidden, seed, out)
+        }
+        Command::Bench { what } => match what {
+            Bench::SacUpdate { obs, act, batch, hidden, iters } => bench_sac(obs, act, batch, hidden, iters),
+            Bench::Act { obs, act, priors, iters } => bench_act(obs, act, priors, iters),
+        },
+    }
+}
+
+fn parse_method(s: &str) -> Result<Method> {
+    serde_yaml::from_str(s).with_context(|| format!("unknown method `{s}` (apc, sac, parrot, il, qfilter)"))
+}
+
+fn expert_demos(task: &PointMassConfig, episodes: usize, seed: u64) -> DemoSet {
+    let mut env = PointMass::new(task.clone(), stream(seed, "demo-env"));
+    let mut rng = stream(seed, "demo-noise");
+    let mut demos = DemoSet::new(4, 2);
+    for _ in 0..episodes {
+        let Ok(mut obs) = env.reset() else { break };
+        loop {
+            let noise = apc_rl::rng::normal_vec(&mut rng, 2);
+            let a: Vec<f32> = PointMass::expert_action(task, &obs)
+                .iter()
+                .zip(noise)
+                .map(|(a, n)| (a + 0.1 * n).clamp(-1.0, 1.0))
+                .collect();
+            demos.push(&obs, &a);
+            let Ok(r) = env.step(&a) else { break };
+            obs = r.obs;
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+    }
+    demos
+}
+
+fn sim(
+    config_path: PathBuf,
+    steps: u64,
+    method: Option<String>,
+    prior_kind: &str,
+    hidden: Option<Vec<usize>>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+) -> Result<()> {
+    let mut config = Config::load(&config_path)?;
+    if let Some(m) = method {
+        config.apc.method = parse_method(&m)?;
+    }
+    if let Some(h) = hidden {
+        config.sac.actor_hidden = h.clone();
+        config.sac.critic_hidden = h;
+    }
+    if let Some(s) = seed {
+        config.seed = s;
+    }
+    if config.task.obs_dim != 4 || config.task.action_dim != 2 {
+        bail!("{}: the point-mass task needs obs_dim 4 and action_dim 2", config_path.display());
+    }
+    config.validate(&config_path.display().to_string())?;
+    let device = config.backend.device()?;
+    let task = PointMassConfig { max_steps: config.task.max_episode_steps.min(200), ..PointMassConfig::default() };
+    let expert_task = match prior_kind {
+        "misaligned" => PointMassConfig { goal: [-task.goal[0], -task.goal[1]], ..task.clone() },
+        _ => task.clone(),
+    };
+    eprintln!("apc sim: method {:?}, {steps} steps, seed {}, backend {:?}", config.apc.method, config.seed, config.backend);
+    eprintln!("resolved config:\n{}", config.to_yaml());
+
+    let needs_prior = matches!(config.apc.method, Method::Apc | Method::Parrot);
+    let needs_demos = matches!(config.apc.method, Method::Il | Method::Qfilter);
+    let demos = expert_demos(&expert_task, 30, config.seed);
+    let mut priors: Vec<(String, RealNvp)> = Vec::new();
+    if needs_prior {
+        let bar = ProgressBar::new(config.flow.epochs as u64);
+        bar.set_style(ProgressStyle::with_template("fitting {prefix} prior [{bar:30}] {pos}/{len} epochs  {msg}")?);
+        bar.set_prefix(prior_kind.to_string());
+        let (flow, report) = fit(&config.flow, &demos, &device, &mut stream(config.seed, "fit"), |e| {
+            bar.set_message(format!("loss {:.3}  held-out NLL {:.3}", e.train_loss, e.heldout_nll.unwrap_or(f64::NAN)));
+            bar.inc(1);
+        })?;
+        bar.finish();
+        eprintln!(
+            "prior: {} pairs ({} held out), held-out NLL {:.3} -> {:.3} (best epoch {})",
+            report.train_len + report.heldout_len,
+            report.heldout_len,
+            report.initial_heldout_nll.unwrap_or(f64::NAN),
+            report.best_heldout_nll().unwrap_or(f64::NAN),
+            report.best_epoch
+        );
+        priors.push((prior_kind.to_string(), flow));
+    }
+    let mut agent = Agent::new(
+        config.apc.clone(),
+        config.sac.clone(),
+        4,
+        2,
+        config.task.action_bound,
+        priors,
+        needs_demos.then_some(demos),
+        &device,
+        config.seed,
+    )?;
+    let mut env = PointMass::new(task, stream(config.seed, "env"));
+    let names = agent.actor_names();
+    let bar = ProgressBar::new(steps);
+    bar.set_style(ProgressStyle::with_template("[{elapsed_precise}] [{bar:30}] {pos}/{len} steps {per_sec}  {msg}")?);
+    let start = Instant::now();
+    let mut recent: std::collections::VecDeque<bool> = Default::default();
+    let mut csv = String::from("episode,end_step,length,return,success");
+    for n in &names {
+        csv.push_str(&format!(",chosen_{n}"));
+    }
+    csv.push('\n');
+    let episodes = train(&mut agent, &mut env, steps, |e: &EpisodeRecord| {
+        recent.push_back(e.success);
+        if recent.len() > 20 {
+            recent.pop_front();
+        }
+        let rate = recent.iter().filter(|&&s| s).count() as f64 / recent.len() as f64;
+        let total: u64 = e.chosen.iter().sum();
+        let favoured = e
+            .chosen
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, c)| **c)
+            .map(|(i, c)| format!("{} {:.0}%", names[i], 100.0 * *c as f64 / total.max(1) as f64))
+            .unwrap_or_default();
+        bar.set_position(e.end_step);
+        bar.set_message(format!("ep {}  return {:.1}  success(20) {:.0}%  selector: {favoured}", e.episode, e.episode_return, 100.0 * rate));
+        csv.push_str(&format!("{},{},{},{:.4},{}", e.episode, e.end_step, e.length, e.episode_return, u8::from(e.success)));
+        for c in &e.chosen {
+            csv.push_str(&format!(",{c}"));
+        }
+        csv.push('\n');
+    })?;
+    bar.finish();
+    let secs = start.elapsed().as_secs_f64();
+    let eval = evaluate(&mut agent, &mut env, 10)?;
+    let successes = episodes.iter().filter(|e| e.success).count();
+    println!(
+        "trained {steps} steps in {secs:.1} s ({:.1} steps/s): {} episodes, {successes} successful",
+        steps as f64 / secs,
+        episodes.len()
+    );
+    println!(
+        "evaluation (10 deterministic episodes): mean return {:.2}, success {}/10",
+        eval.iter().map(|e| e.episode_return).sum::<f64>() / 10.0,
+        eval.iter().filter(|e| e.success).count()
+    );
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::write(dir.join("episodes.csv"), csv)?;
+        std::fs::write(dir.join("config.yaml"), config.to_yaml())?;
+        apc_rl::checkpoint::save(&agent, &config, dir.join("agent.ckpt"))?;
+        println!("wrote {}/{{episodes.csv,config.yaml,agent.ckpt}}", dir.display());
+    }
+    Ok(())
+}
+
+fn random_batch(obs: usize, act: usize, n: usize, seed: u64) -> Batch {
+    let mut rng = stream(seed, "bench-batch");
+    let normal = |rng: &mut _, k| apc_rl::rng::normal_vec(rng, k);
+    Batch {
+        obs: normal(&mut rng, n * obs),
+        action: normal(&mut rng, n * act).into_iter().map(|x| x.clamp(-0.99, 0.99)).collect(),
+        reward: normal(&mut rng, n),
+        next_obs: normal(&mut rng, n * obs),
+        terminated: (0..n).map(|i| i % 50 == 0).collect(),
+        truncated: vec![false; n],
+        len: n,
+    }
+}
+
+fn bench_sac(obs: usize, act: usize, batch: usize, hidden: Vec<usize>, iters: usize) -> Result<()> {
+    let device = apc_rl::backend::BackendKind::Flex.device()?;
+    let config = SacConfig { actor_hidden: hidden.clone(), critic_hidden: hidden.clone(), batch_size: batch, ..SacConfig::default() };
+    let mut sac = Sac::new(config, obs, act, 1.0, &device, &mut stream(0, "bench"));
+    let b = random_batch(obs, act, batch, 0);
+    let mut rng = stream(0, "bench-update");
+    for _ in 0..3 {
+        sac.update(&b, None, &mut rng);
+    }
+    let start = Instant::now();
+    for _ in 0..iters {
+        sac.update(&b, None, &mut rng);
+    }
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "sac update (flex, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {iters} timed)",
+        iters as f64 / secs,
+        1e3 * secs / iters as f64
+    );
+    Ok(())
+}
+
+fn bench_act(obs: usize, act: usize, n_priors: usize, iters: usize) -> Result<()> {
+    let device = apc_rl::backend::BackendKind::Flex.device()?;
+    let config = Config::load("config/franka_kitchen.yaml").unwrap_or_else(|_| {
+        Config::from_yaml(include_str!("../../config/franka_kitchen.yaml"), "franka_kitchen.yaml").expect("shipped config is valid")
+    });
+    let priors = (0..n_priors)
+        .map(|i| {
+            (format!("prior{i}"), RealNvp::new_random(&config.flow, obs, act, &device, &mut stream(i as u64, "bench-prior")))
+        })
+        .collect();
+    let apc = apc_rl::apc::ApcConfig { learning_starts: 0, ..config.apc.clone() };
+    let mut agent = Agent::new(apc, config.sac.clone(), obs, act, 1.0, priors, None, &device, 0)?;
+    let o = apc_rl::rng::normal_vec(&mut stream(0, "bench-obs"), obs);
+    let mut times = Vec::with_capacity(iters);
+    for i in 0..iters + 20 {
+        let t = Instant::now();
+        agent.act(&o, ActMode::Explore)?;
+        if i >= 20 {
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let q = |p: f64| times[((times.len() - 1) as f64 * p) as usize];
+    println!(
+        "act() with {} actors (obs {obs}, act {act}, paper sizes): median {:.0} us, p99 {:.0} us",
+        n_priors + 1,
+        q(0.5),
+        q(0.99)
+    );
+    std::io::stdout().flush().ok();
+    Ok(())
+}
