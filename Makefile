@@ -9,7 +9,7 @@ build:
 	$(CARGO) build --all-targets
 
 test:
-	$(CARGO) test --all-targets
+	$(CARGO) test
 	$(CARGO) run --quiet --bin apc -- check config/*.yaml
 
 check-configs:

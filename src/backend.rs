@@ -35,7 +35,8 @@ impl BackendKind {
             BackendKind::Flex => Ok(Device::flex()),
             #[cfg(feature = "tch")]
             BackendKind::Tch => {
-                #[allow(deprecated)] // burn 0.22 deprecates tch; it is still the fastest CPU trainer here
+                #[allow(deprecated)]
+                // burn 0.22 deprecates tch; it is still the fastest CPU trainer here
                 Ok(Device::libtorch())
             }
             #[cfg(not(feature = "tch"))]

@@ -63,7 +63,9 @@ pub enum CheckpointError {
         reason: String,
     },
     /// The checkpoint was written under another config.
-    #[error("{path}: checkpoint was written with a different config: `{key}` is {saved} in the checkpoint and {current} now")]
+    #[error(
+        "{path}: checkpoint was written with a different config: `{key}` is {saved} in the checkpoint and {current} now"
+    )]
     ConfigMismatch {
         /// The file.
         path: PathBuf,
@@ -138,7 +140,9 @@ fn module_bytes<M: Module>(m: &M) -> Result<Vec<u8>, String> {
 }
 
 fn optim_bytes(o: &ModuleOptimizer) -> Result<Vec<u8>, String> {
-    o.into_bytes().map(|b| b.to_vec()).map_err(|e| format!("{e:?}"))
+    o.into_bytes()
+        .map(|b| b.to_vec())
+        .map_err(|e| format!("{e:?}"))
 }
 
 /// Writes `agent` (trained under `config`) to `path` atomically.
@@ -152,11 +156,26 @@ pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<()
     let mut actors = Vec::new();
     for (i, a) in agent.actors.iter().enumerate() {
         let s = &a.sac;
-        sections.push((format!("actor{i}/actor"), module_bytes(&s.actor).map_err(corrupt)?));
-        sections.push((format!("actor{i}/critic"), module_bytes(&s.critic).map_err(corrupt)?));
-        sections.push((format!("actor{i}/critic_target"), module_bytes(&s.critic_target).map_err(corrupt)?));
-        sections.push((format!("actor{i}/actor_optim"), optim_bytes(&s.actor_optim).map_err(corrupt)?));
-        sections.push((format!("actor{i}/critic_optim"), optim_bytes(&s.critic_optim).map_err(corrupt)?));
+        sections.push((
+            format!("actor{i}/actor"),
+            module_bytes(&s.actor).map_err(corrupt)?,
+        ));
+        sections.push((
+            format!("actor{i}/critic"),
+            module_bytes(&s.critic).map_err(corrupt)?,
+        ));
+        sections.push((
+            format!("actor{i}/critic_target"),
+            module_bytes(&s.critic_target).map_err(corrupt)?,
+        ));
+        sections.push((
+            format!("actor{i}/actor_optim"),
+            optim_bytes(&s.actor_optim).map_err(corrupt)?,
+        ));
+        sections.push((
+            format!("actor{i}/critic_optim"),
+            optim_bytes(&s.critic_optim).map_err(corrupt)?,
+        ));
         actors.push(ActorHeader {
             name: a.name.clone(),
             prior_fingerprint: prior_fingerprint(&a.prior),
@@ -168,11 +187,26 @@ pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<()
         });
     }
     if let Some(sel) = &agent.selector {
-        sections.push(("selector/policy".into(), module_bytes(&sel.policy).map_err(corrupt)?));
-        sections.push(("selector/critics".into(), module_bytes(&sel.critics).map_err(corrupt)?));
-        sections.push(("selector/targets".into(), module_bytes(&sel.targets).map_err(corrupt)?));
-        sections.push(("selector/policy_optim".into(), optim_bytes(&sel.policy_optim).map_err(corrupt)?));
-        sections.push(("selector/critic_optim".into(), optim_bytes(&sel.critic_optim).map_err(corrupt)?));
+        sections.push((
+            "selector/policy".into(),
+            module_bytes(&sel.policy).map_err(corrupt)?,
+        ));
+        sections.push((
+            "selector/critics".into(),
+            module_bytes(&sel.critics).map_err(corrupt)?,
+        ));
+        sections.push((
+            "selector/targets".into(),
+            module_bytes(&sel.targets).map_err(corrupt)?,
+        ));
+        sections.push((
+            "selector/policy_optim".into(),
+            optim_bytes(&sel.policy_optim).map_err(corrupt)?,
+        ));
+        sections.push((
+            "selector/critic_optim".into(),
+            optim_bytes(&sel.critic_optim).map_err(corrupt)?,
+        ));
     }
     let header = Header {
         format: FORMAT,
@@ -181,10 +215,14 @@ pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<()
         act_rng: agent.act_rng.clone(),
         update_rng: agent.update_rng.clone(),
         actors,
-        sections: sections.iter().map(|(n, b)| (n.clone(), b.len() as u64)).collect(),
+        sections: sections
+            .iter()
+            .map(|(n, b)| (n.clone(), b.len() as u64))
+            .collect(),
     };
     let header = serde_json::to_vec(&header).map_err(|e| corrupt(e.to_string()))?;
-    let mut buf = Vec::with_capacity(header.len() + sections.iter().map(|s| s.1.len()).sum::<usize>() + 20);
+    let mut buf =
+        Vec::with_capacity(header.len() + sections.iter().map(|s| s.1.len()).sum::<usize>() + 20);
     buf.extend_from_slice(MAGIC);
     buf.extend_from_slice(&(header.len() as u64).to_le_bytes());
     buf.extend_from_slice(&header);
@@ -207,7 +245,10 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -224,7 +265,11 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError
 }
 
 /// The first key (dotted path) where two JSON values differ.
-fn first_difference(a: &serde_json::Value, b: &serde_json::Value, prefix: &str) -> Option<(String, String, String)> {
+fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    prefix: &str,
+) -> Option<(String, String, String)> {
     use serde_json::Value;
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
@@ -232,7 +277,11 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, prefix: &str) 
             keys.sort();
             keys.dedup();
             keys.into_iter().find_map(|k| {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 match (x.get(k), y.get(k)) {
                     (Some(p), Some(q)) => first_difference(p, q, &key),
                     (p, q) => Some((key, show(p), show(q))),
@@ -250,14 +299,22 @@ fn show(v: Option<&serde_json::Value>) -> String {
 
 /// Restores `agent` (built from `config` and the same priors) from `path`. On any error the
 /// agent is left exactly as it was.
-pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+pub fn load(
+    agent: &mut Agent,
+    config: &Config,
+    path: impl AsRef<Path>,
+) -> Result<(), CheckpointError> {
     let path = path.as_ref();
     let p = || path.to_path_buf();
     let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: p(), source })?;
     let found = bytes.len() as u64;
     if found < 16 {
         return Err(if bytes.starts_with(&MAGIC[..bytes.len().min(8)]) {
-            CheckpointError::Truncated { path: p(), expected: 16, found }
+            CheckpointError::Truncated {
+                path: p(),
+                expected: 16,
+                found,
+            }
         } else {
             CheckpointError::NotACheckpoint { path: p() }
         });
@@ -268,14 +325,22 @@ pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Resul
     let header_len = u64::from_le_bytes(bytes[8..16].try_into().unwrap_or([0; 8]));
     let header_end = 16u64.saturating_add(header_len);
     if header_end > found {
-        return Err(CheckpointError::Truncated { path: p(), expected: header_end + 4, found });
+        return Err(CheckpointError::Truncated {
+            path: p(),
+            expected: header_end + 4,
+            found,
+        });
     }
     let corrupt = |reason: String| CheckpointError::Corrupt { path: p(), reason };
     let header: Header = serde_json::from_slice(&bytes[16..header_end as usize])
         .map_err(|e| corrupt(format!("header: {e}")))?;
     let expected = header_end + header.sections.iter().map(|s| s.1).sum::<u64>() + 4;
     if found < expected {
-        return Err(CheckpointError::Truncated { path: p(), expected, found });
+        return Err(CheckpointError::Truncated {
+            path: p(),
+            expected,
+            found,
+        });
     }
     if found > expected {
         return Err(corrupt(format!("{} bytes after the end", found - expected)));
@@ -286,11 +351,19 @@ pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Resul
         return Err(corrupt("checksum mismatch".into()));
     }
     if header.format != FORMAT {
-        return Err(corrupt(format!("format {} (this build reads {FORMAT})", header.format)));
+        return Err(corrupt(format!(
+            "format {} (this build reads {FORMAT})",
+            header.format
+        )));
     }
     let current = serde_json::to_value(config).map_err(|e| corrupt(e.to_string()))?;
     if let Some((key, saved, current)) = first_difference(&header.config, &current, "") {
-        return Err(CheckpointError::ConfigMismatch { path: p(), key, saved, current });
+        return Err(CheckpointError::ConfigMismatch {
+            path: p(),
+            key,
+            saved,
+            current,
+        });
     }
     let mismatch = |reason: String| CheckpointError::ActorMismatch { path: p(), reason };
     if header.actors.len() != agent.actors.len() {
@@ -302,10 +375,16 @@ pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Resul
     }
     for (h, a) in header.actors.iter().zip(&agent.actors) {
         if h.name != a.name {
-            return Err(mismatch(format!("saved actor `{}` where the agent has `{}`", h.name, a.name)));
+            return Err(mismatch(format!(
+                "saved actor `{}` where the agent has `{}`",
+                h.name, a.name
+            )));
         }
         if h.prior_fingerprint != prior_fingerprint(&a.prior) {
-            return Err(mismatch(format!("the prior of actor `{}` has other weights than when saved", a.name)));
+            return Err(mismatch(format!(
+                "the prior of actor `{}` has other weights than when saved",
+                a.name
+            )));
         }
     }
     let mut offset = header_end as usize;
@@ -336,8 +415,16 @@ pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Resul
     for (i, a) in agent.actors.iter().enumerate() {
         let s = &a.sac;
         let load = |m: &str| record(&format!("actor{i}/{m}"));
-        let actor = s.actor.clone().try_load_record(load("actor")?).map_err(|e| corrupt(format!("actor{i}/actor: {e:?}")))?;
-        let critic = s.critic.clone().try_load_record(load("critic")?).map_err(|e| corrupt(format!("actor{i}/critic: {e:?}")))?;
+        let actor = s
+            .actor
+            .clone()
+            .try_load_record(load("actor")?)
+            .map_err(|e| corrupt(format!("actor{i}/actor: {e:?}")))?;
+        let critic = s
+            .critic
+            .clone()
+            .try_load_record(load("critic")?)
+            .map_err(|e| corrupt(format!("actor{i}/critic: {e:?}")))?;
         let target = s
             .critic_target
             .clone()
@@ -349,9 +436,18 @@ pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Resul
     }
     let selector = match &agent.selector {
         Some(sel) => Some((
-            sel.policy.clone().try_load_record(record("selector/policy")?).map_err(|e| corrupt(format!("selector/policy: {e:?}")))?,
-            sel.critics.clone().try_load_record(record("selector/critics")?).map_err(|e| corrupt(format!("selector/critics: {e:?}")))?,
-            sel.targets.clone().try_load_record(record("selector/targets")?).map_err(|e| corrupt(format!("selector/targets: {e:?}")))?,
+            sel.policy
+                .clone()
+                .try_load_record(record("selector/policy")?)
+                .map_err(|e| corrupt(format!("selector/policy: {e:?}")))?,
+            sel.critics
+                .clone()
+                .try_load_record(record("selector/critics")?)
+                .map_err(|e| corrupt(format!("selector/critics: {e:?}")))?,
+            sel.targets
+                .clone()
+                .try_load_record(record("selector/targets")?)
+                .map_err(|e| corrupt(format!("selector/targets: {e:?}")))?,
             optim("selector/policy_optim")?,
             optim("selector/critic_optim")?,
         )),
@@ -373,7 +469,9 @@ pub fn load(agent: &mut Agent, config: &Config, path: impl AsRef<Path>) -> Resul
         slot.clipped_latents = h.clipped_latents;
         slot.dropped_latents = h.dropped_latents;
     }
-    if let (Some(sel), Some((policy, critics, targets, po, co))) = (agent.selector.as_mut(), selector) {
+    if let (Some(sel), Some((policy, critics, targets, po, co))) =
+        (agent.selector.as_mut(), selector)
+    {
         sel.policy = policy;
         sel.critics = critics;
         sel.targets = targets;

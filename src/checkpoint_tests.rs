@@ -1,12 +1,16 @@
 use super::*;
-use crate::apc::{ActMode, Agent, SelectorKind, SelectorConfig};
+use crate::apc::{ActMode, Agent, SelectorConfig, SelectorKind};
 use crate::backend::test_device;
 use crate::env::{PointMass, PointMassConfig};
 use crate::flow::{FlowConfig, RealNvp};
 use crate::rng::stream;
 
 fn config() -> Config {
-    let mut c = Config::load(format!("{}/config/pointmaze.yaml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let mut c = Config::load(format!(
+        "{}/config/pointmaze.yaml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
     c.sac.actor_hidden = vec![16];
     c.sac.critic_hidden = vec![16];
     c.sac.batch_size = 8;
@@ -15,7 +19,11 @@ fn config() -> Config {
 }
 
 fn prior() -> RealNvp {
-    let f = FlowConfig { couplings: 2, hidden: vec![8], ..FlowConfig::default() };
+    let f = FlowConfig {
+        couplings: 2,
+        hidden: vec![8],
+        ..FlowConfig::default()
+    };
     RealNvp::new_random(&f, 4, 2, &test_device(), &mut stream(3, "prior"))
 }
 
@@ -62,7 +70,10 @@ fn save_then_load_gives_the_same_actions() {
     assert_eq!(d1.q_values, d2.q_values);
     assert_eq!(original.counters(), restored.counters());
     // The generators are restored too: exploration continues identically.
-    assert_eq!(original.act(&OBS, ActMode::Explore).unwrap(), restored.act(&OBS, ActMode::Explore).unwrap());
+    assert_eq!(
+        original.act(&OBS, ActMode::Explore).unwrap(),
+        restored.act(&OBS, ActMode::Explore).unwrap()
+    );
     for (x, y) in original.actors.iter().zip(&restored.actors) {
         assert_eq!(x.sac.updates(), y.sac.updates());
         assert_eq!(x.sac.alpha(), y.sac.alpha());
@@ -86,11 +97,20 @@ fn a_truncated_checkpoint_is_a_named_error_and_the_previous_one_still_loads() {
     let err = load(&mut fresh, &c, &cut).unwrap_err();
     assert!(matches!(err, CheckpointError::Truncated { .. }), "{err}");
     assert!(err.to_string().contains("cut.ckpt") && err.to_string().contains("truncated"));
-    assert_eq!(fresh.act(&OBS, ActMode::Deterministic).unwrap().0, untouched, "a failed load changes nothing");
+    assert_eq!(
+        fresh.act(&OBS, ActMode::Deterministic).unwrap().0,
+        untouched,
+        "a failed load changes nothing"
+    );
 
     // A crash in the middle of a later save leaves a partial temporary file, not a partial
     // checkpoint.
-    std::fs::write(dir.path().join(format!(".agent.ckpt.tmp-{}", std::process::id() + 1)), &bytes[..100]).unwrap();
+    std::fs::write(
+        dir.path()
+            .join(format!(".agent.ckpt.tmp-{}", std::process::id() + 1)),
+        &bytes[..100],
+    )
+    .unwrap();
     load(&mut fresh, &c, &path).unwrap();
 
     // A flipped byte is caught by the checksum.
@@ -101,7 +121,10 @@ fn a_truncated_checkpoint_is_a_named_error_and_the_previous_one_still_loads() {
     let err = load(&mut fresh, &c, &cut).unwrap_err();
     assert!(matches!(err, CheckpointError::Corrupt { .. }), "{err}");
     std::fs::write(&cut, b"hello").unwrap();
-    assert!(matches!(load(&mut fresh, &c, &cut).unwrap_err(), CheckpointError::NotACheckpoint { .. }));
+    assert!(matches!(
+        load(&mut fresh, &c, &cut).unwrap_err(),
+        CheckpointError::NotACheckpoint { .. }
+    ));
 }
 
 #[test]
@@ -116,7 +139,11 @@ fn saving_over_an_existing_checkpoint_replaces_it_whole() {
     let mut r = agent(&c, 2);
     load(&mut r, &c, &path).unwrap();
     assert_eq!(r.counters(), b.counters());
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
     assert!(leftovers.is_empty());
 }
 
@@ -142,18 +169,39 @@ fn a_checkpoint_is_not_resumed_against_another_prior() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("agent.ckpt");
     save(&agent(&c, 0), &c, &path).unwrap();
-    let f = FlowConfig { couplings: 2, hidden: vec![8], ..FlowConfig::default() };
+    let f = FlowConfig {
+        couplings: 2,
+        hidden: vec![8],
+        ..FlowConfig::default()
+    };
     let other_prior = RealNvp::new_random(&f, 4, 2, &test_device(), &mut stream(4, "prior"));
-    let mut a = Agent::new(c.apc.clone(), c.sac.clone(), 4, 2, 1.0, vec![("p".into(), other_prior)], None, &test_device(), 0).unwrap();
+    let mut a = Agent::new(
+        c.apc.clone(),
+        c.sac.clone(),
+        4,
+        2,
+        1.0,
+        vec![("p".into(), other_prior)],
+        None,
+        &test_device(),
+        0,
+    )
+    .unwrap();
     let err = load(&mut a, &c, &path).unwrap_err();
-    assert!(matches!(err, CheckpointError::ActorMismatch { .. }), "{err}");
+    assert!(
+        matches!(err, CheckpointError::ActorMismatch { .. }),
+        "{err}"
+    );
 }
 
 #[test]
 fn the_learned_selector_is_checkpointed_too() {
     let mut c = config();
     c.apc.selector = SelectorKind::Learned;
-    c.apc.learned_selector = SelectorConfig { hidden: vec![8], ..SelectorConfig::default() };
+    c.apc.learned_selector = SelectorConfig {
+        hidden: vec![8],
+        ..SelectorConfig::default()
+    };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("agent.ckpt");
     let mut a = trained(&c);

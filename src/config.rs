@@ -123,11 +123,23 @@ impl Config {
         v.check("task.obs_dim", t.obs_dim >= 1, "must be at least 1");
         v.check("task.action_dim", t.action_dim >= 1, "must be at least 1");
         v.positive("task.action_bound", t.action_bound);
-        v.check("task.max_episode_steps", t.max_episode_steps >= 1, "must be at least 1");
+        v.check(
+            "task.max_episode_steps",
+            t.max_episode_steps >= 1,
+            "must be at least 1",
+        );
 
         let s = &self.sac;
-        v.check("sac.gamma", (0.0..1.0).contains(&s.gamma), &format!("must be in [0, 1), got {}", s.gamma));
-        v.check("sac.tau", s.tau > 0.0 && s.tau <= 1.0, &format!("must be in (0, 1], got {}", s.tau));
+        v.check(
+            "sac.gamma",
+            (0.0..1.0).contains(&s.gamma),
+            &format!("must be in [0, 1), got {}", s.gamma),
+        );
+        v.check(
+            "sac.tau",
+            s.tau > 0.0 && s.tau <= 1.0,
+            &format!("must be in (0, 1], got {}", s.tau),
+        );
         v.positive("sac.alpha", s.alpha);
         v.check("sac.batch_size", s.batch_size >= 1, "must be at least 1");
         v.positive("sac.policy_lr", s.policy_lr);
@@ -149,30 +161,66 @@ impl Config {
         v.check("flow.batch_size", f.batch_size >= 1, "must be at least 1");
         v.check("flow.epochs", f.epochs >= 1, "must be at least 1");
         v.positive("flow.grad_clip", f.grad_clip);
-        v.check("flow.lambda_ic", f.lambda_ic >= 0.0 && f.lambda_ic.is_finite(), "must be finite and >= 0");
-        v.check("flow.lambda_fs", f.lambda_fs >= 0.0 && f.lambda_fs.is_finite(), "must be finite and >= 0");
+        v.check(
+            "flow.lambda_ic",
+            f.lambda_ic >= 0.0 && f.lambda_ic.is_finite(),
+            "must be finite and >= 0",
+        );
+        v.check(
+            "flow.lambda_fs",
+            f.lambda_fs >= 0.0 && f.lambda_fs.is_finite(),
+            "must be finite and >= 0",
+        );
         v.positive("flow.noise_std", f.noise_std);
-        v.check("flow.holdout_fraction", (0.0..1.0).contains(&f.holdout_fraction), "must be in [0, 1)");
+        v.check(
+            "flow.holdout_fraction",
+            (0.0..1.0).contains(&f.holdout_fraction),
+            "must be in [0, 1)",
+        );
 
         let a = &self.apc;
         v.positive("apc.eta", a.eta);
         v.check("apc.buffer_size", a.buffer_size >= 1, "must be at least 1");
         v.positive("apc.latent_bound", a.latent_bound);
-        v.check("apc.imitation_weight", a.imitation_weight >= 0.0 && a.imitation_weight.is_finite(), "must be finite and >= 0");
+        v.check(
+            "apc.imitation_weight",
+            a.imitation_weight >= 0.0 && a.imitation_weight.is_finite(),
+            "must be finite and >= 0",
+        );
         if a.method == Method::Parrot {
-            v.check("apc.priors", a.priors.len() == 1, &format!("PARROT needs exactly one prior, {} listed", a.priors.len()));
+            v.check(
+                "apc.priors",
+                a.priors.len() == 1,
+                &format!("PARROT needs exactly one prior, {} listed", a.priors.len()),
+            );
         }
         let mut names: Vec<&str> = a.priors.iter().map(|p| p.name.as_str()).collect();
         names.sort_unstable();
-        v.check("apc.priors", names.windows(2).all(|w| w[0] != w[1]), "prior names must be unique");
-        v.check("apc.priors", !names.contains(&"prior_free"), "`prior_free` is the name of actor 0");
+        v.check(
+            "apc.priors",
+            names.windows(2).all(|w| w[0] != w[1]),
+            "prior names must be unique",
+        );
+        v.check(
+            "apc.priors",
+            !names.contains(&"prior_free"),
+            "`prior_free` is the name of actor 0",
+        );
         if a.selector == SelectorKind::Learned {
             let l = &a.learned_selector;
             v.widths("apc.learned_selector.hidden", &l.hidden);
             v.positive("apc.learned_selector.lr", l.lr);
             v.positive("apc.learned_selector.alpha", l.alpha);
-            v.check("apc.learned_selector.gamma", (0.0..1.0).contains(&l.gamma), "must be in [0, 1)");
-            v.check("apc.learned_selector.tau", l.tau > 0.0 && l.tau <= 1.0, "must be in (0, 1]");
+            v.check(
+                "apc.learned_selector.gamma",
+                (0.0..1.0).contains(&l.gamma),
+                "must be in [0, 1)",
+            );
+            v.check(
+                "apc.learned_selector.tau",
+                l.tau > 0.0 && l.tau <= 1.0,
+                "must be in (0, 1]",
+            );
         }
         match v.error {
             Some(e) => Err(e),
@@ -198,11 +246,19 @@ impl Validator<'_> {
     }
 
     fn positive(&mut self, key: &str, x: f64) {
-        self.check(key, x.is_finite() && x > 0.0, &format!("must be a finite number > 0, got {x}"));
+        self.check(
+            key,
+            x.is_finite() && x > 0.0,
+            &format!("must be a finite number > 0, got {x}"),
+        );
     }
 
     fn widths(&mut self, key: &str, w: &[usize]) {
-        self.check(key, w.iter().all(|&x| x >= 1), "every width must be at least 1");
+        self.check(
+            key,
+            w.iter().all(|&x| x >= 1),
+            "every width must be at least 1",
+        );
     }
 }
 
@@ -227,11 +283,34 @@ mod tests {
             assert!(!c.sac.autotune_alpha, "{name}");
         }
         let car = Config::load(shipped("car_racing.yaml")).unwrap();
-        assert_eq!((car.sac.gamma, car.sac.tau, car.sac.alpha, car.flow.batch_size), (0.995, 0.005, 0.005, 1024));
+        assert_eq!(
+            (
+                car.sac.gamma,
+                car.sac.tau,
+                car.sac.alpha,
+                car.flow.batch_size
+            ),
+            (0.995, 0.005, 0.005, 1024)
+        );
         let kitchen = Config::load(shipped("franka_kitchen.yaml")).unwrap();
-        assert_eq!((kitchen.task.obs_dim, kitchen.task.action_dim, kitchen.sac.gamma), (59, 9, 0.995));
+        assert_eq!(
+            (
+                kitchen.task.obs_dim,
+                kitchen.task.action_dim,
+                kitchen.sac.gamma
+            ),
+            (59, 9, 0.995)
+        );
         let maze = Config::load(shipped("pointmaze.yaml")).unwrap();
-        assert_eq!((maze.task.obs_dim, maze.sac.gamma, maze.sac.tau, maze.sac.alpha), (4, 0.99, 0.01, 0.1));
+        assert_eq!(
+            (
+                maze.task.obs_dim,
+                maze.sac.gamma,
+                maze.sac.tau,
+                maze.sac.alpha
+            ),
+            (4, 0.99, 0.01, 0.1)
+        );
     }
 
     fn base() -> String {
@@ -252,7 +331,10 @@ mod tests {
     fn an_out_of_range_value_is_an_error_naming_the_key() {
         let text = base().replace("gamma: 0.99", "gamma: 1.5");
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err();
-        assert!(matches!(&err, ConfigError::Invalid { key, .. } if key == "sac.gamma"), "{err}");
+        assert!(
+            matches!(&err, ConfigError::Invalid { key, .. } if key == "sac.gamma"),
+            "{err}"
+        );
         assert!(err.to_string().contains("sac.gamma") && err.to_string().contains("1.5"));
         let text = base().replace("base_variance: 0.2", "base_variance: -1");
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err();

@@ -5,8 +5,8 @@
 //! name, so the same config and seed give the same run, and adding a draw in one place does not
 //! shift the draws of another.
 
-pub use rand_chacha::ChaCha8Rng;
 use rand::SeedableRng;
+pub use rand_chacha::ChaCha8Rng;
 
 /// A generator for the named stream of `seed` (e.g. `("actor1/init", 42)`).
 pub fn stream(seed: u64, name: &str) -> ChaCha8Rng {

@@ -258,7 +258,14 @@ impl Agent {
         let mut add = |name: String, prior: Prior, bound: f64| {
             let index = slots.len();
             let mut init = stream(seed, &format!("actor{index}/init"));
-            let sac = Sac::new(sac_config.clone(), obs_dim, act_dim, bound, device, &mut init);
+            let sac = Sac::new(
+                sac_config.clone(),
+                obs_dim,
+                act_dim,
+                bound,
+                device,
+                &mut init,
+            );
             slots.push(ActorSlot {
                 name,
                 prior,
@@ -270,7 +277,11 @@ impl Agent {
             });
         };
         if use_prior_free {
-            add("prior_free".into(), Prior::Identity { dim: act_dim }, action_bound);
+            add(
+                "prior_free".into(),
+                Prior::Identity { dim: act_dim },
+                action_bound,
+            );
         }
         for (name, flow) in prior_actors {
             add(name, Prior::from_flow(flow), config.latent_bound);
@@ -404,7 +415,11 @@ impl Agent {
     }
 
     /// Stores an executed step. `decision` is what [`Agent::act`] returned for it.
-    pub fn observe(&mut self, transition: &Transition, decision: &Decision) -> Result<(), AgentError> {
+    pub fn observe(
+        &mut self,
+        transition: &Transition,
+        decision: &Decision,
+    ) -> Result<(), AgentError> {
         self.replay.validate(transition)?;
         if decision.chosen >= self.actors.len() || decision.latent.len() != self.act_dim {
             return Err(AgentError::Setup(format!(
@@ -419,6 +434,7 @@ impl Agent {
         let oldest = self.replay.oldest_id();
         for (i, actor) in self.actors.iter_mut().enumerate() {
             if i != decision.chosen && !self.config.reward_sharing {
+                actor.store.prune(oldest);
                 continue;
             }
             let z = if i == decision.chosen {
@@ -461,7 +477,9 @@ impl Agent {
         };
         let mut out = Vec::with_capacity(self.actors.len());
         for (i, actor) in self.actors.iter_mut().enumerate() {
-            let Some(batch) = self.replay.sample(&actor.store, batch_size, &mut self.update_rng)
+            let Some(batch) = self
+                .replay
+                .sample(&actor.store, batch_size, &mut self.update_rng)
             else {
                 out.push(None);
                 continue;
@@ -484,10 +502,16 @@ impl Agent {
                 }
                 _ => None,
             };
-            out.push(Some(actor.sac.update(&batch, imitation.as_ref(), &mut self.update_rng)));
+            out.push(Some(actor.sac.update(
+                &batch,
+                imitation.as_ref(),
+                &mut self.update_rng,
+            )));
         }
         if let Some(selector) = &mut self.selector
-            && let Some(batch) = self.replay.sample(&self.selector_store, batch_size, &mut self.update_rng)
+            && let Some(batch) =
+                self.replay
+                    .sample(&self.selector_store, batch_size, &mut self.update_rng)
         {
             selector.update(&batch, &mut self.update_rng);
         }
@@ -499,7 +523,9 @@ impl Agent {
 fn argmax(p: &[f64]) -> usize {
     p.iter()
         .enumerate()
-        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| if v > bv { (i, v) } else { (bi, bv) })
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| {
+            if v > bv { (i, v) } else { (bi, bv) }
+        })
         .0
 }
 

@@ -23,7 +23,13 @@ pub fn softmax(q: &[f64], eta: f64) -> Vec<f64> {
     }
     let w: Vec<f64> = q
         .iter()
-        .map(|&x| if x.is_finite() { ((x - max) / eta).exp() } else { 0.0 })
+        .map(|&x| {
+            if x.is_finite() {
+                ((x - max) / eta).exp()
+            } else {
+                0.0
+            }
+        })
         .collect();
     let z: f64 = w.iter().sum();
     w.into_iter().map(|x| x / z).collect()
@@ -141,9 +147,17 @@ impl LearnedSelector {
         let logits = self.policy.valid().forward(next_obs.clone());
         let p_next = activation::softmax(logits.clone(), 1);
         let logp_next = activation::log_softmax(logits, 1);
-        let q_next = self.targets.q1.forward(next_obs.clone()).min_pair(self.targets.q2.forward(next_obs));
+        let q_next = self
+            .targets
+            .q1
+            .forward(next_obs.clone())
+            .min_pair(self.targets.q2.forward(next_obs));
         let v_next = (p_next * (q_next - logp_next.mul_scalar(alpha))).sum_dim(1); // [n, 1]
-        let not_done: Vec<f32> = batch.terminated.iter().map(|&t| if t { 0.0 } else { 1.0 }).collect();
+        let not_done: Vec<f32> = batch
+            .terminated
+            .iter()
+            .map(|&t| if t { 0.0 } else { 1.0 })
+            .collect();
         let y = from_rows(batch.reward.clone(), n, 1, &plain)
             + from_rows(not_done, n, 1, &plain) * v_next.mul_scalar(self.config.gamma);
 
@@ -158,21 +172,36 @@ impl LearnedSelector {
         let loss = (q1 - y.clone()).powi_scalar(2).mean() + (q2 - y).powi_scalar(2).mean();
         let loss_value = to_vec(loss.clone().detach().unsqueeze::<2>())[0];
         let grads = GradientsParams::from_grads(loss.backward(), &self.critics);
-        self.critics = self.critic_optim.step(self.config.lr, self.critics.clone(), grads);
+        self.critics = self
+            .critic_optim
+            .step(self.config.lr, self.critics.clone(), grads);
 
         // Policy: E_s sum_a p(a|s) (alpha log p(a|s) - min Q(s, a)).
         let critics = self.critics.valid();
-        let q = critics.q1.forward(obs.clone().inner()).min_pair(critics.q2.forward(obs.clone().inner()));
+        let q = critics
+            .q1
+            .forward(obs.clone().inner())
+            .min_pair(critics.q2.forward(obs.clone().inner()));
         let logits = self.policy.forward(obs);
         let p = activation::softmax(logits.clone(), 1);
         let logp = activation::log_softmax(logits, 1);
         let policy_loss = (p * (logp.mul_scalar(alpha) - q)).sum_dim(1).mean();
         let grads = GradientsParams::from_grads(policy_loss.backward(), &self.policy);
-        self.policy = self.policy_optim.step(self.config.lr, self.policy.clone(), grads);
+        self.policy = self
+            .policy_optim
+            .step(self.config.lr, self.policy.clone(), grads);
 
         self.targets = SelectorNets {
-            q1: self.targets.q1.clone().soft_update(&self.critics.q1, self.config.tau),
-            q2: self.targets.q2.clone().soft_update(&self.critics.q2, self.config.tau),
+            q1: self
+                .targets
+                .q1
+                .clone()
+                .soft_update(&self.critics.q1, self.config.tau),
+            q2: self
+                .targets
+                .q2
+                .clone()
+                .soft_update(&self.critics.q2, self.config.tau),
         };
         loss_value
     }

@@ -24,7 +24,18 @@ fn random_prior(seed: u64) -> RealNvp {
 }
 
 fn agent_with(config: ApcConfig, priors: Vec<(String, RealNvp)>) -> Agent {
-    Agent::new(config, small_sac(), 4, 2, 1.0, priors, None, &test_device(), 0).unwrap()
+    Agent::new(
+        config,
+        small_sac(),
+        4,
+        2,
+        1.0,
+        priors,
+        None,
+        &test_device(),
+        0,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -54,14 +65,22 @@ fn act_reports_probabilities_matching_its_q_values() {
         eta: 0.3,
         ..ApcConfig::default()
     };
-    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1)), ("p2".into(), random_prior(2))]);
+    let mut agent = agent_with(
+        config,
+        vec![
+            ("p1".into(), random_prior(1)),
+            ("p2".into(), random_prior(2)),
+        ],
+    );
     let (action, d) = agent.act(&[0.1, 0.2, 0.0, 0.0], ActMode::Explore).unwrap();
     assert_eq!(action.len(), 2);
     assert_eq!(d.probabilities.len(), 3);
     assert_eq!(d.probabilities, softmax(&d.q_values, 0.3));
     assert!(action.iter().all(|a| a.abs() <= 1.0));
     // The action is the chosen actor's flow applied to its latent (clamped to the bounds).
-    let (a, _) = agent.actors[d.chosen].prior.forward(&d.latent, &[0.1, 0.2, 0.0, 0.0]);
+    let (a, _) = agent.actors[d.chosen]
+        .prior
+        .forward(&d.latent, &[0.1, 0.2, 0.0, 0.0]);
     let a: Vec<f32> = a.iter().map(|x| x.clamp(-1.0, 1.0)).collect();
     assert_eq!(a, action);
 }
@@ -84,7 +103,13 @@ fn with_reward_sharing_every_actor_stores_every_step_with_its_own_latent() {
         latent_bound: 1e3, // no clipping in this check
         ..ApcConfig::default()
     };
-    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1)), ("p2".into(), random_prior(2))]);
+    let mut agent = agent_with(
+        config,
+        vec![
+            ("p1".into(), random_prior(1)),
+            ("p2".into(), random_prior(2)),
+        ],
+    );
     let mut rng = stream(5, "obs");
     for step in 1..=12 {
         let obs: Vec<f32> = crate::rng::normal_vec(&mut rng, 4);
@@ -155,9 +180,18 @@ fn latents_outside_the_bound_are_clipped_and_counted_never_nan() {
 #[test]
 fn bad_inputs_are_named_errors() {
     let mut agent = agent_with(ApcConfig::default(), vec![]);
-    let err = agent.act(&[0.0, 1.0], ActMode::Explore).unwrap_err().to_string();
-    assert!(err.contains("obs") && err.contains('2') && err.contains('4'), "{err}");
-    let err = agent.act(&[0.0, f32::NAN, 0.0, 0.0], ActMode::Explore).unwrap_err().to_string();
+    let err = agent
+        .act(&[0.0, 1.0], ActMode::Explore)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("obs") && err.contains('2') && err.contains('4'),
+        "{err}"
+    );
+    let err = agent
+        .act(&[0.0, f32::NAN, 0.0, 0.0], ActMode::Explore)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("obs") && err.contains("non-finite"), "{err}");
     let parrot = ApcConfig {
         method: Method::Parrot,
@@ -172,8 +206,29 @@ fn bad_inputs_are_named_errors() {
     };
     let err = Agent::new(il, small_sac(), 4, 2, 1.0, vec![], None, &test_device(), 0).unwrap_err();
     assert!(err.to_string().contains("demonstration"), "{err}");
-    let wrong = RealNvp::new_random(&FlowConfig { couplings: 1, hidden: vec![4], ..FlowConfig::default() }, 3, 2, &test_device(), &mut stream(0, "w"));
-    let err = Agent::new(ApcConfig::default(), small_sac(), 4, 2, 1.0, vec![("w".into(), wrong)], None, &test_device(), 0).unwrap_err();
+    let wrong = RealNvp::new_random(
+        &FlowConfig {
+            couplings: 1,
+            hidden: vec![4],
+            ..FlowConfig::default()
+        },
+        3,
+        2,
+        &test_device(),
+        &mut stream(0, "w"),
+    );
+    let err = Agent::new(
+        ApcConfig::default(),
+        small_sac(),
+        4,
+        2,
+        1.0,
+        vec![("w".into(), wrong)],
+        None,
+        &test_device(),
+        0,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("prior `w`"), "{err}");
 }
 
@@ -181,15 +236,28 @@ fn bad_inputs_are_named_errors() {
 fn baselines_have_the_paper_s_actor_sets() {
     let prior = || vec![("p".to_string(), random_prior(1))];
     let names = |method, priors| {
-        let config = ApcConfig { method, ..ApcConfig::default() };
+        let config = ApcConfig {
+            method,
+            ..ApcConfig::default()
+        };
         let demos = {
             let mut d = DemoSet::new(4, 2);
             d.push(&[0.0; 4], &[0.0; 2]);
             Some(d)
         };
-        Agent::new(config, small_sac(), 4, 2, 1.0, priors, demos, &test_device(), 0)
-            .unwrap()
-            .actor_names()
+        Agent::new(
+            config,
+            small_sac(),
+            4,
+            2,
+            1.0,
+            priors,
+            demos,
+            &test_device(),
+            0,
+        )
+        .unwrap()
+        .actor_names()
     };
     assert_eq!(names(Method::Apc, prior()), vec!["prior_free", "p"]);
     assert_eq!(names(Method::Sac, prior()), vec!["prior_free"]);
@@ -203,7 +271,10 @@ fn the_learned_selector_learns_from_its_own_choices() {
     let config = ApcConfig {
         learning_starts: 10,
         selector: SelectorKind::Learned,
-        learned_selector: SelectorConfig { hidden: vec![16], ..SelectorConfig::default() },
+        learned_selector: SelectorConfig {
+            hidden: vec![16],
+            ..SelectorConfig::default()
+        },
         ..ApcConfig::default()
     };
     let mut agent = agent_with(config, vec![("p1".into(), random_prior(1))]);
@@ -213,7 +284,14 @@ fn the_learned_selector_learns_from_its_own_choices() {
     for _ in 0..40 {
         let (action, d) = agent.act(&obs, ActMode::Explore).unwrap();
         let step = env.step(&action).unwrap();
-        let t = Transition { obs: obs.clone(), action, reward: step.reward, next_obs: step.obs.clone(), terminated: step.terminated, truncated: step.truncated };
+        let t = Transition {
+            obs: obs.clone(),
+            action,
+            reward: step.reward,
+            next_obs: step.obs.clone(),
+            terminated: step.terminated,
+            truncated: step.truncated,
+        };
         agent.observe(&t, &d).unwrap();
         agent.update();
         if !d.warmup {
@@ -265,7 +343,14 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
         ..FlowConfig::default()
     };
     let demos = expert_demos(&task, 30, 0);
-    let (prior, _) = fit(&flow_config, &demos, &test_device(), &mut stream(0, "fit"), |_| {}).unwrap();
+    let (prior, _) = fit(
+        &flow_config,
+        &demos,
+        &test_device(),
+        &mut stream(0, "fit"),
+        |_| {},
+    )
+    .unwrap();
     let budget = 1500;
     let mut successes = [0usize; 2]; // [SAC, APC]
     for seed in 0..2 {
@@ -276,7 +361,18 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
                 ..ApcConfig::default()
             };
             let priors = vec![("aligned".to_string(), prior.clone())];
-            let mut agent = Agent::new(config, small_sac(), 4, 2, 1.0, priors, None, &test_device(), seed).unwrap();
+            let mut agent = Agent::new(
+                config,
+                small_sac(),
+                4,
+                2,
+                1.0,
+                priors,
+                None,
+                &test_device(),
+                seed,
+            )
+            .unwrap();
             let mut env = PointMass::new(task.clone(), stream(seed, "env"));
             let episodes = crate::apc::train(&mut agent, &mut env, budget, |_| {}).unwrap();
             successes[k] += episodes.iter().filter(|e| e.success).count();

@@ -99,7 +99,14 @@ pub fn train<E: Env + ?Sized>(
     let mut left = steps;
     let mut out = Vec::new();
     while left > 0 {
-        let rec = episode(agent, env, ActMode::Explore, true, out.len(), Some(&mut left))?;
+        let rec = episode(
+            agent,
+            env,
+            ActMode::Explore,
+            true,
+            out.len(),
+            Some(&mut left),
+        )?;
         on_episode(&rec);
         out.push(rec);
     }

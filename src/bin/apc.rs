@@ -146,18 +146,36 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Sim { config, steps, method, prior, hidden, seed, out } => {
-            sim(config, steps, method, &prior, hidden, seed, out)
-        }
+        Command::Sim {
+            config,
+            steps,
+            method,
+            prior,
+            hidden,
+            seed,
+            out,
+        } => sim(config, steps, method, &prior, hidden, seed, out),
         Command::Bench { what } => match what {
-            Bench::SacUpdate { obs, act, batch, hidden, iters } => bench_sac(obs, act, batch, hidden, iters),
-            Bench::Act { obs, act, priors, iters } => bench_act(obs, act, priors, iters),
+            Bench::SacUpdate {
+                obs,
+                act,
+                batch,
+                hidden,
+                iters,
+            } => bench_sac(obs, act, batch, hidden, iters),
+            Bench::Act {
+                obs,
+                act,
+                priors,
+                iters,
+            } => bench_act(obs, act, priors, iters),
         },
     }
 }
 
 fn parse_method(s: &str) -> Result<Method> {
-    serde_yaml::from_str(s).with_context(|| format!("unknown method `{s}` (apc, sac, parrot, il, qfilter)"))
+    serde_yaml::from_str(s)
+        .with_context(|| format!("unknown method `{s}` (apc, sac, parrot, il, qfilter)"))
 }
 
 fn expert_demos(task: &PointMassConfig, episodes: usize, seed: u64) -> DemoSet {
@@ -205,16 +223,28 @@ fn sim(
         config.seed = s;
     }
     if config.task.obs_dim != 4 || config.task.action_dim != 2 {
-        bail!("{}: the point-mass task needs obs_dim 4 and action_dim 2", config_path.display());
+        bail!(
+            "{}: the point-mass task needs obs_dim 4 and action_dim 2",
+            config_path.display()
+        );
     }
     config.validate(&config_path.display().to_string())?;
     let device = config.backend.device()?;
-    let task = PointMassConfig { max_steps: config.task.max_episode_steps.min(200), ..PointMassConfig::default() };
+    let task = PointMassConfig {
+        max_steps: config.task.max_episode_steps.min(200),
+        ..PointMassConfig::default()
+    };
     let expert_task = match prior_kind {
-        "misaligned" => PointMassConfig { goal: [-task.goal[0], -task.goal[1]], ..task.clone() },
+        "misaligned" => PointMassConfig {
+            goal: [-task.goal[0], -task.goal[1]],
+            ..task.clone()
+        },
         _ => task.clone(),
     };
-    eprintln!("apc sim: method {:?}, {steps} steps, seed {}, backend {:?}", config.apc.method, config.seed, config.backend);
+    eprintln!(
+        "apc sim: method {:?}, {steps} steps, seed {}, backend {:?}",
+        config.apc.method, config.seed, config.backend
+    );
     eprintln!("resolved config:\n{}", config.to_yaml());
 
     let needs_prior = matches!(config.apc.method, Method::Apc | Method::Parrot);
@@ -223,12 +253,24 @@ fn sim(
     let mut priors: Vec<(String, RealNvp)> = Vec::new();
     if needs_prior {
         let bar = ProgressBar::new(config.flow.epochs as u64);
-        bar.set_style(ProgressStyle::with_template("fitting {prefix} prior [{bar:30}] {pos}/{len} epochs  {msg}")?);
+        bar.set_style(ProgressStyle::with_template(
+            "fitting {prefix} prior [{bar:30}] {pos}/{len} epochs  {msg}",
+        )?);
         bar.set_prefix(prior_kind.to_string());
-        let (flow, report) = fit(&config.flow, &demos, &device, &mut stream(config.seed, "fit"), |e| {
-            bar.set_message(format!("loss {:.3}  held-out NLL {:.3}", e.train_loss, e.heldout_nll.unwrap_or(f64::NAN)));
-            bar.inc(1);
-        })?;
+        let (flow, report) = fit(
+            &config.flow,
+            &demos,
+            &device,
+            &mut stream(config.seed, "fit"),
+            |e| {
+                bar.set_message(format!(
+                    "loss {:.3}  held-out NLL {:.3}",
+                    e.train_loss,
+                    e.heldout_nll.unwrap_or(f64::NAN)
+                ));
+                bar.inc(1);
+            },
+        )?;
         bar.finish();
         eprintln!(
             "prior: {} pairs ({} held out), held-out NLL {:.3} -> {:.3} (best epoch {})",
@@ -254,7 +296,9 @@ fn sim(
     let mut env = PointMass::new(task, stream(config.seed, "env"));
     let names = agent.actor_names();
     let bar = ProgressBar::new(steps);
-    bar.set_style(ProgressStyle::with_template("[{elapsed_precise}] [{bar:30}] {pos}/{len} steps {per_sec}  {msg}")?);
+    bar.set_style(ProgressStyle::with_template(
+        "[{elapsed_precise}] [{bar:30}] {pos}/{len} steps {per_sec}  {msg}",
+    )?);
     let start = Instant::now();
     let mut recent: std::collections::VecDeque<bool> = Default::default();
     let mut csv = String::from("episode,end_step,length,return,success");
@@ -274,11 +318,29 @@ fn sim(
             .iter()
             .enumerate()
             .max_by_key(|(_, c)| **c)
-            .map(|(i, c)| format!("{} {:.0}%", names[i], 100.0 * *c as f64 / total.max(1) as f64))
+            .map(|(i, c)| {
+                format!(
+                    "{} {:.0}%",
+                    names[i],
+                    100.0 * *c as f64 / total.max(1) as f64
+                )
+            })
             .unwrap_or_default();
         bar.set_position(e.end_step);
-        bar.set_message(format!("ep {}  return {:.1}  success(20) {:.0}%  selector: {favoured}", e.episode, e.episode_return, 100.0 * rate));
-        csv.push_str(&format!("{},{},{},{:.4},{}", e.episode, e.end_step, e.length, e.episode_return, u8::from(e.success)));
+        bar.set_message(format!(
+            "ep {}  return {:.1}  success(20) {:.0}%  selector: {favoured}",
+            e.episode,
+            e.episode_return,
+            100.0 * rate
+        ));
+        csv.push_str(&format!(
+            "{},{},{},{:.4},{}",
+            e.episode,
+            e.end_step,
+            e.length,
+            e.episode_return,
+            u8::from(e.success)
+        ));
         for c in &e.chosen {
             csv.push_str(&format!(",{c}"));
         }
@@ -303,7 +365,10 @@ fn sim(
         std::fs::write(dir.join("episodes.csv"), csv)?;
         std::fs::write(dir.join("config.yaml"), config.to_yaml())?;
         apc_rl::checkpoint::save(&agent, &config, dir.join("agent.ckpt"))?;
-        println!("wrote {}/{{episodes.csv,config.yaml,agent.ckpt}}", dir.display());
+        println!(
+            "wrote {}/{{episodes.csv,config.yaml,agent.ckpt}}",
+            dir.display()
+        );
     }
     Ok(())
 }
@@ -313,7 +378,10 @@ fn random_batch(obs: usize, act: usize, n: usize, seed: u64) -> Batch {
     let normal = |rng: &mut _, k| apc_rl::rng::normal_vec(rng, k);
     Batch {
         obs: normal(&mut rng, n * obs),
-        action: normal(&mut rng, n * act).into_iter().map(|x| x.clamp(-0.99, 0.99)).collect(),
+        action: normal(&mut rng, n * act)
+            .into_iter()
+            .map(|x| x.clamp(-0.99, 0.99))
+            .collect(),
         reward: normal(&mut rng, n),
         next_obs: normal(&mut rng, n * obs),
         terminated: (0..n).map(|i| i % 50 == 0).collect(),
@@ -324,7 +392,12 @@ fn random_batch(obs: usize, act: usize, n: usize, seed: u64) -> Batch {
 
 fn bench_sac(obs: usize, act: usize, batch: usize, hidden: Vec<usize>, iters: usize) -> Result<()> {
     let device = apc_rl::backend::BackendKind::Flex.device()?;
-    let config = SacConfig { actor_hidden: hidden.clone(), critic_hidden: hidden.clone(), batch_size: batch, ..SacConfig::default() };
+    let config = SacConfig {
+        actor_hidden: hidden.clone(),
+        critic_hidden: hidden.clone(),
+        batch_size: batch,
+        ..SacConfig::default()
+    };
     let mut sac = Sac::new(config, obs, act, 1.0, &device, &mut stream(0, "bench"));
     let b = random_batch(obs, act, batch, 0);
     let mut rng = stream(0, "bench-update");
@@ -347,15 +420,41 @@ fn bench_sac(obs: usize, act: usize, batch: usize, hidden: Vec<usize>, iters: us
 fn bench_act(obs: usize, act: usize, n_priors: usize, iters: usize) -> Result<()> {
     let device = apc_rl::backend::BackendKind::Flex.device()?;
     let config = Config::load("config/franka_kitchen.yaml").unwrap_or_else(|_| {
-        Config::from_yaml(include_str!("../../config/franka_kitchen.yaml"), "franka_kitchen.yaml").expect("shipped config is valid")
+        Config::from_yaml(
+            include_str!("../../config/franka_kitchen.yaml"),
+            "franka_kitchen.yaml",
+        )
+        .expect("shipped config is valid")
     });
     let priors = (0..n_priors)
         .map(|i| {
-            (format!("prior{i}"), RealNvp::new_random(&config.flow, obs, act, &device, &mut stream(i as u64, "bench-prior")))
+            (
+                format!("prior{i}"),
+                RealNvp::new_random(
+                    &config.flow,
+                    obs,
+                    act,
+                    &device,
+                    &mut stream(i as u64, "bench-prior"),
+                ),
+            )
         })
         .collect();
-    let apc = apc_rl::apc::ApcConfig { learning_starts: 0, ..config.apc.clone() };
-    let mut agent = Agent::new(apc, config.sac.clone(), obs, act, 1.0, priors, None, &device, 0)?;
+    let apc = apc_rl::apc::ApcConfig {
+        learning_starts: 0,
+        ..config.apc.clone()
+    };
+    let mut agent = Agent::new(
+        apc,
+        config.sac.clone(),
+        obs,
+        act,
+        1.0,
+        priors,
+        None,
+        &device,
+        0,
+    )?;
     let o = apc_rl::rng::normal_vec(&mut stream(0, "bench-obs"), obs);
     let mut times = Vec::with_capacity(iters);
     for i in 0..iters + 20 {

@@ -109,9 +109,10 @@ impl Env for PointMass {
             )));
         }
         let c = &self.config;
-        for i in 0..2 {
-            let a = action[i].clamp(-1.0, 1.0);
-            self.vel[i] = (c.damping * self.vel[i] + c.dt * c.force_gain * a).clamp(-c.max_speed, c.max_speed);
+        for (i, a) in action.iter().enumerate() {
+            let a = a.clamp(-1.0, 1.0);
+            self.vel[i] = (c.damping * self.vel[i] + c.dt * c.force_gain * a)
+                .clamp(-c.max_speed, c.max_speed);
             self.pos[i] += c.dt * self.vel[i];
             if self.pos[i].abs() > c.half_size {
                 self.pos[i] = self.pos[i].clamp(-c.half_size, c.half_size);
@@ -136,7 +137,10 @@ mod tests {
     use super::*;
     use crate::rng::stream;
 
-    fn run(env: &mut PointMass, policy: impl Fn(&[f32], &mut ChaCha8Rng) -> Vec<f32>) -> (f32, bool, usize) {
+    fn run(
+        env: &mut PointMass,
+        policy: impl Fn(&[f32], &mut ChaCha8Rng) -> Vec<f32>,
+    ) -> (f32, bool, usize) {
         let mut rng = stream(9, "policy");
         let mut obs = env.reset().unwrap();
         let (mut ret, mut n) = (0.0, 0);
@@ -159,7 +163,9 @@ mod tests {
         assert!(success && steps < 50, "expert took {steps} steps");
         let mut successes = 0;
         for _ in 0..20 {
-            let (ret, success, steps) = run(&mut env, |_, r| vec![r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)]);
+            let (ret, success, steps) = run(&mut env, |_, r| {
+                vec![r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)]
+            });
             successes += usize::from(success);
             if !success {
                 assert_eq!(steps, cfg.max_steps);

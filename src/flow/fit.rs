@@ -70,7 +70,9 @@ impl DemoSet {
         if self.is_empty() {
             return Err(FitError::Empty);
         }
-        if self.obs.len() != self.len() * self.obs_dim || self.actions.len() % self.act_dim != 0 {
+        if self.obs.len() != self.len() * self.obs_dim
+            || !self.actions.len().is_multiple_of(self.act_dim)
+        {
             return Err(FitError::Shape {
                 obs: self.obs.len(),
                 actions: self.actions.len(),
@@ -95,7 +97,9 @@ pub enum FitError {
     #[error("the demonstration set is empty")]
     Empty,
     /// Arrays do not match the declared widths.
-    #[error("demonstration arrays of {obs} state and {actions} action values do not split into rows of {obs_dim} and {act_dim}")]
+    #[error(
+        "demonstration arrays of {obs} state and {actions} action values do not split into rows of {obs_dim} and {act_dim}"
+    )]
     Shape {
         /// Number of state values.
         obs: usize,
@@ -195,7 +199,8 @@ pub fn fit<R: Rng + ?Sized>(
 
     let mut flow = RealNvp::new(config, obs_dim, act_dim, &train_device, rng);
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
-    let heldout_nll = |f: &RealNvp| (!heldout.is_empty()).then(|| mean_nll(&f.valid(), demos, heldout, &plain));
+    let heldout_nll =
+        |f: &RealNvp| (!heldout.is_empty()).then(|| mean_nll(&f.valid(), demos, heldout, &plain));
     let initial_heldout_nll = heldout_nll(&flow);
 
     let mut report = FitReport {
@@ -216,12 +221,25 @@ pub fn fit<R: Rng + ?Sized>(
             let (o, a) = demos.gather(chunk);
             let s = from_rows(o, n, obs_dim, &train_device); // [n, obs]
             let a = from_rows(a, n, act_dim, &train_device); // [n, D]
-            let eps_a = from_rows(scaled_normal(rng, n * act_dim, sigma), n, act_dim, &train_device);
-            let delta_z = from_rows(scaled_normal(rng, n * act_dim, sigma), n, act_dim, &train_device);
+            let eps_a = from_rows(
+                scaled_normal(rng, n * act_dim, sigma),
+                n,
+                act_dim,
+                &train_device,
+            );
+            let delta_z = from_rows(
+                scaled_normal(rng, n * act_dim, sigma),
+                n,
+                act_dim,
+                &train_device,
+            );
             let s2 = Tensor::cat(vec![s.clone(), s], 0); // [2n, obs]
 
             // One inverse pass over [a; a + eps]: the NLL and the inverse-consistency penalty.
-            let (z_all, logdet_all) = flow.inverse(Tensor::cat(vec![a.clone(), a + eps_a.clone()], 0), s2.clone());
+            let (z_all, logdet_all) = flow.inverse(
+                Tensor::cat(vec![a.clone(), a + eps_a.clone()], 0),
+                s2.clone(),
+            );
             let z = z_all.clone().slice([0..n, 0..act_dim]);
             let z_eps = z_all.slice([n..2 * n, 0..act_dim]);
             let logdet = logdet_all.slice([0..n, 0..1]);
@@ -235,7 +253,8 @@ pub fn fit<R: Rng + ?Sized>(
             let a1 = a_all.slice([n..2 * n, 0..act_dim]);
             let fs = ratio(a1 - a0, delta_z);
 
-            let loss = nll.clone() + ic.mul_scalar(config.lambda_ic) + fs.mul_scalar(config.lambda_fs);
+            let loss =
+                nll.clone() + ic.mul_scalar(config.lambda_ic) + fs.mul_scalar(config.lambda_fs);
             let loss_value = f64::from(loss.clone().detach().into_scalar::<f32>());
             if !loss_value.is_finite() {
                 return Err(FitError::Diverged { epoch });

@@ -138,7 +138,9 @@ impl Prior {
     /// flow, `N(0, base_variance I)` clipped to `[-bound, bound]`.
     pub fn sample_base<R: Rng + ?Sized>(&self, bound: f32, rng: &mut R) -> Vec<f32> {
         match self {
-            Prior::Identity { dim } => (0..*dim).map(|_| rng.random_range(-bound..=bound)).collect(),
+            Prior::Identity { dim } => (0..*dim)
+                .map(|_| rng.random_range(-bound..=bound))
+                .collect(),
             Prior::Flow(f) => {
                 let std = f.base_variance().sqrt() as f32;
                 crate::rng::normal_vec(rng, f.act_dim())

@@ -234,11 +234,13 @@ fn zero_last_layer(mut mlp: Mlp) -> Mlp {
     if let Some(last) = mlp.layers.last_mut() {
         // Fresh parameters (not `Param::map`, which would drop the gradient requirement).
         last.weight = Param::from_tensor(last.weight.val().zeros_like());
-        last.bias = last.bias.take().map(|b| Param::from_tensor(b.val().zeros_like()));
+        last.bias = last
+            .bias
+            .take()
+            .map(|b| Param::from_tensor(b.val().zeros_like()));
     }
     mlp
 }
-
 
 #[cfg(test)]
 #[path = "tests.rs"]

@@ -1,6 +1,6 @@
 use super::*;
-use crate::flow::FitError;
 use crate::backend::test_device;
+use crate::flow::FitError;
 use crate::flow::{DemoSet, FlowConfig, Prior, fit};
 use crate::nn::{from_rows, to_vec};
 use crate::rng::{normal_vec, stream};
@@ -15,14 +15,22 @@ fn small_config() -> FlowConfig {
 }
 
 fn random_flow(obs: usize, act: usize, seed: u64) -> RealNvp {
-    RealNvp::new_random(&small_config(), obs, act, &test_device(), &mut stream(seed, "flow"))
+    RealNvp::new_random(
+        &small_config(),
+        obs,
+        act,
+        &test_device(),
+        &mut stream(seed, "flow"),
+    )
 }
 
 fn det(mut m: Vec<f64>, n: usize) -> f64 {
     // Gaussian elimination with partial pivoting.
     let mut d = 1.0;
     for c in 0..n {
-        let p = (c..n).max_by(|&i, &j| m[i * n + c].abs().total_cmp(&m[j * n + c].abs())).unwrap();
+        let p = (c..n)
+            .max_by(|&i, &j| m[i * n + c].abs().total_cmp(&m[j * n + c].abs()))
+            .unwrap();
         if p != c {
             for k in 0..n {
                 m.swap(c * n + k, p * n + k);
@@ -105,7 +113,10 @@ fn batched_and_single_row_evaluation_agree() {
     let device = test_device();
     let z = vec![0.1f32, -0.2, 0.5, 0.3];
     let s = vec![1.0f32, 0.0, -1.0, 2.0];
-    let (a, _) = flow.forward(from_rows(z.clone(), 2, 2, &device), from_rows(s.clone(), 2, 2, &device));
+    let (a, _) = flow.forward(
+        from_rows(z.clone(), 2, 2, &device),
+        from_rows(s.clone(), 2, 2, &device),
+    );
     let a = to_vec(a);
     let prior = Prior::from_flow(flow);
     for r in 0..2 {
@@ -153,7 +164,10 @@ fn fitting_a_bimodal_distribution_lowers_heldout_nll_and_samples_both_modes() {
     let demos = bimodal(3000, 1);
     let device = test_device();
     let mut epochs_seen = 0;
-    let (flow, report) = fit(&config, &demos, &device, &mut stream(1, "fit"), |_| epochs_seen += 1).unwrap();
+    let (flow, report) = fit(&config, &demos, &device, &mut stream(1, "fit"), |_| {
+        epochs_seen += 1
+    })
+    .unwrap();
     assert_eq!(epochs_seen, report.epochs.len());
     let before = report.initial_heldout_nll.unwrap();
     let after = report.best_heldout_nll().unwrap();
@@ -176,8 +190,14 @@ fn fitting_a_bimodal_distribution_lowers_heldout_nll_and_samples_both_modes() {
         }
         let frac_a = in_a as f64 / n as f64;
         let frac_b = in_b as f64 / n as f64;
-        assert!((frac_a - 0.7).abs() < 0.1, "s={s}: {frac_a} of samples in mode A");
-        assert!((frac_b - 0.3).abs() < 0.1, "s={s}: {frac_b} of samples in mode B");
+        assert!(
+            (frac_a - 0.7).abs() < 0.1,
+            "s={s}: {frac_a} of samples in mode A"
+        );
+        assert!(
+            (frac_b - 0.3).abs() < 0.1,
+            "s={s}: {frac_b} of samples in mode B"
+        );
     }
 }
 
@@ -186,7 +206,10 @@ fn fitting_refuses_bad_demonstrations_with_a_named_error() {
     let config = small_config();
     let device = test_device();
     let empty = DemoSet::new(1, 2);
-    assert_eq!(fit(&config, &empty, &device, &mut stream(0, "x"), |_| {}).unwrap_err(), FitError::Empty);
+    assert_eq!(
+        fit(&config, &empty, &device, &mut stream(0, "x"), |_| {}).unwrap_err(),
+        FitError::Empty
+    );
     let mut bad = bimodal(10, 0);
     bad.actions[7] = f32::NAN;
     assert_eq!(

@@ -6,8 +6,8 @@
 //! otherwise draw from each other's stream and no run would be repeatable.
 
 use burn::module::{Module, ModuleVisitor, Param};
-use burn::optim::GradientsParams;
 use burn::nn::Linear;
+use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -83,11 +83,8 @@ pub fn linear_init<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Linear {
     let bound = 1.0 / (fan_in.max(1) as f32).sqrt();
-    let mut uniform = |n: usize| -> Vec<f32> {
-        (0..n)
-            .map(|_| rng.random_range(-bound..=bound))
-            .collect()
-    };
+    let mut uniform =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..=bound)).collect() };
     let weight = Tensor::<2>::from_data(
         TensorData::new(uniform(fan_in * fan_out), [fan_in, fan_out]),
         device,
@@ -164,7 +161,11 @@ impl Mlp {
 /// Scales all of `module`'s gradients together so that their joint L2 norm is at most
 /// `max_norm` (PyTorch's `clip_grad_norm_`). burn's own `GradientClipping::Norm` clips each
 /// parameter tensor separately, which is a different operation.
-pub fn clip_grad_norm<M: Module>(grads: GradientsParams, module: &M, max_norm: f64) -> GradientsParams {
+pub fn clip_grad_norm<M: Module>(
+    grads: GradientsParams,
+    module: &M,
+    max_norm: f64,
+) -> GradientsParams {
     struct SumSquares<'a> {
         grads: &'a GradientsParams,
         total: f64,
@@ -184,7 +185,8 @@ pub fn clip_grad_norm<M: Module>(grads: GradientsParams, module: &M, max_norm: f
     impl ModuleVisitor for Scale {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
             if let Some(g) = self.grads.remove::<D>(param.id) {
-                self.grads.register::<D>(param.id, g.mul_scalar(self.factor));
+                self.grads
+                    .register::<D>(param.id, g.mul_scalar(self.factor));
             }
         }
     }

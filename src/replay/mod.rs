@@ -204,7 +204,10 @@ impl SharedReplay {
         batch_size: usize,
         rng: &mut R,
     ) -> Option<Batch> {
-        if store.is_empty() {
+        // Entries the ring has overwritten since the store was last pruned are skipped.
+        let first = store.ids.partition_point(|&id| id < self.oldest_id());
+        let live = store.len() - first;
+        if live == 0 {
             return None;
         }
         let o = self.obs_dim;
@@ -219,14 +222,13 @@ impl SharedReplay {
             len: batch_size,
         };
         for _ in 0..batch_size {
-            let k = rng.random_range(0..store.len());
+            let k = first + rng.random_range(0..live);
             let id = store.ids[k];
             let slot = (id % self.capacity as u64) as usize;
             b.obs.extend_from_slice(&self.obs[slot * o..(slot + 1) * o]);
             b.next_obs
                 .extend_from_slice(&self.next_obs[slot * o..(slot + 1) * o]);
-            b.action
-                .extend(store.latents.range(k * la..(k + 1) * la));
+            b.action.extend(store.latents.range(k * la..(k + 1) * la));
             b.reward.push(self.reward[slot]);
             b.terminated.push(self.terminated[slot]);
             b.truncated.push(self.truncated[slot]);
@@ -267,13 +269,17 @@ impl LatentStore {
     /// shared ring no longer holds (those older than `oldest_id`).
     pub fn push(&mut self, id: u64, z: &[f32], oldest_id: u64) -> Result<(), ReplayError> {
         check("latent", z, self.latent_dim)?;
-        while self.ids.front().is_some_and(|&front| front < oldest_id) {
-            self.ids.pop_front();
-            self.latents.drain(..self.latent_dim);
-        }
+        self.prune(oldest_id);
         self.ids.push_back(id);
         self.latents.extend(z.iter().copied());
         Ok(())
+    }
+
+    /// Forgets the entries older than `oldest_id` (overwritten in the shared ring).
+    pub fn prune(&mut self, oldest_id: u64) {
+        let stale = self.ids.partition_point(|&id| id < oldest_id);
+        self.ids.drain(..stale);
+        self.latents.drain(..stale * self.latent_dim);
     }
 
     /// The latent stored for transition `id`, if this actor has it.
@@ -310,7 +316,7 @@ mod tests {
             action: vec![0.5],
             reward: i as f32,
             next_obs: vec![i as f32 + 1.0, 0.0],
-            terminated: i % 2 == 0,
+            terminated: i.is_multiple_of(2),
             truncated: false,
         }
     }
@@ -338,7 +344,12 @@ mod tests {
                 s.push(id, &[i as f32], r.oldest_id()).unwrap();
             }
         }
-        // ids 0, 2, 4 pushed; the ring holds 3..=5, so only 4 remains.
+        // ids 0, 2, 4 pushed; the ring holds 3..=5, so only 4 is live. Sampling never returns
+        // the stale 2 (whose slot now holds 5), even before the store is pruned.
+        let b = r.sample(&s, 50, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert!(b.reward.iter().all(|&x| x == 4.0), "{:?}", b.reward);
+        assert_eq!(b.action, vec![4.0; 50]);
+        s.prune(r.oldest_id());
         assert_eq!(s.len(), 1);
         assert_eq!(s.latent(4), Some(vec![4.0]));
         assert_eq!(s.latent(0), None);
@@ -352,16 +363,14 @@ mod tests {
             let id = r.push(&step(i)).unwrap();
             s.push(id, &[10.0 * i as f32], r.oldest_id()).unwrap();
         }
-        let b = r
-            .sample(&s, 32, &mut ChaCha8Rng::seed_from_u64(3))
-            .unwrap();
+        let b = r.sample(&s, 32, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
         assert_eq!(b.len, 32);
         for k in 0..32 {
             let i = b.reward[k];
             assert_eq!(b.obs[2 * k], i);
             assert_eq!(b.next_obs[2 * k], i + 1.0);
             assert_eq!(b.action[k], 10.0 * i);
-            assert_eq!(b.terminated[k], (i as usize) % 2 == 0);
+            assert_eq!(b.terminated[k], (i as usize).is_multiple_of(2));
         }
     }
 
@@ -408,6 +417,9 @@ mod tests {
         let total = one_buffer + stores.iter().map(|s| s.memory_bytes() as f64).sum::<f64>();
         let n = (actors - 1) as f64;
         // Allow for VecDeque's power-of-two growth of the per-actor stores.
-        assert!(total <= (1.0 + 0.2 * n) * one_buffer, "{total} vs {one_buffer}");
+        assert!(
+            total <= (1.0 + 0.2 * n) * one_buffer,
+            "{total} vs {one_buffer}"
+        );
     }
 }

@@ -256,9 +256,7 @@ impl Sac {
     }
 
     fn target_entropy(&self) -> f64 {
-        self.config
-            .target_entropy
-            .unwrap_or(-(self.act_dim as f64))
+        self.config.target_entropy.unwrap_or(-(self.act_dim as f64))
     }
 
     /// Samples an action for one observation (the mean action when `deterministic`).
@@ -269,7 +267,12 @@ impl Sac {
         let action = if deterministic {
             actor.mean_action(obs)
         } else {
-            let eps = from_rows(crate::rng::normal_vec(rng, self.act_dim), 1, self.act_dim, &device);
+            let eps = from_rows(
+                crate::rng::normal_vec(rng, self.act_dim),
+                1,
+                self.act_dim,
+                &device,
+            );
             actor.sample(obs, eps).0
         };
         to_vec(action)
@@ -306,8 +309,8 @@ impl Sac {
             &device,
         ); // [batch, 1]
         let (next_action, next_log_pi) = actor.sample(next_obs.clone(), eps);
-        let min_q_next_target = self.critic_target.min_q(next_obs, next_action)
-            - next_log_pi.mul_scalar(self.alpha()); // [batch, 1]
+        let min_q_next_target =
+            self.critic_target.min_q(next_obs, next_action) - next_log_pi.mul_scalar(self.alpha()); // [batch, 1]
         reward + not_done * min_q_next_target.mul_scalar(self.config.gamma)
     }
 
@@ -322,8 +325,18 @@ impl Sac {
         let n = batch.len;
         let device = self.device.clone();
         let plain = device.clone().inner();
-        let eps_next = from_rows(crate::rng::normal_vec(rng, n * self.act_dim), n, self.act_dim, &plain);
-        let eps_pi = from_rows(crate::rng::normal_vec(rng, n * self.act_dim), n, self.act_dim, &device);
+        let eps_next = from_rows(
+            crate::rng::normal_vec(rng, n * self.act_dim),
+            n,
+            self.act_dim,
+            &plain,
+        );
+        let eps_pi = from_rows(
+            crate::rng::normal_vec(rng, n * self.act_dim),
+            n,
+            self.act_dim,
+            &device,
+        );
 
         // Critics.
         let next_q_value = self.td_target(batch, eps_next); // [batch, 1]
@@ -346,7 +359,8 @@ impl Sac {
         let min_qf_pi = critic.min_q(obs, pi);
         let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
         let mut imitation_fraction = 0.0;
-        if let Some(im) = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0) {
+        if let Some(im) = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0)
+        {
             let (term, fraction) = self.imitation_loss(im, &critic, rng);
             actor_loss = actor_loss + term.mul_scalar(im.weight);
             imitation_fraction = fraction;
@@ -400,7 +414,12 @@ impl Sac {
                 let critic = critic.valid();
                 let actor = self.actor.valid();
                 let s = demo_obs.inner();
-                let eps = from_rows(crate::rng::normal_vec(rng, n * self.act_dim), n, self.act_dim, &plain);
+                let eps = from_rows(
+                    crate::rng::normal_vec(rng, n * self.act_dim),
+                    n,
+                    self.act_dim,
+                    &plain,
+                );
                 let q_demo = critic.min_q(s.clone(), demo_act.inner());
                 let q_pi = critic.min_q(s.clone(), actor.sample(s, eps).0);
                 let mask = q_demo.greater(q_pi).float(); // [batch, 1]

@@ -32,21 +32,30 @@ fn td_target_stops_bootstrapping_on_termination_only() {
 
     // By hand: soft value of s' under the target critics, with the same noise.
     let actor = sac.actor.valid();
-    let (a_next, logp) = actor.sample(from_rows(batch.next_obs.clone(), 4, 2, &plain), from_rows(eps, 4, 1, &plain));
-    let q = to_vec(sac.critic_target.min_q(from_rows(batch.next_obs.clone(), 4, 2, &plain), a_next));
+    let (a_next, logp) = actor.sample(
+        from_rows(batch.next_obs.clone(), 4, 2, &plain),
+        from_rows(eps, 4, 1, &plain),
+    );
+    let q = to_vec(
+        sac.critic_target
+            .min_q(from_rows(batch.next_obs.clone(), 4, 2, &plain), a_next),
+    );
     let logp = to_vec(logp);
     let soft_v: Vec<f32> = q.iter().zip(&logp).map(|(q, l)| q - 0.1 * l).collect();
     let gamma = 0.99f32;
     let expected = [
-        1.0,                          // terminated: no bootstrap
-        2.0 + gamma * soft_v[1],      // truncated: bootstraps
-        3.0 + gamma * soft_v[2],      // neither
-        -1.0,                         // both: termination wins
+        1.0,                     // terminated: no bootstrap
+        2.0 + gamma * soft_v[1], // truncated: bootstraps
+        3.0 + gamma * soft_v[2], // neither
+        -1.0,                    // both: termination wins
     ];
     for (got, want) in y.iter().zip(expected) {
         assert!((got - want).abs() < 1e-5, "{y:?} vs {expected:?}");
     }
-    assert!(soft_v[1].abs() > 1e-3, "the bootstrap term should not vanish in this check");
+    assert!(
+        soft_v[1].abs() > 1e-3,
+        "the bootstrap term should not vanish in this check"
+    );
 }
 
 #[test]
@@ -126,8 +135,14 @@ fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
     };
     let (_, good) = sac.imitation_loss(&demos(0.99), &critic, &mut rng);
     let (_, bad) = sac.imitation_loss(&demos(-0.99), &critic, &mut rng);
-    assert!(good > 0.7, "a demo better than the policy passes the filter ({good})");
-    assert!(bad < 0.3, "a demo worse than the policy is filtered out ({bad})");
+    assert!(
+        good > 0.7,
+        "a demo better than the policy passes the filter ({good})"
+    );
+    assert!(
+        bad < 0.3,
+        "a demo worse than the policy is filtered out ({bad})"
+    );
 }
 
 pub(crate) fn point_mass_sac(seed: u64) -> (Agent, PointMass) {
@@ -161,7 +176,9 @@ fn sac_learns_the_point_mass_task_better_than_random() {
             env.reset().unwrap();
             let mut ret = 0.0;
             loop {
-                let r = env.step(&[rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).unwrap();
+                let r = env
+                    .step(&[rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
+                    .unwrap();
                 ret += f64::from(r.reward);
                 if r.terminated || r.truncated {
                     break;
