@@ -1,5 +1,5 @@
-# apc_rl — `make test` runs the whole suite. One build profile (dev, with dependencies
-# optimised) serves tests, benchmarks and the binary, so nothing is built twice.
+# apc_rl — `make test` runs the whole suite (unit, property, CLI and doc tests) in one cargo
+# invocation, so a cold CI run builds the dependencies once (dev settings, deps optimised).
 
 CARGO ?= cargo
 
@@ -10,7 +10,6 @@ build:
 
 test:
 	$(CARGO) test
-	$(CARGO) run --quiet --bin apc -- check config/*.yaml
 
 check-configs:
 	$(CARGO) run --quiet --bin apc -- check config/*.yaml

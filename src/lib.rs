@@ -33,11 +33,7 @@
 //! # fn main() -> anyhow::Result<()> {
 //! let config = Config::load("config/pointmaze.yaml")?;
 //! let device = config.backend.device()?;
-//! let mut agent = Agent::new(
-//!     config.apc.clone(), config.sac.clone(),
-//!     config.task.obs_dim, config.task.action_dim, config.task.action_bound,
-//!     vec![], None, &device, config.seed,
-//! )?;
+//! let mut agent = Agent::from_config(&config, vec![], None, &device)?;
 //! let mut env = PointMass::new(PointMassConfig::default(), stream(config.seed, "env"));
 //! let episodes = train(&mut agent, &mut env, 10_000, |e| println!("{} {:.1}", e.episode, e.episode_return))?;
 //! apc_rl::checkpoint::save(&agent, &config, "runs/agent.ckpt")?;

@@ -312,6 +312,26 @@ impl Agent {
         })
     }
 
+    /// [`Agent::new`] with the task, SAC, agent settings and seed of a whole run config.
+    pub fn from_config(
+        config: &crate::config::Config,
+        priors: Vec<(String, RealNvp)>,
+        demos: Option<DemoSet>,
+        device: &Device,
+    ) -> Result<Self, AgentError> {
+        Self::new(
+            config.apc.clone(),
+            config.sac.clone(),
+            config.task.obs_dim,
+            config.task.action_dim,
+            config.task.action_bound,
+            priors,
+            demos,
+            device,
+            config.seed,
+        )
+    }
+
     /// The agent's settings.
     pub fn config(&self) -> &ApcConfig {
         &self.config

@@ -386,3 +386,44 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
         successes[1]
     );
 }
+
+#[test]
+fn the_same_seed_gives_the_same_run_and_another_seed_does_not() {
+    let run = |seed: u64| {
+        let config = ApcConfig {
+            learning_starts: 50,
+            ..ApcConfig::default()
+        };
+        let sac = SacConfig {
+            actor_hidden: vec![16],
+            critic_hidden: vec![16],
+            batch_size: 16,
+            ..SacConfig::default()
+        };
+        let mut agent = Agent::new(
+            config,
+            sac,
+            4,
+            2,
+            1.0,
+            vec![("p".into(), random_prior(1))],
+            None,
+            &test_device(),
+            seed,
+        )
+        .unwrap();
+        let mut env = PointMass::new(PointMassConfig::default(), stream(seed, "env"));
+        let episodes = crate::apc::train(&mut agent, &mut env, 150, |_| {}).unwrap();
+        let (action, _) = agent
+            .act(&[0.2, 0.1, 0.0, 0.0], ActMode::Deterministic)
+            .unwrap();
+        (episodes, action)
+    };
+    let (e1, a1) = run(3);
+    let (e2, a2) = run(3);
+    let (e3, a3) = run(4);
+    assert_eq!(e1, e2);
+    assert_eq!(a1, a2);
+    assert_ne!(a1, a3);
+    assert_ne!(e1, e3);
+}

@@ -27,10 +27,21 @@ impl Activation {
     /// Applies the non-linearity element-wise.
     pub fn apply<const D: usize>(self, x: Tensor<D>) -> Tensor<D> {
         match self {
-            Activation::Tanh => activation::tanh(x),
+            Activation::Tanh => tanh(x),
             Activation::Relu => activation::relu(x),
         }
     }
+}
+
+/// `tanh(x) = 2 sigmoid(2x) - 1`, the same function through burn's sigmoid.
+///
+/// burn's flex backend evaluates `tanh` with scalar `f32::tanh` per element and recomputes it
+/// in the backward pass; its sigmoid path is markedly cheaper, and tanh is the hidden activation
+/// of every SAC network. Tested against `activation::tanh` below.
+pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    activation::sigmoid(x.mul_scalar(2.0))
+        .mul_scalar(2.0)
+        .sub_scalar(1.0)
 }
 
 /// Configuration of an [`Mlp`]: `input -> hidden[0] -> ... -> hidden[k-1] -> output`.
@@ -264,6 +275,36 @@ mod tests {
         let y = to_vec(mlp.forward(from_rows(vec![2.0, -2.0], 2, 1, &device)));
         // x=2: h=[2, relu(-1.5)=0] -> 4 - 1 = 3; x=-2: h=[0, 2.5] -> 7.5 - 1 = 6.5
         assert_eq!(y, vec![3.0, 6.5]);
+    }
+
+    #[test]
+    fn tanh_through_sigmoid_matches_the_reference_tanh_and_its_gradient() {
+        let device = test_device().autodiff();
+        let values: Vec<f32> = (-400..=400).map(|i| i as f32 * 0.025).collect(); // [-10, 10]
+        let n = values.len();
+        let grad_of = |f: &dyn Fn(Tensor<2>) -> Tensor<2>| {
+            let x = from_rows(values.clone(), 1, n, &device).require_grad();
+            let y = f(x.clone());
+            let out = to_vec(y.clone().inner());
+            let grads = y.sum().backward();
+            (out, to_vec(x.grad(&grads).unwrap()))
+        };
+        let (fast, fast_grad) = grad_of(&|x| tanh(x));
+        let (slow, slow_grad) = grad_of(&|x| activation::tanh(x));
+        for i in 0..n {
+            assert!(
+                (fast[i] - slow[i]).abs() < 1e-6,
+                "tanh({}) {} vs {}",
+                values[i],
+                fast[i],
+                slow[i]
+            );
+            assert!(
+                (fast_grad[i] - slow_grad[i]).abs() < 1e-5,
+                "tanh'({})",
+                values[i]
+            );
+        }
     }
 
     #[test]
