@@ -305,32 +305,6 @@ fn the_learned_selector_learns_from_its_own_choices() {
     assert_ne!(before, after, "selector updates change its probabilities");
 }
 
-/// Expert demonstrations of the point-mass task (a noisy PD controller), as a prior would be
-/// fitted on.
-pub(crate) fn expert_demos(config: &PointMassConfig, episodes: usize, seed: u64) -> DemoSet {
-    let mut env = PointMass::new(config.clone(), stream(seed, "demo-env"));
-    let mut rng = stream(seed, "demo-noise");
-    let mut demos = DemoSet::new(4, 2);
-    for _ in 0..episodes {
-        let mut obs = env.reset().unwrap();
-        loop {
-            let noise = crate::rng::normal_vec(&mut rng, 2);
-            let a: Vec<f32> = PointMass::expert_action(config, &obs)
-                .iter()
-                .zip(noise)
-                .map(|(a, n)| (a + 0.1 * n).clamp(-1.0, 1.0))
-                .collect();
-            demos.push(&obs, &a);
-            let r = env.step(&a).unwrap();
-            obs = r.obs;
-            if r.terminated || r.truncated {
-                break;
-            }
-        }
-    }
-    demos
-}
-
 #[test]
 fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
     let task = PointMassConfig::default();
@@ -342,7 +316,7 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
         epochs: 30,
         ..FlowConfig::default()
     };
-    let demos = expert_demos(&task, 30, 0);
+    let demos = PointMass::expert_demonstrations(&task, 30, 0);
     let (prior, _) = fit(
         &flow_config,
         &demos,

@@ -7,8 +7,8 @@
 use anyhow::{Context, Result, bail};
 use apc_rl::apc::{ActMode, Agent, EpisodeRecord, Method, evaluate, train};
 use apc_rl::config::Config;
-use apc_rl::env::{Env, PointMass, PointMassConfig};
-use apc_rl::flow::{DemoSet, RealNvp, fit};
+use apc_rl::env::{PointMass, PointMassConfig};
+use apc_rl::flow::{RealNvp, fit};
 use apc_rl::replay::Batch;
 use apc_rl::rng::stream;
 use apc_rl::sac::{Sac, SacConfig};
@@ -178,30 +178,6 @@ fn parse_method(s: &str) -> Result<Method> {
         .with_context(|| format!("unknown method `{s}` (apc, sac, parrot, il, qfilter)"))
 }
 
-fn expert_demos(task: &PointMassConfig, episodes: usize, seed: u64) -> DemoSet {
-    let mut env = PointMass::new(task.clone(), stream(seed, "demo-env"));
-    let mut rng = stream(seed, "demo-noise");
-    let mut demos = DemoSet::new(4, 2);
-    for _ in 0..episodes {
-        let Ok(mut obs) = env.reset() else { break };
-        loop {
-            let noise = apc_rl::rng::normal_vec(&mut rng, 2);
-            let a: Vec<f32> = PointMass::expert_action(task, &obs)
-                .iter()
-                .zip(noise)
-                .map(|(a, n)| (a + 0.1 * n).clamp(-1.0, 1.0))
-                .collect();
-            demos.push(&obs, &a);
-            let Ok(r) = env.step(&a) else { break };
-            obs = r.obs;
-            if r.terminated || r.truncated {
-                break;
-            }
-        }
-    }
-    demos
-}
-
 fn sim(
     config_path: PathBuf,
     steps: u64,
@@ -249,7 +225,7 @@ fn sim(
 
     let needs_prior = matches!(config.apc.method, Method::Apc | Method::Parrot);
     let needs_demos = matches!(config.apc.method, Method::Il | Method::Qfilter);
-    let demos = expert_demos(&expert_task, 30, config.seed);
+    let demos = PointMass::expert_demonstrations(&expert_task, 30, config.seed);
     let mut priors: Vec<(String, RealNvp)> = Vec::new();
     if needs_prior {
         let bar = ProgressBar::new(config.flow.epochs as u64);

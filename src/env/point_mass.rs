@@ -4,6 +4,8 @@
 //! `max_steps`.
 
 use super::{Env, EnvError, StepInfo, StepResult};
+use crate::flow::DemoSet;
+use crate::rng::{normal_vec, stream};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -77,6 +79,32 @@ impl PointMass {
         (self.pos[0] - self.config.goal[0]).hypot(self.pos[1] - self.config.goal[1])
     }
 
+    /// Demonstrations of the scripted expert with Gaussian action noise (std 0.1): the
+    /// (state, action) pairs of `episodes` episodes, as a prior or IL would be fitted on.
+    pub fn expert_demonstrations(config: &PointMassConfig, episodes: usize, seed: u64) -> DemoSet {
+        let mut env = PointMass::new(config.clone(), stream(seed, "demo-env"));
+        let mut noise_rng = stream(seed, "demo-noise");
+        let mut demos = DemoSet::new(4, 2);
+        for _ in 0..episodes {
+            let mut obs = env.reset_state();
+            loop {
+                let noise = normal_vec(&mut noise_rng, 2);
+                let a: Vec<f32> = Self::expert_action(config, &obs)
+                    .iter()
+                    .zip(noise)
+                    .map(|(a, n)| (a + 0.1 * n).clamp(-1.0, 1.0))
+                    .collect();
+                demos.push(&obs, &a);
+                let r = env.advance(&a);
+                obs = r.obs;
+                if r.terminated || r.truncated {
+                    break;
+                }
+            }
+        }
+        demos
+    }
+
     /// A scripted expert: a saturated PD controller towards the goal.
     pub fn expert_action(config: &PointMassConfig, obs: &[f32]) -> Vec<f32> {
         (0..2)
@@ -95,11 +123,7 @@ impl Env for PointMass {
     }
 
     fn reset(&mut self) -> Result<Vec<f32>, EnvError> {
-        let s = self.config.start_spread;
-        self.pos = [self.rng.random_range(-s..=s), self.rng.random_range(-s..=s)];
-        self.vel = [0.0; 2];
-        self.steps = 0;
-        Ok(self.obs())
+        Ok(self.reset_state())
     }
 
     fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
@@ -108,6 +132,21 @@ impl Env for PointMass {
                 "expected 2 finite values, got {action:?}"
             )));
         }
+        Ok(self.advance(action))
+    }
+}
+
+impl PointMass {
+    fn reset_state(&mut self) -> Vec<f32> {
+        let s = self.config.start_spread;
+        self.pos = [self.rng.random_range(-s..=s), self.rng.random_range(-s..=s)];
+        self.vel = [0.0; 2];
+        self.steps = 0;
+        self.obs()
+    }
+
+    /// One step with a checked action.
+    fn advance(&mut self, action: &[f32]) -> StepResult {
         let c = &self.config;
         for (i, a) in action.iter().enumerate() {
             let a = a.clamp(-1.0, 1.0);
@@ -122,20 +161,19 @@ impl Env for PointMass {
         self.steps += 1;
         let d = self.distance();
         let success = d < self.config.success_radius;
-        Ok(StepResult {
+        StepResult {
             obs: self.obs(),
             reward: (-d).exp() - 1.0,
             terminated: success,
             truncated: !success && self.steps >= self.config.max_steps,
             info: StepInfo { success },
-        })
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::stream;
 
     fn run(
         env: &mut PointMass,
