@@ -28,18 +28,8 @@ fn prior() -> RealNvp {
 }
 
 fn agent(c: &Config, seed: u64) -> Agent {
-    Agent::new(
-        c.apc.clone(),
-        c.sac.clone(),
-        c.task.obs_dim,
-        c.task.action_dim,
-        c.task.action_bound,
-        vec![("p".into(), prior())],
-        None,
-        &test_device(),
-        seed,
-    )
-    .unwrap()
+    let c = Config { seed, ..c.clone() };
+    Agent::from_config(&c, vec![("p".into(), prior())], None, &test_device()).unwrap()
 }
 
 fn trained(c: &Config) -> Agent {
