@@ -327,14 +327,18 @@ pub fn load(
     if header_end > found {
         return Err(CheckpointError::Truncated {
             path: p(),
-            expected: header_end + 4,
+            expected: header_end.saturating_add(4),
             found,
         });
     }
     let corrupt = |reason: String| CheckpointError::Corrupt { path: p(), reason };
     let header: Header = serde_json::from_slice(&bytes[16..header_end as usize])
         .map_err(|e| corrupt(format!("header: {e}")))?;
-    let expected = header_end + header.sections.iter().map(|s| s.1).sum::<u64>() + 4;
+    let expected = header
+        .sections
+        .iter()
+        .try_fold(header_end.saturating_add(4), |acc, s| acc.checked_add(s.1))
+        .ok_or_else(|| corrupt("section lengths overflow".into()))?;
     if found < expected {
         return Err(CheckpointError::Truncated {
             path: p(),

@@ -202,3 +202,16 @@ fn the_learned_selector_is_checkpointed_too() {
     let pb = b.act(&OBS, ActMode::Deterministic).unwrap().1.probabilities;
     assert_eq!(pa, pb);
 }
+
+#[test]
+fn a_header_claiming_absurd_lengths_is_an_error_not_a_panic() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("evil.ckpt");
+    let mut bytes = MAGIC.to_vec();
+    bytes.extend_from_slice(&u64::MAX.to_le_bytes());
+    bytes.extend_from_slice(b"{}");
+    std::fs::write(&path, &bytes).unwrap();
+    let err = load(&mut agent(&c, 0), &c, &path).unwrap_err();
+    assert!(matches!(err, CheckpointError::Truncated { .. }), "{err}");
+}
