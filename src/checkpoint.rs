@@ -14,10 +14,11 @@
 use crate::apc::{Agent, Counters};
 use crate::config::Config;
 use crate::flow::Prior;
+use crate::nn::adam;
 use crate::rng::ChaCha8Rng;
 use crate::sac::ScalarAdam;
 use burn::module::{Module, ModuleVisitor, Param};
-use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Tensor};
 use serde::{Deserialize, Serialize};
@@ -264,6 +265,45 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError
     result.map_err(io)
 }
 
+/// The named sections of a checkpoint being loaded.
+struct Sections<'a> {
+    path: &'a Path,
+    bytes: std::collections::HashMap<String, &'a [u8]>,
+}
+
+impl Sections<'_> {
+    fn corrupt(&self, reason: String) -> CheckpointError {
+        CheckpointError::Corrupt {
+            path: self.path.to_path_buf(),
+            reason,
+        }
+    }
+
+    fn get(&self, name: &str) -> Result<Bytes, CheckpointError> {
+        self.bytes
+            .get(name)
+            .map(|b| Bytes::from_bytes_vec(b.to_vec()))
+            .ok_or_else(|| self.corrupt(format!("section `{name}` missing")))
+    }
+
+    /// A copy of `like` with the weights of section `name`.
+    fn module<M: Module>(&self, like: &M, name: &str) -> Result<M, CheckpointError> {
+        let record = ModuleRecord::from_bytes(self.get(name)?)
+            .map_err(|e| self.corrupt(format!("{name}: {e:?}")))?;
+        like.clone()
+            .try_load_record(record)
+            .map_err(|e| self.corrupt(format!("{name}: {e:?}")))
+    }
+
+    /// The Adam state of section `name`.
+    fn optimizer(&self, name: &str) -> Result<ModuleOptimizer, CheckpointError> {
+        adam()
+            .init()
+            .from_bytes(self.get(name)?)
+            .map_err(|e| self.corrupt(format!("{name}: {e:?}")))
+    }
+}
+
 /// The first key (dotted path) where two JSON values differ.
 fn first_difference(
     a: &serde_json::Value,
@@ -397,63 +437,30 @@ pub fn load(
         section.insert(name.clone(), &bytes[offset..offset + *len as usize]);
         offset += *len as usize;
     }
-    let get = |name: &str| {
-        section
-            .get(name)
-            .map(|b| Bytes::from_bytes_vec(b.to_vec()))
-            .ok_or_else(|| corrupt(format!("section `{name}` missing")))
-    };
-    let record = |name: &str| -> Result<ModuleRecord, CheckpointError> {
-        ModuleRecord::from_bytes(get(name)?).map_err(|e| corrupt(format!("{name}: {e:?}")))
-    };
-    let optim = |name: &str| -> Result<ModuleOptimizer, CheckpointError> {
-        AdamConfig::new()
-            .with_epsilon(1e-8)
-            .init()
-            .from_bytes(get(name)?)
-            .map_err(|e| corrupt(format!("{name}: {e:?}")))
+    let sections = Sections {
+        path,
+        bytes: section,
     };
 
     // Decode everything first, then swap in: a failure leaves the agent untouched.
     let mut restored = Vec::new();
     for (i, a) in agent.actors.iter().enumerate() {
         let s = &a.sac;
-        let load = |m: &str| record(&format!("actor{i}/{m}"));
-        let actor = s
-            .actor
-            .clone()
-            .try_load_record(load("actor")?)
-            .map_err(|e| corrupt(format!("actor{i}/actor: {e:?}")))?;
-        let critic = s
-            .critic
-            .clone()
-            .try_load_record(load("critic")?)
-            .map_err(|e| corrupt(format!("actor{i}/critic: {e:?}")))?;
-        let target = s
-            .critic_target
-            .clone()
-            .try_load_record(load("critic_target")?)
-            .map_err(|e| corrupt(format!("actor{i}/critic_target: {e:?}")))?;
-        let actor_optim = optim(&format!("actor{i}/actor_optim"))?;
-        let critic_optim = optim(&format!("actor{i}/critic_optim"))?;
-        restored.push((actor, critic, target, actor_optim, critic_optim));
+        restored.push((
+            sections.module(&s.actor, &format!("actor{i}/actor"))?,
+            sections.module(&s.critic, &format!("actor{i}/critic"))?,
+            sections.module(&s.critic_target, &format!("actor{i}/critic_target"))?,
+            sections.optimizer(&format!("actor{i}/actor_optim"))?,
+            sections.optimizer(&format!("actor{i}/critic_optim"))?,
+        ));
     }
     let selector = match &agent.selector {
         Some(sel) => Some((
-            sel.policy
-                .clone()
-                .try_load_record(record("selector/policy")?)
-                .map_err(|e| corrupt(format!("selector/policy: {e:?}")))?,
-            sel.critics
-                .clone()
-                .try_load_record(record("selector/critics")?)
-                .map_err(|e| corrupt(format!("selector/critics: {e:?}")))?,
-            sel.targets
-                .clone()
-                .try_load_record(record("selector/targets")?)
-                .map_err(|e| corrupt(format!("selector/targets: {e:?}")))?,
-            optim("selector/policy_optim")?,
-            optim("selector/critic_optim")?,
+            sections.module(&sel.policy, "selector/policy")?,
+            sections.module(&sel.critics, "selector/critics")?,
+            sections.module(&sel.targets, "selector/targets")?,
+            sections.optimizer("selector/policy_optim")?,
+            sections.optimizer("selector/critic_optim")?,
         )),
         None => None,
     };

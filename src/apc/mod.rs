@@ -440,7 +440,6 @@ impl Agent {
         transition: &Transition,
         decision: &Decision,
     ) -> Result<(), AgentError> {
-        self.replay.validate(transition)?;
         if decision.chosen >= self.actors.len() || decision.latent.len() != self.act_dim {
             return Err(AgentError::Setup(format!(
                 "decision names actor {} with a latent of {} values; the agent has {} actors of width {}",
@@ -533,7 +532,7 @@ impl Agent {
                 self.replay
                     .sample(&self.selector_store, batch_size, &mut self.update_rng)
         {
-            selector.update(&batch, &mut self.update_rng);
+            selector.update(&batch);
         }
         self.counters.update_rounds += 1;
         out

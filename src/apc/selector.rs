@@ -1,10 +1,10 @@
 //! Selectors: the learning-free arbitrator's `softmax(Q / eta)` and, for the ablation, a learned
 //! selector — a discrete SAC (Christodoulou, 2019) whose action is the actor index.
 
-use crate::nn::{Activation, Mlp, MlpConfig, from_rows, to_vec};
+use crate::nn::{Activation, Mlp, MlpConfig, adam, from_rows, to_vec};
 use crate::replay::Batch;
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, activation};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -107,7 +107,6 @@ impl LearnedSelector {
             q2: net.init(&device, rng),
         };
         let targets = critics.valid();
-        let adam = AdamConfig::new().with_epsilon(1e-8);
         Self {
             config,
             obs_dim,
@@ -116,8 +115,8 @@ impl LearnedSelector {
             policy,
             critics,
             targets,
-            policy_optim: adam.init(),
-            critic_optim: adam.init(),
+            policy_optim: adam().init(),
+            critic_optim: adam().init(),
         }
     }
 
@@ -135,7 +134,7 @@ impl LearnedSelector {
     }
 
     /// One discrete-SAC update on a batch whose `action` column holds the chosen index.
-    pub fn update<R: Rng + ?Sized>(&mut self, batch: &Batch, _rng: &mut R) -> f32 {
+    pub fn update(&mut self, batch: &Batch) -> f32 {
         let n = batch.len;
         let k = self.choices;
         let device = self.device.clone();

@@ -2,9 +2,9 @@
 //! paper's inverse-consistency and forward-smoothness penalties (App. B).
 
 use super::{FlowConfig, RealNvp};
-use crate::nn::{clip_grad_norm, from_rows, to_vec};
+use crate::nn::{adam, clip_grad_norm, from_rows, to_vec};
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
 use rand::seq::SliceRandom;
@@ -198,7 +198,7 @@ pub fn fit<R: Rng + ?Sized>(
     let mut train = train.to_vec();
 
     let mut flow = RealNvp::new(config, obs_dim, act_dim, &train_device, rng);
-    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut optim = adam().init();
     let heldout_nll =
         |f: &RealNvp| (!heldout.is_empty()).then(|| mean_nll(&f.valid(), demos, heldout, &plain));
     let initial_heldout_nll = heldout_nll(&flow);

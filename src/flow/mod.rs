@@ -108,7 +108,7 @@ impl Prior {
         match self {
             Prior::Identity { .. } => (z.to_vec(), 0.0),
             Prior::Flow(f) => {
-                let device = f.device();
+                let device = flow_device(f);
                 let (a, logdet) = f.forward(
                     from_rows(z.to_vec(), 1, f.act_dim(), &device),
                     from_rows(s.to_vec(), 1, f.obs_dim(), &device),
@@ -123,7 +123,7 @@ impl Prior {
         match self {
             Prior::Identity { .. } => (a.to_vec(), 0.0),
             Prior::Flow(f) => {
-                let device = f.device();
+                let device = flow_device(f);
                 let (z, logdet) = f.inverse(
                     from_rows(a.to_vec(), 1, f.act_dim(), &device),
                     from_rows(s.to_vec(), 1, f.obs_dim(), &device),
@@ -153,15 +153,9 @@ impl Prior {
 }
 
 /// The device a frozen flow lives on.
-trait FlowDevice {
-    fn device(&self) -> Device;
-}
-
-impl FlowDevice for RealNvp {
-    fn device(&self) -> Device {
-        self.devices()
-            .into_iter()
-            .next()
-            .unwrap_or_else(Device::flex)
-    }
+fn flow_device(flow: &RealNvp) -> Device {
+    flow.devices()
+        .into_iter()
+        .next()
+        .unwrap_or_else(Device::flex)
 }

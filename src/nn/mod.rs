@@ -7,7 +7,7 @@
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::nn::Linear;
-use burn::optim::GradientsParams;
+use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -167,6 +167,12 @@ impl Mlp {
             activation: self.activation,
         }
     }
+}
+
+/// The Adam every optimiser in the crate uses: burn's defaults with PyTorch's epsilon (1e-8),
+/// as the reference implementation runs it.
+pub fn adam() -> AdamConfig {
+    AdamConfig::new().with_epsilon(1e-8)
 }
 
 /// Scales all of `module`'s gradients together so that their joint L2 norm is at most

@@ -11,10 +11,10 @@ mod networks;
 
 pub use networks::{Actor, TwinCritic};
 
-use crate::nn::{Activation, MlpConfig, from_rows, to_vec};
+use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
 use crate::replay::Batch;
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -164,11 +164,6 @@ pub struct Sac {
     pub(crate) log_alpha: f64,
     pub(crate) alpha_optim: ScalarAdam,
     pub(crate) updates: u64,
-}
-
-fn adam() -> AdamConfig {
-    // PyTorch's epsilon, as the reference implementation uses.
-    AdamConfig::new().with_epsilon(1e-8)
 }
 
 impl Sac {
