@@ -1,0 +1,266 @@
+"""Publishing and subscribing with ROS 2 semantics over one of two transports.
+
+- `CycloneTransport` (the default without a ROS install): Cyclone DDS from PyPI, which bundles
+  its C library. ROS 2 names are applied here: topic `/odom` becomes the DDS topic `rt/odom`,
+  and the type names come from the IDL mirrors in `msgs`.
+- `RclpyTransport` (chosen automatically when ROS 2 Jazzy is sourced and rclpy imports): rclpy
+  publishers and subscriptions; the bridge's mirror objects are converted field by field to the
+  rclpy classes. apc_rl's own messages then need the apc_rl package built in the sourced
+  workspace (its package.xml declares msg/).
+
+QoS is built in one place (`Qos`): ROS 2's default is reliable, volatile, keep-last 10; latched
+topics such as /track are transient-local. ros2-client and rclcpp agree with both.
+
+Callbacks run on the transport's own threads (Cyclone's listener threads or an rclpy executor
+thread); receivers hand messages to their consumers through thread-safe queues.
+"""
+
+import dataclasses
+import importlib
+import logging
+import os
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Publisher:
+    """A publisher on either transport."""
+
+    publish: Callable[[Any], None]
+    #: how many subscriptions are matched right now (discovery has completed with them)
+    subscriber_count: Callable[[], int]
+
+
+@dataclass(frozen=True)
+class Qos:
+    """The QoS of one topic, in ROS 2 terms."""
+
+    reliable: bool = True
+    transient_local: bool = False
+    depth: int = 10
+
+
+RELIABLE = Qos()
+LATCHED = Qos(transient_local=True, depth=1)
+
+
+def resolve(namespace: str, topic: str) -> str:
+    """ROS name resolution for the names this bridge uses: `/odom` in namespace `env0` is
+    `/env0/odom`; without a namespace it stays `/odom`."""
+    topic = "/" + topic.strip("/")
+    ns = namespace.strip("/")
+    return f"/{ns}{topic}" if ns else topic
+
+
+def domain_id() -> int:
+    """ROS_DOMAIN_ID as ROS 2 reads it (0 when unset)."""
+    raw = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+    try:
+        value = int(raw)
+    except ValueError as err:
+        raise ValueError(f"ROS_DOMAIN_ID={raw!r} is not an integer") from err
+    if not 0 <= value <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID={value} is outside 0..232")
+    return value
+
+
+class CycloneTransport:
+    """ROS 2 topics over Cyclone DDS (PyPI `cyclonedds`), no ROS install needed."""
+
+    name = "cyclonedds"
+
+    def __init__(self, domain: int | None = None):
+        from cyclonedds.domain import DomainParticipant
+
+        self._participant = DomainParticipant(domain_id() if domain is None else domain)
+        self._topics: dict[str, Any] = {}
+        self._entities: list[Any] = []
+
+    def _qos(self, qos: Qos):
+        from cyclonedds.core import Policy
+        from cyclonedds.core import Qos as DdsQos
+        from cyclonedds.util import duration
+
+        reliability = (
+            Policy.Reliability.Reliable(duration(milliseconds=100))
+            if qos.reliable
+            else Policy.Reliability.BestEffort
+        )
+        durability = (
+            Policy.Durability.TransientLocal if qos.transient_local else Policy.Durability.Volatile
+        )
+        return DdsQos(reliability, durability, Policy.History.KeepLast(qos.depth))
+
+    def _topic(self, name: str, cls: type, qos: Qos):
+        from cyclonedds.topic import Topic
+
+        dds_name = "rt" + name
+        topic = self._topics.get(dds_name)
+        if topic is None:
+            topic = Topic(self._participant, dds_name, cls, qos=self._qos(qos))
+            self._topics[dds_name] = topic
+        return topic
+
+    def publisher(self, name: str, cls: type, qos: Qos = RELIABLE) -> Publisher:
+        from cyclonedds.pub import DataWriter
+
+        writer = DataWriter(self._participant, self._topic(name, cls, qos), qos=self._qos(qos))
+        self._entities.append(writer)
+        return Publisher(writer.write, lambda: len(writer.get_matched_subscriptions()))
+
+    def subscribe(
+        self, name: str, cls: type, callback: Callable[[Any], None], qos: Qos = RELIABLE
+    ) -> None:
+        from cyclonedds.core import Listener
+        from cyclonedds.sub import DataReader
+
+        def on_data_available(reader):
+            for sample in reader.take(N=64):
+                try:
+                    callback(sample)
+                except Exception:  # a consumer's bug must not kill Cyclone's thread
+                    log.exception("callback for %s failed", name)
+
+        reader = DataReader(
+            self._participant,
+            self._topic(name, cls, qos),
+            qos=self._qos(qos),
+            listener=Listener(on_data_available=on_data_available),
+        )
+        self._entities.append(reader)
+
+    def close(self) -> None:
+        self._entities.clear()
+        self._topics.clear()
+
+
+class RclpyTransport:
+    """ROS 2 topics through rclpy, for machines with ROS 2 Jazzy sourced."""
+
+    name = "rclpy"
+
+    def __init__(self, node_name: str = "apc_bridge"):
+        import rclpy
+        from rclpy.executors import MultiThreadedExecutor
+
+        self._rclpy = rclpy
+        if not rclpy.ok():
+            rclpy.init()
+        self._node = rclpy.create_node(node_name)
+        self._executor = MultiThreadedExecutor()
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _ros_class(cls: type):
+        pkg, _msg, _dds, name = cls.__idl_typename__.split("::")
+        try:
+            module = importlib.import_module(f"{pkg}.msg")
+        except ImportError as err:
+            raise RuntimeError(
+                f"rclpy cannot import {pkg}.msg: build and source the workspace that holds "
+                f"the {pkg} package, or run with --transport cyclonedds"
+            ) from err
+        return getattr(module, name.rstrip("_"))
+
+    def _profile(self, qos: Qos):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=qos.depth,
+            reliability=ReliabilityPolicy.RELIABLE if qos.reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL
+            if qos.transient_local
+            else DurabilityPolicy.VOLATILE,
+        )
+
+    def publisher(self, name: str, cls: type, qos: Qos = RELIABLE) -> Publisher:
+        ros_cls = self._ros_class(cls)
+        pub = self._node.create_publisher(ros_cls, name, self._profile(qos))
+        return Publisher(lambda msg: pub.publish(to_ros(msg, ros_cls())), pub.get_subscription_count)
+
+    def subscribe(
+        self, name: str, cls: type, callback: Callable[[Any], None], qos: Qos = RELIABLE
+    ) -> None:
+        ros_cls = self._ros_class(cls)
+        self._node.create_subscription(
+            ros_cls, name, lambda m: callback(from_ros(m, cls)), self._profile(qos)
+        )
+
+    def close(self) -> None:
+        self._executor.shutdown()
+        self._node.destroy_node()
+
+
+def to_ros(mirror: Any, ros_msg: Any) -> Any:
+    """Copy a mirror dataclass into an rclpy message of the same type, recursively."""
+    for f in dataclasses.fields(mirror):
+        value = getattr(mirror, f.name)
+        if dataclasses.is_dataclass(value):
+            to_ros(value, getattr(ros_msg, f.name))
+        elif isinstance(value, list) and value and dataclasses.is_dataclass(value[0]):
+            item_cls = _ros_item_class(ros_msg, f.name)
+            setattr(ros_msg, f.name, [to_ros(item, item_cls()) for item in value])
+        else:
+            setattr(ros_msg, f.name, value)
+    return ros_msg
+
+
+def _ros_item_class(ros_msg: Any, field_name: str):
+    # rosidl's Python classes describe sequence element types in SLOT_TYPES.
+    slot = dict(zip(ros_msg.__slots__, ros_msg.SLOT_TYPES))["_" + field_name]
+    value_type = slot.value_type
+    module = importlib.import_module(".".join(value_type.namespaces))
+    return getattr(module, value_type.name)
+
+
+def from_ros(ros_msg: Any, cls: type) -> Any:
+    """Build a mirror dataclass from an rclpy message, recursively."""
+    hints = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for name in hints:
+        value = getattr(ros_msg, name)
+        default = cls().__getattribute__(name)
+        if dataclasses.is_dataclass(default):
+            kwargs[name] = from_ros(value, type(default))
+        elif hasattr(value, "__slots__") and not isinstance(value, (str, bytes)):
+            kwargs[name] = value
+        elif isinstance(value, (list, tuple)) and value and hasattr(value[0], "__slots__"):
+            item_cls = _mirror_item_class(cls, name)
+            kwargs[name] = [from_ros(v, item_cls) for v in value]
+        elif hasattr(value, "tolist"):
+            kwargs[name] = value.tolist()
+        else:
+            kwargs[name] = list(value) if isinstance(value, tuple) else value
+    return cls(**kwargs)
+
+
+def _mirror_item_class(cls: type, field_name: str):
+    from typing import get_type_hints
+
+    hint = get_type_hints(cls, include_extras=True)[field_name]
+    # cyclonedds' sequence[T] is Annotated[list[T], ...]
+    inner = hint.__origin__ if hasattr(hint, "__metadata__") else hint
+    return inner.__args__[0]
+
+
+def make_transport(kind: str = "auto"):
+    """`auto`: rclpy when it imports (ROS 2 sourced), Cyclone DDS otherwise."""
+    if kind not in ("auto", "rclpy", "cyclonedds"):
+        raise ValueError(f"transport {kind!r}: expected auto, rclpy or cyclonedds")
+    if kind in ("auto", "rclpy"):
+        try:
+            transport = RclpyTransport()
+            log.info("transport: rclpy (ROS 2 found)")
+            return transport
+        except ImportError:
+            if kind == "rclpy":
+                raise RuntimeError("--transport rclpy: rclpy does not import; source ROS 2 first")
+    log.info("transport: Cyclone DDS (domain %d)", domain_id())
+    return CycloneTransport()
