@@ -77,6 +77,7 @@ class RobotBridge:
         episodes: int | None = None,
     ):
         self.robot = robot
+        self.transport = transport  # owns the readers: they live as long as this bridge
         self.namespace = namespace
         self.lockstep = lockstep
         self.command_timeout = command_timeout

@@ -1,0 +1,163 @@
+"""Command line: `python -m apc_bridge {sim,demo} --help`."""
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+
+from .envs import TASKS, make_robot
+from .envs.kitchen import TASKS as KITCHEN_TASKS
+
+DESCRIPTION = """\
+apc_bridge runs a MuJoCo / Box2D simulator as a robot on ROS 2 topics (see the topic table in
+the README). Without ROS 2 it speaks DDS itself through Cyclone DDS with ROS 2's names; with
+ROS 2 Jazzy sourced it uses rclpy. ROS_DOMAIN_ID is honoured.
+"""
+
+
+def robot_options(args) -> dict:
+    options = {"seed": args.seed}
+    if args.task == "pointmaze":
+        options["goal"] = args.goal
+    elif args.task == "franka_kitchen":
+        options["task"] = args.kitchen_task
+    elif args.task == "car_racing":
+        options["track_seed"] = args.track_seed
+    if args.max_steps is not None:
+        options["max_episode_steps"] = args.max_steps
+    return options
+
+
+def add_task_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, choices=TASKS, help="which simulator")
+    parser.add_argument(
+        "--goal", default="top_left",
+        choices=["top_left", "top_right", "bottom_left", "bottom_right"],
+        help="PointMaze: the goal cell (one of four tasks); default top_left",
+    )
+    parser.add_argument(
+        "--kitchen-task", default="slide_cabinet",
+        choices=[t.replace(" ", "_") for t in KITCHEN_TASKS],
+        help="FrankaKitchen: the task whose dense reward is used; default slide_cabinet",
+    )
+    parser.add_argument("--track-seed", type=int, default=0,
+                        help="CarRacing: the seed that fixes the one track; default 0")
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help="episode length (default: 200 PointMaze, 280 FrankaKitchen, 1000 CarRacing)")
+    parser.add_argument("--seed", type=int, default=0, help="simulator seed (start states)")
+
+
+def cmd_sim(args) -> int:
+    from .runner import RobotBridge
+    from .transport import make_transport
+
+    transport = make_transport(args.transport)
+    if args.instances > 1:
+        prefix = args.namespace or "env"
+        namespaces = [f"{prefix}{i}" for i in range(args.instances)]
+    else:
+        namespaces = [args.namespace]
+    bridges = []
+    for i, namespace in enumerate(namespaces):
+        options = robot_options(args)
+        options["seed"] = args.seed + i
+        bridges.append(
+            RobotBridge(
+                make_robot(args.task, **options),
+                transport,
+                namespace=namespace,
+                lockstep=args.lockstep,
+                command_timeout=args.command_timeout,
+                rate_hz=args.rate,
+                episodes=args.episodes,
+            )
+        )
+
+    def stop(*_):
+        for bridge in bridges:
+            bridge.stop()
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    mode = "lock-step" if args.lockstep else f"free-running at {bridges[0].rate_hz:.1f} Hz"
+    for bridge in bridges:
+        logging.info("%s on %s: %s, commands on %s", args.task, bridge.namespace or "/", mode,
+                     bridge.command_name)
+    threads = [threading.Thread(target=b.run, daemon=True) for b in bridges]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        while thread.is_alive():
+            thread.join(timeout=0.2)
+    for bridge in bridges:
+        c = bridge.counters
+        logging.info(
+            "%s: %d steps, %d episodes, %d timeouts, %d late, %d rejected commands",
+            bridge.namespace or "/", c.steps, c.episodes, c.timeouts, c.late_commands,
+            c.rejected_commands,
+        )
+    transport.close()
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .demo import record
+
+    transport = None
+    if args.publish:
+        from .transport import make_transport
+
+        transport = make_transport(args.transport)
+    robot = make_robot(args.task, **robot_options(args))
+    summary = record(robot, args.out, args.episodes, seed=args.seed, transport=transport)
+    print(json.dumps(summary, indent=2, sort_keys=True))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m apc_bridge", description=DESCRIPTION)
+    parser.add_argument("--transport", default="auto", choices=["auto", "rclpy", "cyclonedds"],
+                        help="auto = rclpy when ROS 2 is sourced, else Cyclone DDS")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("sim", help="run a simulator as a robot on ROS 2 topics",
+                         description="Publish observations and StepFeedback, take commands.")
+    add_task_arguments(sim)
+    sim.add_argument("--namespace", default="", help="ROS namespace, e.g. env0 (topics /env0/...)")
+    sim.add_argument("--instances", type=int, default=1,
+                     help="run N simulators side by side under <namespace or env>0..N-1")
+    sim.add_argument("--lockstep", action="store_true",
+                     help="wait for the command stamped with each observation (simulation); "
+                          "default: free-running at a fixed rate (hardware-like)")
+    sim.add_argument("--command-timeout", type=float, default=1.0,
+                     help="seconds to wait for a command (lock-step) or after which the newest "
+                          "command is stale (free-running); then zero is applied. Default 1.0")
+    sim.add_argument("--rate", type=float, default=None,
+                     help="free-running control rate in Hz (default: real time, 1 / dt)")
+    sim.add_argument("--episodes", type=int, default=None, help="stop after N episodes")
+    sim.set_defaults(func=cmd_sim)
+
+    demo = sub.add_parser("demo", help="record scripted demonstrations as a rosbag2 bag",
+                          description="Run the scripted expert and record every message.")
+    add_task_arguments(demo)
+    demo.add_argument("--episodes", type=int, default=100, help="episodes to record (default 100)")
+    demo.add_argument("--out", required=True, help="bag directory to create (must not exist)")
+    demo.add_argument("--publish", action="store_true",
+                      help="also publish every recorded message on DDS")
+    demo.set_defaults(func=cmd_demo)
+
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    if getattr(args, "instances", 1) < 1:
+        parser.error("--instances must be at least 1")
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
