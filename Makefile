@@ -1,15 +1,33 @@
-# apc_rl — `make test` runs the whole suite (unit, property, CLI and doc tests) in one cargo
-# invocation, so a cold CI run builds the dependencies once (dev settings, deps optimised).
+# apc_rl — `make test` runs the whole suite: the Python bridge's tests (pytest, in the project's
+# own virtual environment, which it creates on first use) and the Rust crate's unit, property,
+# CLI and doc tests in one cargo invocation, so a cold CI run builds the dependencies once.
 
 CARGO ?= cargo
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
 
-.PHONY: test build check-configs fmt lint
+.PHONY: test build check-configs fmt lint venv bags
 
 build:
 	$(CARGO) build --all-targets
 
-test:
+test: venv
+	$(PY) -m pytest -q bridge/tests
 	$(CARGO) test
+
+# The bridge's virtual environment: PyPI packages only (mujoco pinned, see bridge/pyproject.toml).
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: bridge/pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install --quiet -e 'bridge[test]'
+	touch $@
+
+# Record the shipped demonstration bags again (seeded) and bags/bags.yaml.
+bags: venv
+	$(PY) -m apc_bridge ship --out bags
 
 check-configs:
 	$(CARGO) run --quiet --bin apc -- check config/*.yaml

@@ -116,6 +116,15 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_ship(args) -> int:
+    import pathlib
+
+    from .shipped import ship
+
+    ship(pathlib.Path(args.out), args.only or None)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m apc_bridge", description=DESCRIPTION)
     parser.add_argument("--transport", default="auto", choices=["auto", "rclpy", "cyclonedds"],
@@ -148,6 +157,12 @@ def main(argv=None) -> int:
     demo.add_argument("--publish", action="store_true",
                       help="also publish every recorded message on DDS")
     demo.set_defaults(func=cmd_demo)
+
+    shipped = sub.add_parser("ship", help="record again every demonstration bag shipped in bags/",
+                             description="Record the shipped bags (seeded) and bags/bags.yaml.")
+    shipped.add_argument("--out", default="bags", help="folder of the bags (default bags)")
+    shipped.add_argument("--only", nargs="*", help="bag names to record (default: all)")
+    shipped.set_defaults(func=cmd_ship)
 
     args = parser.parse_args(argv)
     logging.basicConfig(
