@@ -125,6 +125,19 @@ def cmd_ship(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench import bench
+
+    options = robot_options(args)
+    extra = ["--seed", str(args.seed)]
+    if args.task == "pointmaze":
+        extra += ["--goal", args.goal]
+    elif args.task == "franka_kitchen":
+        extra += ["--kitchen-task", args.kitchen_task]
+    print(json.dumps(bench(args.task, args.steps, options, extra), indent=2))
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m apc_bridge", description=DESCRIPTION)
     parser.add_argument("--transport", default="auto", choices=["auto", "rclpy", "cyclonedds"],
@@ -163,6 +176,12 @@ def main(argv=None) -> int:
     shipped.add_argument("--out", default="bags", help="folder of the bags (default bags)")
     shipped.add_argument("--only", nargs="*", help="bag names to record (default: all)")
     shipped.set_defaults(func=cmd_ship)
+
+    bench = sub.add_parser("bench", help="measure lock-step steps per second over DDS",
+                           description="Bridge in a child process, a zero-command node here.")
+    add_task_arguments(bench)
+    bench.add_argument("--steps", type=int, default=2000, help="steps to time (default 2000)")
+    bench.set_defaults(func=cmd_bench)
 
     args = parser.parse_args(argv)
     logging.basicConfig(

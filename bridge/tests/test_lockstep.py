@@ -179,3 +179,37 @@ def test_episode_end_resets_and_starts_a_new_episode(domain):
     assert seen == [(0, 0, False), (0, 1, False), (0, 2, False), (0, 3, True),
                     (1, 0, False), (1, 1, False), (1, 2, False), (1, 3, True)]
     assert bridge.counters.episodes == 2 and robot.physics_steps == 6
+
+
+def test_free_running_applies_the_newest_command_and_zero_when_it_goes_stale(domain, caplog):
+    robot = make_robot("pointmaze", goal="top_left", seed=0)
+    transport = CycloneTransport(domain=domain)
+    bridge = RobotBridge(robot, transport, namespace="free", lockstep=False,
+                         command_timeout=0.2, rate_hz=200.0)
+    node = CycloneTransport(domain=domain)
+    feedback: queue.Queue = queue.Queue()
+    node.subscribe("/free/apc/step", msgs.StepFeedback, feedback.put)
+    command = node.publisher("/free/cmd_vel", msgs.Twist)
+    deadline = time.monotonic() + WAIT
+    while command.subscriber_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    thread = start(bridge)
+    try:
+        first = feedback.get(timeout=WAIT)
+        assert first.step == 0
+        x0 = robot.observation_vector()[0]
+        push = msgs.Twist(linear=msgs.Vector3(x=1.0))
+        until = time.monotonic() + 0.15
+        while time.monotonic() < until:
+            command.publish(push)
+            time.sleep(0.01)
+        moved = robot.observation_vector()[0] - x0
+        time.sleep(0.5)  # no commands: stale after 0.2 s, zero force from then on
+    finally:
+        stop(bridge, thread)
+    assert moved > 0.1, "the newest command was applied"
+    assert any("applying zero" in r.getMessage() for r in caplog.records)
+    stamps = []
+    while not feedback.empty():
+        stamps.append(feedback.get().header.stamp.to_ns())
+    assert len(stamps) > 20 and all(b > a for a, b in zip(stamps, stamps[1:]))
