@@ -222,22 +222,22 @@ def _ros_item_class(ros_msg: Any, field_name: str):
 
 def from_ros(ros_msg: Any, cls: type) -> Any:
     """Build a mirror dataclass from an rclpy message, recursively."""
-    hints = {f.name: f for f in dataclasses.fields(cls)}
+    template = cls()
     kwargs = {}
-    for name in hints:
-        value = getattr(ros_msg, name)
-        default = cls().__getattribute__(name)
+    for f in dataclasses.fields(cls):
+        value = getattr(ros_msg, f.name)
+        default = getattr(template, f.name)
         if dataclasses.is_dataclass(default):
-            kwargs[name] = from_ros(value, type(default))
-        elif hasattr(value, "__slots__") and not isinstance(value, (str, bytes)):
-            kwargs[name] = value
+            kwargs[f.name] = from_ros(value, type(default))
         elif isinstance(value, (list, tuple)) and value and hasattr(value[0], "__slots__"):
-            item_cls = _mirror_item_class(cls, name)
-            kwargs[name] = [from_ros(v, item_cls) for v in value]
-        elif hasattr(value, "tolist"):
-            kwargs[name] = value.tolist()
+            item_cls = _mirror_item_class(cls, f.name)
+            kwargs[f.name] = [from_ros(v, item_cls) for v in value]
+        elif hasattr(value, "tolist"):  # array.array (sequences) and numpy arrays (float64[36])
+            kwargs[f.name] = value.tolist()
+        elif isinstance(value, tuple):
+            kwargs[f.name] = list(value)
         else:
-            kwargs[name] = list(value) if isinstance(value, tuple) else value
+            kwargs[f.name] = value
     return cls(**kwargs)
 
 
