@@ -59,3 +59,34 @@ apc:
     gamma: 0.99
     tau: 0.01
   priors: []             # e.g. [{name: top_left, path: priors/pointmaze_top_left}]
+
+node:                    # apc run: the ROS 2 node
+  name: apc
+  mode: lockstep         # lockstep (simulation) | free_running (hardware: fixed-rate timer)
+  rate_hz: 20.0          # free_running control rate
+  environments: [""]     # one namespace per environment instance, e.g. ["/env0", "/env1"]
+  watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
+  updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
+  snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
+  status_period_s: 1.0   # TrainingStatus period
+  warn_period_s: 5.0     # at most one warning per kind of rejected input per period
+  features:
+    kind: pointmaze      # (x, y, vx, vy) from topics.odom
+  command:
+    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | float64_multi_array (free-running)
+    topic: {name: /cmd_vel}
+    layout: holonomic    # holonomic: action = (linear.x, linear.y) | steer_throttle: (angular.z, linear.x)
+    urdf: null           # joint commands only: robot description (joint order, velocity limits)
+    scale: 1.0           # joint commands only: velocity = scale * action
+  topics:                # names (relative to each environment namespace) and QoS
+    odom: {name: /odom}
+    joint_states: {name: /joint_states}
+    object_states: {name: /object_states}
+    kettle_odom: {name: /kettle/odom}
+    track: {name: /track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
+    step: {name: /apc/step}
+    selection: {name: /apc/selection}
+    status: {name: /apc/status}
+  checkpoint:
+    dir: null            # directory for agent.ckpt; null = none
+    every_steps: 10000   # and on shutdown (0 = only on shutdown)

@@ -6,6 +6,7 @@
 use crate::apc::{ApcConfig, Method, SelectorKind};
 use crate::backend::BackendKind;
 use crate::flow::FlowConfig;
+use crate::node_config::NodeConfig;
 use crate::sac::SacConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -52,6 +53,9 @@ pub struct Config {
     /// The agent: method, selector, reward sharing, priors.
     #[serde(default)]
     pub apc: ApcConfig,
+    /// The ROS 2 node (`apc run`): topics, features, commands, control mode, safety.
+    #[serde(default)]
+    pub node: NodeConfig,
 }
 
 /// A configuration that could not be used.
@@ -222,6 +226,8 @@ impl Config {
                 "must be in (0, 1]",
             );
         }
+        self.node
+            .validate(&self.task, &mut |key, ok, reason| v.check(key, ok, reason));
         match v.error {
             Some(e) => Err(e),
             None => Ok(()),

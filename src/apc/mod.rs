@@ -11,10 +11,12 @@
 //! The baselines are configurations of the same parts ([`Method`]): SAC (actor 0 alone), PARROT
 //! (one prior, no actor 0, no selector), IL and QFilter (actor 0 with an imitation term).
 
+mod policy;
 mod selector;
 mod train;
 
-pub use selector::{LearnedSelector, SelectorConfig, softmax};
+pub use policy::{Policy, PolicyActor};
+pub use selector::{LearnedSelector, SelectorConfig, SelectorPolicy, softmax};
 pub use train::{EpisodeRecord, LoopError, evaluate, train};
 
 use crate::flow::{DemoSet, Prior, RealNvp};
@@ -362,76 +364,35 @@ impl Agent {
         self.counters.steps >= self.config.learning_starts
     }
 
-    fn check_obs(&self, obs: &[f32]) -> Result<(), AgentError> {
-        if obs.len() != self.obs_dim {
-            return Err(ReplayError::Shape {
-                field: "obs",
-                got: obs.len(),
-                expected: self.obs_dim,
-            }
-            .into());
+    /// The agent frozen for acting (see [`Policy`]); cheap, the parameters are shared.
+    pub fn policy(&self) -> Policy {
+        Policy {
+            actors: self
+                .actors
+                .iter()
+                .map(|a| PolicyActor {
+                    name: a.name.clone(),
+                    prior: a.prior.clone(),
+                    sac: a.sac.policy(),
+                    bound: a.bound,
+                })
+                .collect(),
+            selector: self.selector.as_ref().map(LearnedSelector::policy),
+            eta: self.config.eta,
+            action_bound: self.action_bound,
+            obs_dim: self.obs_dim,
+            learning: self.learning(),
+            update_rounds: self.counters.update_rounds,
         }
-        if obs.iter().any(|x| !x.is_finite()) {
-            return Err(ReplayError::NonFinite { field: "obs" }.into());
-        }
-        Ok(())
     }
 
     /// Chooses an actor and returns the action to execute with the decision behind it.
     pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<(Vec<f32>, Decision), AgentError> {
-        self.check_obs(obs)?;
-        let k = self.actors.len();
-        let warmup = mode == ActMode::Explore && !self.learning();
-        let deterministic = mode == ActMode::Deterministic;
-        let (chosen, latent, probabilities, q_values) = if warmup {
-            let chosen = self.act_rng.random_range(0..k);
-            let actor = &self.actors[chosen];
-            let latent = actor.prior.sample_base(actor.bound, &mut self.act_rng);
-            (chosen, latent, vec![1.0 / k as f64; k], vec![0.0; k])
-        } else {
-            let mut latents = Vec::with_capacity(k);
-            let mut q_values = Vec::with_capacity(k);
-            for actor in &self.actors {
-                let z = actor.sac.act(obs, deterministic, &mut self.act_rng);
-                q_values.push(f64::from(actor.sac.q_value(obs, &z)));
-                latents.push(z);
-            }
-            let probabilities = match &self.selector {
-                Some(sel) => sel.probabilities(obs),
-                None => softmax(&q_values, self.config.eta),
-            };
-            let chosen = if deterministic {
-                argmax(&probabilities)
-            } else {
-                sample_categorical(&probabilities, &mut self.act_rng)
-            };
-            let latent = latents.swap_remove(chosen);
-            (chosen, latent, probabilities, q_values)
-        };
-        let actor = &self.actors[chosen];
-        let (mut action, _) = actor.prior.forward(&latent, obs);
-        if action.iter().any(|x| !x.is_finite()) {
-            return Err(AgentError::NonFiniteAction {
-                actor: actor.name.clone(),
-            });
-        }
-        let b = self.action_bound;
-        let action_clamped = action.iter().any(|x| x.abs() > b);
-        if action_clamped {
-            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
+        let (action, decision) = self.policy().act(obs, mode, &mut self.act_rng)?;
+        if decision.action_clamped {
             self.counters.clamped_actions += 1;
         }
-        Ok((
-            action,
-            Decision {
-                chosen,
-                probabilities,
-                q_values,
-                latent,
-                warmup,
-                action_clamped,
-            },
-        ))
+        Ok((action, decision))
     }
 
     /// Stores an executed step. `decision` is what [`Agent::act`] returned for it.

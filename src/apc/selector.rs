@@ -69,6 +69,27 @@ pub(crate) struct SelectorNets {
     q2: Mlp,
 }
 
+/// The learned selector's policy without gradients: what acting needs.
+#[derive(Clone, Debug)]
+pub struct SelectorPolicy {
+    net: Mlp,
+    obs_dim: usize,
+    device: Device,
+}
+
+impl SelectorPolicy {
+    /// Selection probabilities for one observation.
+    pub fn probabilities(&self, obs: &[f32]) -> Vec<f64> {
+        let logits = self
+            .net
+            .forward(from_rows(obs.to_vec(), 1, self.obs_dim, &self.device));
+        to_vec(activation::softmax(logits, 1))
+            .into_iter()
+            .map(f64::from)
+            .collect()
+    }
+}
+
 /// A discrete SAC over the choice of actor.
 pub struct LearnedSelector {
     pub(crate) config: SelectorConfig,
@@ -120,17 +141,18 @@ impl LearnedSelector {
         }
     }
 
+    /// The policy network frozen for acting.
+    pub fn policy(&self) -> SelectorPolicy {
+        SelectorPolicy {
+            net: self.policy.valid(),
+            obs_dim: self.obs_dim,
+            device: self.device.clone().inner(),
+        }
+    }
+
     /// Selection probabilities for one observation.
     pub fn probabilities(&self, obs: &[f32]) -> Vec<f64> {
-        let device = self.device.clone().inner();
-        let logits = self
-            .policy
-            .valid()
-            .forward(from_rows(obs.to_vec(), 1, self.obs_dim, &device));
-        to_vec(activation::softmax(logits, 1))
-            .into_iter()
-            .map(f64::from)
-            .collect()
+        self.policy().probabilities(obs)
     }
 
     /// One discrete-SAC update on a batch whose `action` column holds the chosen index.

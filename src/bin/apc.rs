@@ -1,8 +1,7 @@
 //! `apc`: the apc_rl command line.
 //!
-//! This build has the ROS-free core: config checking, training on the built-in point-mass task,
-//! and benchmarks of the learning core. The ROS 2 node (`apc run`), bag tools and pre-training
-//! from bags come with later releases.
+//! `apc run` is the ROS 2 node; `apc check` checks configs; `apc sim` trains on the built-in
+//! point-mass task without ROS; `apc bench` prints benchmark figures.
 
 use anyhow::{Context, Result, bail};
 use apc_rl::apc::{ActMode, Agent, EpisodeRecord, Method, evaluate, train};
@@ -27,6 +26,33 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the ROS 2 node: subscribe to the robot's topics, act with APC, publish commands,
+    /// learn online, checkpoint.
+    ///
+    /// Topics, features, command type, control mode (lockstep for simulation, free_running for
+    /// hardware) and safety limits come from the config's `node:` section. Logs go to stderr
+    /// (RUST_LOG=debug for more); the DDS domain is ROS_DOMAIN_ID (default 0).
+    Run {
+        /// Task config with a `node:` section.
+        #[arg(long)]
+        config: PathBuf,
+        /// Resume from the checkpoint in this directory (DIR/agent.ckpt) and keep
+        /// checkpointing there.
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
+        /// Write checkpoints to DIR/agent.ckpt (overrides node.checkpoint.dir).
+        #[arg(long, value_name = "DIR")]
+        checkpoint_dir: Option<PathBuf>,
+        /// Stop after this many environment steps (default: run until Ctrl-C).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Append one row per finished episode to this CSV file.
+        #[arg(long, value_name = "FILE")]
+        episodes_csv: Option<PathBuf>,
+        /// Show a progress bar.
+        #[arg(long)]
+        progress: bool,
+    },
     /// Check configuration files: parse, reject unknown keys, range-check every value.
     Check {
         /// YAML files to check.
@@ -108,6 +134,57 @@ enum Bench {
     },
 }
 
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+fn run_node(
+    config_path: PathBuf,
+    resume: Option<PathBuf>,
+    checkpoint_dir: Option<PathBuf>,
+    steps: Option<u64>,
+    episodes_csv: Option<PathBuf>,
+    progress: bool,
+) -> Result<()> {
+    init_logging();
+    let config = Config::load(&config_path)?;
+    let mut options = apc_rl::ros::RunOptions::new(config);
+    options.resume = resume;
+    options.checkpoint_dir = checkpoint_dir;
+    options.max_steps = steps;
+    options.episodes_csv = episodes_csv;
+    options.progress = progress;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?;
+    let summary = runtime.block_on(apc_rl::ros::run(options, async {
+        let _ = tokio::signal::ctrl_c().await;
+    }))?;
+    println!(
+        "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}{}",
+        summary.agent_steps,
+        summary.transitions,
+        summary.episodes,
+        summary.commands,
+        summary.zero_commands,
+        summary.rejected,
+        summary.stale,
+        summary
+            .checkpoint
+            .map(|p| format!(", checkpoint {}", p.display()))
+            .unwrap_or_default()
+    );
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    Ok(())
+}
+
 fn main() {
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
@@ -117,6 +194,14 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run {
+            config,
+            resume,
+            checkpoint_dir,
+            steps,
+            episodes_csv,
+            progress,
+        } => run_node(config, resume, checkpoint_dir, steps, episodes_csv, progress),
         Command::Check { files, show } => {
             let mut failed = 0;
             for f in &files {

@@ -6,6 +6,7 @@
 //! with the inverse `T~(a; s)`.
 
 mod fit;
+pub mod store;
 mod realnvp;
 
 pub use fit::{DemoSet, EpochStats, FitError, FitReport, fit};

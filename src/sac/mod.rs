@@ -147,6 +147,43 @@ impl ScalarAdam {
     }
 }
 
+/// A learner's actor and critics without gradients or optimisers: what acting needs, and what a
+/// control thread holds while the learner keeps training its own copy.
+#[derive(Clone, Debug)]
+pub struct SacPolicy {
+    actor: Actor,
+    critic: TwinCritic,
+    obs_dim: usize,
+    act_dim: usize,
+    device: Device,
+}
+
+impl SacPolicy {
+    /// Samples an action for one observation (the mean action when `deterministic`).
+    pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
+        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &self.device);
+        let action = if deterministic {
+            self.actor.mean_action(obs)
+        } else {
+            let eps = from_rows(
+                crate::rng::normal_vec(rng, self.act_dim),
+                1,
+                self.act_dim,
+                &self.device,
+            );
+            self.actor.sample(obs, eps).0
+        };
+        to_vec(action)
+    }
+
+    /// `min(Q1, Q2)(s, a)` for one observation and action.
+    pub fn q_value(&self, obs: &[f32], action: &[f32]) -> f32 {
+        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &self.device);
+        let action = from_rows(action.to_vec(), 1, self.act_dim, &self.device);
+        to_vec(self.critic.min_q(obs, action))[0]
+    }
+}
+
 /// One SAC learner: networks, targets, optimisers and the entropy coefficient.
 pub struct Sac {
     /// Its hyper-parameters.
@@ -254,32 +291,25 @@ impl Sac {
         self.config.target_entropy.unwrap_or(-(self.act_dim as f64))
     }
 
+    /// The networks frozen for acting (cheap: the parameters are shared, not copied).
+    pub fn policy(&self) -> SacPolicy {
+        SacPolicy {
+            actor: self.actor.valid(),
+            critic: self.critic.valid(),
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            device: self.device.clone().inner(),
+        }
+    }
+
     /// Samples an action for one observation (the mean action when `deterministic`).
     pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
-        let actor = self.actor.valid();
-        let device = self.device.clone().inner();
-        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &device);
-        let action = if deterministic {
-            actor.mean_action(obs)
-        } else {
-            let eps = from_rows(
-                crate::rng::normal_vec(rng, self.act_dim),
-                1,
-                self.act_dim,
-                &device,
-            );
-            actor.sample(obs, eps).0
-        };
-        to_vec(action)
+        self.policy().act(obs, deterministic, rng)
     }
 
     /// `min(Q1, Q2)(s, a)` for one observation and action.
     pub fn q_value(&self, obs: &[f32], action: &[f32]) -> f32 {
-        let critic = self.critic.valid();
-        let device = self.device.clone().inner();
-        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &device);
-        let action = from_rows(action.to_vec(), 1, self.act_dim, &device);
-        to_vec(critic.min_q(obs, action))[0]
+        self.policy().q_value(obs, action)
     }
 
     /// The critics' TD target `r + gamma * (1 - terminated) * (min Q_target(s', a') - alpha log pi(a'|s'))`

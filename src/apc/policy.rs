@@ -1,0 +1,118 @@
+//! The agent frozen for acting: every actor's flow, latent policy and critics, and the selector,
+//! without gradients, optimisers or replay.
+//!
+//! [`Agent::act`](super::Agent::act) acts through a policy built on the spot from the live
+//! networks (the parameters are shared, not copied); a control thread instead holds a
+//! [`Policy`] that the learner replaces from time to time, so acting never waits for a gradient
+//! step. Both run this one code path.
+
+use super::{ActMode, AgentError, Decision, SelectorPolicy, argmax, sample_categorical, softmax};
+use crate::flow::Prior;
+use crate::replay::ReplayError;
+use crate::sac::SacPolicy;
+use rand::Rng;
+
+/// One actor as acting sees it.
+#[derive(Clone, Debug)]
+pub struct PolicyActor {
+    /// The actor's name.
+    pub name: String,
+    /// `T(z; s)`.
+    pub prior: Prior,
+    /// Latent policy and critics.
+    pub sac: SacPolicy,
+    /// Latents lie in `[-bound, bound]`.
+    pub bound: f32,
+}
+
+/// A snapshot of the agent that can act (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Policy {
+    /// The actors, in the agent's order.
+    pub actors: Vec<PolicyActor>,
+    /// The learned selector, when configured.
+    pub selector: Option<SelectorPolicy>,
+    /// Arbitrator temperature.
+    pub eta: f64,
+    /// Actions are clamped to `[-action_bound, action_bound]`.
+    pub action_bound: f32,
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Whether the warm-up was over when the snapshot was taken (before it, actions are random).
+    pub learning: bool,
+    /// Update rounds the learner had done when the snapshot was taken.
+    pub update_rounds: u64,
+}
+
+impl Policy {
+    /// Chooses an actor and returns the action to execute with the decision behind it.
+    pub fn act<R: Rng + ?Sized>(
+        &self,
+        obs: &[f32],
+        mode: ActMode,
+        rng: &mut R,
+    ) -> Result<(Vec<f32>, Decision), AgentError> {
+        if obs.len() != self.obs_dim {
+            return Err(ReplayError::Shape {
+                field: "obs",
+                got: obs.len(),
+                expected: self.obs_dim,
+            }
+            .into());
+        }
+        if obs.iter().any(|x| !x.is_finite()) {
+            return Err(ReplayError::NonFinite { field: "obs" }.into());
+        }
+        let k = self.actors.len();
+        let warmup = mode == ActMode::Explore && !self.learning;
+        let deterministic = mode == ActMode::Deterministic;
+        let (chosen, latent, probabilities, q_values) = if warmup {
+            let chosen = rng.random_range(0..k);
+            let actor = &self.actors[chosen];
+            let latent = actor.prior.sample_base(actor.bound, rng);
+            (chosen, latent, vec![1.0 / k as f64; k], vec![0.0; k])
+        } else {
+            let mut latents = Vec::with_capacity(k);
+            let mut q_values = Vec::with_capacity(k);
+            for actor in &self.actors {
+                let z = actor.sac.act(obs, deterministic, rng);
+                q_values.push(f64::from(actor.sac.q_value(obs, &z)));
+                latents.push(z);
+            }
+            let probabilities = match &self.selector {
+                Some(sel) => sel.probabilities(obs),
+                None => softmax(&q_values, self.eta),
+            };
+            let chosen = if deterministic {
+                argmax(&probabilities)
+            } else {
+                sample_categorical(&probabilities, rng)
+            };
+            let latent = latents.swap_remove(chosen);
+            (chosen, latent, probabilities, q_values)
+        };
+        let actor = &self.actors[chosen];
+        let (mut action, _) = actor.prior.forward(&latent, obs);
+        if action.iter().any(|x| !x.is_finite()) {
+            return Err(AgentError::NonFiniteAction {
+                actor: actor.name.clone(),
+            });
+        }
+        let b = self.action_bound;
+        let action_clamped = action.iter().any(|x| x.abs() > b);
+        if action_clamped {
+            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
+        }
+        Ok((
+            action,
+            Decision {
+                chosen,
+                probabilities,
+                q_values,
+                latent,
+                warmup,
+                action_clamped,
+            },
+        ))
+    }
+}

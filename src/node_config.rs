@@ -1,0 +1,482 @@
+//! The `node:` section of a run config: what `apc run` subscribes to and publishes, how it
+//! turns messages into observations and actions into commands, its control mode and its safety
+//! limits. Plain data (no ROS types), so it is checked by `apc check` like every other section.
+
+use crate::config::TaskConfig;
+use crate::features::command::{CommandType, PlanarLayout};
+use serde::{Deserialize, Serialize};
+
+/// How the node paces itself.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlMode {
+    /// Simulation: act on each stamped observation, answer with a command carrying its stamp,
+    /// learn from the StepFeedback that follows; the configured updates run before the next
+    /// command.
+    #[default]
+    Lockstep,
+    /// Hardware: a fixed-rate timer acts on the newest observation; learning runs beside it.
+    FreeRunning,
+}
+
+/// DDS reliability.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Reliability {
+    /// Resent until acknowledged (ROS 2's default).
+    #[default]
+    Reliable,
+    /// Sent once (ROS 2's sensor-data profile).
+    BestEffort,
+}
+
+/// DDS durability.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Durability {
+    /// Only messages published after the subscription matched.
+    #[default]
+    Volatile,
+    /// A late subscriber gets the last messages (latched topics such as /track).
+    TransientLocal,
+}
+
+/// The QoS of one topic (ROS 2's default: reliable, volatile, keep-last 10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QosConfig {
+    /// Reliability.
+    pub reliability: Reliability,
+    /// Durability.
+    pub durability: Durability,
+    /// Keep-last depth.
+    pub depth: usize,
+}
+
+impl Default for QosConfig {
+    fn default() -> Self {
+        Self {
+            reliability: Reliability::Reliable,
+            durability: Durability::Volatile,
+            depth: 10,
+        }
+    }
+}
+
+/// One topic: its name (relative names go under the environment's namespace) and QoS.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopicConfig {
+    /// Topic name, e.g. `/odom`. Inside an environment namespace `/env0` it becomes `/env0/odom`.
+    pub name: String,
+    /// Its QoS.
+    #[serde(default)]
+    pub qos: QosConfig,
+}
+
+impl TopicConfig {
+    fn named(name: &str) -> Self {
+        Self {
+            name: name.into(),
+            qos: QosConfig::default(),
+        }
+    }
+
+    fn latched(name: &str) -> Self {
+        Self {
+            name: name.into(),
+            qos: QosConfig {
+                durability: Durability::TransientLocal,
+                depth: 1,
+                ..QosConfig::default()
+            },
+        }
+    }
+}
+
+/// Every topic the node may use; which ones it does depends on `features` and `command`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Topics {
+    /// nav_msgs/Odometry of the robot base (PointMaze, CarRacing).
+    pub odom: TopicConfig,
+    /// sensor_msgs/JointState of the arm (FrankaKitchen).
+    pub joint_states: TopicConfig,
+    /// sensor_msgs/JointState of the objects' joints (FrankaKitchen).
+    pub object_states: TopicConfig,
+    /// nav_msgs/Odometry of the kettle (FrankaKitchen).
+    pub kettle_odom: TopicConfig,
+    /// nav_msgs/Path of the track's centre line (CarRacing), transient-local.
+    pub track: TopicConfig,
+    /// apc_rl/StepFeedback: reward, terminated, truncated, success.
+    pub step: TopicConfig,
+    /// apc_rl/ActorSelection, published on every decision.
+    pub selection: TopicConfig,
+    /// apc_rl/TrainingStatus, published every `status_period_s`.
+    pub status: TopicConfig,
+}
+
+impl Default for Topics {
+    fn default() -> Self {
+        Self {
+            odom: TopicConfig::named("/odom"),
+            joint_states: TopicConfig::named("/joint_states"),
+            object_states: TopicConfig::named("/object_states"),
+            kettle_odom: TopicConfig::named("/kettle/odom"),
+            track: TopicConfig::latched("/track"),
+            step: TopicConfig::named("/apc/step"),
+            selection: TopicConfig::named("/apc/selection"),
+            status: TopicConfig::named("/apc/status"),
+        }
+    }
+}
+
+/// How messages become the observation vector (DESIGN: features per task).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FeaturesConfig {
+    /// (x, y, vx, vy) from `topics.odom`.
+    Pointmaze,
+    /// 59-D from `topics.joint_states` (the URDF's joints), `topics.object_states` and
+    /// `topics.kettle_odom`.
+    FrankaKitchen {
+        /// Object joints in observation order; empty = FrankaKitchen's 14.
+        #[serde(default)]
+        object_joints: Vec<String>,
+    },
+    /// 16-D from `topics.odom` and `topics.track`.
+    CarRacing {
+        /// Half the road width in metres.
+        #[serde(default = "half_width")]
+        half_width: f64,
+        /// Look-ahead waypoints.
+        #[serde(default = "five")]
+        lookahead: usize,
+        /// Every `stride`-th centre-line point.
+        #[serde(default = "one")]
+        stride: usize,
+    },
+}
+
+fn half_width() -> f64 {
+    6.667
+}
+fn five() -> usize {
+    5
+}
+fn one() -> usize {
+    1
+}
+
+impl FeaturesConfig {
+    /// Width of the observation vector these features make (`robot_joints` for the kitchen).
+    pub fn obs_dim(&self, robot_joints: usize) -> usize {
+        match self {
+            Self::Pointmaze => 4,
+            Self::FrankaKitchen { object_joints } => {
+                let objects = if object_joints.is_empty() {
+                    crate::features::kitchen::OBJECT_JOINTS.len()
+                } else {
+                    object_joints.len()
+                };
+                2 * robot_joints + 2 * objects + 13
+            }
+            Self::CarRacing { lookahead, .. } => 6 + 2 * lookahead,
+        }
+    }
+}
+
+/// Where the command goes and what it is.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandConfig {
+    /// Message type: `twist_stamped` / `joint_state` (stamped, lock-step) or `twist` /
+    /// `float64_multi_array` (unstamped, free-running).
+    #[serde(rename = "type")]
+    pub kind: CommandType,
+    /// Topic (and QoS).
+    pub topic: TopicConfig,
+    /// Planar commands: which action component goes where.
+    #[serde(default)]
+    pub layout: Option<PlanarLayout>,
+    /// Joint commands: the robot description whose joints (order, velocity limits) apply.
+    #[serde(default)]
+    pub urdf: Option<String>,
+    /// Joint commands: joint velocity = `scale * action` (rad/s or m/s per unit action).
+    #[serde(default = "unit")]
+    pub scale: f64,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        Self {
+            kind: CommandType::TwistStamped,
+            topic: TopicConfig::named("/cmd_vel"),
+            layout: Some(PlanarLayout::Holonomic),
+            urdf: None,
+            scale: 1.0,
+        }
+    }
+}
+
+/// Checkpointing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CheckpointConfig {
+    /// Directory for `agent.ckpt`; null = no checkpoints (a run folder sets one).
+    pub dir: Option<String>,
+    /// Write one every this many environment steps (0 = only on shutdown).
+    pub every_steps: u64,
+}
+
+impl Default for CheckpointConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            every_steps: 10_000,
+        }
+    }
+}
+
+/// The `node:` section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NodeConfig {
+    /// ROS node name.
+    pub name: String,
+    /// Lock-step (simulation) or free-running (hardware).
+    pub mode: ControlMode,
+    /// Free-running control rate.
+    pub rate_hz: f64,
+    /// One namespace per environment instance (`""` = the root), all feeding one agent.
+    pub environments: Vec<String>,
+    /// Zero command when the newest observation is older than this.
+    pub watchdog_timeout_ms: u64,
+    /// Lock-step: update rounds (one update per actor each) per environment step.
+    pub updates_per_step: u32,
+    /// Free-running: the control thread's policy is refreshed every this many update rounds.
+    pub snapshot_every: u64,
+    /// TrainingStatus period.
+    pub status_period_s: f64,
+    /// Rejected-input warnings: at most one per kind per this many seconds.
+    pub warn_period_s: f64,
+    /// Observation features.
+    pub features: FeaturesConfig,
+    /// The command output.
+    pub command: CommandConfig,
+    /// Topic names and QoS.
+    pub topics: Topics,
+    /// Checkpoints.
+    pub checkpoint: CheckpointConfig,
+}
+
+impl Default for NodeConfig {
+    fn default() -> Self {
+        Self {
+            name: "apc".into(),
+            mode: ControlMode::Lockstep,
+            rate_hz: 20.0,
+            environments: vec![String::new()],
+            watchdog_timeout_ms: 100,
+            updates_per_step: 1,
+            snapshot_every: 20,
+            status_period_s: 1.0,
+            warn_period_s: 5.0,
+            features: FeaturesConfig::Pointmaze,
+            command: CommandConfig::default(),
+            topics: Topics::default(),
+            checkpoint: CheckpointConfig::default(),
+        }
+    }
+}
+
+impl NodeConfig {
+    /// Checks the section against the task; `check(key, ok, reason)` records the first failure.
+    pub(crate) fn validate(&self, task: &TaskConfig, check: &mut dyn FnMut(&str, bool, &str)) {
+        check(
+            "node.name",
+            !self.name.is_empty()
+                && self
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_'),
+            "must be a ROS node name: letters, digits and underscores",
+        );
+        check(
+            "node.rate_hz",
+            self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 10_000.0,
+            &format!("must be in (0, 10000], got {}", self.rate_hz),
+        );
+        check(
+            "node.environments",
+            !self.environments.is_empty(),
+            "must name at least one environment namespace (\"\" for the root)",
+        );
+        let mut ns = self.environments.clone();
+        ns.sort();
+        check(
+            "node.environments",
+            ns.windows(2).all(|w| w[0] != w[1]),
+            "namespaces must be unique",
+        );
+        check(
+            "node.environments",
+            self.environments.iter().all(|n| valid_namespace(n)),
+            "each must be empty or like /env0 (letters, digits, underscores, / between parts)",
+        );
+        check(
+            "node.watchdog_timeout_ms",
+            self.watchdog_timeout_ms >= 1,
+            "must be at least 1",
+        );
+        check(
+            "node.snapshot_every",
+            self.snapshot_every >= 1,
+            "must be at least 1",
+        );
+        for (key, v) in [
+            ("node.status_period_s", self.status_period_s),
+            ("node.warn_period_s", self.warn_period_s),
+        ] {
+            check(key, v.is_finite() && v > 0.0, "must be a finite number > 0");
+        }
+        let stamped = self.command.kind.is_stamped();
+        match self.mode {
+            ControlMode::Lockstep => check(
+                "node.command.type",
+                stamped,
+                "lock-step needs a stamped command (twist_stamped or joint_state)",
+            ),
+            ControlMode::FreeRunning => check(
+                "node.command.type",
+                !stamped,
+                "free-running sends unstamped commands (twist or float64_multi_array)",
+            ),
+        }
+        let planar = matches!(
+            self.command.kind,
+            CommandType::Twist | CommandType::TwistStamped
+        );
+        if planar {
+            check(
+                "node.command.layout",
+                self.command.layout.is_some(),
+                "planar commands need a layout (holonomic or steer_throttle)",
+            );
+            check(
+                "task.action_dim",
+                task.action_dim == 2,
+                &format!(
+                    "a planar command takes 2 actions, the task has {}",
+                    task.action_dim
+                ),
+            );
+        } else {
+            check(
+                "node.command.urdf",
+                self.command.urdf.is_some(),
+                "joint commands need the robot description (a URDF path)",
+            );
+            check(
+                "node.command.scale",
+                self.command.scale.is_finite() && self.command.scale > 0.0,
+                "must be a finite number > 0",
+            );
+        }
+        if !matches!(self.features, FeaturesConfig::FrankaKitchen { .. }) {
+            let want = self.features.obs_dim(0);
+            check(
+                "task.obs_dim",
+                task.obs_dim == want,
+                &format!(
+                    "the {:?} features make {want} values, the task says {}",
+                    self.features, task.obs_dim
+                ),
+            );
+        }
+        if let FeaturesConfig::CarRacing {
+            half_width,
+            lookahead,
+            stride,
+        } = &self.features
+        {
+            check(
+                "node.features.half_width",
+                half_width.is_finite() && *half_width > 0.0,
+                "must be a finite number > 0",
+            );
+            check(
+                "node.features.lookahead",
+                *lookahead >= 1,
+                "must be at least 1",
+            );
+            check("node.features.stride", *stride >= 1, "must be at least 1");
+        }
+        let topics = [
+            ("node.command.topic", &self.command.topic),
+            ("node.topics.odom", &self.topics.odom),
+            ("node.topics.joint_states", &self.topics.joint_states),
+            ("node.topics.object_states", &self.topics.object_states),
+            ("node.topics.kettle_odom", &self.topics.kettle_odom),
+            ("node.topics.track", &self.topics.track),
+            ("node.topics.step", &self.topics.step),
+            ("node.topics.selection", &self.topics.selection),
+            ("node.topics.status", &self.topics.status),
+        ];
+        for (key, t) in topics {
+            check(
+                key,
+                valid_topic(&t.name),
+                &format!("`{}` is not a ROS topic name like /odom", t.name),
+            );
+            check(
+                &format!("{key}.qos.depth"),
+                t.qos.depth >= 1,
+                "must be at least 1",
+            );
+        }
+    }
+}
+
+fn valid_part(p: &str) -> bool {
+    !p.is_empty()
+        && !p.starts_with(|c: char| c.is_ascii_digit())
+        && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+fn valid_namespace(ns: &str) -> bool {
+    ns.is_empty() || (ns.starts_with('/') && ns[1..].split('/').all(valid_part))
+}
+
+fn valid_topic(name: &str) -> bool {
+    let rest = name.strip_prefix('/').unwrap_or(name);
+    !rest.is_empty() && rest.split('/').all(valid_part)
+}
+
+/// `namespace` + `topic`: `("/env0", "/odom")` is `/env0/odom`, `("", "/odom")` is `/odom`.
+pub fn resolve(namespace: &str, topic: &str) -> String {
+    let topic = topic.trim_start_matches('/');
+    if namespace.is_empty() {
+        format!("/{topic}")
+    } else {
+        format!("{}/{topic}", namespace.trim_end_matches('/'))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_resolve_under_namespaces() {
+        assert_eq!(resolve("", "/odom"), "/odom");
+        assert_eq!(resolve("/env1", "/kettle/odom"), "/env1/kettle/odom");
+        assert!(valid_namespace("/env0") && valid_namespace(""));
+        assert!(!valid_namespace("env0") && !valid_namespace("/0env") && !valid_namespace("/a b"));
+        assert!(valid_topic("/apc/step") && !valid_topic("/apc//step") && !valid_topic("/"));
+    }
+}

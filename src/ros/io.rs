@@ -1,0 +1,164 @@
+//! ROS 2 plumbing on ros2-client: topics with configured QoS, typed publishers, and
+//! subscriptions forwarded into the node's one event channel.
+
+use crate::msgs::{JointState, Odometry, Path, RosMessage, StepFeedback};
+use crate::node_config::{Durability, QosConfig, Reliability, TopicConfig, resolve};
+use anyhow::{Context, Result};
+use futures::StreamExt;
+use ros2_client::qos::{self, History, WhenFull};
+use ros2_client::{MessageTypeName, Name, Node, Publisher, QosProfile};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::time::Instant;
+use tokio::sync::mpsc::UnboundedSender;
+
+/// The ros2-client QoS profile of a configured one.
+pub fn qos_profile(c: &QosConfig) -> QosProfile {
+    let q = QosProfile::publisher_default();
+    let q = match c.reliability {
+        Reliability::Reliable => q.reliability_reliable(WhenFull::DEFAULT),
+        Reliability::BestEffort => q.reliability_best_effort(),
+    };
+    q.durability(match c.durability {
+        Durability::Volatile => qos::Durability::Volatile,
+        Durability::TransientLocal => qos::Durability::TransientLocal,
+    })
+    .history(History::KeepLast { depth: c.depth })
+}
+
+/// A ros2-client [`Name`] for `topic` under `namespace`.
+pub fn topic_name(namespace: &str, topic: &str) -> Result<Name> {
+    let full = resolve(namespace, topic);
+    let (ns, base) = full.rsplit_once('/').unwrap_or(("", &full));
+    let ns = if ns.is_empty() { "/" } else { ns };
+    Name::new(ns, base).with_context(|| format!("`{full}` is not a valid ROS 2 topic name"))
+}
+
+fn create_topic<M: RosMessage>(
+    node: &mut Node,
+    namespace: &str,
+    topic: &TopicConfig,
+) -> Result<ros2_client::dds::rustdds::Topic> {
+    let name = topic_name(namespace, &topic.name)?;
+    node.create_topic(
+        &name,
+        MessageTypeName::new(M::PACKAGE, M::NAME),
+        &qos_profile(&topic.qos),
+    )
+    .with_context(|| format!("cannot create topic {}", resolve(namespace, &topic.name)))
+}
+
+/// A publisher of `M` on `topic` under `namespace`.
+pub fn publisher<M: RosMessage + Serialize>(
+    node: &mut Node,
+    namespace: &str,
+    topic: &TopicConfig,
+) -> Result<Publisher<M>> {
+    let t = create_topic::<M>(node, namespace, topic)?;
+    node.create_publisher(&t, Some(qos_profile(&topic.qos)))
+        .with_context(|| format!("cannot publish on {}", resolve(namespace, &topic.name)))
+}
+
+/// Which input a message is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Role {
+    /// nav_msgs/Odometry of the base.
+    Odom,
+    /// sensor_msgs/JointState of the arm.
+    JointStates,
+    /// sensor_msgs/JointState of the objects.
+    ObjectStates,
+    /// nav_msgs/Odometry of the kettle.
+    KettleOdom,
+    /// nav_msgs/Path of the track.
+    Track,
+    /// apc_rl/StepFeedback.
+    Step,
+}
+
+/// A received input message.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// Odometry.
+    Odometry(Odometry),
+    /// Joint states.
+    JointState(JointState),
+    /// A path.
+    Path(Path),
+    /// Step feedback.
+    Step(StepFeedback),
+}
+
+/// What arrives on the node's event channel from the subscriptions.
+#[derive(Debug)]
+pub enum Incoming {
+    /// A decoded message.
+    Message {
+        /// Environment index.
+        env: usize,
+        /// Which input.
+        role: Role,
+        /// The message.
+        input: Input,
+        /// When it arrived.
+        at: Instant,
+    },
+    /// A message that could not be decoded.
+    Undecodable {
+        /// Environment index.
+        env: usize,
+        /// Which input.
+        role: Role,
+        /// The topic.
+        topic: String,
+        /// The decoder's error.
+        error: String,
+    },
+}
+
+/// Subscribes to `topic` under `namespace` and forwards every message as an [`Incoming`].
+pub fn subscribe<M, F, E>(
+    node: &mut Node,
+    namespace: &str,
+    topic: &TopicConfig,
+    env: usize,
+    role: Role,
+    wrap: fn(M) -> Input,
+    tx: UnboundedSender<E>,
+    event: F,
+) -> Result<()>
+where
+    M: RosMessage + DeserializeOwned + Send + Sync + 'static,
+    F: Fn(Incoming) -> E + Send + 'static,
+    E: Send + 'static,
+{
+    let t = create_topic::<M>(node, namespace, topic)?;
+    let full = resolve(namespace, &topic.name);
+    let sub = node
+        .create_subscription::<M>(&t, Some(qos_profile(&topic.qos)))
+        .with_context(|| format!("cannot subscribe to {full}"))?;
+    tokio::spawn(async move {
+        let stream = sub.async_stream();
+        futures::pin_mut!(stream);
+        while let Some(r) = stream.next().await {
+            let incoming = match r {
+                Ok((m, _info)) => Incoming::Message {
+                    env,
+                    role,
+                    input: wrap(m),
+                    at: Instant::now(),
+                },
+                Err(e) => Incoming::Undecodable {
+                    env,
+                    role,
+                    topic: full.clone(),
+                    error: format!("{e:?}"),
+                },
+            };
+            if tx.send(event(incoming)).is_err() {
+                break;
+            }
+        }
+    });
+    Ok(())
+}

@@ -1,0 +1,330 @@
+//! The learner thread: it owns the [`Agent`], stores transitions, runs the gradient updates and
+//! writes checkpoints, so the node's control loop never runs a gradient step itself.
+//!
+//! - Lock-step: requests are served strictly in arrival order. A transition is stored and its
+//!   `updates_per_step` update rounds run before the next act request is served: the command of
+//!   step t + 1 waits for the updates of step t (the simulator is paused meanwhile), which keeps
+//!   the paper's one update per actor per step.
+//! - Free-running: the control loop acts on a [`Policy`] snapshot; this thread stores what it is
+//!   sent and otherwise updates as fast as it can, refreshing the snapshot every
+//!   `snapshot_every` rounds.
+
+use crate::apc::{ActMode, Agent, Decision, Policy};
+use crate::checkpoint;
+use crate::config::Config;
+use crate::flow::store::load_prior;
+use crate::node_config::ControlMode;
+use crate::replay::Transition;
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// What the control loop asks of the learner.
+pub enum Request {
+    /// Act on `obs` for environment `env`, whose observation carried `stamp` (nanoseconds).
+    Act {
+        /// Environment index.
+        env: usize,
+        /// The observation's stamp.
+        stamp: i64,
+        /// The observation.
+        obs: Vec<f32>,
+    },
+    /// Store an executed step.
+    Observe {
+        /// The step.
+        transition: Transition,
+        /// The decision that chose its action.
+        decision: Decision,
+    },
+    /// Write a checkpoint to this file.
+    Checkpoint(PathBuf),
+    /// Finish: write a last checkpoint to this file if given, then stop.
+    Stop(Option<PathBuf>),
+}
+
+/// What the learner sends back.
+#[derive(Debug)]
+pub enum Reply {
+    /// The action for an [`Request::Act`].
+    Acted {
+        /// Environment index.
+        env: usize,
+        /// The stamp it answers.
+        stamp: i64,
+        /// The observation acted on.
+        obs: Vec<f32>,
+        /// The action and the decision, or why there is none.
+        result: Result<(Vec<f32>, Decision), String>,
+    },
+    /// A checkpoint was written (or not).
+    Checkpointed {
+        /// The file.
+        path: PathBuf,
+        /// Steps it holds, or the error.
+        result: Result<u64, String>,
+    },
+}
+
+/// The learner's counters, shared with the node for TrainingStatus.
+#[derive(Clone, Debug, Default)]
+pub struct LearnerStats {
+    /// Actor names.
+    pub actor_names: Vec<String>,
+    /// Steps stored (including those of a resumed checkpoint).
+    pub steps: u64,
+    /// Update rounds done (one update per actor each).
+    pub update_rounds: u64,
+    /// Updates per actor.
+    pub updates: Vec<u64>,
+    /// Latest critic loss per actor (NaN before the first).
+    pub critic_loss: Vec<f64>,
+    /// Latest actor loss per actor.
+    pub actor_loss: Vec<f64>,
+    /// Entropy coefficient per actor.
+    pub alpha: Vec<f64>,
+    /// Steps at which learning started (the warm-up length).
+    pub learning_starts: u64,
+    /// Transitions the agent refused.
+    pub refused: u64,
+}
+
+/// A running learner thread.
+pub struct Learner {
+    /// Requests go here.
+    pub requests: Sender<Request>,
+    /// Shared counters.
+    pub stats: Arc<Mutex<LearnerStats>>,
+    /// Free-running: the newest acting snapshot.
+    pub policy: Arc<Mutex<Policy>>,
+    /// Steps the agent had when it started (from a checkpoint).
+    pub resumed_steps: u64,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Learner {
+    /// Builds the agent (priors from `config.apc.priors`, resumed from `resume` if given) on a
+    /// new thread; replies go through `reply`.
+    pub fn start(
+        config: Config,
+        resume: Option<PathBuf>,
+        reply: impl Fn(Reply) + Send + 'static,
+    ) -> Result<Self> {
+        let (requests, rx) = std::sync::mpsc::channel();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::Builder::new()
+            .name("apc-learner".into())
+            .spawn(move || {
+                let agent = match build_agent(&config, resume.as_ref()) {
+                    Ok(agent) => agent,
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                let stats = Arc::new(Mutex::new(LearnerStats::default()));
+                let policy = Arc::new(Mutex::new(agent.policy()));
+                let mut worker = Worker {
+                    mode: config.node.mode,
+                    updates_per_step: config.node.updates_per_step,
+                    snapshot_every: config.node.snapshot_every,
+                    stats: stats.clone(),
+                    policy: policy.clone(),
+                    agent,
+                    config,
+                    last: Vec::new(),
+                };
+                worker.publish_stats();
+                let _ = ready_tx.send(Ok((stats, policy, worker.agent.counters().steps)));
+                worker.run(rx, reply);
+            })
+            .context("cannot start the learner thread")?;
+        let (stats, policy, resumed_steps) = ready_rx
+            .recv()
+            .context("the learner thread ended before it was ready")??;
+        Ok(Self {
+            requests,
+            stats,
+            policy,
+            resumed_steps,
+            thread: Some(thread),
+        })
+    }
+
+    /// Stops the thread (after a last checkpoint to `checkpoint`, if given) and waits for it.
+    pub fn stop(&mut self, checkpoint: Option<PathBuf>) {
+        let _ = self.requests.send(Request::Stop(checkpoint));
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Learner {
+    fn drop(&mut self) {
+        self.stop(None);
+    }
+}
+
+fn build_agent(config: &Config, resume: Option<&PathBuf>) -> Result<Agent> {
+    let device = config
+        .backend
+        .device()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut priors = Vec::new();
+    for spec in &config.apc.priors {
+        let (flow, _info) = load_prior(std::path::Path::new(&spec.path), &device)
+            .with_context(|| format!("prior `{}`", spec.name))?;
+        priors.push((spec.name.clone(), flow));
+    }
+    let mut agent = Agent::from_config(config, priors, None, &device)?;
+    if let Some(path) = resume {
+        checkpoint::load(&mut agent, config, path)?;
+    }
+    Ok(agent)
+}
+
+struct Worker {
+    mode: ControlMode,
+    updates_per_step: u32,
+    snapshot_every: u64,
+    stats: Arc<Mutex<LearnerStats>>,
+    policy: Arc<Mutex<Policy>>,
+    agent: Agent,
+    config: Config,
+    last: Vec<Option<crate::sac::UpdateStats>>,
+}
+
+impl Worker {
+    fn run(&mut self, rx: Receiver<Request>, reply: impl Fn(Reply)) {
+        loop {
+            let request = match self.mode {
+                ControlMode::Lockstep => match rx.recv() {
+                    Ok(r) => r,
+                    Err(_) => return,
+                },
+                ControlMode::FreeRunning => {
+                    if self.agent.learning() {
+                        match rx.try_recv() {
+                            Ok(r) => r,
+                            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                                self.update_round();
+                                continue;
+                            }
+                            Err(_) => return,
+                        }
+                    } else {
+                        match rx.recv_timeout(Duration::from_millis(50)) {
+                            Ok(r) => r,
+                            Err(RecvTimeoutError::Timeout) => continue,
+                            Err(_) => return,
+                        }
+                    }
+                }
+            };
+            match request {
+                Request::Act { env, stamp, obs } => {
+                    let result = self
+                        .agent
+                        .act(&obs, ActMode::Explore)
+                        .map_err(|e| e.to_string());
+                    reply(Reply::Acted {
+                        env,
+                        stamp,
+                        obs,
+                        result,
+                    });
+                }
+                Request::Observe {
+                    transition,
+                    decision,
+                } => {
+                    let was_learning = self.agent.learning();
+                    if let Err(e) = self.agent.observe(&transition, &decision) {
+                        tracing::warn!("transition refused by the agent: {e}");
+                        self.stats.lock().unwrap().refused += 1;
+                    } else if self.mode == ControlMode::Lockstep {
+                        for _ in 0..self.updates_per_step {
+                            self.update_round();
+                        }
+                    } else if !was_learning && self.agent.learning() {
+                        self.refresh_policy();
+                    }
+                    self.publish_stats();
+                }
+                Request::Checkpoint(path) => {
+                    let result = self.checkpoint(&path);
+                    reply(Reply::Checkpointed { path, result });
+                }
+                Request::Stop(path) => {
+                    if let Some(path) = path {
+                        let result = self.checkpoint(&path);
+                        reply(Reply::Checkpointed { path, result });
+                    }
+                    return;
+                }
+            }
+        }
+    }
+
+    fn checkpoint(&self, path: &std::path::Path) -> Result<u64, String> {
+        checkpoint::save(&self.agent, &self.config, path)
+            .map(|()| self.agent.counters().steps)
+            .map_err(|e| e.to_string())
+    }
+
+    fn update_round(&mut self) {
+        if !self.agent.learning() {
+            return;
+        }
+        let stats = self.agent.update();
+        for (i, s) in stats.into_iter().enumerate() {
+            if s.is_some() {
+                if self.last.len() <= i {
+                    self.last.resize(i + 1, None);
+                }
+                self.last[i] = s;
+            }
+        }
+        if self.mode == ControlMode::FreeRunning {
+            if self
+                .agent
+                .counters()
+                .update_rounds
+                .is_multiple_of(self.snapshot_every)
+            {
+                self.refresh_policy();
+            }
+            self.publish_stats();
+        }
+    }
+
+    fn refresh_policy(&self) {
+        *self.policy.lock().unwrap() = self.agent.policy();
+    }
+
+    fn publish_stats(&self) {
+        let a = &self.agent;
+        let mut s = self.stats.lock().unwrap();
+        s.actor_names = a.actor_names();
+        s.steps = a.counters().steps;
+        s.update_rounds = a.counters().update_rounds;
+        s.learning_starts = a.config().learning_starts;
+        s.updates = a.actors.iter().map(|x| x.sac.updates()).collect();
+        s.alpha = a.actors.iter().map(|x| x.sac.alpha()).collect();
+        let loss = |f: fn(&crate::sac::UpdateStats) -> f32| -> Vec<f64> {
+            (0..a.actors.len())
+                .map(|i| {
+                    self.last
+                        .get(i)
+                        .and_then(Option::as_ref)
+                        .map_or(f64::NAN, |u| f64::from(f(u)))
+                })
+                .collect()
+        };
+        s.critic_loss = loss(|u| u.q_loss);
+        s.actor_loss = loss(|u| u.actor_loss);
+    }
+}

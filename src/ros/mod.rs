@@ -1,0 +1,1254 @@
+//! The ROS 2 node (`apc run`): topics in, APC decisions and velocity commands out, learning
+//! online, safe on bad input.
+//!
+//! On the wire it is an ordinary ROS 2 node (ros2-client on tokio): topics `rt/...`, types
+//! `pkg::msg::dds_::Type_`, QoS per topic from the config. One tokio task runs the control loop
+//! over one event channel (subscriptions, learner replies, watchdog, status and control timers);
+//! the agent lives on the learner thread ([`learner`]).
+//!
+//! Lock-step (simulation), per environment namespace: the observation topics and the
+//! StepFeedback of one stamp are gathered; the feedback's reward closes the previous step's
+//! transition; the learner acts (after the previous step's updates) and the command goes out
+//! stamped with the observation's stamp. Free-running (hardware): a timer at `rate_hz` acts on
+//! the newest observation with the learner's latest policy snapshot.
+//!
+//! Safety: a non-finite value, a wrong array length, a missing or unknown joint or an
+//! undecodable message is rejected with a rate-limited warning naming it, counted in
+//! TrainingStatus, and answered with the zero command; the transitions on either side of it are
+//! not stored. A watchdog publishes the zero command when the newest observation is older than
+//! `watchdog_timeout_ms`. A non-finite action is never published.
+
+pub mod io;
+pub mod learner;
+
+use crate::apc::{ActMode, Decision, Policy};
+use crate::config::Config;
+use crate::features::FeatureError;
+use crate::features::car::{CarFeatures, Track};
+use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
+use crate::features::kitchen::{KitchenFeatures, OBJECT_JOINTS};
+use crate::msgs::{
+    ActorSelection, Float64MultiArray, Header, JointState, Odometry, StepFeedback, Time,
+    TrainingStatus, Twist, TwistStamped,
+};
+use crate::node_config::{ControlMode, FeaturesConfig, resolve};
+use crate::replay::Transition;
+use crate::robot::Robot;
+use anyhow::{Context as _, Result, bail};
+use io::{Incoming, Input, Role};
+use learner::{Learner, Reply, Request};
+use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions, Publisher};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::future::Future;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
+
+/// How `apc run` was asked to run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// The resolved config.
+    pub config: Config,
+    /// Resume from `DIR/agent.ckpt` (and keep checkpointing there unless `checkpoint_dir`).
+    pub resume: Option<PathBuf>,
+    /// Where checkpoints go (overrides `node.checkpoint.dir`).
+    pub checkpoint_dir: Option<PathBuf>,
+    /// Stop after this many environment steps (transitions) of this run.
+    pub max_steps: Option<u64>,
+    /// Append one row per finished episode to this CSV.
+    pub episodes_csv: Option<PathBuf>,
+    /// DDS domain (ROS_DOMAIN_ID).
+    pub domain_id: u16,
+    /// Show a progress bar on the terminal.
+    pub progress: bool,
+}
+
+impl RunOptions {
+    /// Options for `config` with nothing else set, on the domain of `ROS_DOMAIN_ID` (or 0).
+    pub fn new(config: Config) -> Self {
+        Self {
+            config,
+            resume: None,
+            checkpoint_dir: None,
+            max_steps: None,
+            episodes_csv: None,
+            domain_id: domain_from_env(),
+            progress: false,
+        }
+    }
+}
+
+/// `ROS_DOMAIN_ID` from the environment, 0 when unset or malformed.
+pub fn domain_from_env() -> u16 {
+    std::env::var("ROS_DOMAIN_ID")
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .filter(|d: &u16| *d <= 232)
+        .unwrap_or(0)
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunSummary {
+    /// The agent's steps at the end (a resumed run counts on from its checkpoint).
+    pub agent_steps: u64,
+    /// Transitions sent to the learner in this run.
+    pub transitions: u64,
+    /// Episodes finished in this run.
+    pub episodes: u64,
+    /// Commands published from actions.
+    pub commands: u64,
+    /// Zero commands published (watchdog, rejected input, non-finite action).
+    pub zero_commands: u64,
+    /// Rejected inputs by kind (`non_finite`, `wrong_length`, `missing_joint`, ...).
+    pub rejected: BTreeMap<String, u64>,
+    /// Times an environment's inputs went stale.
+    pub stale: u64,
+    /// The last checkpoint written.
+    pub checkpoint: Option<PathBuf>,
+}
+
+/// The checkpoint file inside a checkpoint directory.
+pub fn checkpoint_file(dir: &std::path::Path) -> PathBuf {
+    dir.join("agent.ckpt")
+}
+
+enum Event {
+    In(Incoming),
+    Learner(Reply),
+}
+
+/// Runs the node until `shutdown` resolves or `max_steps` is reached; writes a last
+/// checkpoint on the way out when checkpoints are configured.
+pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Result<RunSummary> {
+    let config = options.config.clone();
+    let nc = &config.node;
+    let features = Features::from_config(&config)?;
+    let mapping = command_mapping(&config)?;
+    if mapping.action_dim() != config.task.action_dim {
+        bail!(
+            "node.command: the command takes {} actions but task.action_dim is {}",
+            mapping.action_dim(),
+            config.task.action_dim
+        );
+    }
+    let checkpoint_dir = options
+        .checkpoint_dir
+        .clone()
+        .or_else(|| options.resume.clone())
+        .or_else(|| nc.checkpoint.dir.as_ref().map(PathBuf::from));
+    let resume = match &options.resume {
+        Some(dir) => {
+            let f = checkpoint_file(dir);
+            if !f.exists() {
+                bail!("--resume {}: no checkpoint at {}", dir.display(), f.display());
+            }
+            Some(f)
+        }
+        None => None,
+    };
+
+    let (tx, mut rx) = unbounded_channel::<Event>();
+    let reply_tx = tx.clone();
+    let mut learner = Learner::start(config.clone(), resume, move |r| {
+        let _ = reply_tx.send(Event::Learner(r));
+    })?;
+    let actor_names = learner.stats.lock().unwrap().actor_names.clone();
+
+    let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
+        .context("cannot start DDS")?;
+    let mut node = context
+        .new_node(
+            NodeName::new("/", &nc.name).context("node.name")?,
+            NodeOptions::new().enable_rosout(true),
+        )
+        .context("cannot create the ROS 2 node")?;
+    let spinner = node.spinner().context("cannot start the node's spinner")?;
+    tokio::spawn(async move {
+        if let Err(e) = spinner.spin().await {
+            tracing::warn!("node spinner stopped: {e:?}");
+        }
+    });
+
+    let mut envs = Vec::new();
+    for (i, ns) in nc.environments.iter().enumerate() {
+        envs.push(EnvState::new(i, ns, &mut node, &config, &features, &tx)?);
+    }
+    let status_pub: Publisher<TrainingStatus> = io::publisher(&mut node, "", &nc.topics.status)?;
+    tracing::info!(
+        "node /{} on domain {}: {} environment(s) {:?}, {:?} mode, actors {:?}, command {:?} on {}",
+        nc.name,
+        options.domain_id,
+        envs.len(),
+        nc.environments,
+        nc.mode,
+        actor_names,
+        nc.command.kind,
+        nc.command.topic.name
+    );
+    if learner.resumed_steps > 0 {
+        tracing::info!("resumed at step {}", learner.resumed_steps);
+    }
+
+    let mut ctl = Controller {
+        config: config.clone(),
+        features,
+        mapping,
+        envs,
+        actor_names,
+        summary: RunSummary::default(),
+        warn: Warner::new(Duration::from_secs_f64(nc.warn_period_s)),
+        checkpoint_dir,
+        csv: match &options.episodes_csv {
+            Some(p) => Some(EpisodeCsv::open(p)?),
+            None => None,
+        },
+        recent: VecDeque::new(),
+        last_return: f64::NAN,
+        rng: crate::rng::stream(config.seed, "node/act"),
+        policy: None,
+        policy_rounds: u64::MAX,
+        max_steps: options.max_steps,
+        progress: options.progress.then(|| progress_bar(options.max_steps)),
+    };
+
+    let timeout = Duration::from_millis(nc.watchdog_timeout_ms);
+    let mut watchdog = tokio::time::interval((timeout / 4).max(Duration::from_millis(1)));
+    watchdog.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut status = tokio::time::interval(Duration::from_secs_f64(nc.status_period_s));
+    status.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut control = tokio::time::interval(Duration::from_secs_f64(1.0 / nc.rate_hz));
+    control.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let free_running = nc.mode == ControlMode::FreeRunning;
+    tokio::pin!(shutdown);
+
+    let outcome: Result<()> = loop {
+        tokio::select! {
+            biased;
+            _ = &mut shutdown => {
+                tracing::info!("shutting down");
+                break Ok(());
+            }
+            Some(event) = rx.recv() => {
+                match ctl.handle(event, &learner) {
+                    Ok(true) => break Ok(()),
+                    Ok(false) => {}
+                    Err(e) => break Err(e),
+                }
+            }
+            _ = control.tick(), if free_running => {
+                if ctl.control_tick(&learner, timeout) {
+                    break Ok(());
+                }
+            }
+            _ = watchdog.tick(), if !free_running => ctl.watchdog(timeout),
+            _ = status.tick() => ctl.publish_status(&learner, &status_pub),
+        }
+    };
+
+    // Last checkpoint, then stop the learner; its reply (if any) is drained below.
+    let last = ctl.checkpoint_dir.as_ref().map(|d| checkpoint_file(d));
+    learner.stop(last);
+    drain(&mut rx, &mut ctl);
+    ctl.publish_status(&learner, &status_pub);
+    ctl.summary.agent_steps = learner.stats.lock().unwrap().steps;
+    if let Some(pb) = &ctl.progress {
+        pb.finish_and_clear();
+    }
+    drop(node);
+    outcome.map(|()| ctl.summary)
+}
+
+fn drain(rx: &mut UnboundedReceiver<Event>, ctl: &mut Controller) {
+    while let Ok(event) = rx.try_recv() {
+        if let Event::Learner(Reply::Checkpointed { path, result }) = event {
+            ctl.checkpointed(path, result);
+        }
+    }
+}
+
+fn progress_bar(max_steps: Option<u64>) -> indicatif::ProgressBar {
+    let pb = match max_steps {
+        Some(n) => indicatif::ProgressBar::new(n),
+        None => indicatif::ProgressBar::new_spinner(),
+    };
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}) {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    pb
+}
+
+/// The configured observation features.
+#[derive(Debug, Clone)]
+enum Features {
+    Pointmaze,
+    Kitchen(KitchenFeatures),
+    Car(CarFeatures),
+}
+
+impl Features {
+    fn from_config(config: &Config) -> Result<Self> {
+        let f = match &config.node.features {
+            FeaturesConfig::Pointmaze => Self::Pointmaze,
+            FeaturesConfig::FrankaKitchen { object_joints } => {
+                let robot = load_robot(config)?;
+                Self::Kitchen(KitchenFeatures {
+                    robot_joints: robot.joint_names(),
+                    object_joints: if object_joints.is_empty() {
+                        OBJECT_JOINTS.iter().map(|s| s.to_string()).collect()
+                    } else {
+                        object_joints.clone()
+                    },
+                })
+            }
+            FeaturesConfig::CarRacing {
+                half_width,
+                lookahead,
+                stride,
+            } => Self::Car(CarFeatures {
+                half_width: *half_width,
+                lookahead: *lookahead,
+                stride: *stride,
+            }),
+        };
+        let dim = f.dim();
+        if dim != config.task.obs_dim {
+            bail!(
+                "node.features make {dim} values but task.obs_dim is {}",
+                config.task.obs_dim
+            );
+        }
+        Ok(f)
+    }
+
+    fn dim(&self) -> usize {
+        match self {
+            Self::Pointmaze => 4,
+            Self::Kitchen(k) => k.dim(),
+            Self::Car(c) => c.dim(),
+        }
+    }
+
+    /// The per-step inputs an observation needs (besides the latched track).
+    fn roles(&self) -> &'static [Role] {
+        match self {
+            Self::Pointmaze | Self::Car(_) => &[Role::Odom],
+            Self::Kitchen(_) => &[Role::JointStates, Role::ObjectStates, Role::KettleOdom],
+        }
+    }
+}
+
+fn load_robot(config: &Config) -> Result<Robot> {
+    let path = config
+        .node
+        .command
+        .urdf
+        .as_ref()
+        .context("node.command.urdf: joint features and commands need the robot description")?;
+    Ok(Robot::from_urdf_file(path)?)
+}
+
+fn command_mapping(config: &Config) -> Result<CommandMapping> {
+    let c = &config.node.command;
+    Ok(match c.kind {
+        CommandType::Twist | CommandType::TwistStamped => CommandMapping::Planar {
+            layout: c.layout.unwrap_or(PlanarLayout::Holonomic),
+        },
+        CommandType::Float64MultiArray | CommandType::JointState => CommandMapping::Joints {
+            robot: load_robot(config)?,
+            scale: c.scale,
+        },
+    })
+}
+
+enum CommandPublisher {
+    Twist(Publisher<Twist>),
+    TwistStamped(Publisher<TwistStamped>),
+    Float64MultiArray(Publisher<Float64MultiArray>),
+    JointState(Publisher<JointState>),
+}
+
+impl CommandPublisher {
+    fn publish(&self, command: Command) -> Result<(), String> {
+        let r = match (self, command) {
+            (Self::Twist(p), Command::Twist(m)) => p.publish(m).map_err(|e| format!("{e:?}")),
+            (Self::TwistStamped(p), Command::TwistStamped(m)) => {
+                p.publish(m).map_err(|e| format!("{e:?}"))
+            }
+            (Self::Float64MultiArray(p), Command::Float64MultiArray(m)) => {
+                p.publish(m).map_err(|e| format!("{e:?}"))
+            }
+            (Self::JointState(p), Command::JointState(m)) => {
+                p.publish(m).map_err(|e| format!("{e:?}"))
+            }
+            (_, other) => Err(format!("command {other:?} does not fit the publisher")),
+        };
+        r
+    }
+}
+
+/// The inputs of one stamp (lock-step) or the newest of each (free-running).
+#[derive(Default, Debug, Clone)]
+struct Parts {
+    odom: Option<(Odometry, Instant)>,
+    joints: Option<(JointState, Instant)>,
+    objects: Option<(JointState, Instant)>,
+    kettle: Option<(Odometry, Instant)>,
+    step: Option<(StepFeedback, Instant)>,
+}
+
+impl Parts {
+    fn has(&self, role: Role) -> bool {
+        match role {
+            Role::Odom => self.odom.is_some(),
+            Role::JointStates => self.joints.is_some(),
+            Role::ObjectStates => self.objects.is_some(),
+            Role::KettleOdom => self.kettle.is_some(),
+            Role::Step => self.step.is_some(),
+            Role::Track => true,
+        }
+    }
+
+    fn arrived(&self, role: Role) -> Option<Instant> {
+        match role {
+            Role::Odom => self.odom.as_ref().map(|x| x.1),
+            Role::JointStates => self.joints.as_ref().map(|x| x.1),
+            Role::ObjectStates => self.objects.as_ref().map(|x| x.1),
+            Role::KettleOdom => self.kettle.as_ref().map(|x| x.1),
+            Role::Step => self.step.as_ref().map(|x| x.1),
+            Role::Track => None,
+        }
+    }
+
+    fn put(&mut self, input: Input, role: Role, at: Instant) {
+        match (role, input) {
+            (Role::Odom, Input::Odometry(m)) => self.odom = Some((m, at)),
+            (Role::KettleOdom, Input::Odometry(m)) => self.kettle = Some((m, at)),
+            (Role::JointStates, Input::JointState(m)) => self.joints = Some((m, at)),
+            (Role::ObjectStates, Input::JointState(m)) => self.objects = Some((m, at)),
+            (Role::Step, Input::Step(m)) => self.step = Some((m, at)),
+            _ => {}
+        }
+    }
+}
+
+fn stamp_of(input: &Input) -> Option<i64> {
+    match input {
+        Input::Odometry(m) => Some(m.header.stamp.as_nanos()),
+        Input::JointState(m) => Some(m.header.stamp.as_nanos()),
+        Input::Step(m) => Some(m.header.stamp.as_nanos()),
+        Input::Path(_) => None,
+    }
+}
+
+struct Pending {
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    decision: Decision,
+}
+
+struct EnvState {
+    namespace: String,
+    command: CommandPublisher,
+    selection: Publisher<ActorSelection>,
+    topics: HashMap<Role, String>,
+    /// Lock-step: partial observations by stamp.
+    partial: BTreeMap<i64, Parts>,
+    /// Free-running: the newest of each input; feedback since the last tick.
+    latest: Parts,
+    feedback: Vec<StepFeedback>,
+    track: Option<Track>,
+    pending: Option<Pending>,
+    awaiting: Option<i64>,
+    newest_stamp: i64,
+    last_activity: Option<Instant>,
+    stale: bool,
+    episode_return: f64,
+    episode_len: usize,
+    episode: u64,
+    chosen: Vec<u64>,
+}
+
+impl EnvState {
+    fn new(
+        index: usize,
+        ns: &str,
+        node: &mut Node,
+        config: &Config,
+        features: &Features,
+        tx: &UnboundedSender<Event>,
+    ) -> Result<Self> {
+        let nc = &config.node;
+        let t = &nc.topics;
+        let c = &nc.command;
+        let command = match c.kind {
+            CommandType::Twist => CommandPublisher::Twist(io::publisher(node, ns, &c.topic)?),
+            CommandType::TwistStamped => {
+                CommandPublisher::TwistStamped(io::publisher(node, ns, &c.topic)?)
+            }
+            CommandType::Float64MultiArray => {
+                CommandPublisher::Float64MultiArray(io::publisher(node, ns, &c.topic)?)
+            }
+            CommandType::JointState => {
+                CommandPublisher::JointState(io::publisher(node, ns, &c.topic)?)
+            }
+        };
+        let selection = io::publisher(node, ns, &t.selection)?;
+        let mut topics = HashMap::new();
+        let wrap = |i: Incoming| Event::In(i);
+        let mut roles: Vec<Role> = features.roles().to_vec();
+        roles.push(Role::Step);
+        if matches!(features, Features::Car(_)) {
+            roles.push(Role::Track);
+        }
+        for role in roles {
+            let (topic, sub) = match role {
+                Role::Odom => (&t.odom, 0),
+                Role::JointStates => (&t.joint_states, 1),
+                Role::ObjectStates => (&t.object_states, 1),
+                Role::KettleOdom => (&t.kettle_odom, 0),
+                Role::Track => (&t.track, 2),
+                Role::Step => (&t.step, 3),
+            };
+            topics.insert(role, resolve(ns, &topic.name));
+            match sub {
+                0 => io::subscribe::<Odometry, _, _>(
+                    node,
+                    ns,
+                    topic,
+                    index,
+                    role,
+                    Input::Odometry,
+                    tx.clone(),
+                    wrap,
+                )?,
+                1 => io::subscribe::<JointState, _, _>(
+                    node,
+                    ns,
+                    topic,
+                    index,
+                    role,
+                    Input::JointState,
+                    tx.clone(),
+                    wrap,
+                )?,
+                2 => io::subscribe::<crate::msgs::Path, _, _>(
+                    node,
+                    ns,
+                    topic,
+                    index,
+                    role,
+                    Input::Path,
+                    tx.clone(),
+                    wrap,
+                )?,
+                _ => io::subscribe::<StepFeedback, _, _>(
+                    node,
+                    ns,
+                    topic,
+                    index,
+                    role,
+                    Input::Step,
+                    tx.clone(),
+                    wrap,
+                )?,
+            }
+        }
+        Ok(Self {
+            namespace: if ns.is_empty() { "/".into() } else { ns.into() },
+            command,
+            selection,
+            topics,
+            partial: BTreeMap::new(),
+            latest: Parts::default(),
+            feedback: Vec::new(),
+            track: None,
+            pending: None,
+            awaiting: None,
+            newest_stamp: i64::MIN,
+            last_activity: None,
+            stale: false,
+            episode_return: 0.0,
+            episode_len: 0,
+            episode: 0,
+            chosen: Vec::new(),
+        })
+    }
+
+    fn topic(&self, role: Role) -> &str {
+        self.topics.get(&role).map_or("?", String::as_str)
+    }
+}
+
+/// Rate-limited warnings: at most one per key per period, with the count of those held back.
+struct Warner {
+    period: Duration,
+    last: HashMap<String, (Instant, u64)>,
+}
+
+impl Warner {
+    fn new(period: Duration) -> Self {
+        Self {
+            period,
+            last: HashMap::new(),
+        }
+    }
+
+    fn warn(&mut self, key: &str, message: &str) {
+        let now = Instant::now();
+        match self.last.get_mut(key) {
+            Some((at, held)) if now.duration_since(*at) < self.period => *held += 1,
+            Some((at, held)) => {
+                tracing::warn!("{message} ({} more like it not shown)", *held);
+                *at = now;
+                *held = 0;
+            }
+            None => {
+                tracing::warn!("{message}");
+                self.last.insert(key.to_string(), (now, 0));
+            }
+        }
+    }
+}
+
+struct EpisodeCsv {
+    file: std::fs::File,
+}
+
+impl EpisodeCsv {
+    fn open(path: &std::path::Path) -> Result<Self> {
+        if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let new = !path.exists() || std::fs::metadata(path)?.len() == 0;
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        if new {
+            writeln!(
+                file,
+                "env,episode,end_step,length,return,success,chosen_per_actor"
+            )?;
+        }
+        Ok(Self { file })
+    }
+}
+
+struct Controller {
+    config: Config,
+    features: Features,
+    mapping: CommandMapping,
+    envs: Vec<EnvState>,
+    actor_names: Vec<String>,
+    summary: RunSummary,
+    warn: Warner,
+    checkpoint_dir: Option<PathBuf>,
+    csv: Option<EpisodeCsv>,
+    recent: VecDeque<bool>,
+    last_return: f64,
+    rng: crate::rng::ChaCha8Rng,
+    policy: Option<Policy>,
+    policy_rounds: u64,
+    max_steps: Option<u64>,
+    progress: Option<indicatif::ProgressBar>,
+}
+
+impl Controller {
+    /// Handles one event; `Ok(true)` when the run is done.
+    fn handle(&mut self, event: Event, learner: &Learner) -> Result<bool> {
+        match event {
+            Event::In(Incoming::Undecodable {
+                env,
+                role: _,
+                topic,
+                error,
+            }) => {
+                self.reject(env, "undecodable", &format!("{topic}: cannot decode: {error}"));
+                if self.config.node.mode == ControlMode::Lockstep {
+                    let e = &mut self.envs[env];
+                    e.pending = None;
+                }
+            }
+            Event::In(Incoming::Message {
+                env,
+                role,
+                input,
+                at,
+            }) => {
+                if let Input::Path(path) = &input {
+                    let topic = self.envs[env].topic(Role::Track).to_string();
+                    match Track::from_path(&topic, path) {
+                        Ok(track) => {
+                            tracing::info!("{topic}: track of {} points", path.poses.len());
+                            self.envs[env].track = Some(track);
+                        }
+                        Err(e) => self.reject_feature(env, &e),
+                    }
+                    return Ok(false);
+                }
+                let e = &mut self.envs[env];
+                if e.stale {
+                    tracing::info!("{}: inputs resumed", e.namespace);
+                    e.stale = false;
+                }
+                e.last_activity = Some(at);
+                match self.config.node.mode {
+                    ControlMode::FreeRunning => {
+                        if let Input::Step(fb) = &input {
+                            e.feedback.push(fb.clone());
+                        }
+                        e.latest.put(input, role, at);
+                    }
+                    ControlMode::Lockstep => {
+                        let Some(stamp) = stamp_of(&input) else {
+                            return Ok(false);
+                        };
+                        if stamp <= e.newest_stamp {
+                            self.summary.stale += 1;
+                            let topic = e.topic(role).to_string();
+                            self.warn.warn(
+                                "old_stamp",
+                                &format!(
+                                    "{topic}: message stamped {stamp} ns is older than the step already answered; ignored"
+                                ),
+                            );
+                            return Ok(false);
+                        }
+                        e.partial.entry(stamp).or_default().put(input, role, at);
+                        let complete = {
+                            let parts = &e.partial[&stamp];
+                            self.features.roles().iter().all(|r| parts.has(*r))
+                                && parts.has(Role::Step)
+                        };
+                        if complete {
+                            let parts = e.partial.remove(&stamp).unwrap_or_default();
+                            // Anything older can never complete now.
+                            let older: Vec<i64> =
+                                e.partial.range(..stamp).map(|(k, _)| *k).collect();
+                            for k in older {
+                                e.partial.remove(&k);
+                            }
+                            e.newest_stamp = stamp;
+                            return Ok(self.lockstep_step(env, stamp, parts, learner));
+                        }
+                        while e.partial.len() > 16 {
+                            e.partial.pop_first();
+                        }
+                    }
+                }
+            }
+            Event::Learner(Reply::Acted {
+                env,
+                stamp,
+                obs,
+                result,
+            }) => {
+                let e = &mut self.envs[env];
+                if e.awaiting != Some(stamp) {
+                    return Ok(false);
+                }
+                e.awaiting = None;
+                e.last_activity = Some(Instant::now());
+                let header = Header {
+                    stamp: Time::from_nanos(stamp),
+                    frame_id: String::new(),
+                };
+                match result {
+                    Ok((action, decision)) => {
+                        if self.publish_action(env, &header, &action, &decision) {
+                            self.envs[env].pending = Some(Pending {
+                                obs,
+                                action,
+                                decision,
+                            });
+                        }
+                    }
+                    Err(err) => {
+                        self.reject(env, "non_finite_action", &format!("no action: {err}"));
+                        self.publish_zero(env, &header);
+                    }
+                }
+            }
+            Event::Learner(Reply::Checkpointed { path, result }) => {
+                self.checkpointed(path, result)
+            }
+        }
+        Ok(false)
+    }
+
+    fn checkpointed(&mut self, path: PathBuf, result: Result<u64, String>) {
+        match result {
+            Ok(steps) => {
+                tracing::info!("checkpoint {} at step {steps}", path.display());
+                self.summary.checkpoint = Some(path);
+            }
+            Err(e) => tracing::error!("checkpoint {} failed: {e}", path.display()),
+        }
+    }
+
+    /// One complete lock-step observation; `true` when the step budget is spent.
+    fn lockstep_step(&mut self, env: usize, stamp: i64, parts: Parts, learner: &Learner) -> bool {
+        let Some((fb, _)) = parts.step.clone() else {
+            return false;
+        };
+        let header = Header {
+            stamp: fb.header.stamp,
+            frame_id: String::new(),
+        };
+        let first = fb.step == 0;
+        if first {
+            let e = &mut self.envs[env];
+            e.pending = None;
+            e.episode_return = 0.0;
+            e.episode_len = 0;
+            e.chosen = vec![0; self.actor_names.len()];
+        }
+        let ended = fb.terminated || fb.truncated;
+        if !fb.reward.is_finite() {
+            let topic = self.envs[env].topic(Role::Step).to_string();
+            self.reject(env, "non_finite", &format!("{topic}: reward is not finite"));
+            self.envs[env].pending = None;
+            if !ended {
+                self.publish_zero(env, &header);
+            }
+            return false;
+        }
+        if !first {
+            let e = &mut self.envs[env];
+            e.episode_return += fb.reward;
+            e.episode_len += 1;
+        }
+        let obs = match self.observation(env, &parts) {
+            Ok(obs) => obs,
+            Err(err) => {
+                self.reject_feature(env, &err);
+                self.envs[env].pending = None;
+                if !ended {
+                    self.publish_zero(env, &header);
+                }
+                if ended {
+                    self.end_episode(env, &fb);
+                }
+                return false;
+            }
+        };
+        let mut done = false;
+        if let Some(p) = self.envs[env].pending.take()
+            && !first
+        {
+            done = self.store(
+                learner,
+                Transition {
+                    obs: p.obs,
+                    action: p.action,
+                    reward: fb.reward as f32,
+                    next_obs: obs.clone(),
+                    terminated: fb.terminated,
+                    truncated: fb.truncated,
+                },
+                p.decision,
+            );
+        }
+        if ended {
+            self.end_episode(env, &fb);
+            return done;
+        }
+        if done {
+            // Budget spent: answer with zero so the simulator is not left waiting for nothing.
+            self.publish_zero(env, &header);
+            return true;
+        }
+        let _ = learner.requests.send(Request::Act { env, stamp, obs });
+        self.envs[env].awaiting = Some(stamp);
+        false
+    }
+
+    /// Sends a transition to the learner; `true` when the step budget is spent.
+    fn store(&mut self, learner: &Learner, transition: Transition, decision: Decision) -> bool {
+        let _ = learner.requests.send(Request::Observe {
+            transition,
+            decision,
+        });
+        self.summary.transitions += 1;
+        let steps = learner.resumed_steps + self.summary.transitions;
+        let every = self.config.node.checkpoint.every_steps;
+        if every > 0
+            && steps.is_multiple_of(every)
+            && let Some(dir) = &self.checkpoint_dir
+        {
+            let _ = learner.requests.send(Request::Checkpoint(checkpoint_file(dir)));
+        }
+        if let Some(pb) = &self.progress {
+            pb.set_position(self.summary.transitions);
+        }
+        self.max_steps
+            .is_some_and(|m| self.summary.transitions >= m)
+    }
+
+    fn end_episode(&mut self, env: usize, fb: &StepFeedback) {
+        let e = &mut self.envs[env];
+        let ret = e.episode_return;
+        let len = e.episode_len;
+        tracing::info!(
+            "{} episode {}: return {ret:.2}, {len} steps, {}",
+            e.namespace,
+            fb.episode,
+            if fb.success {
+                "success"
+            } else if fb.terminated {
+                "terminated"
+            } else {
+                "truncated"
+            }
+        );
+        if let Some(csv) = &mut self.csv {
+            let chosen: Vec<String> = e.chosen.iter().map(u64::to_string).collect();
+            let _ = writeln!(
+                csv.file,
+                "{},{},{},{},{:.6},{},{}",
+                e.namespace,
+                fb.episode,
+                self.summary.transitions,
+                len,
+                ret,
+                u8::from(fb.success),
+                chosen.join(";")
+            );
+            let _ = csv.file.flush();
+        }
+        e.episode += 1;
+        e.episode_return = 0.0;
+        e.episode_len = 0;
+        e.chosen = vec![0; self.actor_names.len()];
+        e.pending = None;
+        self.summary.episodes += 1;
+        self.recent.push_back(fb.success);
+        while self.recent.len() > 20 {
+            self.recent.pop_front();
+        }
+        self.last_return = ret;
+        if let Some(pb) = &self.progress {
+            pb.set_message(format!(
+                "episodes {} success {:.0}% last return {ret:.1}",
+                self.summary.episodes,
+                100.0 * self.success_rate()
+            ));
+        }
+    }
+
+    fn success_rate(&self) -> f64 {
+        if self.recent.is_empty() {
+            return 0.0;
+        }
+        self.recent.iter().filter(|s| **s).count() as f64 / self.recent.len() as f64
+    }
+
+    fn observation(&self, env: usize, parts: &Parts) -> Result<Vec<f32>, FeatureError> {
+        let e = &self.envs[env];
+        let missing = |role: Role| FeatureError::Invalid {
+            topic: e.topic(role).to_string(),
+            reason: "no message yet".into(),
+        };
+        let obs: Vec<f64> = match &self.features {
+            Features::Pointmaze => {
+                let (odom, _) = parts.odom.as_ref().ok_or_else(|| missing(Role::Odom))?;
+                crate::features::pointmaze::observation(e.topic(Role::Odom), odom)?.to_vec()
+            }
+            Features::Kitchen(k) => {
+                let j = parts
+                    .joints
+                    .as_ref()
+                    .ok_or_else(|| missing(Role::JointStates))?;
+                let o = parts
+                    .objects
+                    .as_ref()
+                    .ok_or_else(|| missing(Role::ObjectStates))?;
+                let kt = parts
+                    .kettle
+                    .as_ref()
+                    .ok_or_else(|| missing(Role::KettleOdom))?;
+                k.observation(
+                    (e.topic(Role::JointStates), &j.0),
+                    (e.topic(Role::ObjectStates), &o.0),
+                    (e.topic(Role::KettleOdom), &kt.0),
+                )?
+            }
+            Features::Car(c) => {
+                let (odom, _) = parts.odom.as_ref().ok_or_else(|| missing(Role::Odom))?;
+                let track = e.track.as_ref().ok_or_else(|| missing(Role::Track))?;
+                c.observation(e.topic(Role::Odom), odom, track)?
+            }
+        };
+        Ok(obs.into_iter().map(|x| x as f32).collect())
+    }
+
+    /// Publishes the command for `action` and the decision; `false` when it had to be zero.
+    fn publish_action(
+        &mut self,
+        env: usize,
+        header: &Header,
+        action: &[f32],
+        decision: &Decision,
+    ) -> bool {
+        let kind = self.config.node.command.kind;
+        let action64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
+        match self.mapping.command(kind, &action64, header) {
+            Ok(mapped) => {
+                let e = &mut self.envs[env];
+                if let Err(err) = e.command.publish(mapped.command) {
+                    tracing::error!("{}: cannot publish the command: {err}", e.namespace);
+                }
+                self.summary.commands += 1;
+                if e.chosen.len() < self.actor_names.len() {
+                    e.chosen.resize(self.actor_names.len(), 0);
+                }
+                if let Some(c) = e.chosen.get_mut(decision.chosen) {
+                    *c += 1;
+                }
+                let sel = ActorSelection {
+                    header: header.clone(),
+                    chosen: decision.chosen as u32,
+                    actor_names: self.actor_names.clone(),
+                    probabilities: decision.probabilities.clone(),
+                    q_values: decision.q_values.clone(),
+                    warmup: decision.warmup,
+                    action_clamped: decision.action_clamped || mapped.clamped,
+                };
+                let _ = e.selection.publish(sel);
+                true
+            }
+            Err(err) => {
+                self.reject(env, "non_finite_action", &format!("action refused: {err}"));
+                self.publish_zero(env, header);
+                false
+            }
+        }
+    }
+
+    fn publish_zero(&mut self, env: usize, header: &Header) {
+        let kind = self.config.node.command.kind;
+        match self.mapping.zero(kind, header) {
+            Ok(zero) => {
+                let e = &self.envs[env];
+                if let Err(err) = e.command.publish(zero) {
+                    tracing::error!("{}: cannot publish the zero command: {err}", e.namespace);
+                }
+                self.summary.zero_commands += 1;
+            }
+            Err(err) => tracing::error!("cannot build the zero command: {err}"),
+        }
+    }
+
+    fn reject_feature(&mut self, env: usize, err: &FeatureError) {
+        self.reject(env, err.kind(), &err.to_string());
+    }
+
+    fn reject(&mut self, env: usize, kind: &str, message: &str) {
+        *self.summary.rejected.entry(kind.to_string()).or_default() += 1;
+        let ns = &self.envs[env].namespace;
+        self.warn.warn(
+            &format!("{env}/{kind}"),
+            &format!("{ns}: rejected input ({kind}): {message}; zero command"),
+        );
+    }
+
+    /// Lock-step watchdog: zero when an environment that had been talking falls silent.
+    fn watchdog(&mut self, timeout: Duration) {
+        let now = Instant::now();
+        for env in 0..self.envs.len() {
+            let e = &self.envs[env];
+            let Some(last) = e.last_activity else {
+                continue;
+            };
+            if e.stale || e.awaiting.is_some() || now.duration_since(last) < timeout {
+                continue;
+            }
+            let header = Header {
+                stamp: Time::from_nanos(e.newest_stamp.max(0)),
+                frame_id: String::new(),
+            };
+            tracing::warn!(
+                "{}: no observation for {:.0} ms (watchdog {} ms): zero command",
+                e.namespace,
+                now.duration_since(last).as_secs_f64() * 1e3,
+                timeout.as_millis()
+            );
+            self.envs[env].stale = true;
+            self.envs[env].pending = None;
+            self.summary.stale += 1;
+            self.publish_zero(env, &header);
+        }
+    }
+
+    /// Free-running control tick: act on the newest observation of every environment.
+    fn control_tick(&mut self, learner: &Learner, timeout: Duration) -> bool {
+        let rounds = learner.stats.lock().unwrap().update_rounds;
+        if self.policy.is_none() || rounds != self.policy_rounds {
+            self.policy = Some(learner.policy.lock().unwrap().clone());
+            self.policy_rounds = rounds;
+        }
+        let now = Instant::now();
+        let header = Header {
+            stamp: Time::from_nanos(
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as i64),
+            ),
+            frame_id: String::new(),
+        };
+        let mut done = false;
+        for env in 0..self.envs.len() {
+            let roles = self.features.roles();
+            let e = &self.envs[env];
+            let fresh = roles.iter().all(|r| {
+                e.latest
+                    .arrived(*r)
+                    .is_some_and(|t| now.duration_since(t) < timeout)
+            });
+            if !fresh {
+                if e.last_activity.is_some() {
+                    if !e.stale {
+                        tracing::warn!(
+                            "{}: newest observation older than {} ms: zero command",
+                            e.namespace,
+                            timeout.as_millis()
+                        );
+                        self.summary.stale += 1;
+                        self.envs[env].stale = true;
+                    }
+                    self.envs[env].pending = None;
+                    self.publish_zero(env, &header);
+                }
+                continue;
+            }
+            let parts = self.envs[env].latest.clone();
+            let feedback = std::mem::take(&mut self.envs[env].feedback);
+            let obs = match self.observation(env, &parts) {
+                Ok(obs) => obs,
+                Err(err) => {
+                    self.reject_feature(env, &err);
+                    self.envs[env].pending = None;
+                    self.publish_zero(env, &header);
+                    continue;
+                }
+            };
+            // Close the previous tick's transition with the feedback that arrived since.
+            if let Some(p) = self.envs[env].pending.take()
+                && !feedback.is_empty()
+            {
+                let reward: f64 = feedback.iter().map(|f| f.reward).sum();
+                let ended = feedback.iter().find(|f| f.terminated || f.truncated);
+                let reset = feedback.iter().any(|f| f.step == 0);
+                if reward.is_finite() {
+                    let e = &mut self.envs[env];
+                    e.episode_return += reward;
+                    e.episode_len += feedback.len();
+                    match ended {
+                        Some(f) if f.terminated => {
+                            done |= self.store(
+                                learner,
+                                Transition {
+                                    next_obs: p.obs.clone(),
+                                    obs: p.obs,
+                                    action: p.action,
+                                    reward: reward as f32,
+                                    terminated: true,
+                                    truncated: false,
+                                },
+                                p.decision,
+                            );
+                        }
+                        None if !reset => {
+                            done |= self.store(
+                                learner,
+                                Transition {
+                                    obs: p.obs,
+                                    action: p.action,
+                                    reward: reward as f32,
+                                    next_obs: obs.clone(),
+                                    terminated: false,
+                                    truncated: false,
+                                },
+                                p.decision,
+                            );
+                        }
+                        _ => {}
+                    }
+                    if let Some(f) = ended {
+                        let f = f.clone();
+                        self.end_episode(env, &f);
+                    }
+                } else {
+                    self.reject(env, "non_finite", "step feedback reward is not finite");
+                }
+            }
+            let Some(policy) = &self.policy else {
+                continue;
+            };
+            match policy.act(&obs, ActMode::Explore, &mut self.rng) {
+                Ok((action, decision)) => {
+                    if self.publish_action(env, &header, &action, &decision) {
+                        self.envs[env].pending = Some(Pending {
+                            obs,
+                            action,
+                            decision,
+                        });
+                    }
+                }
+                Err(err) => {
+                    self.reject(env, "non_finite_action", &format!("no action: {err}"));
+                    self.publish_zero(env, &header);
+                }
+            }
+        }
+        done
+    }
+
+    fn publish_status(&mut self, learner: &Learner, publisher: &Publisher<TrainingStatus>) {
+        let s = learner.stats.lock().unwrap().clone();
+        let after_warmup = s.steps.saturating_sub(s.learning_starts);
+        let status = TrainingStatus {
+            header: Header {
+                stamp: Time::from_nanos(
+                    std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_nanos() as i64),
+                ),
+                frame_id: String::new(),
+            },
+            steps: s.steps,
+            episodes: self.summary.episodes,
+            actor_names: s.actor_names.clone(),
+            updates: s.updates.clone(),
+            critic_loss: s.critic_loss.clone(),
+            actor_loss: s.actor_loss.clone(),
+            alpha: s.alpha.clone(),
+            updates_per_step: if after_warmup == 0 {
+                0.0
+            } else {
+                s.update_rounds as f64 / after_warmup as f64
+            },
+            success_rate: self.success_rate(),
+            episode_return: self.last_return,
+            rejected_inputs: self.summary.rejected.values().sum(),
+            zero_commands: self.summary.zero_commands,
+            stale_inputs: self.summary.stale,
+        };
+        tracing::debug!(
+            "status: steps {} episodes {} success {:.2} rejected {} zero {}",
+            status.steps,
+            status.episodes,
+            status.success_rate,
+            status.rejected_inputs,
+            status.zero_commands
+        );
+        let _ = publisher.publish(status);
+    }
+}
