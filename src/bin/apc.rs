@@ -135,8 +135,11 @@ enum Bench {
 }
 
 fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error"));
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(
+            "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error",
+        )
+    });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -201,7 +204,14 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             episodes_csv,
             progress,
-        } => run_node(config, resume, checkpoint_dir, steps, episodes_csv, progress),
+        } => run_node(
+            config,
+            resume,
+            checkpoint_dir,
+            steps,
+            episodes_csv,
+            progress,
+        ),
         Command::Check { files, show } => {
             let mut failed = 0;
             for f in &files {

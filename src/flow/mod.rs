@@ -6,8 +6,8 @@
 //! with the inverse `T~(a; s)`.
 
 mod fit;
-pub mod store;
 mod realnvp;
+pub mod store;
 
 pub use fit::{DemoSet, EpochStats, FitError, FitReport, fit};
 pub use realnvp::{Coupling, RealNvp};

@@ -142,7 +142,11 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
         Some(dir) => {
             let f = checkpoint_file(dir);
             if !f.exists() {
-                bail!("--resume {}: no checkpoint at {}", dir.display(), f.display());
+                bail!(
+                    "--resume {}: no checkpoint at {}",
+                    dir.display(),
+                    f.display()
+                );
             }
             Some(f)
         }
@@ -670,7 +674,11 @@ impl Controller {
                 topic,
                 error,
             }) => {
-                self.reject(env, "undecodable", &format!("{topic}: cannot decode: {error}"));
+                self.reject(
+                    env,
+                    "undecodable",
+                    &format!("{topic}: cannot decode: {error}"),
+                );
                 if self.config.node.mode == ControlMode::Lockstep {
                     let e = &mut self.envs[env];
                     e.pending = None;
@@ -776,9 +784,7 @@ impl Controller {
                     }
                 }
             }
-            Event::Learner(Reply::Checkpointed { path, result }) => {
-                self.checkpointed(path, result)
-            }
+            Event::Learner(Reply::Checkpointed { path, result }) => self.checkpointed(path, result),
         }
         Ok(false)
     }
@@ -883,7 +889,9 @@ impl Controller {
             && steps.is_multiple_of(every)
             && let Some(dir) = &self.checkpoint_dir
         {
-            let _ = learner.requests.send(Request::Checkpoint(checkpoint_file(dir)));
+            let _ = learner
+                .requests
+                .send(Request::Checkpoint(checkpoint_file(dir)));
         }
         if let Some(pb) = &self.progress {
             pb.set_position(self.summary.transitions);

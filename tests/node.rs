@@ -1,0 +1,649 @@
+//! `apc run`'s node against a mock robot built on ros2-client, in one process, over real DDS
+//! (each test on its own domain). Every wait is bounded.
+
+use apc_rl::config::Config;
+use apc_rl::features::kitchen::OBJECT_JOINTS;
+use apc_rl::msgs::{
+    ActorSelection, Header, JointState, Odometry, RosMessage, StepFeedback, Time, Twist,
+    TwistStamped,
+};
+use apc_rl::robot::Robot;
+use apc_rl::ros::{RunOptions, RunSummary, run};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile, Subscription,
+};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::sync::atomic::{AtomicU16, Ordering};
+use std::time::{Duration, Instant};
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+use tokio::time::timeout;
+
+static NEXT_DOMAIN: AtomicU16 = AtomicU16::new(0);
+
+/// A DDS domain of its own for each test (tests of one binary run in parallel).
+fn domain() -> u16 {
+    let base = 20 + (std::process::id() % 20) as u16 * 10;
+    base + NEXT_DOMAIN.fetch_add(1, Ordering::SeqCst)
+}
+
+fn qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+const SAC: &str = "
+sac:
+  actor_hidden: [16, 16]
+  critic_hidden: [16, 16]
+  batch_size: 4
+";
+
+fn config(task: &str, apc: &str, node: &str) -> Config {
+    let yaml = format!("{task}\nseed: 3\n{SAC}\napc:\n{apc}\nnode:\n{node}\n");
+    Config::from_yaml(&yaml, "test config").unwrap_or_else(|e| panic!("{e}\n{yaml}"))
+}
+
+const POINTMAZE: &str =
+    "task: {name: pointmaze, obs_dim: 4, action_dim: 2, max_episode_steps: 200}";
+const KITCHEN: &str =
+    "task: {name: franka_kitchen, obs_dim: 59, action_dim: 9, max_episode_steps: 280}";
+
+fn pointmaze(node: &str) -> Config {
+    config(POINTMAZE, "  learning_starts: 3", node)
+}
+
+/// The mock robot: a node of its own with publishers and subscriptions.
+struct Mock {
+    node: Node,
+    _context: Context,
+}
+
+impl Mock {
+    fn new(domain: u16) -> Self {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+        let mut node = context
+            .new_node(
+                NodeName::new("/", "mock_robot").unwrap(),
+                NodeOptions::new(),
+            )
+            .unwrap();
+        let spinner = node.spinner().unwrap();
+        tokio::spawn(async move {
+            let _ = spinner.spin().await;
+        });
+        Self {
+            node,
+            _context: context,
+        }
+    }
+
+    fn topic<M: RosMessage>(&mut self, ns: &str, name: &str) -> ros2_client::dds::rustdds::Topic {
+        self.node
+            .create_topic(
+                &Name::new(ns, name).unwrap(),
+                MessageTypeName::new(M::PACKAGE, M::NAME),
+                &qos(),
+            )
+            .unwrap()
+    }
+
+    fn publisher<M: RosMessage + Serialize>(&mut self, ns: &str, name: &str) -> Publisher<M> {
+        let t = self.topic::<M>(ns, name);
+        self.node.create_publisher(&t, Some(qos())).unwrap()
+    }
+
+    fn subscription<M: RosMessage + DeserializeOwned + 'static>(
+        &mut self,
+        ns: &str,
+        name: &str,
+    ) -> Subscription<M> {
+        let t = self.topic::<M>(ns, name);
+        self.node.create_subscription(&t, Some(qos())).unwrap()
+    }
+
+    async fn matched<M: Serialize>(&self, p: &Publisher<M>) {
+        timeout(Duration::from_secs(20), p.wait_for_subscription(&self.node))
+            .await
+            .expect("the node never subscribed");
+    }
+
+    async fn matched_sub<M: 'static>(&self, s: &Subscription<M>) {
+        timeout(Duration::from_secs(20), s.wait_for_publisher(&self.node))
+            .await
+            .expect("the node never published");
+        // Discovery is two-sided: our reader has seen the node's writer; give the node's writer
+        // the same moment to see our reader, or its first reliable samples go nowhere.
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+}
+
+async fn recv<M: DeserializeOwned + 'static>(s: &Subscription<M>, within: Duration) -> Option<M> {
+    match timeout(within, s.async_take()).await {
+        Ok(Ok((m, _))) => Some(m),
+        _ => None,
+    }
+}
+
+fn header(stamp_ns: i64) -> Header {
+    Header {
+        stamp: Time::from_nanos(stamp_ns),
+        frame_id: String::new(),
+    }
+}
+
+fn odom(stamp_ns: i64, x: f64, y: f64) -> Odometry {
+    let mut o = Odometry {
+        header: header(stamp_ns),
+        ..Default::default()
+    };
+    o.pose.pose.position.x = x;
+    o.pose.pose.position.y = y;
+    o.twist.twist.linear.x = 0.1;
+    o
+}
+
+fn feedback(stamp_ns: i64, step: u32, reward: f64, truncated: bool) -> StepFeedback {
+    StepFeedback {
+        header: header(stamp_ns),
+        reward,
+        terminated: false,
+        truncated,
+        success: false,
+        episode: 0,
+        step,
+    }
+}
+
+/// A node running in this process.
+struct Running {
+    stop: Option<oneshot::Sender<()>>,
+    handle: JoinHandle<anyhow::Result<RunSummary>>,
+}
+
+impl Running {
+    fn start(options: RunOptions) -> Self {
+        let (stop, rx) = oneshot::channel::<()>();
+        let handle = tokio::spawn(run(options, async move {
+            let _ = rx.await;
+        }));
+        Self {
+            stop: Some(stop),
+            handle,
+        }
+    }
+
+    async fn finish(mut self) -> RunSummary {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+        timeout(Duration::from_secs(30), self.handle)
+            .await
+            .expect("the node did not stop")
+            .unwrap()
+            .unwrap()
+    }
+}
+
+fn options(config: Config, domain: u16) -> RunOptions {
+    let mut o = RunOptions::new(config);
+    o.domain_id = domain;
+    o
+}
+
+const WAIT: Duration = Duration::from_secs(10);
+
+/// The PointMaze mock: /odom and /apc/step out, /cmd_vel in.
+struct Maze {
+    odom: Publisher<Odometry>,
+    step: Publisher<StepFeedback>,
+    cmd: Subscription<TwistStamped>,
+}
+
+impl Maze {
+    async fn new(mock: &mut Mock, ns: &str) -> Self {
+        let ns = if ns.is_empty() { "/" } else { ns };
+        let m = Self {
+            odom: mock.publisher(ns, "odom"),
+            step: mock.publisher(&format!("{}/apc", ns.trim_end_matches('/')), "step"),
+            cmd: mock.subscription(ns, "cmd_vel"),
+        };
+        mock.matched(&m.odom).await;
+        mock.matched(&m.step).await;
+        mock.matched_sub(&m.cmd).await;
+        m
+    }
+
+    fn send(&self, stamp: i64, x: f64, step: u32, reward: f64, truncated: bool) {
+        self.odom.publish(odom(stamp, x, -x)).unwrap();
+        self.step
+            .publish(feedback(stamp, step, reward, truncated))
+            .unwrap();
+    }
+
+    /// One lock-step exchange: observation out, the command for it back.
+    async fn exchange(&self, stamp: i64, step: u32) -> TwistStamped {
+        self.send(stamp, 0.01 * f64::from(step), step, -0.5, false);
+        let c = recv(&self.cmd, WAIT)
+            .await
+            .unwrap_or_else(|| panic!("no command for step {step}"));
+        assert_eq!(
+            c.header.stamp.as_nanos(),
+            stamp,
+            "the command answers its step"
+        );
+        c
+    }
+}
+
+fn is_zero(t: &Twist) -> bool {
+    [
+        t.linear.x,
+        t.linear.y,
+        t.linear.z,
+        t.angular.x,
+        t.angular.y,
+        t.angular.z,
+    ]
+    .iter()
+    .all(|v| *v == 0.0)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_answers_every_observation_once_and_stores_every_transition() {
+    let d = domain();
+    // Two actors: the prior-free one and a stored (random) prior, so selection is exercised.
+    let dir = tempfile::tempdir().unwrap();
+    let flow_cfg = apc_rl::flow::FlowConfig {
+        couplings: 2,
+        hidden: vec![8],
+        ..Default::default()
+    };
+    let device = apc_rl::backend::test_device();
+    let flow = apc_rl::flow::RealNvp::new_random(
+        &flow_cfg,
+        4,
+        2,
+        &device,
+        &mut apc_rl::rng::stream(5, "test"),
+    );
+    let prior_dir = dir.path().join("prior");
+    apc_rl::flow::store::save_prior(
+        &prior_dir,
+        &flow,
+        &apc_rl::flow::store::describe(&flow, &flow_cfg),
+    )
+    .unwrap();
+    let yaml_apc = format!(
+        "  learning_starts: 3\n  priors: [{{name: other_goal, path: {}}}]",
+        prior_dir.display()
+    );
+    let mut cfg = config(
+        POINTMAZE,
+        &yaml_apc,
+        "  mode: lockstep\n  watchdog_timeout_ms: 5000",
+    );
+    cfg.flow = flow_cfg;
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let selection: Subscription<ActorSelection> = mock.subscription("/apc", "selection");
+    let maze = Maze::new(&mut mock, "").await;
+    mock.matched_sub(&selection).await;
+
+    const N: u32 = 12;
+    let t0 = 1_000_000_000;
+    let mut commands = 0;
+    for step in 0..N {
+        let c = maze.exchange(t0 + i64::from(step) * 10_000_000, step).await;
+        assert!(c.twist.linear.x.abs() <= 1.0 && c.twist.linear.y.abs() <= 1.0);
+        commands += 1;
+    }
+    // The last observation ends the episode: it closes a transition and gets no command.
+    maze.send(t0 + i64::from(N) * 10_000_000, 0.2, N, -0.5, true);
+    assert!(recv(&maze.cmd, Duration::from_millis(500)).await.is_none());
+    let mut selections = Vec::new();
+    while let Some(s) = recv(&selection, Duration::from_millis(200)).await {
+        selections.push(s);
+    }
+    let summary = node.finish().await;
+    assert_eq!(commands, N);
+    assert_eq!(summary.commands, u64::from(N));
+    assert_eq!(summary.transitions, u64::from(N));
+    assert_eq!(
+        summary.agent_steps,
+        u64::from(N),
+        "the learner stored each one"
+    );
+    assert_eq!(summary.episodes, 1);
+    assert_eq!(summary.zero_commands, 0);
+    assert_eq!(
+        selections.len(),
+        N as usize,
+        "one ActorSelection per decision"
+    );
+    for s in &selections {
+        assert_eq!(s.actor_names, vec!["prior_free", "other_goal"]);
+        assert_eq!(s.probabilities.len(), 2);
+        assert!((s.probabilities.iter().sum::<f64>() - 1.0).abs() < 1e-6);
+        assert!(s.chosen < 2);
+    }
+    assert!(selections[..3].iter().all(|s| s.warmup));
+    assert!(selections[3..].iter().all(|s| !s.warmup));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn kitchen_joint_states_in_any_order_give_joint_commands_within_the_urdf_limits() {
+    let d = domain();
+    let node_yaml = "
+  features: {kind: franka_kitchen}
+  command: {type: joint_state, topic: {name: /joint_command}, urdf: robots/franka_kitchen.urdf, scale: 10.0}";
+    let cfg = config(KITCHEN, "  learning_starts: 1000", node_yaml);
+    let robot = Robot::from_urdf_file("robots/franka_kitchen.urdf").unwrap();
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let joints: Publisher<JointState> = mock.publisher("/", "joint_states");
+    let objects: Publisher<JointState> = mock.publisher("/", "object_states");
+    let kettle: Publisher<Odometry> = mock.publisher("/kettle", "odom");
+    let step: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<JointState> = mock.subscription("/", "joint_command");
+    mock.matched(&joints).await;
+    mock.matched(&objects).await;
+    mock.matched(&kettle).await;
+    mock.matched(&step).await;
+    mock.matched_sub(&cmd).await;
+
+    // The node's command writer is announced with the rosidl type name on `rt/joint_command`.
+    let writers = mock._context.domain_participant().discovered_writers();
+    let w = writers
+        .iter()
+        .find(|w| w.publication_topic_data.topic_name == "rt/joint_command")
+        .expect("no writer on rt/joint_command");
+    assert_eq!(
+        w.publication_topic_data.type_name,
+        "sensor_msgs::msg::dds_::JointState_"
+    );
+
+    let names = robot.joint_names();
+    for (i, stamp) in [5_000_000_i64, 6_000_000, 7_000_000]
+        .into_iter()
+        .enumerate()
+    {
+        // Shuffle: reversed and rotated, a different order each step.
+        let mut order: Vec<usize> = (0..names.len()).rev().collect();
+        order.rotate_left(i * 2);
+        joints
+            .publish(JointState {
+                header: header(stamp),
+                name: order.iter().map(|&k| names[k].clone()).collect(),
+                position: order.iter().map(|&k| 0.1 * k as f64).collect(),
+                velocity: vec![0.0; names.len()],
+                effort: vec![],
+            })
+            .unwrap();
+        objects
+            .publish(JointState {
+                header: header(stamp),
+                name: OBJECT_JOINTS.iter().rev().map(|s| s.to_string()).collect(),
+                position: vec![0.0; OBJECT_JOINTS.len()],
+                velocity: vec![0.0; OBJECT_JOINTS.len()],
+                effort: vec![],
+            })
+            .unwrap();
+        kettle.publish(odom(stamp, 0.2, 0.7)).unwrap();
+        step.publish(feedback(stamp, i as u32, 0.0, false)).unwrap();
+        let c = recv(&cmd, WAIT).await.expect("no joint command");
+        assert_eq!(c.header.stamp.as_nanos(), stamp);
+        assert_eq!(c.name, names, "commands follow the URDF's joint order");
+        assert_eq!(c.velocity.len(), 9);
+        for (v, j) in c.velocity.iter().zip(&robot.joints) {
+            assert!(v.abs() <= j.velocity_limit + 1e-12, "{} at {v}", j.name);
+        }
+        // scale 10 on actions in [-1, 1]: some joint hits its limit exactly.
+        assert!(
+            c.velocity
+                .iter()
+                .zip(&robot.joints)
+                .any(|(v, j)| (v.abs() - j.velocity_limit).abs() < 1e-12)
+        );
+    }
+    let summary = node.finish().await;
+    assert_eq!(summary.commands, 3);
+    assert!(summary.rejected.is_empty(), "{:?}", summary.rejected);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_inputs_are_rejected_counted_and_answered_with_zero_and_the_node_recovers() {
+    let d = domain();
+    let node_yaml = "
+  features: {kind: franka_kitchen}
+  command: {type: joint_state, topic: {name: /joint_command}, urdf: robots/franka_kitchen.urdf}";
+    let cfg = config(KITCHEN, "  learning_starts: 1000", node_yaml);
+    let robot = Robot::from_urdf_file("robots/franka_kitchen.urdf").unwrap();
+    let names = robot.joint_names();
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let joints: Publisher<JointState> = mock.publisher("/", "joint_states");
+    let objects: Publisher<JointState> = mock.publisher("/", "object_states");
+    let kettle: Publisher<Odometry> = mock.publisher("/kettle", "odom");
+    let step: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<JointState> = mock.subscription("/", "joint_command");
+    for p in [&joints, &objects] {
+        mock.matched(p).await;
+    }
+    mock.matched(&kettle).await;
+    mock.matched(&step).await;
+    mock.matched_sub(&cmd).await;
+
+    let good = |stamp: i64| JointState {
+        header: header(stamp),
+        name: names.clone(),
+        position: vec![0.1; 9],
+        velocity: vec![0.0; 9],
+        effort: vec![],
+    };
+    let mut nan = good(0);
+    nan.position[3] = f64::NAN;
+    let mut missing = good(0);
+    missing.name.pop();
+    missing.position.pop();
+    missing.velocity.pop();
+    let mut short = good(0);
+    short.position.pop();
+    let mut unknown = good(0);
+    unknown.name[0] = "panda_joint99".into();
+    let cases = [
+        (good(0), None),
+        (nan, Some("non_finite")),
+        (good(0), None),
+        (missing, Some("missing_joint")),
+        (short, Some("wrong_length")),
+        (unknown, Some("unknown_joint")),
+        (good(0), None),
+    ];
+    let mut stored = 0;
+    let mut previous_good = false;
+    for (i, (mut js, bad)) in cases.into_iter().enumerate() {
+        let stamp = 1_000 + i as i64 * 1_000;
+        js.header = header(stamp);
+        joints.publish(js).unwrap();
+        objects
+            .publish(JointState {
+                header: header(stamp),
+                name: OBJECT_JOINTS.iter().map(|s| s.to_string()).collect(),
+                position: vec![0.0; 14],
+                velocity: vec![0.0; 14],
+                effort: vec![],
+            })
+            .unwrap();
+        kettle.publish(odom(stamp, 0.0, 0.0)).unwrap();
+        step.publish(feedback(stamp, i as u32, -1.0, false))
+            .unwrap();
+        let c = recv(&cmd, WAIT)
+            .await
+            .unwrap_or_else(|| panic!("no command for case {i}"));
+        assert_eq!(c.header.stamp.as_nanos(), stamp);
+        let zero = c.velocity.iter().all(|v| *v == 0.0);
+        assert_eq!(zero, bad.is_some(), "case {i} ({bad:?}): {:?}", c.velocity);
+        // A transition is stored only between two good observations.
+        if bad.is_none() && previous_good {
+            stored += 1;
+        }
+        previous_good = bad.is_none();
+    }
+    let summary = node.finish().await;
+    for kind in [
+        "non_finite",
+        "missing_joint",
+        "wrong_length",
+        "unknown_joint",
+    ] {
+        assert_eq!(
+            summary.rejected.get(kind),
+            Some(&1),
+            "{kind}: {:?}",
+            summary.rejected
+        );
+    }
+    assert_eq!(summary.zero_commands, 4);
+    assert_eq!(summary.transitions, stored);
+    assert_eq!(stored, 0, "every good step here borders a rejected one");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_watchdog_sends_zero_when_the_robot_falls_silent() {
+    let d = domain();
+    let cfg = pointmaze("  watchdog_timeout_ms: 100");
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    let c = maze.exchange(1_000_000, 0).await;
+    assert!(!is_zero(&c.twist), "a warm-up action is random, not zero");
+    let silent = Instant::now();
+    let z = recv(&maze.cmd, Duration::from_secs(2))
+        .await
+        .expect("no zero command after the inputs stopped");
+    let after = silent.elapsed();
+    assert!(is_zero(&z.twist));
+    assert!(
+        after >= Duration::from_millis(90) && after < Duration::from_millis(100 + 900),
+        "zero after {after:?}"
+    );
+    // Inputs return: the node answers normally again.
+    let c = maze.exchange(2_000_000, 1).await;
+    assert!(!is_zero(&c.twist));
+    let summary = node.finish().await;
+    assert_eq!(summary.stale, 1);
+    assert!(summary.zero_commands >= 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_namespaced_environments_are_served_by_one_agent() {
+    let d = domain();
+    let cfg = pointmaze("  environments: [/env0, /env1]");
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let env0 = Maze::new(&mut mock, "/env0").await;
+    let env1 = Maze::new(&mut mock, "/env1").await;
+    for step in 0..5u32 {
+        let t = 1_000_000 * i64::from(step + 1);
+        // Both environments publish before either command is read: served side by side.
+        env0.send(t, 0.1, step, -1.0, false);
+        env1.send(t + 1, -0.1, step, -2.0, false);
+        let a = recv(&env0.cmd, WAIT).await.expect("env0 got no command");
+        let b = recv(&env1.cmd, WAIT).await.expect("env1 got no command");
+        assert_eq!(a.header.stamp.as_nanos(), t);
+        assert_eq!(b.header.stamp.as_nanos(), t + 1);
+    }
+    let summary = node.finish().await;
+    assert_eq!(summary.commands, 10);
+    assert_eq!(summary.transitions, 8, "4 per environment");
+    assert_eq!(summary.agent_steps, 8);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_checkpoint_written_on_shutdown_resumes_with_the_same_step_count() {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = pointmaze("  checkpoint: {every_steps: 0}");
+    let mut first = options(cfg.clone(), d);
+    first.checkpoint_dir = Some(dir.path().to_path_buf());
+    let node = Running::start(first);
+    let mut mock = Mock::new(d);
+    {
+        let maze = Maze::new(&mut mock, "").await;
+        for step in 0..7 {
+            maze.exchange(1_000 + i64::from(step), step).await;
+        }
+    }
+    let summary = node.finish().await;
+    assert_eq!(summary.agent_steps, 6);
+    let ckpt = dir.path().join("agent.ckpt");
+    assert_eq!(summary.checkpoint.as_deref(), Some(ckpt.as_path()));
+
+    let d2 = domain();
+    let mut second = options(cfg, d2);
+    second.resume = Some(dir.path().to_path_buf());
+    let node = Running::start(second);
+    let mut mock = Mock::new(d2);
+    let maze = Maze::new(&mut mock, "").await;
+    for step in 0..3 {
+        maze.exchange(5_000 + i64::from(step), step).await;
+    }
+    let summary = node.finish().await;
+    assert_eq!(summary.transitions, 2);
+    assert_eq!(summary.agent_steps, 6 + 2, "counts on from the checkpoint");
+
+    // A resume from a directory without a checkpoint is a named error, not a fresh start.
+    let empty = tempfile::tempdir().unwrap();
+    let mut third = options(pointmaze(""), domain());
+    third.resume = Some(empty.path().to_path_buf());
+    let err = run(third, async {}).await.unwrap_err().to_string();
+    assert!(err.contains("no checkpoint"), "{err}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
+    let d = domain();
+    let cfg = pointmaze(
+        "  mode: free_running\n  rate_hz: 50\n  watchdog_timeout_ms: 200\n  command: {type: twist, topic: {name: /cmd_vel}, layout: holonomic}",
+    );
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
+    let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<Twist> = mock.subscription("/", "cmd_vel");
+    mock.matched(&odom_pub).await;
+    mock.matched(&step_pub).await;
+    mock.matched_sub(&cmd).await;
+    // 1 s of inputs at 100 Hz: the node commands at about 50 Hz.
+    let start = Instant::now();
+    let mut got = 0;
+    let mut k = 0u32;
+    while start.elapsed() < Duration::from_secs(1) {
+        odom_pub.publish(odom(i64::from(k), 0.0, 0.0)).unwrap();
+        step_pub
+            .publish(feedback(i64::from(k), k, -1.0, false))
+            .unwrap();
+        k += 1;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        while let Ok(Some(_)) = cmd.take() {
+            got += 1;
+        }
+    }
+    assert!((20..=70).contains(&got), "{got} commands in 1 s at 50 Hz");
+    // Silence: zero commands only.
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    while let Ok(Some(_)) = cmd.take() {}
+    let z = recv(&cmd, Duration::from_secs(1))
+        .await
+        .expect("no command while stale");
+    assert!(is_zero(&z));
+    let summary = node.finish().await;
+    assert!(summary.stale >= 1);
+    assert!(summary.transitions >= 10, "{}", summary.transitions);
+}
