@@ -98,6 +98,14 @@ def cmd_sim(args) -> int:
             bridge.namespace or "/", c.steps, c.episodes, c.timeouts, c.late_commands,
             c.rejected_commands,
         )
+        if c.latencies:
+            ms = sorted(1e3 * x for x in c.latencies)
+            logging.info(
+                "%s: observation published -> its command received: median %.2f ms, "
+                "p99 %.2f ms, max %.2f ms over %d steps",
+                bridge.namespace or "/", ms[len(ms) // 2], ms[min(len(ms) - 1, int(0.99 * len(ms)))],
+                ms[-1], len(ms),
+            )
     transport.close()
     return 0
 

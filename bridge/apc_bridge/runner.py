@@ -45,6 +45,8 @@ class Counters:
     late_commands: int = 0
     future_commands: int = 0
     rejected_commands: int = 0
+    # lock-step: seconds from publishing observation t to receiving the command stamped t
+    latencies: list = field(default_factory=list)
     returns: list = field(default_factory=list)
     successes: list = field(default_factory=list)
 
@@ -111,7 +113,7 @@ class RobotBridge:
             self._warn.warning("rejected", "%s: rejected command: %s", self.command_name, err)
             return
         if self.lockstep:
-            self._commands.put((msg.header.stamp.to_ns(), action))
+            self._commands.put((msg.header.stamp.to_ns(), action, time.perf_counter()))
         else:
             self._latest = (time.monotonic(), action)
 
@@ -138,6 +140,7 @@ class RobotBridge:
             feedback.truncated = outcome.truncated
             feedback.success = outcome.success
         self._publish_feedback.publish(feedback)
+        self._published_at = time.perf_counter()
         return stamp_ns
 
     def publish_latched(self) -> None:
@@ -154,10 +157,11 @@ class RobotBridge:
             if remaining <= 0:
                 break
             try:
-                stamp, action = self._commands.get(timeout=min(remaining, 0.1))
+                stamp, action, arrived = self._commands.get(timeout=min(remaining, 0.1))
             except queue.Empty:
                 continue
             if stamp == stamp_ns:
+                self.counters.latencies.append(arrived - self._published_at)
                 return action
             if stamp < stamp_ns:
                 self.counters.late_commands += 1

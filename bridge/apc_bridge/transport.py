@@ -120,6 +120,10 @@ class CycloneTransport:
 
         def on_data_available(reader):
             for sample in reader.take(N=64):
+                # A writer that goes away (unregister / dispose) arrives as an InvalidSample
+                # with no data: that is a lifecycle event, not a message.
+                if not isinstance(sample, cls):
+                    continue
                 try:
                     callback(sample)
                 except Exception:  # a consumer's bug must not kill Cyclone's thread

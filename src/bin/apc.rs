@@ -137,7 +137,7 @@ enum Bench {
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
         tracing_subscriber::EnvFilter::new(
-            "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error",
+            "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
         )
     });
     let _ = tracing_subscriber::fmt()

@@ -260,8 +260,12 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
+    // Publishers before the node, the node before its DDS context.
+    let summary = std::mem::take(&mut ctl.summary);
+    drop(ctl);
+    drop(status_pub);
     drop(node);
-    outcome.map(|()| ctl.summary)
+    outcome.map(|()| summary)
 }
 
 fn drain(rx: &mut UnboundedReceiver<Event>, ctl: &mut Controller) {
