@@ -92,3 +92,33 @@ fn an_unknown_method_is_refused_by_name() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("dqn"));
 }
+
+#[test]
+fn run_explains_itself_and_refuses_a_config_that_cannot_work() {
+    let help = apc().args(["run", "--help"]).output().unwrap();
+    let text = String::from_utf8_lossy(&help.stdout);
+    for flag in [
+        "--config",
+        "--resume",
+        "--checkpoint-dir",
+        "--steps",
+        "--episodes-csv",
+    ] {
+        assert!(text.contains(flag), "{flag} missing from:\n{text}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.yaml");
+    let shipped = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/pointmaze.yaml"),
+    )
+    .unwrap();
+    // Lock-step with an unstamped command: the node could not say which step it answers.
+    std::fs::write(&bad, shipped.replace("type: twist_stamped", "type: twist")).unwrap();
+    let out = apc()
+        .args(["run", "--config", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("node.command.type"), "{err}");
+}

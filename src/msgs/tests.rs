@@ -178,3 +178,18 @@ fn time_converts_to_and_from_nanoseconds() {
         }
     );
 }
+
+#[test]
+fn package_xml_is_format_3_ament_cargo_and_declares_every_msg_file() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let xml = std::fs::read_to_string(format!("{root}/package.xml")).unwrap();
+    assert!(xml.contains(r#"<package format="3">"#));
+    assert!(xml.contains("<build_type>ament_cargo</build_type>"));
+    assert!(xml.contains("<member_of_group>rosidl_interface_packages</member_of_group>"));
+    for entry in std::fs::read_dir(format!("{root}/msg")).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if name.ends_with(".msg") {
+            assert!(xml.contains(&format!("msg/{name}")), "{name} not declared");
+        }
+    }
+}

@@ -76,8 +76,10 @@ pub enum Role {
     Step,
 }
 
-/// A received input message.
+/// A received input message. (Odometry is the big one, 736 bytes; each message is moved a
+/// couple of times on its way to the control loop, which costs less than boxing it.)
 #[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum Input {
     /// Odometry.
     Odometry(Odometry),
@@ -91,6 +93,7 @@ pub enum Input {
 
 /// What arrives on the node's event channel from the subscriptions.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum Incoming {
     /// A decoded message.
     Message {
@@ -117,6 +120,7 @@ pub enum Incoming {
 }
 
 /// Subscribes to `topic` under `namespace` and forwards every message as an [`Incoming`].
+#[allow(clippy::too_many_arguments)]
 pub fn subscribe<M, F, E>(
     node: &mut Node,
     namespace: &str,

@@ -114,6 +114,7 @@ pub fn checkpoint_file(dir: &std::path::Path) -> PathBuf {
     dir.join("agent.ckpt")
 }
 
+#[allow(clippy::large_enum_variant)]
 enum Event {
     In(Incoming),
     Learner(Reply),
@@ -383,7 +384,7 @@ enum CommandPublisher {
 
 impl CommandPublisher {
     fn publish(&self, command: Command) -> Result<(), String> {
-        let r = match (self, command) {
+        match (self, command) {
             (Self::Twist(p), Command::Twist(m)) => p.publish(m).map_err(|e| format!("{e:?}")),
             (Self::TwistStamped(p), Command::TwistStamped(m)) => {
                 p.publish(m).map_err(|e| format!("{e:?}"))
@@ -395,8 +396,7 @@ impl CommandPublisher {
                 p.publish(m).map_err(|e| format!("{e:?}"))
             }
             (_, other) => Err(format!("command {other:?} does not fit the publisher")),
-        };
-        r
+        }
     }
 }
 
