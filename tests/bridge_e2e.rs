@@ -1,0 +1,128 @@
+//! `apc run` against the real simulator bridge, each in its own process, over DDS on loopback:
+//! PointMaze (odometry in, TwistStamped out) and CarRacing (odometry + the latched track in,
+//! steering / throttle out). Needs the bridge's virtual environment (`make venv`, which
+//! `make test` runs first).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn python() -> PathBuf {
+    let py = root().join(".venv/bin/python");
+    assert!(
+        py.exists(),
+        "{} is missing: run `make venv` (make test does) before cargo test",
+        py.display()
+    );
+    py
+}
+
+fn small_config(shipped: &str, dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join(shipped)).unwrap();
+    let text = text
+        .replace("actor_hidden: [512, 256]", "actor_hidden: [32, 32]")
+        .replace("critic_hidden: [512, 256]", "critic_hidden: [32, 32]")
+        .replace("learning_starts: 1000", "learning_starts: 40")
+        .replace("batch_size: 256", "batch_size: 16");
+    let path = dir.join("config.yaml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn wait(child: &mut std::process::Child, limit: Duration, what: &str) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("{what} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, domain: u16) {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(shipped, dir.path());
+    let csv = dir.path().join("episodes.csv");
+    let bridge_log = dir.path().join("bridge.log");
+    let mut bridge = Command::new(python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "-m",
+            "apc_bridge",
+            "--transport",
+            "cyclonedds",
+            "sim",
+            "--task",
+            task,
+        ])
+        .args(["--lockstep", "--episodes", &episodes.to_string()])
+        .args([
+            "--max-steps",
+            &episode_steps.to_string(),
+            "--command-timeout",
+            "5",
+        ])
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&bridge_log).unwrap())
+        .spawn()
+        .unwrap();
+    let steps = episodes * episode_steps;
+    let mut node = Command::new(env!("CARGO_BIN_EXE_apc"))
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["run", "--config", config.to_str().unwrap()])
+        .args(["--steps", &steps.to_string()])
+        .args(["--episodes-csv", csv.to_str().unwrap()])
+        .args(["--checkpoint-dir", dir.path().to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let bridge_status = wait(&mut bridge, Duration::from_secs(240), "the bridge");
+    let node_status = wait(&mut node, Duration::from_secs(60), "apc run");
+    let log = std::fs::read_to_string(&bridge_log).unwrap();
+    assert!(bridge_status.success(), "bridge failed:\n{log}");
+    assert!(node_status.success(), "apc run failed");
+    // Every step was answered in time, with a command the bridge accepted.
+    let summary = log
+        .lines()
+        .find(|l| l.contains(" episodes, ") && l.contains("timeouts"))
+        .unwrap_or_else(|| panic!("no summary in:\n{log}"));
+    assert!(
+        summary.contains(&format!(
+            "{steps} steps, {episodes} episodes, 0 timeouts, 0 late, 0 rejected"
+        )),
+        "{summary}"
+    );
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = rows.lines().skip(1).collect();
+    assert_eq!(rows.len(), episodes, "{rows:?}");
+    for row in rows {
+        let length: usize = row.split(',').nth(3).unwrap().parse().unwrap();
+        assert_eq!(length, episode_steps, "{row}");
+    }
+    assert!(dir.path().join("agent.ckpt").exists());
+}
+
+fn domain(offset: u16) -> u16 {
+    150 + (std::process::id() % 30) as u16 * 2 + offset
+}
+
+#[test]
+fn pointmaze_bridge_and_node_train_in_lock_step_across_processes() {
+    run_pair("pointmaze", "config/pointmaze.yaml", 3, 40, domain(0));
+}
+
+#[test]
+fn car_racing_node_reads_the_latched_track_and_drives_in_lock_step() {
+    run_pair("car_racing", "config/car_racing.yaml", 2, 30, domain(1));
+}
