@@ -4,8 +4,8 @@
 use apc_rl::config::Config;
 use apc_rl::features::kitchen::OBJECT_JOINTS;
 use apc_rl::msgs::{
-    ActorSelection, Header, JointState, Odometry, RosMessage, StepFeedback, Time, Twist,
-    TwistStamped,
+    ActorSelection, Header, JointState, Odometry, RosMessage, StepFeedback, Time, TrainingStatus,
+    Twist, TwistStamped,
 };
 use apc_rl::robot::Robot;
 use apc_rl::ros::{RunOptions, RunSummary, run};
@@ -520,7 +520,9 @@ async fn the_watchdog_sends_zero_when_the_robot_falls_silent() {
     let cfg = pointmaze("  watchdog_timeout_ms: 100");
     let node = Running::start(options(cfg, d));
     let mut mock = Mock::new(d);
+    let status: Subscription<TrainingStatus> = mock.subscription("/apc", "status");
     let maze = Maze::new(&mut mock, "").await;
+    mock.matched_sub(&status).await;
     let c = maze.exchange(1_000_000, 0).await;
     assert!(!is_zero(&c.twist), "a warm-up action is random, not zero");
     let silent = Instant::now();
@@ -533,6 +535,16 @@ async fn the_watchdog_sends_zero_when_the_robot_falls_silent() {
         after >= Duration::from_millis(90) && after < Duration::from_millis(100 + 900),
         "zero after {after:?}"
     );
+    // TrainingStatus (once a second) counts the stale inputs and the zero command.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut counted = false;
+    while Instant::now() < deadline && !counted {
+        if let Some(st) = recv(&status, Duration::from_millis(1500)).await {
+            assert_eq!(st.actor_names, vec!["prior_free"]);
+            counted = st.stale_inputs == 1 && st.zero_commands >= 1;
+        }
+    }
+    assert!(counted, "no TrainingStatus with the watchdog's counts");
     // Inputs return: the node answers normally again.
     let c = maze.exchange(2_000_000, 1).await;
     assert!(!is_zero(&c.twist));
