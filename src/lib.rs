@@ -42,6 +42,7 @@
 
 pub mod apc;
 pub mod backend;
+pub mod bag;
 pub mod checkpoint;
 pub mod config;
 pub mod env;

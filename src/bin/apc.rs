@@ -24,8 +24,106 @@ struct Cli {
     command: Command,
 }
 
+#[path = "apc/bags.rs"]
+mod bags;
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Topics, types, counts and duration of a rosbag2 directory; with --config, what the
+    /// demonstration alignment would keep for that task.
+    Info {
+        /// The bag directory (metadata.yaml + .mcap or .db3).
+        dir: PathBuf,
+        /// Task config whose features and command topic to align.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Oldest observation (ms before a command) that still counts as current.
+        #[arg(long, default_value_t = 50.0)]
+        tolerance_ms: f64,
+    },
+}
+
+#[derive(Subcommand)]
+enum PriorCommand {
+    /// Print N actions a ~ T(z; s), z ~ N(0, base variance), one CSV row each.
+    Sample {
+        /// The prior directory (prior.yaml + weights.bpk).
+        #[arg(long)]
+        prior: PathBuf,
+        /// The state, comma-separated (obs_dim values).
+        #[arg(long, allow_hyphen_values = true)]
+        state: String,
+        /// How many samples.
+        #[arg(short, long, default_value_t = 10)]
+        n: usize,
+        /// Seed of the latent draws.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Print the latent z = T~(a; s) of an action and its log-likelihood log p(a | s).
+    Encode {
+        /// The prior directory.
+        #[arg(long)]
+        prior: PathBuf,
+        /// The state, comma-separated.
+        #[arg(long, allow_hyphen_values = true)]
+        state: String,
+        /// The action, comma-separated.
+        #[arg(long, allow_hyphen_values = true)]
+        action: String,
+    },
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Inspect rosbag2 bags.
+    Bag {
+        #[command(subcommand)]
+        what: BagCommand,
+    },
+    /// Fit flow priors on demonstration bags: one per bag (OUT/<bag name>/), or one on all of
+    /// them with --joint (or a single bag) in OUT. Prints loss and held-out NLL per epoch.
+    Pretrain {
+        /// Demonstration bag directories.
+        #[arg(long, required = true)]
+        bag: Vec<PathBuf>,
+        /// Task config (features, command topic, flow settings).
+        #[arg(long)]
+        config: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Fit one prior on all bags together.
+        #[arg(long)]
+        joint: bool,
+        /// Override flow.epochs.
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Override flow.patience (early stop after N epochs without a better held-out NLL).
+        #[arg(long)]
+        patience: Option<usize>,
+        /// Oldest observation (ms before a command) that still counts as current.
+        #[arg(long, default_value_t = 50.0)]
+        tolerance_ms: f64,
+    },
+    /// Look inside a pre-trained prior.
+    Prior {
+        #[command(subcommand)]
+        what: PriorCommand,
+    },
+    /// Record the topics a config's node reads and writes into a rosbag2 directory (MCAP,
+    /// metadata version 8), until Ctrl-C or --duration.
+    Record {
+        /// Task config (its node: section names the topics).
+        #[arg(long)]
+        config: PathBuf,
+        /// The bag directory to create.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        duration: Option<f64>,
+    },
     /// Run the ROS 2 node: subscribe to the robot's topics, act with APC, publish commands,
     /// learn online, checkpoint.
     ///
@@ -197,6 +295,67 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Bag {
+            what:
+                BagCommand::Info {
+                    dir,
+                    config,
+                    tolerance_ms,
+                },
+        } => bags::info(&dir, config.as_deref(), tolerance_ms),
+        Command::Pretrain {
+            bag,
+            config,
+            out,
+            joint,
+            epochs,
+            patience,
+            tolerance_ms,
+        } => bags::pretrain(&bag, &config, &out, joint, epochs, patience, tolerance_ms),
+        Command::Prior {
+            what:
+                PriorCommand::Sample {
+                    prior,
+                    state,
+                    n,
+                    seed,
+                },
+        } => bags::sample(&prior, &state, n, seed),
+        Command::Prior {
+            what:
+                PriorCommand::Encode {
+                    prior,
+                    state,
+                    action,
+                },
+        } => bags::encode(&prior, &state, &action),
+        Command::Record {
+            config,
+            out,
+            duration,
+        } => {
+            init_logging();
+            let config = Config::load(&config)?;
+            let runtime = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let summary = runtime.block_on(apc_rl::ros::record::record(
+                &config,
+                &out,
+                duration.map(std::time::Duration::from_secs_f64),
+                apc_rl::ros::domain_from_env(),
+                async {
+                    let _ = tokio::signal::ctrl_c().await;
+                },
+            ))?;
+            for (topic, n) in &summary.counts {
+                println!("{topic}: {n}");
+            }
+            println!("{}", out.display());
+            runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+            Ok(())
+        }
         Command::Run {
             config,
             resume,

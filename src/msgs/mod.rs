@@ -273,5 +273,7 @@ ros_message! {
     }
 }
 
+pub mod schema;
+
 #[cfg(test)]
 mod tests;

@@ -25,25 +25,9 @@ fn parse_msg_file(name: &str) -> Vec<(String, String)> {
         .collect()
 }
 
-/// The rosidl type a mirror's Rust field type stands for.
 fn rosidl_type(rust: &str) -> String {
-    let rust: String = rust.split_whitespace().collect();
-    if let Some(inner) = rust.strip_prefix("Vec<").and_then(|r| r.strip_suffix('>')) {
-        return format!("{}[]", rosidl_type(inner));
-    }
-    match rust.as_str() {
-        "f64" => "float64",
-        "f32" => "float32",
-        "u32" => "uint32",
-        "u64" => "uint64",
-        "i32" => "int32",
-        "bool" => "bool",
-        "String" => "string",
-        "Header" => "std_msgs/Header",
-        "Time" => "builtin_interfaces/Time",
-        other => panic!("no rosidl type for Rust type {other}"),
-    }
-    .to_string()
+    super::schema::rosidl_type(rust)
+        .unwrap_or_else(|| panic!("no rosidl type for Rust type {rust}"))
 }
 
 fn assert_matches_msg_file<M: RosMessage>() {

@@ -20,6 +20,7 @@
 
 pub mod io;
 pub mod learner;
+pub mod record;
 
 use crate::apc::{ActMode, Decision, Policy};
 use crate::config::Config;

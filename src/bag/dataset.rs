@@ -1,0 +1,345 @@
+//! From a demonstration bag to the (state, action) pairs a prior is fitted on.
+//!
+//! Each command message is paired with the observation that was current when it was logged:
+//! the newest message of every observation topic logged at or before the command, each no
+//! older than the tolerance. The observation goes through the same [`crate::features`] code
+//! the node uses, and the command back to an action through the same mapping. Pairs with no
+//! observation within the tolerance, a rejected observation, a non-finite or out-of-range action
+//! are dropped and counted by reason. StepFeedback messages (`step == 0`) split the episodes.
+
+use super::{Bag, BagError, RawMessage, cdr};
+use crate::config::Config;
+use crate::features::car::{CarFeatures, Track};
+use crate::features::command::{Command, CommandMapping, PlanarLayout};
+use crate::features::kitchen::{KitchenFeatures, OBJECT_JOINTS};
+use crate::flow::DemoSet;
+use crate::msgs::{
+    Float64MultiArray, JointState, Odometry, Path, StepFeedback, Twist, TwistStamped,
+};
+use crate::node_config::FeaturesConfig;
+use crate::robot::Robot;
+use std::collections::BTreeMap;
+
+/// The alignment's result.
+#[derive(Debug)]
+pub struct Dataset {
+    /// The kept pairs.
+    pub demos: DemoSet,
+    /// Episode index of each kept pair.
+    pub episode_of: Vec<usize>,
+    /// Episodes seen (StepFeedback resets; 1 when the bag has none).
+    pub episodes: usize,
+    /// Command messages considered.
+    pub commands: usize,
+    /// Dropped pairs by reason.
+    pub dropped: BTreeMap<String, usize>,
+    /// Messages that could not be decoded, and storage problems.
+    pub bad_messages: Vec<String>,
+}
+
+impl Dataset {
+    /// A one-paragraph account: kept, dropped and why.
+    pub fn report(&self) -> String {
+        let dropped: usize = self.dropped.values().sum();
+        let mut s = format!(
+            "{} command(s), {} pair(s) kept, {dropped} dropped, {} episode(s)",
+            self.commands,
+            self.demos.len(),
+            self.episodes
+        );
+        for (why, n) in &self.dropped {
+            s.push_str(&format!("; {n} {why}"));
+        }
+        if !self.bad_messages.is_empty() {
+            s.push_str(&format!(
+                "; {} unreadable message(s)",
+                self.bad_messages.len()
+            ));
+        }
+        s
+    }
+}
+
+/// Why alignment could not run at all.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// The bag.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// The config's features or command cannot be built.
+    #[error("{0}")]
+    Config(String),
+    /// Nothing was kept.
+    #[error("{bag}: no (state, action) pair survived alignment ({report})")]
+    Empty {
+        /// The bag.
+        bag: String,
+        /// What happened.
+        report: String,
+    },
+}
+
+/// The topics a config's features and command read, and the step topic.
+pub struct Topics {
+    /// Observation topics (role name, topic).
+    pub observations: Vec<(&'static str, String)>,
+    /// The command topic.
+    pub command: String,
+    /// StepFeedback.
+    pub step: String,
+}
+
+/// The topics `config` needs from a bag.
+pub fn topics(config: &Config) -> Topics {
+    let t = &config.node.topics;
+    let observations = match &config.node.features {
+        FeaturesConfig::Pointmaze => vec![("odom", t.odom.name.clone())],
+        FeaturesConfig::FrankaKitchen { .. } => vec![
+            ("joint_states", t.joint_states.name.clone()),
+            ("object_states", t.object_states.name.clone()),
+            ("kettle_odom", t.kettle_odom.name.clone()),
+        ],
+        FeaturesConfig::CarRacing { .. } => vec![
+            ("odom", t.odom.name.clone()),
+            ("track", t.track.name.clone()),
+        ],
+    };
+    Topics {
+        observations,
+        command: config.node.command.topic.name.clone(),
+        step: t.step.name.clone(),
+    }
+}
+
+fn robot(config: &Config) -> Result<Robot, DatasetError> {
+    let path = config.node.command.urdf.as_ref().ok_or_else(|| {
+        DatasetError::Config("node.command.urdf: joint features need the robot description".into())
+    })?;
+    Robot::from_urdf_file(path).map_err(|e| DatasetError::Config(e.to_string()))
+}
+
+/// Aligns the demonstrations in `bag` for `config`; `tolerance_ns` bounds an observation's age.
+pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, DatasetError> {
+    let topics = topics(config);
+    let mut names: Vec<&str> = topics
+        .observations
+        .iter()
+        .map(|(_, t)| t.as_str())
+        .collect();
+    names.push(&topics.command);
+    bag.require(&names)?;
+    let has_step = bag.topic(&topics.step).is_some();
+    if has_step {
+        names.push(&topics.step);
+    }
+    for name in &names {
+        let ty = &bag
+            .topic(name)
+            .map(|t| t.ros_type.clone())
+            .unwrap_or_default();
+        if crate::msgs::schema::definition(ty).is_none() {
+            return Err(BagError::UnknownType {
+                bag: bag.dir.clone(),
+                topic: name.to_string(),
+                ros_type: ty.clone(),
+            }
+            .into());
+        }
+    }
+    let read = bag.read(&names)?;
+
+    let command_type = bag
+        .topic(&topics.command)
+        .map(|t| t.ros_type.clone())
+        .unwrap_or_default();
+    let mapping = match command_type.as_str() {
+        "geometry_msgs/msg/Twist" | "geometry_msgs/msg/TwistStamped" => CommandMapping::Planar {
+            layout: config
+                .node
+                .command
+                .layout
+                .unwrap_or(PlanarLayout::Holonomic),
+        },
+        _ => CommandMapping::Joints {
+            robot: robot(config)?,
+            scale: config.node.command.scale,
+        },
+    };
+    enum Features {
+        Maze,
+        Kitchen(KitchenFeatures),
+        Car(CarFeatures),
+    }
+    let features = match &config.node.features {
+        FeaturesConfig::Pointmaze => Features::Maze,
+        FeaturesConfig::FrankaKitchen { object_joints } => Features::Kitchen(KitchenFeatures {
+            robot_joints: robot(config)?.joint_names(),
+            object_joints: if object_joints.is_empty() {
+                OBJECT_JOINTS.iter().map(|s| s.to_string()).collect()
+            } else {
+                object_joints.clone()
+            },
+        }),
+        FeaturesConfig::CarRacing {
+            half_width,
+            lookahead,
+            stride,
+        } => Features::Car(CarFeatures {
+            half_width: *half_width,
+            lookahead: *lookahead,
+            stride: *stride,
+        }),
+    };
+    let obs_topic = |role: &str| -> &str {
+        topics
+            .observations
+            .iter()
+            .find(|(r, _)| *r == role)
+            .map_or("", |(_, t)| t.as_str())
+    };
+
+    let mut out = Dataset {
+        demos: DemoSet::new(config.task.obs_dim, config.task.action_dim),
+        episode_of: Vec::new(),
+        episodes: if has_step { 0 } else { 1 },
+        commands: 0,
+        dropped: BTreeMap::new(),
+        bad_messages: read.problems.clone(),
+    };
+    let dropped =
+        |out: &mut Dataset, why: &str| *out.dropped.entry(why.to_string()).or_default() += 1;
+    let mut odom: Option<(Odometry, i64)> = None;
+    let mut joints: Option<(JointState, i64)> = None;
+    let mut objects: Option<(JointState, i64)> = None;
+    let mut kettle: Option<(Odometry, i64)> = None;
+    let mut track: Option<Track> = None;
+    let bound = config.task.action_bound;
+
+    fn decode<T: serde::de::DeserializeOwned>(m: &RawMessage, bad: &mut Vec<String>) -> Option<T> {
+        match cdr::decode::<T>(&m.data) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                bad.push(format!("{} at {} ns: {e}", m.topic, m.log_time));
+                None
+            }
+        }
+    }
+
+    for m in &read.messages {
+        let t = m.log_time;
+        if m.topic == topics.step {
+            if let Some(fb) = decode::<StepFeedback>(m, &mut out.bad_messages)
+                && fb.step == 0
+            {
+                out.episodes += 1;
+            }
+            continue;
+        }
+        if m.topic == topics.command {
+            let command = match command_type.as_str() {
+                "geometry_msgs/msg/Twist" => {
+                    decode::<Twist>(m, &mut out.bad_messages).map(Command::Twist)
+                }
+                "geometry_msgs/msg/TwistStamped" => {
+                    decode::<TwistStamped>(m, &mut out.bad_messages).map(Command::TwistStamped)
+                }
+                "std_msgs/msg/Float64MultiArray" => {
+                    decode::<Float64MultiArray>(m, &mut out.bad_messages)
+                        .map(Command::Float64MultiArray)
+                }
+                _ => decode::<JointState>(m, &mut out.bad_messages).map(Command::JointState),
+            };
+            let Some(command) = command else { continue };
+            out.commands += 1;
+            let fresh = |at: i64| t - at <= tolerance_ns && at <= t;
+            let obs: Result<Vec<f64>, String> = match &features {
+                Features::Maze => match &odom {
+                    Some((o, at)) if fresh(*at) => {
+                        crate::features::pointmaze::observation(obs_topic("odom"), o)
+                            .map(|v| v.to_vec())
+                            .map_err(|e| e.kind().to_string())
+                    }
+                    _ => Err("no observation within the tolerance".into()),
+                },
+                Features::Kitchen(k) => match (&joints, &objects, &kettle) {
+                    (Some((j, a)), Some((o, b)), Some((kt, c)))
+                        if fresh(*a) && fresh(*b) && fresh(*c) =>
+                    {
+                        k.observation(
+                            (obs_topic("joint_states"), j),
+                            (obs_topic("object_states"), o),
+                            (obs_topic("kettle_odom"), kt),
+                        )
+                        .map_err(|e| e.kind().to_string())
+                    }
+                    _ => Err("no observation within the tolerance".into()),
+                },
+                Features::Car(c) => match (&odom, &track) {
+                    (Some((o, at)), Some(tr)) if fresh(*at) => c
+                        .observation(obs_topic("odom"), o, tr)
+                        .map_err(|e| e.kind().to_string()),
+                    (_, None) => Err("no track yet".into()),
+                    _ => Err("no observation within the tolerance".into()),
+                },
+            };
+            let obs = match obs {
+                Ok(o) => o,
+                Err(why) => {
+                    dropped(&mut out, &format!("observation: {why}"));
+                    continue;
+                }
+            };
+            let action = match mapping.action(&topics.command, &command) {
+                Ok(a) => a,
+                Err(e) => {
+                    dropped(&mut out, &format!("command: {}", e.kind()));
+                    continue;
+                }
+            };
+            if action.iter().any(|a| !a.is_finite()) {
+                dropped(&mut out, "action: non_finite");
+                continue;
+            }
+            if action.iter().any(|a| a.abs() > bound * (1.0 + 1e-9)) {
+                dropped(&mut out, "action: out_of_range");
+                continue;
+            }
+            let o32: Vec<f32> = obs.iter().map(|&x| x as f32).collect();
+            let a32: Vec<f32> = action.iter().map(|&x| x as f32).collect();
+            out.demos.push(&o32, &a32);
+            out.episode_of.push(out.episodes.saturating_sub(1));
+            continue;
+        }
+        if m.topic == obs_topic("odom") {
+            if let Some(o) = decode::<Odometry>(m, &mut out.bad_messages) {
+                odom = Some((o, t));
+            }
+        } else if m.topic == obs_topic("joint_states") {
+            if let Some(j) = decode::<JointState>(m, &mut out.bad_messages) {
+                joints = Some((j, t));
+            }
+        } else if m.topic == obs_topic("object_states") {
+            if let Some(j) = decode::<JointState>(m, &mut out.bad_messages) {
+                objects = Some((j, t));
+            }
+        } else if m.topic == obs_topic("kettle_odom") {
+            if let Some(o) = decode::<Odometry>(m, &mut out.bad_messages) {
+                kettle = Some((o, t));
+            }
+        } else if m.topic == obs_topic("track")
+            && let Some(p) = decode::<Path>(m, &mut out.bad_messages)
+        {
+            match Track::from_path(&m.topic, &p) {
+                Ok(tr) => track = Some(tr),
+                Err(e) => out.bad_messages.push(e.to_string()),
+            }
+        }
+    }
+    if out.demos.is_empty() {
+        return Err(DatasetError::Empty {
+            bag: bag.dir.display().to_string(),
+            report: out.report(),
+        });
+    }
+    Ok(out)
+}

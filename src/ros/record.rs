@@ -1,0 +1,210 @@
+//! `apc record`: subscribes to the topics a config names and writes them to a rosbag2
+//! directory ([`crate::bag::writer`]), flushing every second so a killed recorder loses at most
+//! the last second.
+
+use super::io;
+use crate::bag::metadata::offered_qos_v8;
+use crate::bag::writer::BagWriter;
+use crate::config::Config;
+use crate::features::command::CommandType;
+use crate::msgs::{
+    ActorSelection, Float64MultiArray, JointState, Odometry, Path, RosMessage, StepFeedback,
+    TrainingStatus, Twist, TwistStamped,
+};
+use crate::node_config::{Durability, FeaturesConfig, Reliability, TopicConfig, resolve};
+use anyhow::{Context as _, Result};
+use futures::StreamExt;
+use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::future::Future;
+use std::path::Path as FsPath;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc::{UnboundedSender, unbounded_channel};
+
+/// What a recording did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RecordSummary {
+    /// Messages written per topic.
+    pub counts: std::collections::BTreeMap<String, u64>,
+}
+
+struct Sample {
+    topic: String,
+    log_time: i64,
+    data: Vec<u8>,
+}
+
+fn now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+fn spawn<M>(
+    node: &mut Node,
+    ns: &str,
+    topic: &TopicConfig,
+    tx: UnboundedSender<Sample>,
+) -> Result<()>
+where
+    M: RosMessage + DeserializeOwned + Serialize + Send + Sync + 'static,
+{
+    let t = node
+        .create_topic(
+            &io::topic_name(ns, &topic.name)?,
+            ros2_client::MessageTypeName::new(M::PACKAGE, M::NAME),
+            &io::qos_profile(&topic.qos),
+        )
+        .context("cannot create a topic")?;
+    let sub = node
+        .create_subscription::<M>(&t, Some(io::qos_profile(&topic.qos)))
+        .context("cannot subscribe")?;
+    let name = resolve(ns, &topic.name);
+    tokio::spawn(async move {
+        let stream = sub.async_stream();
+        futures::pin_mut!(stream);
+        while let Some(r) = stream.next().await {
+            match r {
+                // Re-encoding the decoded message gives the bytes on the wire (CDR is canonical
+                // for these types; checked against Cyclone DDS in the msgs tests).
+                Ok((m, _)) => match crate::bag::cdr::encode(&m) {
+                    Ok(data) => {
+                        if tx
+                            .send(Sample {
+                                topic: name.clone(),
+                                log_time: now_ns(),
+                                data,
+                            })
+                            .is_err()
+                        {
+                            break;
+                        }
+                    }
+                    Err(e) => tracing::warn!("{name}: cannot re-encode a message: {e}"),
+                },
+                Err(e) => tracing::warn!("{name}: undecodable message skipped: {e:?}"),
+            }
+        }
+    });
+    Ok(())
+}
+
+/// `(topic config, ros type)` of everything `config` makes the node read and write.
+pub fn recorded_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
+    let t = &config.node.topics;
+    let mut v: Vec<(TopicConfig, &'static str)> = match &config.node.features {
+        FeaturesConfig::Pointmaze => vec![(t.odom.clone(), "nav_msgs/msg/Odometry")],
+        FeaturesConfig::FrankaKitchen { .. } => vec![
+            (t.joint_states.clone(), "sensor_msgs/msg/JointState"),
+            (t.object_states.clone(), "sensor_msgs/msg/JointState"),
+            (t.kettle_odom.clone(), "nav_msgs/msg/Odometry"),
+        ],
+        FeaturesConfig::CarRacing { .. } => vec![
+            (t.odom.clone(), "nav_msgs/msg/Odometry"),
+            (t.track.clone(), "nav_msgs/msg/Path"),
+        ],
+    };
+    let command = match config.node.command.kind {
+        CommandType::Twist => "geometry_msgs/msg/Twist",
+        CommandType::TwistStamped => "geometry_msgs/msg/TwistStamped",
+        CommandType::Float64MultiArray => "std_msgs/msg/Float64MultiArray",
+        CommandType::JointState => "sensor_msgs/msg/JointState",
+    };
+    v.push((config.node.command.topic.clone(), command));
+    v.push((t.step.clone(), "apc_rl/msg/StepFeedback"));
+    v.push((t.selection.clone(), "apc_rl/msg/ActorSelection"));
+    v.push((t.status.clone(), "apc_rl/msg/TrainingStatus"));
+    v
+}
+
+/// Records until `duration` passes or `shutdown` resolves.
+pub async fn record(
+    config: &Config,
+    out: &FsPath,
+    duration: Option<Duration>,
+    domain_id: u16,
+    shutdown: impl Future<Output = ()>,
+) -> Result<RecordSummary> {
+    let mut writer = BagWriter::create(out)?;
+    let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+        .context("cannot start DDS")?;
+    let mut node = context
+        .new_node(
+            NodeName::new("/", "apc_record").context("node name")?,
+            NodeOptions::new(),
+        )
+        .context("cannot create the recorder node")?;
+    let spinner = node.spinner().context("spinner")?;
+    tokio::spawn(async move {
+        let _ = spinner.spin().await;
+    });
+    let (tx, mut rx) = unbounded_channel::<Sample>();
+    for ns in &config.node.environments {
+        for (topic, ty) in recorded_topics(config) {
+            let q = topic.qos;
+            writer.add_topic(
+                &resolve(ns, &topic.name),
+                ty,
+                &offered_qos_v8(
+                    q.reliability == Reliability::Reliable,
+                    q.durability == Durability::TransientLocal,
+                    q.depth,
+                ),
+            )?;
+            let tx = tx.clone();
+            match ty {
+                "nav_msgs/msg/Odometry" => spawn::<Odometry>(&mut node, ns, &topic, tx)?,
+                "nav_msgs/msg/Path" => spawn::<Path>(&mut node, ns, &topic, tx)?,
+                "sensor_msgs/msg/JointState" => spawn::<JointState>(&mut node, ns, &topic, tx)?,
+                "geometry_msgs/msg/Twist" => spawn::<Twist>(&mut node, ns, &topic, tx)?,
+                "geometry_msgs/msg/TwistStamped" => {
+                    spawn::<TwistStamped>(&mut node, ns, &topic, tx)?
+                }
+                "std_msgs/msg/Float64MultiArray" => {
+                    spawn::<Float64MultiArray>(&mut node, ns, &topic, tx)?
+                }
+                "apc_rl/msg/StepFeedback" => spawn::<StepFeedback>(&mut node, ns, &topic, tx)?,
+                "apc_rl/msg/ActorSelection" => spawn::<ActorSelection>(&mut node, ns, &topic, tx)?,
+                _ => spawn::<TrainingStatus>(&mut node, ns, &topic, tx)?,
+            }
+            tracing::info!("recording {} ({ty})", resolve(ns, &topic.name));
+        }
+    }
+    drop(tx);
+    let mut summary = RecordSummary::default();
+    let started = Instant::now();
+    let mut flush = tokio::time::interval(Duration::from_secs(1));
+    let deadline = async {
+        match duration {
+            Some(d) => tokio::time::sleep(d).await,
+            None => std::future::pending().await,
+        }
+    };
+    tokio::pin!(deadline);
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = &mut deadline => break,
+            _ = flush.tick() => writer.flush()?,
+            Some(s) = rx.recv() => {
+                writer.write(&s.topic, s.log_time, &s.data)?;
+                *summary.counts.entry(s.topic).or_default() += 1;
+            }
+        }
+    }
+    while let Ok(s) = rx.try_recv() {
+        writer.write(&s.topic, s.log_time, &s.data)?;
+        *summary.counts.entry(s.topic).or_default() += 1;
+    }
+    let n = writer.message_count();
+    writer.finish()?;
+    tracing::info!(
+        "{}: {n} messages in {:.1} s",
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    drop(node);
+    Ok(summary)
+}
