@@ -78,7 +78,7 @@ node:                    # apc run: the ROS 2 node
     topic: {name: /joint_command}
     layout: null
     urdf: robots/franka_kitchen.urdf  # joint order and velocity limits (relative to the working directory)
-    scale: 1.0           # joint velocity (rad/s, m/s) per unit action
+    scale: 2.0           # joint velocity per unit action (FrankaKitchen: its action is velocity / 2)
   topics:                # names (relative to each environment namespace) and QoS
     odom: {name: /odom}
     joint_states: {name: /joint_states}

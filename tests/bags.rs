@@ -433,6 +433,7 @@ fn pretrain_on_a_bimodal_bag_gives_a_prior_whose_samples_show_both_modes() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("800 pair(s) kept"), "{stdout}");
+    assert!(stdout.contains("prior epoch   0: loss"), "{stdout}");
     assert!(stdout.contains("held-out NLL"), "{stdout}");
     assert!(prior.join("prior.yaml").exists() && prior.join("fit.csv").exists());
     let info = std::fs::read_to_string(prior.join("prior.yaml")).unwrap();

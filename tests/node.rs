@@ -45,6 +45,13 @@ sac:
 ";
 
 fn config(task: &str, apc: &str, node: &str) -> Config {
+    // A watchdog well above any scheduling hiccup of a loaded machine, except where a test is
+    // about the watchdog itself.
+    let node = if node.contains("watchdog_timeout_ms") {
+        node.to_string()
+    } else {
+        format!("{node}\n  watchdog_timeout_ms: 2000")
+    };
     let yaml = format!("{task}\nseed: 3\n{SAC}\napc:\n{apc}\nnode:\n{node}\n");
     Config::from_yaml(&yaml, "test config").unwrap_or_else(|e| panic!("{e}\n{yaml}"))
 }
@@ -517,7 +524,7 @@ async fn bad_inputs_are_rejected_counted_and_answered_with_zero_and_the_node_rec
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_watchdog_sends_zero_when_the_robot_falls_silent() {
     let d = domain();
-    let cfg = pointmaze("  watchdog_timeout_ms: 100");
+    let cfg = pointmaze("  watchdog_timeout_ms: 300");
     let node = Running::start(options(cfg, d));
     let mut mock = Mock::new(d);
     let status: Subscription<TrainingStatus> = mock.subscription("/apc", "status");
@@ -532,7 +539,7 @@ async fn the_watchdog_sends_zero_when_the_robot_falls_silent() {
     let after = silent.elapsed();
     assert!(is_zero(&z.twist));
     assert!(
-        after >= Duration::from_millis(90) && after < Duration::from_millis(100 + 900),
+        after >= Duration::from_millis(290) && after < Duration::from_millis(300 + 900),
         "zero after {after:?}"
     );
     // TrainingStatus (once a second) counts the stale inputs and the zero command.
@@ -658,4 +665,89 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     let summary = node.finish().await;
     assert!(summary.stale >= 1);
     assert!(summary.transitions >= 10, "{}", summary.transitions);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn apc_record_writes_a_bag_that_rosbags_reads_whole() {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("recorded");
+    let cfg = pointmaze("");
+    let (stop, rx) = oneshot::channel::<()>();
+    let rec = {
+        let (cfg, out) = (cfg.clone(), out.clone());
+        tokio::spawn(async move {
+            apc_rl::ros::record::record(&cfg, &out, None, d, async move {
+                let _ = rx.await;
+            })
+            .await
+        })
+    };
+    let mut mock = Mock::new(d);
+    let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
+    let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd_pub: Publisher<TwistStamped> = mock.publisher("/", "cmd_vel");
+    for p in [&odom_pub] {
+        mock.matched(p).await;
+    }
+    mock.matched(&step_pub).await;
+    mock.matched(&cmd_pub).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    for k in 0..25i64 {
+        odom_pub.publish(odom(k, k as f64, 0.0)).unwrap();
+        step_pub
+            .publish(feedback(k, k as u32, -1.0, false))
+            .unwrap();
+        let mut c = TwistStamped {
+            header: header(k),
+            ..Default::default()
+        };
+        c.twist.linear.x = 0.5;
+        cmd_pub.publish(c).unwrap();
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let _ = stop.send(());
+    let summary = timeout(Duration::from_secs(10), rec)
+        .await
+        .unwrap()
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        summary.counts.get("/odom"),
+        Some(&25),
+        "{:?}",
+        summary.counts
+    );
+
+    let py = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    assert!(py.exists(), "run `make venv` first");
+    let script = format!(
+        r#"
+import json
+from pathlib import Path
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+with AnyReader([Path('{}')], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+    counts = {{}}
+    for c, t, raw in r.messages():
+        m = r.deserialize(raw, c.msgtype)
+        counts[c.topic] = counts.get(c.topic, 0) + 1
+        if c.topic == '/odom':
+            last_x = m.pose.pose.position.x
+    print(json.dumps({{'counts': counts, 'last_x': last_x}}))
+"#,
+        out.display()
+    );
+    let o = std::process::Command::new(py)
+        .arg("-c")
+        .arg(script)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["counts"]["/odom"], 25);
+    assert_eq!(v["counts"]["/apc/step"], 25);
+    assert_eq!(v["counts"]["/cmd_vel"], 25);
+    assert_eq!(v["last_x"], 24.0);
 }

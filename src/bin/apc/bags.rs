@@ -81,10 +81,15 @@ fn fit_one(
             .heldout_nll
             .map_or_else(|| "-".to_string(), |h| format!("{h:.4}"));
         pb.set_message(format!("loss {:.4} held-out NLL {held}", e.train_loss));
-        pb.println(format!(
+        let line = format!(
             "{name} epoch {:3}: loss {:.4}  train NLL {:.4}  held-out NLL {held}",
             e.epoch, e.train_loss, e.train_nll
-        ));
+        );
+        if pb.is_hidden() {
+            println!("{line}");
+        } else {
+            pb.println(line);
+        }
         log.push(e.clone());
     })?;
     pb.finish_and_clear();
