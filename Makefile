@@ -7,7 +7,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: test build check-configs fmt lint venv bags
+.PHONY: test build check-configs fmt lint venv bags demo
 
 build:
 	$(CARGO) build --all-targets
@@ -15,6 +15,14 @@ build:
 test: venv
 	$(PY) -m pytest -q bridge/tests
 	$(CARGO) test
+
+# The demo: APC through ROS 2 in simulation (PointMaze, a misaligned prior), about 10 minutes of
+# training (plus about 4 minutes of prior fitting the first time). DEMO_ARGS passes options to
+# `apc demo`, e.g. make demo DEMO_ARGS="--goal bottom_left --minutes 5".
+DEMO_ARGS ?=
+demo: venv
+	$(CARGO) build --bin apc
+	target/debug/apc demo $(DEMO_ARGS)
 
 # The bridge's virtual environment: PyPI packages only (mujoco pinned, see bridge/pyproject.toml).
 venv: $(VENV)/.installed

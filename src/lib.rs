@@ -48,6 +48,7 @@ pub mod config;
 pub mod env;
 pub mod features;
 pub mod flow;
+pub mod launch;
 pub mod msgs;
 pub mod nn;
 pub mod node_config;

@@ -146,6 +146,17 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    import pathlib
+
+    from .plot import plot_run
+
+    names = args.actors.split(",") if args.actors else None
+    for path in plot_run(pathlib.Path(args.run), names, args.last):
+        print(path)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m apc_bridge", description=DESCRIPTION)
     parser.add_argument("--transport", default="auto", choices=["auto", "rclpy", "cyclonedds"],
@@ -190,6 +201,15 @@ def main(argv=None) -> int:
     add_task_arguments(bench)
     bench.add_argument("--steps", type=int, default=2000, help="steps to time (default 2000)")
     bench.set_defaults(func=cmd_bench)
+
+    plot = sub.add_parser("plot", help="PNG plots of a run folder (success, return, selection)",
+                          description="Write success.png, return.png and selection.png into a "
+                                      "run folder from its episodes.csv and selection.csv.")
+    plot.add_argument("run", help="the run folder")
+    plot.add_argument("--actors", default=None,
+                      help="actor names, comma-separated, for the selection plot")
+    plot.add_argument("--last", type=int, default=3, help="episodes in the selection plot")
+    plot.set_defaults(func=cmd_plot)
 
     args = parser.parse_args(argv)
     logging.basicConfig(

@@ -26,6 +26,8 @@ struct Cli {
 
 #[path = "apc/bags.rs"]
 mod bags;
+#[path = "apc/demo.rs"]
+mod demo;
 
 #[derive(Subcommand)]
 enum BagCommand {
@@ -76,6 +78,53 @@ enum PriorCommand {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The demo: pre-train (or reuse) a prior from a shipped bag, start the simulator bridge in
+    /// lock-step, train APC through ROS 2 for a time budget with a progress bar, and write a run
+    /// folder (config, checkpoint, episodes.csv, selection.csv, PNG plots).
+    ///
+    /// Default: PointMaze with goal top_left and the prior of the bottom_right demonstrations
+    /// (a misaligned prior), 10 minutes.
+    Demo {
+        /// pointmaze, car_racing or franka_kitchen.
+        #[arg(long, default_value = "pointmaze")]
+        task: String,
+        /// PointMaze goal (top_left, top_right, bottom_left, bottom_right) or FrankaKitchen task.
+        #[arg(long)]
+        goal: Option<String>,
+        /// Shipped bag (in bags/) whose demonstrations make the prior.
+        #[arg(long)]
+        prior_bag: Option<String>,
+        /// Training time budget in minutes.
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        /// Stop earlier after this many environment steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// SAC hidden widths (the paper's are 512,256; smaller trains faster here).
+        #[arg(long, value_delimiter = ',', default_value = "256,256")]
+        hidden: Vec<usize>,
+        /// Override apc.learning_starts.
+        #[arg(long)]
+        learning_starts: Option<u64>,
+        /// Override flow.epochs when a prior has to be fitted.
+        #[arg(long)]
+        flow_epochs: Option<usize>,
+        /// Folder for run folders.
+        #[arg(long, default_value = "runs")]
+        runs: PathBuf,
+        /// Folder for cached priors.
+        #[arg(long, default_value = "priors")]
+        priors: PathBuf,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Start the processes a launch file describes (bridges, the node, a recorder); stop them
+    /// all on Ctrl-C, when one fails, or when one marked `until_exit` finishes.
+    Launch {
+        /// The launch file (YAML: env, grace_s, processes: [{name, cmd, env, cwd, delay_s, until_exit}]).
+        file: PathBuf,
+    },
     /// Inspect rosbag2 bags.
     Bag {
         #[command(subcommand)]
@@ -244,6 +293,19 @@ fn init_logging() {
         .try_init();
 }
 
+/// Warnings only, so the demo's progress bar stays readable.
+fn init_logging_quiet() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(
+            "warn,rustdds=error,rustdds::dds::pubsub=off,ros2_client=error",
+        )
+    });
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
 fn run_node(
     config_path: PathBuf,
     resume: Option<PathBuf>,
@@ -295,6 +357,47 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Demo {
+            task,
+            goal,
+            prior_bag,
+            minutes,
+            steps,
+            hidden,
+            learning_starts,
+            flow_epochs,
+            runs,
+            priors,
+            seed,
+        } => {
+            init_logging_quiet();
+            demo::demo(&demo::DemoOptions {
+                task,
+                goal,
+                prior_bag,
+                minutes,
+                steps,
+                hidden,
+                learning_starts,
+                runs,
+                priors,
+                flow_epochs,
+                seed,
+            })
+            .map(|_| ())
+        }
+        Command::Launch { file } => {
+            let f = apc_rl::launch::LaunchFile::load(&file)?;
+            let runtime = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let out = runtime.block_on(apc_rl::launch::launch(&f, async {
+                let _ = tokio::signal::ctrl_c().await;
+            }))?;
+            println!("{}", out.reason);
+            Ok(())
+        }
         Command::Bag {
             what:
                 BagCommand::Info {

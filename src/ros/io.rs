@@ -12,6 +12,13 @@ use serde::de::DeserializeOwned;
 use std::time::Instant;
 use tokio::sync::mpsc::UnboundedSender;
 
+/// Nanoseconds since the Unix epoch, now.
+pub fn wall_clock_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
 /// The ros2-client QoS profile of a configured one.
 pub fn qos_profile(c: &QosConfig) -> QosProfile {
     let q = QosProfile::publisher_default();
@@ -106,6 +113,14 @@ pub enum Incoming {
         /// When it arrived.
         at: Instant,
     },
+    /// A message written before the subscription existed (a volatile topic's writer history,
+    /// which some DDS implementations resend to a reader that joins late): not live data.
+    Historical {
+        /// Environment index.
+        env: usize,
+        /// The topic.
+        topic: String,
+    },
     /// A message that could not be decoded.
     Undecodable {
         /// Environment index.
@@ -141,11 +156,24 @@ where
     let sub = node
         .create_subscription::<M>(&t, Some(qos_profile(&topic.qos)))
         .with_context(|| format!("cannot subscribe to {full}"))?;
+    // Volatile topics carry live data only: a sample written before this subscription existed
+    // is history. (Transient-local topics such as /track are wanted from the past.)
+    let not_before = (topic.qos.durability == Durability::Volatile).then(wall_clock_ns);
     tokio::spawn(async move {
         let stream = sub.async_stream();
         futures::pin_mut!(stream);
         while let Some(r) = stream.next().await {
             let incoming = match r {
+                Ok((_, info))
+                    if not_before.is_some_and(|nb| {
+                        info.source_timestamp().is_some_and(|ts| ts.to_nanos() < nb)
+                    }) =>
+                {
+                    Incoming::Historical {
+                        env,
+                        topic: full.clone(),
+                    }
+                }
                 Ok((m, _info)) => Incoming::Message {
                     env,
                     role,

@@ -59,6 +59,10 @@ pub struct RunOptions {
     pub max_steps: Option<u64>,
     /// Append one row per finished episode to this CSV.
     pub episodes_csv: Option<PathBuf>,
+    /// Append one row per decision (the selector's choice and probabilities) to this CSV.
+    pub selection_csv: Option<PathBuf>,
+    /// Stop after this long.
+    pub max_duration: Option<Duration>,
     /// DDS domain (ROS_DOMAIN_ID).
     pub domain_id: u16,
     /// Show a progress bar on the terminal.
@@ -74,6 +78,8 @@ impl RunOptions {
             checkpoint_dir: None,
             max_steps: None,
             episodes_csv: None,
+            selection_csv: None,
+            max_duration: None,
             domain_id: domain_from_env(),
             progress: false,
         }
@@ -207,7 +213,17 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
         warn: Warner::new(Duration::from_secs_f64(nc.warn_period_s)),
         checkpoint_dir,
         csv: match &options.episodes_csv {
-            Some(p) => Some(EpisodeCsv::open(p)?),
+            Some(p) => Some(EpisodeCsv::open(
+                p,
+                "env,episode,end_step,length,return,success,chosen_per_actor",
+            )?),
+            None => None,
+        },
+        selection_csv: match &options.selection_csv {
+            Some(p) => Some(EpisodeCsv::open(
+                p,
+                "env,episode,step,chosen,warmup,probabilities",
+            )?),
             None => None,
         },
         recent: VecDeque::new(),
@@ -217,6 +233,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
         policy_rounds: u64::MAX,
         max_steps: options.max_steps,
         progress: options.progress.then(|| progress_bar(options.max_steps)),
+        step_offset: learner.resumed_steps,
     };
 
     let timeout = Duration::from_millis(nc.watchdog_timeout_ms);
@@ -227,6 +244,13 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     let mut control = tokio::time::interval(Duration::from_secs_f64(1.0 / nc.rate_hz));
     control.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let free_running = nc.mode == ControlMode::FreeRunning;
+    let budget = async {
+        match options.max_duration {
+            Some(d) => tokio::time::sleep(d).await,
+            None => std::future::pending().await,
+        }
+    };
+    tokio::pin!(budget);
     tokio::pin!(shutdown);
 
     let outcome: Result<()> = loop {
@@ -234,6 +258,10 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
             biased;
             _ = &mut shutdown => {
                 tracing::info!("shutting down");
+                break Ok(());
+            }
+            _ = &mut budget => {
+                tracing::info!("time budget spent");
                 break Ok(());
             }
             Some(event) = rx.recv() => {
@@ -630,7 +658,7 @@ struct EpisodeCsv {
 }
 
 impl EpisodeCsv {
-    fn open(path: &std::path::Path) -> Result<Self> {
+    fn open(path: &std::path::Path, header: &str) -> Result<Self> {
         if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
@@ -641,10 +669,7 @@ impl EpisodeCsv {
             .open(path)
             .with_context(|| format!("cannot open {}", path.display()))?;
         if new {
-            writeln!(
-                file,
-                "env,episode,end_step,length,return,success,chosen_per_actor"
-            )?;
+            writeln!(file, "{header}")?;
         }
         Ok(Self { file })
     }
@@ -660,6 +685,7 @@ struct Controller {
     warn: Warner,
     checkpoint_dir: Option<PathBuf>,
     csv: Option<EpisodeCsv>,
+    selection_csv: Option<EpisodeCsv>,
     recent: VecDeque<bool>,
     last_return: f64,
     rng: crate::rng::ChaCha8Rng,
@@ -667,12 +693,24 @@ struct Controller {
     policy_rounds: u64,
     max_steps: Option<u64>,
     progress: Option<indicatif::ProgressBar>,
+    /// Steps the agent had before this run (a resumed checkpoint's).
+    step_offset: u64,
 }
 
 impl Controller {
     /// Handles one event; `Ok(true)` when the run is done.
     fn handle(&mut self, event: Event, learner: &Learner) -> Result<bool> {
         match event {
+            Event::In(Incoming::Historical { env, topic }) => {
+                self.summary.stale += 1;
+                let ns = &self.envs[env].namespace;
+                self.warn.warn(
+                    "historical",
+                    &format!(
+                        "{ns}: {topic}: ignored a sample written before this node subscribed (DDS history)"
+                    ),
+                );
+            }
             Event::In(Incoming::Undecodable {
                 env,
                 role: _,
@@ -923,23 +961,23 @@ impl Controller {
         );
         if let Some(csv) = &mut self.csv {
             let chosen: Vec<String> = e.chosen.iter().map(u64::to_string).collect();
-            let _ = writeln!(
-                csv.file,
-                "{},{},{},{},{:.6},{},{}",
+            // One write per row: a process killed mid-row leaves no torn line.
+            let row = format!(
+                "{},{},{},{},{:.6},{},{}\n",
                 e.namespace,
                 fb.episode,
-                self.summary.transitions,
+                self.step_offset + self.summary.transitions,
                 len,
                 ret,
                 u8::from(fb.success),
                 chosen.join(";")
             );
-            let _ = csv.file.flush();
+            let _ = csv.file.write_all(row.as_bytes());
         }
         e.episode += 1;
         e.episode_return = 0.0;
         e.episode_len = 0;
-        e.chosen = vec![0; self.actor_names.len()];
+        let chosen_last = std::mem::replace(&mut e.chosen, vec![0; self.actor_names.len()]);
         e.pending = None;
         self.summary.episodes += 1;
         self.recent.push_back(fb.success);
@@ -948,8 +986,21 @@ impl Controller {
         }
         self.last_return = ret;
         if let Some(pb) = &self.progress {
+            let total: u64 = chosen_last.iter().sum();
+            let favoured = chosen_last
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, c)| **c)
+                .map(|(i, c)| {
+                    format!(
+                        "{} {:.0}%",
+                        self.actor_names.get(i).map_or("?", String::as_str),
+                        100.0 * *c as f64 / total.max(1) as f64
+                    )
+                })
+                .unwrap_or_default();
             pb.set_message(format!(
-                "episodes {} success {:.0}% last return {ret:.1}",
+                "episodes {} | success {:.0}% (last 20) | return {ret:.1} | favours {favoured}",
                 self.summary.episodes,
                 100.0 * self.success_rate()
             ));
@@ -1034,6 +1085,23 @@ impl Controller {
                     warmup: decision.warmup,
                     action_clamped: decision.action_clamped || mapped.clamped,
                 };
+                if let Some(csv) = &mut self.selection_csv {
+                    let p: Vec<String> = sel
+                        .probabilities
+                        .iter()
+                        .map(|x| format!("{x:.4}"))
+                        .collect();
+                    let row = format!(
+                        "{},{},{},{},{},{}\n",
+                        e.namespace,
+                        e.episode,
+                        e.episode_len,
+                        sel.chosen,
+                        u8::from(sel.warmup),
+                        p.join(";")
+                    );
+                    let _ = csv.file.write_all(row.as_bytes());
+                }
                 let _ = e.selection.publish(sel);
                 true
             }

@@ -43,7 +43,7 @@ pub fn info(dir: &Path, config: Option<&Path>, tolerance_ms: f64) -> Result<()> 
     Ok(())
 }
 
-fn data_hash(d: &DemoSet) -> String {
+pub fn data_hash(d: &DemoSet) -> String {
     let mut h = crc32fast::Hasher::new();
     for i in 0..d.len() {
         let (o, a) = d.gather(&[i]);
@@ -54,7 +54,7 @@ fn data_hash(d: &DemoSet) -> String {
     format!("crc32:{:08x}", h.finalize())
 }
 
-fn fit_one(
+pub fn fit_one(
     name: &str,
     sources: Vec<String>,
     demos: &DemoSet,

@@ -1,0 +1,95 @@
+"""`python -m apc_bridge plot RUN_DIR`: the PNG plots of a training run folder.
+
+Reads RUN_DIR/episodes.csv (one row per episode, as `apc run --episodes-csv` writes it) and
+RUN_DIR/selection.csv (one row per decision, `apc run --selection-csv`), and writes:
+- success.png: running success rate (last 20 episodes) over environment steps;
+- return.png: episode return over environment steps, with its running mean;
+- selection.png: which actor the selector chose at each step of the last few episodes (the
+  paper's Fig. 6), one row per episode.
+"""
+
+import csv
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def _read(path: pathlib.Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def running(values: list[float], window: int = 20) -> list[float]:
+    out = []
+    for i in range(len(values)):
+        chunk = values[max(0, i + 1 - window): i + 1]
+        out.append(sum(chunk) / len(chunk))
+    return out
+
+
+def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int = 3) -> list[pathlib.Path]:
+    episodes = _read(run / "episodes.csv")
+    if not episodes:
+        raise SystemExit(f"{run / 'episodes.csv'}: no episodes to plot")
+    steps = [int(r["end_step"]) for r in episodes]
+    returns = [float(r["return"]) for r in episodes]
+    success = [float(r["success"]) for r in episodes]
+    written = []
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(steps, [100 * s for s in running(success)], color="tab:green")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("success rate, last 20 episodes (%)")
+    ax.set_ylim(-5, 105)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{run.name}: success")
+    fig.tight_layout()
+    fig.savefig(run / "success.png", dpi=110)
+    plt.close(fig)
+    written.append(run / "success.png")
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(steps, returns, ".", alpha=0.4, label="episode")
+    ax.plot(steps, running(returns), color="tab:red", label="mean of last 20")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("return")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(f"{run.name}: return")
+    fig.tight_layout()
+    fig.savefig(run / "return.png", dpi=110)
+    plt.close(fig)
+    written.append(run / "return.png")
+
+    decisions = _read(run / "selection.csv")
+    by_episode: dict[tuple, list[int]] = {}
+    for r in decisions:
+        by_episode.setdefault((r["env"], int(r["episode"])), []).append(int(r["chosen"]))
+    keys = sorted(by_episode, key=lambda k: k[1])
+    if len(keys) > last:
+        keys = keys[:-1]  # the episode still running when training stopped is incomplete
+    keys = keys[-last:]
+    fig, axes = plt.subplots(max(1, len(keys)), 1, figsize=(7, 1.2 + 0.9 * max(1, len(keys))),
+                             squeeze=False)
+    n_actors = 1 + max((c for k in keys for c in by_episode[k]), default=0)
+    if actor_names is None or len(actor_names) < n_actors:
+        actor_names = [f"actor {i}" for i in range(n_actors)]
+    for ax, key in zip(axes[:, 0], keys):
+        chosen = by_episode[key]
+        ax.scatter(range(len(chosen)), chosen, c=chosen, cmap="tab10", vmin=0, vmax=9, s=6)
+        ax.set_yticks(range(n_actors))
+        ax.set_yticklabels(actor_names[:n_actors])
+        ax.set_ylim(-0.5, n_actors - 0.5)
+        ax.set_ylabel(f"ep {key[1]}", rotation=0, ha="right")
+    axes[-1, 0].set_xlabel("step in episode")
+    axes[0, 0].set_title(f"actor chosen per step, last {len(keys)} complete episodes", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(run / "selection.png", dpi=110)
+    plt.close(fig)
+    written.append(run / "selection.png")
+    return written

@@ -1,0 +1,251 @@
+//! `apc demo`: APC trained through ROS 2 in simulation, end to end, with nothing but this
+//! repository: pre-train (or reuse) the prior from a shipped bag, start the simulator bridge in
+//! lock-step, run the node with a progress bar for a time budget, then write the run folder
+//! (resolved config, checkpoint, episodes.csv, selection.csv, PNG plots).
+
+use anyhow::{Context, Result, bail};
+use apc_rl::apc::PriorSpec;
+use apc_rl::bag::Bag;
+use apc_rl::bag::dataset;
+use apc_rl::config::Config;
+use apc_rl::flow::store::prior_info;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// What the demo runs.
+pub struct DemoOptions {
+    /// pointmaze | car_racing | franka_kitchen.
+    pub task: String,
+    /// PointMaze goal of the task; FrankaKitchen task.
+    pub goal: Option<String>,
+    /// The demonstration bag the prior comes from (a shipped bag name).
+    pub prior_bag: Option<String>,
+    /// Training budget.
+    pub minutes: f64,
+    /// Step budget (whichever comes first).
+    pub steps: Option<u64>,
+    /// Hidden widths of the SAC networks.
+    pub hidden: Vec<usize>,
+    /// Warm-up override.
+    pub learning_starts: Option<u64>,
+    /// Where run folders go.
+    pub runs: PathBuf,
+    /// Where priors are cached.
+    pub priors: PathBuf,
+    /// Flow epochs override (for quick runs).
+    pub flow_epochs: Option<usize>,
+    /// Seed.
+    pub seed: u64,
+}
+
+fn civil_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() as i64);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Days since 1970-01-01 to a civil date (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+fn python() -> Result<PathBuf> {
+    let p = PathBuf::from(".venv/bin/python");
+    if !p.exists() {
+        bail!(
+            "{} is missing: run `make venv` (make demo does it)",
+            p.display()
+        );
+    }
+    Ok(p)
+}
+
+/// Pre-trains the prior for `bag` into `dir` unless a prior fitted on the same data is there.
+fn ensure_prior(bag_dir: &Path, config: &Config, dir: &Path) -> Result<()> {
+    let bag = Bag::open(bag_dir)?;
+    let data = dataset::align(&bag, config, 50_000_000)?;
+    let hash = super::bags::data_hash(&data.demos);
+    if let Ok(info) = prior_info(dir)
+        && info.data_hash == hash
+        && info.flow.couplings == config.flow.couplings
+        && info.flow.hidden == config.flow.hidden
+        && dir.join("weights.bpk").exists()
+    {
+        println!(
+            "prior {}: cached (fitted on the same {} pairs)",
+            dir.display(),
+            info.pairs
+        );
+        return Ok(());
+    }
+    println!("{}: {}", bag_dir.display(), data.report());
+    super::bags::fit_one(
+        &bag_dir
+            .file_name()
+            .map_or("prior".into(), |n| n.to_string_lossy().into_owned()),
+        vec![bag_dir.display().to_string()],
+        &data.demos,
+        config,
+        dir,
+    )
+}
+
+/// Runs the demo; returns the run folder.
+pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
+    let py = python()?;
+    let (config_file, bridge_args, default_bag): (&str, Vec<String>, String) = match o.task.as_str()
+    {
+        "pointmaze" => {
+            let goal = o.goal.clone().unwrap_or_else(|| "top_left".into());
+            (
+                "config/pointmaze.yaml",
+                vec!["--task".into(), "pointmaze".into(), "--goal".into(), goal],
+                "pointmaze_bottom_right".into(),
+            )
+        }
+        "car_racing" => (
+            "config/car_racing.yaml",
+            vec!["--task".into(), "car_racing".into()],
+            "car_racing".into(),
+        ),
+        "franka_kitchen" => {
+            let task = o.goal.clone().unwrap_or_else(|| "slide_cabinet".into());
+            (
+                "config/franka_kitchen.yaml",
+                vec![
+                    "--task".into(),
+                    "franka_kitchen".into(),
+                    "--kitchen-task".into(),
+                    task,
+                ],
+                "franka_kitchen_light_switch".into(),
+            )
+        }
+        other => bail!("--task {other}: one of pointmaze, car_racing, franka_kitchen"),
+    };
+    let mut config = Config::load(config_file)?;
+    config.seed = o.seed;
+    config.sac.actor_hidden = o.hidden.clone();
+    config.sac.critic_hidden = o.hidden.clone();
+    if let Some(n) = o.learning_starts {
+        config.apc.learning_starts = n;
+    }
+    if let Some(e) = o.flow_epochs {
+        config.flow.epochs = e;
+    }
+    let bag_name = o.prior_bag.clone().unwrap_or(default_bag);
+    let bag_dir = PathBuf::from("bags").join(&bag_name);
+    let prior_dir = o.priors.join(&bag_name);
+    ensure_prior(&bag_dir, &config, &prior_dir)?;
+    config.apc.priors = vec![PriorSpec {
+        name: bag_name.clone(),
+        path: prior_dir.display().to_string(),
+    }];
+    config.validate("apc demo")?;
+
+    let run = o.runs.join(format!("{}-{}", civil_now(), o.task));
+    std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
+    std::fs::write(run.join("config.yaml"), config.to_yaml())?;
+    let domain = 100 + (std::process::id() % 100) as u16;
+    println!(
+        "run {}: {} with the prior of {bag_name}, {:.1} min budget, DDS domain {domain}",
+        run.display(),
+        bridge_args.join(" "),
+        o.minutes
+    );
+    let mut bridge = Command::new(&py)
+        .args(["-m", "apc_bridge", "--transport", "cyclonedds", "sim"])
+        .args(&bridge_args)
+        .args([
+            "--lockstep",
+            "--command-timeout",
+            "30",
+            "--seed",
+            &o.seed.to_string(),
+        ])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(run.join("bridge.log"))?)
+        .spawn()
+        .context("cannot start the simulator bridge")?;
+
+    let mut options = apc_rl::ros::RunOptions::new(config.clone());
+    options.domain_id = domain;
+    options.checkpoint_dir = Some(run.clone());
+    options.episodes_csv = Some(run.join("episodes.csv"));
+    options.selection_csv = Some(run.join("selection.csv"));
+    options.max_duration = Some(Duration::from_secs_f64(o.minutes * 60.0));
+    options.max_steps = o.steps;
+    options.progress = true;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let result = runtime.block_on(apc_rl::ros::run(options, async {
+        let _ = tokio::signal::ctrl_c().await;
+    }));
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe {
+        libc::kill(bridge.id() as libc::pid_t, libc::SIGINT);
+    }
+    let waited = (0..50).any(|_| {
+        std::thread::sleep(Duration::from_millis(100));
+        matches!(bridge.try_wait(), Ok(Some(_)))
+    });
+    if !waited {
+        let _ = bridge.kill();
+        let _ = bridge.wait();
+    }
+    let summary = result?;
+    println!(
+        "trained {} steps ({} this run), {} episodes; rejected inputs {:?}, zero commands {}",
+        summary.agent_steps,
+        summary.transitions,
+        summary.episodes,
+        summary.rejected,
+        summary.zero_commands
+    );
+    let actors = format!("prior_free,{bag_name}");
+    let plot = Command::new(&py)
+        .args(["-m", "apc_bridge", "plot"])
+        .arg(&run)
+        .args(["--actors", &actors])
+        .output()
+        .context("cannot run the plotter")?;
+    if !plot.status.success() {
+        bail!(
+            "plotting failed: {}",
+            String::from_utf8_lossy(&plot.stderr).trim()
+        );
+    }
+    println!("run folder: {}", run.display());
+    for f in [
+        "config.yaml",
+        "agent.ckpt",
+        "episodes.csv",
+        "selection.csv",
+        "success.png",
+        "return.png",
+        "selection.png",
+        "bridge.log",
+    ] {
+        if run.join(f).exists() {
+            println!("  {}", run.join(f).display());
+        }
+    }
+    Ok(run)
+}

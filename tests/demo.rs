@@ -1,0 +1,269 @@
+//! The demo path and its fault cases, with real processes: the simulator bridge (Python,
+//! Cyclone DDS) and `apc` talking over DDS on loopback. Small networks and budgets.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn apc() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
+    c.current_dir(root());
+    c
+}
+
+fn python() -> PathBuf {
+    let p = root().join(".venv/bin/python");
+    assert!(p.exists(), "run `make venv` first");
+    p
+}
+
+fn domain(offset: u16) -> u16 {
+    40 + (std::process::id() % 40) as u16 * 3 + offset
+}
+
+fn bridge(domain: u16, episodes: usize, log: &Path) -> Child {
+    Command::new(python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "-m",
+            "apc_bridge",
+            "--transport",
+            "cyclonedds",
+            "sim",
+            "--task",
+            "pointmaze",
+        ])
+        .args(["--lockstep", "--max-steps", "50", "--command-timeout", "10"])
+        .args(["--episodes", &episodes.to_string()])
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(log).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+fn small_config(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("config/pointmaze.yaml"))
+        .unwrap()
+        .replace("actor_hidden: [512, 256]", "actor_hidden: [16, 16]")
+        .replace("critic_hidden: [512, 256]", "critic_hidden: [16, 16]")
+        .replace("learning_starts: 1000", "learning_starts: 30")
+        .replace("batch_size: 256", "batch_size: 8")
+        .replace("every_steps: 10000", "every_steps: 100")
+        .replace("watchdog_timeout_ms: 100", "watchdog_timeout_ms: 300");
+    let p = dir.join("config.yaml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "process did not finish within {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn rows(csv: &Path) -> Vec<String> {
+    std::fs::read_to_string(csv)
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn the_demo_writes_a_run_folder_with_every_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs = dir.path().join("runs");
+    let out = apc()
+        .args([
+            "demo",
+            "--steps",
+            "220",
+            "--minutes",
+            "3",
+            "--hidden",
+            "16,16",
+        ])
+        .args(["--learning-starts", "50", "--flow-epochs", "1"])
+        .args(["--prior-bag", "pointmaze_top_right"])
+        .args(["--runs", runs.to_str().unwrap()])
+        .args(["--priors", dir.path().join("priors").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run: PathBuf = std::fs::read_dir(&runs)
+        .unwrap()
+        .next()
+        .expect("no run folder")
+        .unwrap()
+        .path();
+    assert!(
+        run.file_name()
+            .unwrap()
+            .to_string_lossy()
+            .ends_with("-pointmaze")
+    );
+    for f in [
+        "config.yaml",
+        "agent.ckpt",
+        "episodes.csv",
+        "selection.csv",
+        "success.png",
+        "return.png",
+        "selection.png",
+    ] {
+        let p = run.join(f);
+        assert!(
+            p.exists() && p.metadata().unwrap().len() > 0,
+            "{} missing",
+            p.display()
+        );
+    }
+    assert!(!rows(&run.join("episodes.csv")).is_empty());
+    assert!(rows(&run.join("selection.csv")).len() >= 200);
+    assert!(stdout.contains("run folder:"), "{stdout}");
+    // The config in the run folder is the resolved one and loads as it is.
+    let config = apc_rl::config::Config::load(run.join("config.yaml")).unwrap();
+    assert_eq!(config.apc.priors.len(), 1);
+    assert_eq!(config.sac.actor_hidden, vec![16, 16]);
+}
+
+/// `apc run` in its own process; its stderr lines are collected on a thread.
+fn node(
+    config: &Path,
+    dir: &Path,
+    domain: u16,
+    steps: u64,
+    resume: bool,
+) -> (Child, std::sync::mpsc::Receiver<String>) {
+    let mut cmd = apc();
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["run", "--config", config.to_str().unwrap()])
+        .args(["--steps", &steps.to_string()])
+        .args(["--episodes-csv", dir.join("episodes.csv").to_str().unwrap()]);
+    if resume {
+        cmd.args(["--resume", dir.to_str().unwrap()]);
+    } else {
+        cmd.args(["--checkpoint-dir", dir.to_str().unwrap()]);
+    }
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let err = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    (child, rx)
+}
+
+fn wait_for(rx: &std::sync::mpsc::Receiver<String>, needle: &str, limit: Duration) -> String {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(100))
+            && line.contains(needle)
+        {
+            return line;
+        }
+    }
+    panic!("no log line with {needle:?} within {limit:?}");
+}
+
+#[test]
+fn a_killed_bridge_gets_zero_and_a_restarted_one_is_served() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path());
+    let d = domain(0);
+    let (mut node, logs) = node(&config, dir.path(), d, 10_000, false);
+    let mut first = bridge(d, 100, &dir.path().join("bridge1.log"));
+    wait_for(&logs, "episode 1:", Duration::from_secs(60));
+    first.kill().unwrap();
+    let _ = first.wait();
+    let zero = wait_for(&logs, "zero command", Duration::from_secs(10));
+    assert!(zero.contains("no observation"), "{zero}");
+    // A new simulator: the node serves it without a restart.
+    let log2 = dir.path().join("bridge2.log");
+    let mut second = bridge(d, 2, &log2);
+    assert!(wait(&mut second, Duration::from_secs(120)).success());
+    let log = std::fs::read_to_string(&log2).unwrap();
+    assert!(log.contains("100 steps, 2 episodes, 0 timeouts"), "{log}");
+    wait_for(&logs, "inputs resumed", Duration::from_secs(5));
+    unsafe {
+        libc::kill(node.id() as libc::pid_t, libc::SIGINT);
+    }
+    assert!(wait(&mut node, Duration::from_secs(30)).success());
+}
+
+#[test]
+fn a_killed_node_resumes_from_its_last_checkpoint_with_the_episodes_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path());
+    let d = domain(1);
+    let (mut node1, logs) = node(&config, dir.path(), d, 10_000, false);
+    let mut sim = bridge(d, 1000, &dir.path().join("bridge.log"));
+    wait_for(&logs, "checkpoint", Duration::from_secs(60));
+    wait_for(&logs, "episode 4:", Duration::from_secs(60));
+    node1.kill().unwrap(); // SIGKILL: no shutdown checkpoint
+    let _ = node1.wait();
+    let before = rows(&dir.path().join("episodes.csv"));
+    assert!(before.len() >= 4, "{before:?}"); // the row of episode 4 may die with the node
+    let (mut node2, logs2) = node(&config, dir.path(), d, 120, true);
+    let resumed = wait_for(&logs2, "resumed at step", Duration::from_secs(30));
+    let step: u64 = resumed.rsplit(' ').next().unwrap().trim().parse().unwrap();
+    assert!(step >= 100 && step.is_multiple_of(100), "{resumed}");
+    // Every episode the first run recorded up to that checkpoint is still in the CSV.
+    let ended_by_checkpoint = before
+        .iter()
+        .filter(|r| r.split(',').nth(2).unwrap().parse::<u64>().unwrap() <= step)
+        .count();
+    assert!(ended_by_checkpoint >= 1);
+    assert!(wait(&mut node2, Duration::from_secs(60)).success());
+    let after = rows(&dir.path().join("episodes.csv"));
+    assert_eq!(
+        &after[..before.len()],
+        &before[..],
+        "rows are appended, never rewritten"
+    );
+    assert!(
+        after.len() > before.len(),
+        "the resumed run finished episodes too"
+    );
+    // The resumed run counts its steps on from the checkpoint.
+    let first_resumed: u64 = after[before.len()]
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        first_resumed > step,
+        "{after:#?}\nbefore {}\n{}",
+        before.len(),
+        std::fs::read_to_string(dir.path().join("bridge.log")).unwrap()
+    );
+    let _ = sim.kill();
+    let _ = sim.wait();
+}
