@@ -4,8 +4,31 @@
 //! `make test` runs first).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+/// A child process that is killed when the test ends, passed or failed.
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+impl std::ops::Deref for Guard {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Guard {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -52,41 +75,45 @@ fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, do
     let config = small_config(shipped, dir.path());
     let csv = dir.path().join("episodes.csv");
     let bridge_log = dir.path().join("bridge.log");
-    let mut bridge = Command::new(python())
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args([
-            "-m",
-            "apc_bridge",
-            "--transport",
-            "cyclonedds",
-            "sim",
-            "--task",
-            task,
-        ])
-        .args(["--lockstep", "--episodes", &episodes.to_string()])
-        .args([
-            "--max-steps",
-            &episode_steps.to_string(),
-            "--command-timeout",
-            "5",
-        ])
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&bridge_log).unwrap())
-        .spawn()
-        .unwrap();
+    let mut bridge = Guard(
+        Command::new(python())
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args([
+                "-m",
+                "apc_bridge",
+                "--transport",
+                "cyclonedds",
+                "sim",
+                "--task",
+                task,
+            ])
+            .args(["--lockstep", "--episodes", &episodes.to_string()])
+            .args([
+                "--max-steps",
+                &episode_steps.to_string(),
+                "--command-timeout",
+                "5",
+            ])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&bridge_log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
     let steps = episodes * episode_steps;
-    let mut node = Command::new(env!("CARGO_BIN_EXE_apc"))
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args(["run", "--config", config.to_str().unwrap()])
-        .args(["--steps", &steps.to_string()])
-        .args(["--episodes-csv", csv.to_str().unwrap()])
-        .args(["--checkpoint-dir", dir.path().to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut node = Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["run", "--config", config.to_str().unwrap()])
+            .args(["--steps", &steps.to_string()])
+            .args(["--episodes-csv", csv.to_str().unwrap()])
+            .args(["--checkpoint-dir", dir.path().to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let bridge_status = wait(&mut bridge, Duration::from_secs(240), "the bridge");
     let node_status = wait(&mut node, Duration::from_secs(60), "apc run");
     let log = std::fs::read_to_string(&bridge_log).unwrap();

@@ -6,6 +6,29 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// A child process that is killed when the test ends, passed or failed.
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+impl std::ops::Deref for Guard {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Guard {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -26,25 +49,27 @@ fn domain(offset: u16) -> u16 {
     40 + (std::process::id() % 40) as u16 * 3 + offset
 }
 
-fn bridge(domain: u16, episodes: usize, log: &Path) -> Child {
-    Command::new(python())
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args([
-            "-m",
-            "apc_bridge",
-            "--transport",
-            "cyclonedds",
-            "sim",
-            "--task",
-            "pointmaze",
-        ])
-        .args(["--lockstep", "--max-steps", "50", "--command-timeout", "10"])
-        .args(["--episodes", &episodes.to_string()])
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(log).unwrap())
-        .spawn()
-        .unwrap()
+fn bridge(domain: u16, episodes: usize, log: &Path) -> Guard {
+    Guard(
+        Command::new(python())
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args([
+                "-m",
+                "apc_bridge",
+                "--transport",
+                "cyclonedds",
+                "sim",
+                "--task",
+                "pointmaze",
+            ])
+            .args(["--lockstep", "--max-steps", "50", "--command-timeout", "10"])
+            .args(["--episodes", &episodes.to_string()])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .unwrap(),
+    )
 }
 
 fn small_config(dir: &Path) -> PathBuf {
@@ -266,4 +291,58 @@ fn a_killed_node_resumes_from_its_last_checkpoint_with_the_episodes_it_wrote() {
     );
     let _ = sim.kill();
     let _ = sim.wait();
+}
+
+#[test]
+fn the_experiment_runner_writes_its_table_and_charts_for_a_tiny_suite() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = apc()
+        .args([
+            "experiment",
+            "--suite",
+            "tiny",
+            "--seeds",
+            "1",
+            "--steps",
+            "120",
+        ])
+        .args([
+            "--hidden",
+            "16,16",
+            "--learning-starts",
+            "40",
+            "--flow-epochs",
+            "1",
+        ])
+        .args(["--out", dir.path().join("exp").to_str().unwrap()])
+        .args(["--priors", dir.path().join("priors").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let folder = std::fs::read_dir(dir.path().join("exp"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let results = rows(&folder.join("results.csv"));
+    assert_eq!(results.len(), 2, "{results:?}");
+    assert!(
+        results[0].contains(",apc,0,") && results[1].contains(",sac,0,"),
+        "{results:?}"
+    );
+    for r in &results {
+        let steps: u64 = r.split(',').nth(4).unwrap().parse().unwrap();
+        assert!(steps >= 120, "{r}");
+    }
+    let md = std::fs::read_to_string(folder.join("results.md")).unwrap();
+    assert!(md.contains("| apc |") && md.contains("| sac |"), "{md}");
+    for f in ["success_bars.png", "return_bars.png"] {
+        assert!(folder.join(f).metadata().unwrap().len() > 1000, "{f}");
+    }
 }

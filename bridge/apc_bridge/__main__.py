@@ -157,6 +157,16 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_plot_suite(args) -> int:
+    import pathlib
+
+    from .plot import plot_suite
+
+    for path in plot_suite(pathlib.Path(args.folder)):
+        print(path)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m apc_bridge", description=DESCRIPTION)
     parser.add_argument("--transport", default="auto", choices=["auto", "rclpy", "cyclonedds"],
@@ -210,6 +220,10 @@ def main(argv=None) -> int:
                       help="actor names, comma-separated, for the selection plot")
     plot.add_argument("--last", type=int, default=3, help="episodes in the selection plot")
     plot.set_defaults(func=cmd_plot)
+
+    suite = sub.add_parser("plot-suite", help="bar charts of an experiment folder's results.csv")
+    suite.add_argument("folder", help="the experiment folder")
+    suite.set_defaults(func=cmd_plot_suite)
 
     args = parser.parse_args(argv)
     logging.basicConfig(

@@ -93,3 +93,38 @@ def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int 
     plt.close(fig)
     written.append(run / "selection.png")
     return written
+
+
+def plot_suite(folder: pathlib.Path) -> list[pathlib.Path]:
+    """Bar charts of an experiment folder's results.csv: final success and final return per
+    method, one group per condition, mean over seeds with the seeds as dots."""
+    rows = _read(folder / "results.csv")
+    if not rows:
+        raise SystemExit(f"{folder / 'results.csv'}: no results to plot")
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    written = []
+    for column, label, name in [("final_success_rate", "final success rate", "success_bars.png"),
+                                ("final_return", "final return", "return_bars.png")]:
+        fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(conditions) * len(methods) / 3), 3.8))
+        width = 0.8 / len(methods)
+        for j, m in enumerate(methods):
+            for i, c in enumerate(conditions):
+                vals = [float(r[column]) for r in rows if r["condition"] == c and r["method"] == m
+                        and r[column] not in ("", "nan")]
+                if not vals:
+                    continue
+                x = i + (j - (len(methods) - 1) / 2) * width
+                ax.bar(x, sum(vals) / len(vals), width, color=f"C{j}", label=m if i == 0 else None)
+                ax.plot([x] * len(vals), vals, "k.", ms=3)
+        ax.set_xticks(range(len(conditions)))
+        ax.set_xticklabels(conditions, fontsize=8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+        ax.set_title(f"{folder.name}: {label}", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(folder / name, dpi=110)
+        plt.close(fig)
+        written.append(folder / name)
+    return written

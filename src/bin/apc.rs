@@ -28,6 +28,8 @@ struct Cli {
 mod bags;
 #[path = "apc/demo.rs"]
 mod demo;
+#[path = "apc/experiment.rs"]
+mod experiment;
 
 #[derive(Subcommand)]
 enum BagCommand {
@@ -118,6 +120,43 @@ enum Command {
         /// Seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+    },
+    /// Run one of the paper's experiments as a suite of runs through the bridge and the node,
+    /// and write results.csv, results.md and bar charts.
+    ///
+    /// Suites: misaligned (PointMaze, prior from bottom_right, goals top_left / top_right /
+    /// bottom_left; APC, SAC, PARROT, IL, QFilter), aligned (each goal with its own prior),
+    /// suboptimal (CarRacing with the sub-optimal driver's bag), ablation (CarRacing: arbitrator
+    /// vs learned selector, reward sharing off), kitchen (microwave with each task's prior),
+    /// tiny (two short runs, a check of the runner).
+    Experiment {
+        /// Suite name.
+        #[arg(long)]
+        suite: String,
+        /// Seeds per method and condition.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// Environment steps per run.
+        #[arg(long, default_value_t = 20_000)]
+        steps: u64,
+        /// Time cap per run in minutes.
+        #[arg(long, default_value_t = 30.0)]
+        minutes: f64,
+        /// SAC hidden widths.
+        #[arg(long, value_delimiter = ',', default_value = "256,256")]
+        hidden: Vec<usize>,
+        /// Override apc.learning_starts.
+        #[arg(long)]
+        learning_starts: Option<u64>,
+        /// Override flow.epochs when a prior has to be fitted.
+        #[arg(long)]
+        flow_epochs: Option<usize>,
+        /// Output folder.
+        #[arg(long, default_value = "runs/experiments")]
+        out: PathBuf,
+        /// Prior cache.
+        #[arg(long, default_value = "priors")]
+        priors: PathBuf,
     },
     /// Start the processes a launch file describes (bridges, the node, a recorder); stop them
     /// all on Ctrl-C, when one fails, or when one marked `until_exit` finishes.
@@ -383,6 +422,31 @@ fn run(cli: Cli) -> Result<()> {
                 priors,
                 flow_epochs,
                 seed,
+            })
+            .map(|_| ())
+        }
+        Command::Experiment {
+            suite,
+            seeds,
+            steps,
+            minutes,
+            hidden,
+            learning_starts,
+            flow_epochs,
+            out,
+            priors,
+        } => {
+            init_logging_quiet();
+            experiment::experiment(&experiment::ExperimentOptions {
+                suite,
+                seeds,
+                steps,
+                minutes,
+                hidden,
+                learning_starts,
+                flow_epochs,
+                out,
+                priors,
             })
             .map(|_| ())
         }

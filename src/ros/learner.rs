@@ -110,6 +110,7 @@ impl Learner {
     pub fn start(
         config: Config,
         resume: Option<PathBuf>,
+        demos: Option<crate::flow::DemoSet>,
         reply: impl Fn(Reply) + Send + 'static,
     ) -> Result<Self> {
         let (requests, rx) = std::sync::mpsc::channel();
@@ -117,7 +118,7 @@ impl Learner {
         let thread = std::thread::Builder::new()
             .name("apc-learner".into())
             .spawn(move || {
-                let agent = match build_agent(&config, resume.as_ref()) {
+                let agent = match build_agent(&config, resume.as_ref(), demos) {
                     Ok(agent) => agent,
                     Err(e) => {
                         let _ = ready_tx.send(Err(e));
@@ -168,7 +169,11 @@ impl Drop for Learner {
     }
 }
 
-fn build_agent(config: &Config, resume: Option<&PathBuf>) -> Result<Agent> {
+fn build_agent(
+    config: &Config,
+    resume: Option<&PathBuf>,
+    demos: Option<crate::flow::DemoSet>,
+) -> Result<Agent> {
     let device = config
         .backend
         .device()
@@ -179,7 +184,7 @@ fn build_agent(config: &Config, resume: Option<&PathBuf>) -> Result<Agent> {
             .with_context(|| format!("prior `{}`", spec.name))?;
         priors.push((spec.name.clone(), flow));
     }
-    let mut agent = Agent::from_config(config, priors, None, &device)?;
+    let mut agent = Agent::from_config(config, priors, demos, &device)?;
     if let Some(path) = resume {
         checkpoint::load(&mut agent, config, path)?;
     }

@@ -63,6 +63,8 @@ pub struct RunOptions {
     pub selection_csv: Option<PathBuf>,
     /// Stop after this long.
     pub max_duration: Option<Duration>,
+    /// Demonstrations for the IL and QFilter baselines (`apc.method: il | qfilter`).
+    pub demos: Option<crate::flow::DemoSet>,
     /// DDS domain (ROS_DOMAIN_ID).
     pub domain_id: u16,
     /// Show a progress bar on the terminal.
@@ -80,6 +82,7 @@ impl RunOptions {
             episodes_csv: None,
             selection_csv: None,
             max_duration: None,
+            demos: None,
             domain_id: domain_from_env(),
             progress: false,
         }
@@ -163,7 +166,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
 
     let (tx, mut rx) = unbounded_channel::<Event>();
     let reply_tx = tx.clone();
-    let mut learner = Learner::start(config.clone(), resume, move |r| {
+    let mut learner = Learner::start(config.clone(), resume, options.demos.clone(), move |r| {
         let _ = reply_tx.send(Event::Learner(r));
     })?;
     let actor_names = learner.stats.lock().unwrap().actor_names.clone();

@@ -39,7 +39,7 @@ pub struct DemoOptions {
     pub seed: u64,
 }
 
-fn civil_now() -> String {
+pub fn civil_now() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs() as i64);
@@ -103,8 +103,53 @@ fn ensure_prior(bag_dir: &Path, config: &Config, dir: &Path) -> Result<()> {
     )
 }
 
-/// Runs the demo; returns the run folder.
-pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
+/// One training run through the bridge and the node.
+#[derive(Clone)]
+pub struct RunSpec {
+    /// pointmaze | car_racing | franka_kitchen.
+    pub task: String,
+    /// PointMaze goal / FrankaKitchen task.
+    pub goal: Option<String>,
+    /// Shipped bag for the prior (and the IL / QFilter demonstrations); None: no prior.
+    pub prior_bag: Option<String>,
+    /// Agent overrides.
+    pub method: Option<apc_rl::apc::Method>,
+    /// Learned selector instead of the arbitrator.
+    pub learned_selector: bool,
+    /// Reward sharing on (the default) or off.
+    pub reward_sharing: bool,
+    /// Budgets.
+    pub minutes: f64,
+    /// Step budget.
+    pub steps: Option<u64>,
+    /// Episode length override (the bridge's --max-steps).
+    pub episode_steps: Option<usize>,
+    /// SAC hidden widths.
+    pub hidden: Vec<usize>,
+    /// Warm-up override.
+    pub learning_starts: Option<u64>,
+    /// Flow epochs override.
+    pub flow_epochs: Option<usize>,
+    /// Seed.
+    pub seed: u64,
+    /// The run folder to create.
+    pub run: PathBuf,
+    /// Prior cache.
+    pub priors: PathBuf,
+    /// Progress bar.
+    pub progress: bool,
+}
+
+/// What a run left behind.
+pub struct RunResult {
+    /// Its folder.
+    pub run: PathBuf,
+    /// The node's summary.
+    pub summary: apc_rl::ros::RunSummary,
+}
+
+/// Trains once: prior (cached), bridge, node, run folder with CSVs and plots.
+pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let py = python()?;
     let (config_file, bridge_args, default_bag): (&str, Vec<String>, String) = match o.task.as_str()
     {
@@ -146,26 +191,55 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
     if let Some(e) = o.flow_epochs {
         config.flow.epochs = e;
     }
+    if let Some(m) = o.method {
+        config.apc.method = m;
+    }
+    if o.learned_selector {
+        config.apc.selector = apc_rl::apc::SelectorKind::Learned;
+    }
+    config.apc.reward_sharing = o.reward_sharing;
+    use apc_rl::apc::Method;
     let bag_name = o.prior_bag.clone().unwrap_or(default_bag);
     let bag_dir = PathBuf::from("bags").join(&bag_name);
-    let prior_dir = o.priors.join(&bag_name);
-    ensure_prior(&bag_dir, &config, &prior_dir)?;
-    config.apc.priors = vec![PriorSpec {
-        name: bag_name.clone(),
-        path: prior_dir.display().to_string(),
-    }];
+    let needs_prior = matches!(config.apc.method, Method::Apc | Method::Parrot);
+    let needs_demos = matches!(config.apc.method, Method::Il | Method::Qfilter);
+    config.apc.priors = Vec::new();
+    if needs_prior {
+        let prior_dir = o.priors.join(&bag_name);
+        ensure_prior(&bag_dir, &config, &prior_dir)?;
+        config.apc.priors = vec![PriorSpec {
+            name: bag_name.clone(),
+            path: prior_dir.display().to_string(),
+        }];
+    }
+    let demos = if needs_demos {
+        let bag = Bag::open(&bag_dir)?;
+        Some(dataset::align(&bag, &config, 50_000_000)?.demos)
+    } else {
+        None
+    };
     config.validate("apc demo")?;
 
-    let run = o.runs.join(format!("{}-{}", civil_now(), o.task));
+    let run = o.run.clone();
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     std::fs::write(run.join("config.yaml"), config.to_yaml())?;
     let domain = 100 + (std::process::id() % 100) as u16;
     println!(
-        "run {}: {} with the prior of {bag_name}, {:.1} min budget, DDS domain {domain}",
+        "run {}: {} ({:?}{}), {:.1} min budget, DDS domain {domain}",
         run.display(),
         bridge_args.join(" "),
+        config.apc.method,
+        if needs_prior || needs_demos {
+            format!(" with {bag_name}")
+        } else {
+            String::new()
+        },
         o.minutes
     );
+    let mut bridge_args = bridge_args;
+    if let Some(n) = o.episode_steps {
+        bridge_args.extend(["--max-steps".to_string(), n.to_string()]);
+    }
     let mut bridge = Command::new(&py)
         .args(["-m", "apc_bridge", "--transport", "cyclonedds", "sim"])
         .args(&bridge_args)
@@ -189,7 +263,8 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
     options.selection_csv = Some(run.join("selection.csv"));
     options.max_duration = Some(Duration::from_secs_f64(o.minutes * 60.0));
     options.max_steps = o.steps;
-    options.progress = true;
+    options.progress = o.progress;
+    options.demos = demos;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -211,6 +286,51 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         let _ = bridge.wait();
     }
     let summary = result?;
+    let mut actors = Vec::new();
+    if config.apc.method != Method::Parrot {
+        actors.push("prior_free".to_string());
+    }
+    if needs_prior {
+        actors.push(bag_name.clone());
+    }
+    let plot = Command::new(&py)
+        .args(["-m", "apc_bridge", "plot"])
+        .arg(&run)
+        .args(["--actors", &actors.join(",")])
+        .output()
+        .context("cannot run the plotter")?;
+    if !plot.status.success() {
+        let err = String::from_utf8_lossy(&plot.stderr);
+        eprintln!(
+            "warning: no plots for {}: {}",
+            run.display(),
+            err.lines().last().unwrap_or("").trim()
+        );
+    }
+    Ok(RunResult { run, summary })
+}
+
+/// Runs the demo; returns the run folder.
+pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
+    let result = run_once(&RunSpec {
+        task: o.task.clone(),
+        goal: o.goal.clone(),
+        prior_bag: o.prior_bag.clone(),
+        method: None,
+        learned_selector: false,
+        reward_sharing: true,
+        minutes: o.minutes,
+        steps: o.steps,
+        episode_steps: None,
+        hidden: o.hidden.clone(),
+        learning_starts: o.learning_starts,
+        flow_epochs: o.flow_epochs,
+        seed: o.seed,
+        run: o.runs.join(format!("{}-{}", civil_now(), o.task)),
+        priors: o.priors.clone(),
+        progress: true,
+    })?;
+    let (run, summary) = (result.run, result.summary);
     println!(
         "trained {} steps ({} this run), {} episodes; rejected inputs {:?}, zero commands {}",
         summary.agent_steps,
@@ -219,19 +339,6 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         summary.rejected,
         summary.zero_commands
     );
-    let actors = format!("prior_free,{bag_name}");
-    let plot = Command::new(&py)
-        .args(["-m", "apc_bridge", "plot"])
-        .arg(&run)
-        .args(["--actors", &actors])
-        .output()
-        .context("cannot run the plotter")?;
-    if !plot.status.success() {
-        bail!(
-            "plotting failed: {}",
-            String::from_utf8_lossy(&plot.stderr).trim()
-        );
-    }
     println!("run folder: {}", run.display());
     for f in [
         "config.yaml",

@@ -1,0 +1,291 @@
+//! `apc experiment --suite NAME --seeds N`: the paper's questions as suites of runs, each run
+//! through the same bridge and node as the demo, then a table (results.csv, results.md) and a
+//! bar chart of final success and return per method.
+
+use super::demo::{RunSpec, civil_now, run_once};
+
+use anyhow::{Result, bail};
+use apc_rl::apc::Method;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// One run of a suite before seeds: a condition and a method.
+struct Cell {
+    condition: String,
+    method: String,
+    spec: RunSpec,
+}
+
+/// Experiment options.
+pub struct ExperimentOptions {
+    /// Suite name.
+    pub suite: String,
+    /// Seeds per cell.
+    pub seeds: u64,
+    /// Step budget per run.
+    pub steps: u64,
+    /// Time cap per run.
+    pub minutes: f64,
+    /// SAC hidden widths.
+    pub hidden: Vec<usize>,
+    /// Warm-up.
+    pub learning_starts: Option<u64>,
+    /// Flow epochs when a prior must be fitted.
+    pub flow_epochs: Option<usize>,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Prior cache.
+    pub priors: PathBuf,
+}
+
+const METHODS: [(&str, Method); 5] = [
+    ("apc", Method::Apc),
+    ("sac", Method::Sac),
+    ("parrot", Method::Parrot),
+    ("il", Method::Il),
+    ("qfilter", Method::Qfilter),
+];
+
+fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
+    let base = |task: &str, goal: Option<&str>, bag: Option<&str>, method: Method| RunSpec {
+        task: task.into(),
+        goal: goal.map(str::to_string),
+        prior_bag: bag.map(str::to_string),
+        method: Some(method),
+        learned_selector: false,
+        reward_sharing: true,
+        minutes: o.minutes,
+        steps: Some(o.steps),
+        episode_steps: None,
+        hidden: o.hidden.clone(),
+        learning_starts: o.learning_starts,
+        flow_epochs: o.flow_epochs,
+        seed: 0,
+        run: PathBuf::new(),
+        priors: o.priors.clone(),
+        progress: false,
+    };
+    let mut out = Vec::new();
+    match o.suite.as_str() {
+        // (i): the prior comes from bottom_right's demonstrations; trained on the other goals.
+        "misaligned" | "aligned" => {
+            for goal in ["top_left", "top_right", "bottom_left"] {
+                let bag = if o.suite == "misaligned" {
+                    "pointmaze_bottom_right".to_string()
+                } else {
+                    format!("pointmaze_{goal}")
+                };
+                for (name, m) in METHODS {
+                    out.push(Cell {
+                        condition: format!("goal {goal}, prior {bag}"),
+                        method: name.into(),
+                        spec: base("pointmaze", Some(goal), Some(&bag), m),
+                    });
+                }
+            }
+        }
+        // (iii): CarRacing with the sub-optimal driver's demonstrations.
+        "suboptimal" => {
+            for (name, m) in METHODS {
+                out.push(Cell {
+                    condition: "car_racing, prior car_racing".into(),
+                    method: name.into(),
+                    spec: base("car_racing", None, Some("car_racing"), m),
+                });
+            }
+        }
+        // (iv): arbitrator vs learned selector, reward sharing on / off.
+        "ablation" => {
+            for (name, learned, sharing) in [
+                ("apc", false, true),
+                ("apc_learned_selector", true, true),
+                ("apc_no_reward_sharing", false, false),
+            ] {
+                let mut spec = base("car_racing", None, Some("car_racing"), Method::Apc);
+                spec.learned_selector = learned;
+                spec.reward_sharing = sharing;
+                out.push(Cell {
+                    condition: "car_racing, prior car_racing".into(),
+                    method: name.into(),
+                    spec,
+                });
+            }
+        }
+        // FrankaKitchen microwave with each available task's prior.
+        "kitchen" => {
+            for bag in [
+                "franka_kitchen_slide_cabinet",
+                "franka_kitchen_light_switch",
+            ] {
+                out.push(Cell {
+                    condition: format!("microwave, prior {bag}"),
+                    method: "apc".into(),
+                    spec: base("franka_kitchen", Some("microwave"), Some(bag), Method::Apc),
+                });
+            }
+        }
+        // A few seconds per run: the runner's own check.
+        "tiny" => {
+            for (name, m) in [("apc", Method::Apc), ("sac", Method::Sac)] {
+                let mut spec = base(
+                    "pointmaze",
+                    Some("top_left"),
+                    Some("pointmaze_bottom_right"),
+                    m,
+                );
+                spec.episode_steps = Some(40);
+                out.push(Cell {
+                    condition: "goal top_left, prior pointmaze_bottom_right".into(),
+                    method: name.into(),
+                    spec,
+                });
+            }
+        }
+        other => bail!(
+            "--suite {other}: one of misaligned, aligned, suboptimal, ablation, kitchen, tiny"
+        ),
+    }
+    Ok(out)
+}
+
+struct Episode {
+    end_step: u64,
+    ret: f64,
+    success: bool,
+}
+
+fn episodes(run: &Path) -> Vec<Episode> {
+    std::fs::read_to_string(run.join("episodes.csv"))
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            Some(Episode {
+                end_step: f.get(2)?.parse().ok()?,
+                ret: f.get(4)?.parse().ok()?,
+                success: f.get(5)? == &"1",
+            })
+        })
+        .collect()
+}
+
+/// Steps at which the success rate over the last `window` episodes first reached 100%.
+fn steps_to_full(eps: &[Episode], window: usize) -> Option<u64> {
+    (window..=eps.len())
+        .find(|&i| eps[i - window..i].iter().all(|e| e.success))
+        .map(|i| eps[i - 1].end_step)
+}
+
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    if xs.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let m = xs.iter().sum::<f64>() / xs.len() as f64;
+    let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64;
+    (m, v.sqrt())
+}
+
+/// Runs a suite; returns its folder.
+pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
+    let dir = o.out.join(format!("{}-{}", civil_now(), o.suite));
+    std::fs::create_dir_all(&dir)?;
+    let cells = cells(o)?;
+    let total = cells.len() as u64 * o.seeds;
+    println!(
+        "suite {}: {} run(s) of {} steps (at most {:.1} min each) -> {}",
+        o.suite,
+        total,
+        o.steps,
+        o.minutes,
+        dir.display()
+    );
+    let mut csv = std::fs::File::create(dir.join("results.csv"))?;
+    writeln!(
+        csv,
+        "condition,method,seed,steps,episodes,final_success_rate,final_return,steps_to_100pct,run"
+    )?;
+    let mut table: Vec<(String, String, Vec<f64>, Vec<f64>, Vec<Option<u64>>)> = Vec::new();
+    let mut k = 0;
+    for cell in cells {
+        let mut succ = Vec::new();
+        let mut rets = Vec::new();
+        let mut full = Vec::new();
+        for seed in 0..o.seeds {
+            k += 1;
+            let mut spec = cell.spec.clone();
+            spec.seed = seed;
+            spec.run = dir.join(format!(
+                "{}-{}-seed{seed}",
+                cell.condition.replace([' ', ','], "_").replace("__", "_"),
+                cell.method
+            ));
+            println!(
+                "[{k}/{total}] {} / {} / seed {seed}",
+                cell.condition, cell.method
+            );
+            let r = run_once(&spec)?;
+            let eps = episodes(&r.run);
+            let last: Vec<&Episode> = eps.iter().rev().take(20).collect();
+            let sr = if last.is_empty() {
+                0.0
+            } else {
+                last.iter().filter(|e| e.success).count() as f64 / last.len() as f64
+            };
+            let fr = if last.is_empty() {
+                f64::NAN
+            } else {
+                last.iter().map(|e| e.ret).sum::<f64>() / last.len() as f64
+            };
+            let tf = steps_to_full(&eps, 10);
+            writeln!(
+                csv,
+                "{},{},{seed},{},{},{sr:.3},{fr:.3},{},{}",
+                cell.condition,
+                cell.method,
+                r.summary.agent_steps,
+                eps.len(),
+                tf.map_or(String::new(), |s| s.to_string()),
+                r.run.display()
+            )?;
+            csv.flush()?;
+            succ.push(sr);
+            rets.push(fr);
+            full.push(tf);
+        }
+        table.push((cell.condition, cell.method, succ, rets, full));
+    }
+    let mut md = String::new();
+    md.push_str(&format!(
+        "# suite {}\n\n{} seed(s), {} steps per run; final = mean over the last 20 episodes; steps to 100% = first time 10 consecutive episodes succeeded\n\n| condition | method | final success (mean ± std) | final return (mean ± std) | runs reaching 100% | steps to 100% (mean of those) |\n|---|---|---|---|---|---|\n",
+        o.suite, o.seeds, o.steps
+    ));
+    for (cond, method, succ, rets, full) in &table {
+        let (sm, ss) = mean_std(succ);
+        let (rm, rs) = mean_std(rets);
+        let reached: Vec<f64> = full.iter().flatten().map(|&s| s as f64).collect();
+        md.push_str(&format!(
+            "| {cond} | {method} | {:.0}% ± {:.0}% | {rm:.1} ± {rs:.1} | {}/{} | {} |\n",
+            100.0 * sm,
+            100.0 * ss,
+            reached.len(),
+            full.len(),
+            if reached.is_empty() {
+                "-".to_string()
+            } else {
+                format!("{:.0}", mean_std(&reached).0)
+            }
+        ));
+    }
+    std::fs::write(dir.join("results.md"), &md)?;
+    print!("{md}");
+    let plot = std::process::Command::new(".venv/bin/python")
+        .args(["-m", "apc_bridge", "plot-suite"])
+        .arg(&dir)
+        .output()?;
+    if !plot.status.success() {
+        bail!("plotting failed: {}", String::from_utf8_lossy(&plot.stderr));
+    }
+    println!("results: {}", dir.display());
+    Ok(dir)
+}
