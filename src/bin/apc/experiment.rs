@@ -148,6 +148,9 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
     Ok(out)
 }
 
+/// `(condition, method, final success per seed, final return per seed, steps to 100% per seed)`.
+type Row = (String, String, Vec<f64>, Vec<f64>, Vec<Option<u64>>);
+
 struct Episode {
     end_step: u64,
     ret: f64,
@@ -205,7 +208,7 @@ pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
         csv,
         "condition,method,seed,steps,episodes,final_success_rate,final_return,steps_to_100pct,run"
     )?;
-    let mut table: Vec<(String, String, Vec<f64>, Vec<f64>, Vec<Option<u64>>)> = Vec::new();
+    let mut table: Vec<Row> = Vec::new();
     let mut k = 0;
     for cell in cells {
         let mut succ = Vec::new();
