@@ -4,56 +4,18 @@
 //! `make test` runs first).
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// A child process that is killed when the test ends, passed or failed.
-struct Guard(Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-impl std::ops::Deref for Guard {
-    type Target = Child;
-    fn deref(&self) -> &Child {
-        &self.0
-    }
-}
-
-impl std::ops::DerefMut for Guard {
-    fn deref_mut(&mut self) -> &mut Child {
-        &mut self.0
-    }
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn python() -> PathBuf {
-    let py = root().join(".venv/bin/python");
-    assert!(
-        py.exists(),
-        "{} is missing: run `make venv` (make test does) before cargo test",
-        py.display()
-    );
-    py
-}
+mod common;
+use common::{Guard, python, root};
 
 fn small_config(shipped: &str, dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(root().join(shipped)).unwrap();
-    let text = text
-        .replace("actor_hidden: [512, 256]", "actor_hidden: [32, 32]")
-        .replace("critic_hidden: [512, 256]", "critic_hidden: [32, 32]")
-        .replace("learning_starts: 1000", "learning_starts: 40")
-        .replace("batch_size: 256", "batch_size: 16");
-    let path = dir.join("config.yaml");
-    std::fs::write(&path, text).unwrap();
-    path
+    common::small_config(
+        shipped,
+        dir,
+        &[("learning_starts: 30", "learning_starts: 40")],
+    )
 }
 
 fn wait(child: &mut std::process::Child, limit: Duration, what: &str) -> std::process::ExitStatus {

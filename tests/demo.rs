@@ -6,43 +6,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// A child process that is killed when the test ends, passed or failed.
-struct Guard(Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-impl std::ops::Deref for Guard {
-    type Target = Child;
-    fn deref(&self) -> &Child {
-        &self.0
-    }
-}
-
-impl std::ops::DerefMut for Guard {
-    fn deref_mut(&mut self) -> &mut Child {
-        &mut self.0
-    }
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{Guard, python, root};
 
 fn apc() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
     c.current_dir(root());
     c
-}
-
-fn python() -> PathBuf {
-    let p = root().join(".venv/bin/python");
-    assert!(p.exists(), "run `make venv` first");
-    p
 }
 
 fn domain(offset: u16) -> u16 {
@@ -73,17 +43,14 @@ fn bridge(domain: u16, episodes: usize, log: &Path) -> Guard {
 }
 
 fn small_config(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("config/pointmaze.yaml"))
-        .unwrap()
-        .replace("actor_hidden: [512, 256]", "actor_hidden: [16, 16]")
-        .replace("critic_hidden: [512, 256]", "critic_hidden: [16, 16]")
-        .replace("learning_starts: 1000", "learning_starts: 30")
-        .replace("batch_size: 256", "batch_size: 8")
-        .replace("every_steps: 10000", "every_steps: 100")
-        .replace("watchdog_timeout_ms: 100", "watchdog_timeout_ms: 300");
-    let p = dir.join("config.yaml");
-    std::fs::write(&p, text).unwrap();
-    p
+    common::small_config(
+        "config/pointmaze.yaml",
+        dir,
+        &[
+            ("every_steps: 10000", "every_steps: 100"),
+            ("watchdog_timeout_ms: 100", "watchdog_timeout_ms: 300"),
+        ],
+    )
 }
 
 fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {

@@ -9,15 +9,14 @@
 
 use super::{Bag, BagError, RawMessage, cdr};
 use crate::config::Config;
-use crate::features::car::{CarFeatures, Track};
+use crate::features::Features;
+use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, PlanarLayout};
-use crate::features::kitchen::{KitchenFeatures, OBJECT_JOINTS};
 use crate::flow::DemoSet;
 use crate::msgs::{
     Float64MultiArray, JointState, Odometry, Path, StepFeedback, Twist, TwistStamped,
 };
 use crate::node_config::FeaturesConfig;
-use crate::robot::Robot;
 use std::collections::BTreeMap;
 
 /// The alignment's result.
@@ -111,11 +110,8 @@ pub fn topics(config: &Config) -> Topics {
     }
 }
 
-fn robot(config: &Config) -> Result<Robot, DatasetError> {
-    let path = config.node.command.urdf.as_ref().ok_or_else(|| {
-        DatasetError::Config("node.command.urdf: joint features need the robot description".into())
-    })?;
-    Robot::from_urdf_file(path).map_err(|e| DatasetError::Config(e.to_string()))
+fn robot(config: &Config) -> Result<crate::robot::Robot, DatasetError> {
+    crate::features::robot_of(config).map_err(DatasetError::Config)
 }
 
 /// Aligns the demonstrations in `bag` for `config`; `tolerance_ns` bounds an observation's age.
@@ -165,31 +161,7 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
             scale: config.node.command.scale,
         },
     };
-    enum Features {
-        Maze,
-        Kitchen(KitchenFeatures),
-        Car(CarFeatures),
-    }
-    let features = match &config.node.features {
-        FeaturesConfig::Pointmaze => Features::Maze,
-        FeaturesConfig::FrankaKitchen { object_joints } => Features::Kitchen(KitchenFeatures {
-            robot_joints: robot(config)?.joint_names(),
-            object_joints: if object_joints.is_empty() {
-                OBJECT_JOINTS.iter().map(|s| s.to_string()).collect()
-            } else {
-                object_joints.clone()
-            },
-        }),
-        FeaturesConfig::CarRacing {
-            half_width,
-            lookahead,
-            stride,
-        } => Features::Car(CarFeatures {
-            half_width: *half_width,
-            lookahead: *lookahead,
-            stride: *stride,
-        }),
-    };
+    let features = Features::from_config(config).map_err(DatasetError::Config)?;
     let obs_topic = |role: &str| -> &str {
         topics
             .observations
@@ -253,7 +225,7 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
             out.commands += 1;
             let fresh = |at: i64| t - at <= tolerance_ns && at <= t;
             let obs: Result<Vec<f64>, String> = match &features {
-                Features::Maze => match &odom {
+                Features::Pointmaze => match &odom {
                     Some((o, at)) if fresh(*at) => {
                         crate::features::pointmaze::observation(obs_topic("odom"), o)
                             .map(|v| v.to_vec())

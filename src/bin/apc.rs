@@ -320,29 +320,35 @@ enum Bench {
     },
 }
 
-fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new(
-            "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
-        )
-    });
+/// Logs to stderr: `RUST_LOG` when set, else `default`.
+fn logging(default: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .try_init();
 }
 
+/// Info-level logs, DDS internals quiet.
+fn init_logging() {
+    logging(
+        "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
+    );
+}
+
 /// Warnings only, so the demo's progress bar stays readable.
 fn init_logging_quiet() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new(
-            "warn,rustdds=error,rustdds::dds::pubsub=off,ros2_client=error",
-        )
-    });
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
+    logging("warn,rustdds=error,rustdds::dds::pubsub=off,ros2_client=error");
+}
+
+/// The async runtime of the ROS commands: two workers (the machine has two cores).
+pub fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")
 }
 
 fn run_node(
@@ -361,11 +367,7 @@ fn run_node(
     options.max_steps = steps;
     options.episodes_csv = episodes_csv;
     options.progress = progress;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("cannot start the async runtime")?;
+    let runtime = runtime()?;
     let summary = runtime.block_on(apc_rl::ros::run(options, async {
         let _ = tokio::signal::ctrl_c().await;
     }))?;
@@ -452,10 +454,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Launch { file } => {
             let f = apc_rl::launch::LaunchFile::load(&file)?;
-            let runtime = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()?;
+            let runtime = runtime()?;
             let out = runtime.block_on(apc_rl::launch::launch(&f, async {
                 let _ = tokio::signal::ctrl_c().await;
             }))?;
@@ -503,10 +502,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             init_logging();
             let config = Config::load(&config)?;
-            let runtime = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()?;
+            let runtime = runtime()?;
             let summary = runtime.block_on(apc_rl::ros::record::record(
                 &config,
                 &out,

@@ -24,15 +24,14 @@ pub mod record;
 
 use crate::apc::{ActMode, Decision, Policy};
 use crate::config::Config;
-use crate::features::FeatureError;
-use crate::features::car::{CarFeatures, Track};
+use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
-use crate::features::kitchen::{KitchenFeatures, OBJECT_JOINTS};
+use crate::features::{FeatureError, Features};
 use crate::msgs::{
     ActorSelection, Float64MultiArray, Header, JointState, Odometry, StepFeedback, Time,
     TrainingStatus, Twist, TwistStamped,
 };
-use crate::node_config::{ControlMode, FeaturesConfig, resolve};
+use crate::node_config::{ControlMode, resolve};
 use crate::replay::Transition;
 use crate::robot::Robot;
 use anyhow::{Context as _, Result, bail};
@@ -135,7 +134,7 @@ enum Event {
 pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Result<RunSummary> {
     let config = options.config.clone();
     let nc = &config.node;
-    let features = Features::from_config(&config)?;
+    let features = Features::from_config(&config).map_err(anyhow::Error::msg)?;
     let mapping = command_mapping(&config)?;
     if mapping.action_dim() != config.task.action_dim {
         bail!(
@@ -324,74 +323,16 @@ fn progress_bar(max_steps: Option<u64>) -> indicatif::ProgressBar {
     pb
 }
 
-/// The configured observation features.
-#[derive(Debug, Clone)]
-enum Features {
-    Pointmaze,
-    Kitchen(KitchenFeatures),
-    Car(CarFeatures),
-}
-
-impl Features {
-    fn from_config(config: &Config) -> Result<Self> {
-        let f = match &config.node.features {
-            FeaturesConfig::Pointmaze => Self::Pointmaze,
-            FeaturesConfig::FrankaKitchen { object_joints } => {
-                let robot = load_robot(config)?;
-                Self::Kitchen(KitchenFeatures {
-                    robot_joints: robot.joint_names(),
-                    object_joints: if object_joints.is_empty() {
-                        OBJECT_JOINTS.iter().map(|s| s.to_string()).collect()
-                    } else {
-                        object_joints.clone()
-                    },
-                })
-            }
-            FeaturesConfig::CarRacing {
-                half_width,
-                lookahead,
-                stride,
-            } => Self::Car(CarFeatures {
-                half_width: *half_width,
-                lookahead: *lookahead,
-                stride: *stride,
-            }),
-        };
-        let dim = f.dim();
-        if dim != config.task.obs_dim {
-            bail!(
-                "node.features make {dim} values but task.obs_dim is {}",
-                config.task.obs_dim
-            );
-        }
-        Ok(f)
-    }
-
-    fn dim(&self) -> usize {
-        match self {
-            Self::Pointmaze => 4,
-            Self::Kitchen(k) => k.dim(),
-            Self::Car(c) => c.dim(),
-        }
-    }
-
-    /// The per-step inputs an observation needs (besides the latched track).
-    fn roles(&self) -> &'static [Role] {
-        match self {
-            Self::Pointmaze | Self::Car(_) => &[Role::Odom],
-            Self::Kitchen(_) => &[Role::JointStates, Role::ObjectStates, Role::KettleOdom],
-        }
+/// The per-step inputs an observation needs (besides the latched track).
+fn roles(features: &Features) -> &'static [Role] {
+    match features {
+        Features::Pointmaze | Features::Car(_) => &[Role::Odom],
+        Features::Kitchen(_) => &[Role::JointStates, Role::ObjectStates, Role::KettleOdom],
     }
 }
 
 fn load_robot(config: &Config) -> Result<Robot> {
-    let path = config
-        .node
-        .command
-        .urdf
-        .as_ref()
-        .context("node.command.urdf: joint features and commands need the robot description")?;
-    Ok(Robot::from_urdf_file(path)?)
+    crate::features::robot_of(config).map_err(anyhow::Error::msg)
 }
 
 fn command_mapping(config: &Config) -> Result<CommandMapping> {
@@ -541,7 +482,7 @@ impl EnvState {
         let selection = io::publisher(node, ns, &t.selection)?;
         let mut topics = HashMap::new();
         let wrap = |i: Incoming| Event::In(i);
-        let mut roles: Vec<Role> = features.roles().to_vec();
+        let mut roles: Vec<Role> = roles(features).to_vec();
         roles.push(Role::Step);
         if matches!(features, Features::Car(_)) {
             roles.push(Role::Track);
@@ -778,7 +719,7 @@ impl Controller {
                         e.partial.entry(stamp).or_default().put(input, role, at);
                         let complete = {
                             let parts = &e.partial[&stamp];
-                            self.features.roles().iter().all(|r| parts.has(*r))
+                            roles(&self.features).iter().all(|r| parts.has(*r))
                                 && parts.has(Role::Step)
                         };
                         if complete {
@@ -1164,8 +1105,9 @@ impl Controller {
                 now.duration_since(last).as_secs_f64() * 1e3,
                 timeout.as_millis()
             );
+            // The pending transition stays: in lock-step a slow simulator step is not lost
+            // data, and the next observation (if it comes) still closes it.
             self.envs[env].stale = true;
-            self.envs[env].pending = None;
             self.summary.stale += 1;
             self.publish_zero(env, &header);
         }
@@ -1180,16 +1122,12 @@ impl Controller {
         }
         let now = Instant::now();
         let header = Header {
-            stamp: Time::from_nanos(
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| d.as_nanos() as i64),
-            ),
+            stamp: Time::from_nanos(io::wall_clock_ns()),
             frame_id: String::new(),
         };
         let mut done = false;
         for env in 0..self.envs.len() {
-            let roles = self.features.roles();
+            let roles = roles(&self.features);
             let e = &self.envs[env];
             let fresh = roles.iter().all(|r| {
                 e.latest
@@ -1300,11 +1238,7 @@ impl Controller {
         let after_warmup = s.steps.saturating_sub(s.learning_starts);
         let status = TrainingStatus {
             header: Header {
-                stamp: Time::from_nanos(
-                    std::time::SystemTime::now()
-                        .duration_since(std::time::UNIX_EPOCH)
-                        .map_or(0, |d| d.as_nanos() as i64),
-                ),
+                stamp: Time::from_nanos(io::wall_clock_ns()),
                 frame_id: String::new(),
             },
             steps: s.steps,

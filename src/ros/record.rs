@@ -35,12 +35,6 @@ struct Sample {
     data: Vec<u8>,
 }
 
-fn now_ns() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as i64)
-}
-
 fn spawn<M>(
     node: &mut Node,
     ns: &str,
@@ -73,7 +67,7 @@ where
                         if tx
                             .send(Sample {
                                 topic: name.clone(),
-                                log_time: now_ns(),
+                                log_time: io::wall_clock_ns(),
                                 data,
                             })
                             .is_err()

@@ -265,10 +265,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     options.max_steps = o.steps;
     options.progress = o.progress;
     options.demos = demos;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
+    let runtime = super::runtime()?;
     let result = runtime.block_on(apc_rl::ros::run(options, async {
         let _ = tokio::signal::ctrl_c().await;
     }));

@@ -1,0 +1,60 @@
+//! Helpers shared by the tests that start real processes.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Child;
+
+/// A child process that is killed when the test ends, passed or failed.
+pub struct Guard(pub Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+impl std::ops::Deref for Guard {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Guard {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+/// The repository root.
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The bridge's virtual environment's Python.
+pub fn python() -> PathBuf {
+    let py = root().join(".venv/bin/python");
+    assert!(
+        py.exists(),
+        "{} is missing: run `make venv` (make test does) before cargo test",
+        py.display()
+    );
+    py
+}
+
+/// A shipped config with small networks and a short warm-up, written into `dir`.
+pub fn small_config(shipped: &str, dir: &Path, extra: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(root().join(shipped))
+        .unwrap()
+        .replace("actor_hidden: [512, 256]", "actor_hidden: [16, 16]")
+        .replace("critic_hidden: [512, 256]", "critic_hidden: [16, 16]")
+        .replace("learning_starts: 1000", "learning_starts: 30")
+        .replace("batch_size: 256", "batch_size: 8");
+    for (from, to) in extra {
+        text = text.replace(from, to);
+    }
+    let path = dir.join("config.yaml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
