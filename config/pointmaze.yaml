@@ -52,6 +52,7 @@ apc:
   buffer_size: 1000000
   latent_bound: 1.0      # prior actors' latents in [-1, 1] (about 2.2 sigma of the base)
   imitation_weight: 1.0  # IL / QFilter only
+  parallel_updates: true # update the actors on one OS thread each (same results, faster on several cores)
   learned_selector:      # selector: learned only
     hidden: [256, 256]
     lr: 0.0003

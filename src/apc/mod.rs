@@ -20,7 +20,7 @@ pub use selector::{LearnedSelector, SelectorConfig, SelectorPolicy, softmax};
 pub use train::{EpisodeRecord, LoopError, evaluate, train};
 
 use crate::flow::{DemoSet, Prior, RealNvp};
-use crate::replay::{LatentStore, ReplayError, SharedReplay, Transition};
+use crate::replay::{Batch, LatentStore, ReplayError, SharedReplay, Transition};
 use crate::rng::{ChaCha8Rng, stream};
 use crate::sac::{DemoBatch, Imitation, ImitationMode, Sac, SacConfig, UpdateStats};
 use burn::tensor::Device;
@@ -85,6 +85,8 @@ pub struct ApcConfig {
     pub latent_bound: f64,
     /// Weight of the IL / QFilter imitation term.
     pub imitation_weight: f64,
+    /// Update the actors on one OS thread each (same results as one after another).
+    pub parallel_updates: bool,
     /// The learned selector's settings (used with `selector: learned`).
     pub learned_selector: SelectorConfig,
     /// The behaviour priors, one actor each.
@@ -102,6 +104,7 @@ impl Default for ApcConfig {
             buffer_size: 1_000_000,
             latent_bound: 1.0,
             imitation_weight: 1.0,
+            parallel_updates: true,
             learned_selector: SelectorConfig::default(),
             priors: Vec::new(),
         }
@@ -455,13 +458,15 @@ impl Agent {
             Method::Qfilter => ImitationMode::QFilter,
             _ => ImitationMode::None,
         };
-        let mut out = Vec::with_capacity(self.actors.len());
-        for (i, actor) in self.actors.iter_mut().enumerate() {
+        // Batches, imitation samples and each actor's noise seed are drawn in actor order from
+        // the one update stream, so the result does not depend on how the updates are run.
+        let mut work = Vec::with_capacity(self.actors.len());
+        for (i, actor) in self.actors.iter().enumerate() {
             let Some(batch) = self
                 .replay
                 .sample(&actor.store, batch_size, &mut self.update_rng)
             else {
-                out.push(None);
+                work.push(None);
                 continue;
             };
             let imitation = match (&self.demos, imitation_mode) {
@@ -482,12 +487,38 @@ impl Agent {
                 }
                 _ => None,
             };
-            out.push(Some(actor.sac.update(
-                &batch,
-                imitation.as_ref(),
-                &mut self.update_rng,
-            )));
+            let seed: u64 = self.update_rng.random();
+            work.push(Some((batch, imitation, seed)));
         }
+        // The n + 1 learners are independent: with more than one, each updates on its own OS
+        // thread (the paper's cost grows with the number of actors; this spreads it over cores).
+        let run = |actor: &mut ActorSlot, job: Option<(Batch, Option<Imitation>, u64)>| {
+            job.map(|(batch, imitation, seed)| {
+                let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+                actor.sac.update(&batch, imitation.as_ref(), &mut rng)
+            })
+        };
+        let out: Vec<Option<UpdateStats>> = if self.actors.len() > 1 && self.config.parallel_updates
+        {
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = self
+                    .actors
+                    .iter_mut()
+                    .zip(work)
+                    .map(|(actor, job)| scope.spawn(move || run(actor, job)))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or(None))
+                    .collect()
+            })
+        } else {
+            self.actors
+                .iter_mut()
+                .zip(work)
+                .map(|(actor, job)| run(actor, job))
+                .collect()
+        };
         if let Some(selector) = &mut self.selector
             && let Some(batch) =
                 self.replay

@@ -401,3 +401,43 @@ fn the_same_seed_gives_the_same_run_and_another_seed_does_not() {
     assert_ne!(a1, a3);
     assert_ne!(e1, e3);
 }
+
+#[test]
+fn parallel_updates_give_exactly_the_sequential_result() {
+    let run = |parallel: bool| {
+        let config = ApcConfig {
+            learning_starts: 40,
+            parallel_updates: parallel,
+            ..ApcConfig::default()
+        };
+        let sac = SacConfig {
+            actor_hidden: vec![16],
+            critic_hidden: vec![16],
+            batch_size: 16,
+            ..SacConfig::default()
+        };
+        let mut agent = Agent::new(
+            config,
+            sac,
+            4,
+            2,
+            1.0,
+            vec![("a".into(), random_prior(1)), ("b".into(), random_prior(2))],
+            None,
+            &test_device(),
+            7,
+        )
+        .unwrap();
+        let mut env = PointMass::new(PointMassConfig::default(), stream(7, "env"));
+        let episodes = crate::apc::train(&mut agent, &mut env, 120, |_| {}).unwrap();
+        let probe = [0.2, 0.1, 0.0, 0.0];
+        let q: Vec<f32> = agent
+            .actors
+            .iter()
+            .map(|a| a.sac.q_value(&probe, &[0.1, -0.1]))
+            .collect();
+        assert!(agent.actors.iter().all(|a| a.sac.updates() > 0));
+        (episodes, q)
+    };
+    assert_eq!(run(true), run(false));
+}
