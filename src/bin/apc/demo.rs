@@ -223,7 +223,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let run = o.run.clone();
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     std::fs::write(run.join("config.yaml"), config.to_yaml())?;
-    let domain = 100 + (std::process::id() % 100) as u16;
+    // ROS_DOMAIN_ID when set; otherwise a domain of its own, away from a robot on domain 0.
+    let domain = std::env::var("ROS_DOMAIN_ID")
+        .ok()
+        .and_then(|v| v.trim().parse::<u16>().ok())
+        .filter(|d| *d <= 232)
+        .unwrap_or(100 + (std::process::id() % 100) as u16);
     println!(
         "run {}: {} ({:?}{}), {:.1} min budget, DDS domain {domain}",
         run.display(),
