@@ -755,21 +755,7 @@ impl Controller {
                     stamp: Time::from_nanos(stamp),
                     frame_id: String::new(),
                 };
-                match result {
-                    Ok((action, decision)) => {
-                        if self.publish_action(env, &header, &action, &decision) {
-                            self.envs[env].pending = Some(Pending {
-                                obs,
-                                action,
-                                decision,
-                            });
-                        }
-                    }
-                    Err(err) => {
-                        self.reject(env, "non_finite_action", &format!("no action: {err}"));
-                        self.publish_zero(env, &header);
-                    }
-                }
+                self.answer(env, &header, obs, result);
             }
             Event::Learner(Reply::Checkpointed { path, result }) => self.checkpointed(path, result),
         }
@@ -997,6 +983,32 @@ impl Controller {
         Ok(obs.into_iter().map(|x| x as f32).collect())
     }
 
+    /// Publishes the answer to an observation: the action's command (remembered as the pending
+    /// step), or the zero command when there is no usable action.
+    fn answer(
+        &mut self,
+        env: usize,
+        header: &Header,
+        obs: Vec<f32>,
+        result: Result<(Vec<f32>, Decision), String>,
+    ) {
+        match result {
+            Ok((action, decision)) => {
+                if self.publish_action(env, header, &action, &decision) {
+                    self.envs[env].pending = Some(Pending {
+                        obs,
+                        action,
+                        decision,
+                    });
+                }
+            }
+            Err(err) => {
+                self.reject(env, "non_finite_action", &format!("no action: {err}"));
+                self.publish_zero(env, header);
+            }
+        }
+    }
+
     /// Publishes the command for `action` and the decision; `false` when it had to be zero.
     fn publish_action(
         &mut self,
@@ -1214,21 +1226,10 @@ impl Controller {
             let Some(policy) = &self.policy else {
                 continue;
             };
-            match policy.act(&obs, ActMode::Explore, &mut self.rng) {
-                Ok((action, decision)) => {
-                    if self.publish_action(env, &header, &action, &decision) {
-                        self.envs[env].pending = Some(Pending {
-                            obs,
-                            action,
-                            decision,
-                        });
-                    }
-                }
-                Err(err) => {
-                    self.reject(env, "non_finite_action", &format!("no action: {err}"));
-                    self.publish_zero(env, &header);
-                }
-            }
+            let result = policy
+                .act(&obs, ActMode::Explore, &mut self.rng)
+                .map_err(|e| e.to_string());
+            self.answer(env, &header, obs, result);
         }
         done
     }
