@@ -21,6 +21,12 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+/// Locks `m` even if a thread panicked while holding it: the counters and the policy snapshot
+/// stay usable, and the control loop never panics on a poisoned lock.
+pub fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// What the control loop asks of the learner.
 pub enum Request {
     /// Act on `obs` for environment `env`, whose observation carried `stamp` (nanoseconds).
@@ -249,7 +255,7 @@ impl Worker {
                     let was_learning = self.agent.learning();
                     if let Err(e) = self.agent.observe(&transition, &decision) {
                         tracing::warn!("transition refused by the agent: {e}");
-                        self.stats.lock().unwrap().refused += 1;
+                        lock(&self.stats).refused += 1;
                     } else if self.mode == ControlMode::Lockstep {
                         for _ in 0..self.updates_per_step {
                             self.update_round();
@@ -307,12 +313,12 @@ impl Worker {
     }
 
     fn refresh_policy(&self) {
-        *self.policy.lock().unwrap() = self.agent.policy();
+        *lock(&self.policy) = self.agent.policy();
     }
 
     fn publish_stats(&self) {
         let a = &self.agent;
-        let mut s = self.stats.lock().unwrap();
+        let mut s = lock(&self.stats);
         s.actor_names = a.actor_names();
         s.steps = a.counters().steps;
         s.update_rounds = a.counters().update_rounds;

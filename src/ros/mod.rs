@@ -168,7 +168,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     let mut learner = Learner::start(config.clone(), resume, options.demos.clone(), move |r| {
         let _ = reply_tx.send(Event::Learner(r));
     })?;
-    let actor_names = learner.stats.lock().unwrap().actor_names.clone();
+    let actor_names = learner::lock(&learner.stats).actor_names.clone();
 
     let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
         .context("cannot start DDS")?;
@@ -288,7 +288,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     learner.stop(last);
     drain(&mut rx, &mut ctl);
     ctl.publish_status(&learner, &status_pub);
-    ctl.summary.agent_steps = learner.stats.lock().unwrap().steps;
+    ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
@@ -1127,9 +1127,9 @@ impl Controller {
 
     /// Free-running control tick: act on the newest observation of every environment.
     fn control_tick(&mut self, learner: &Learner, timeout: Duration) -> bool {
-        let rounds = learner.stats.lock().unwrap().update_rounds;
+        let rounds = learner::lock(&learner.stats).update_rounds;
         if self.policy.is_none() || rounds != self.policy_rounds {
-            self.policy = Some(learner.policy.lock().unwrap().clone());
+            self.policy = Some(learner::lock(&learner.policy).clone());
             self.policy_rounds = rounds;
         }
         let now = Instant::now();
@@ -1235,7 +1235,7 @@ impl Controller {
     }
 
     fn publish_status(&mut self, learner: &Learner, publisher: &Publisher<TrainingStatus>) {
-        let s = learner.stats.lock().unwrap().clone();
+        let s = learner::lock(&learner.stats).clone();
         let after_warmup = s.steps.saturating_sub(s.learning_starts);
         let status = TrainingStatus {
             header: Header {
