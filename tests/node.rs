@@ -552,8 +552,9 @@ async fn the_watchdog_sends_zero_when_the_robot_falls_silent() {
         }
     }
     assert!(counted, "no TrainingStatus with the watchdog's counts");
-    // Inputs return: the node answers normally again.
-    let c = maze.exchange(2_000_000, 1).await;
+    // Inputs return, from a simulator whose clock is behind the last one's: the node answers
+    // normally again.
+    let c = maze.exchange(500_000, 0).await;
     assert!(!is_zero(&c.twist));
     let summary = node.finish().await;
     assert_eq!(summary.stale, 1);

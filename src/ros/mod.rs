@@ -1118,8 +1118,13 @@ impl Controller {
                 timeout.as_millis()
             );
             // The pending transition stays: in lock-step a slow simulator step is not lost
-            // data, and the next observation (if it comes) still closes it.
-            self.envs[env].stale = true;
+            // data, and the next observation (if it comes) still closes it. The stamp order
+            // restarts: a simulator started again counts its stamps from its own clock, which
+            // may be behind the simulated time of the one that stopped.
+            let e = &mut self.envs[env];
+            e.stale = true;
+            e.newest_stamp = i64::MIN;
+            e.partial.clear();
             self.summary.stale += 1;
             self.publish_zero(env, &header);
         }
