@@ -10,6 +10,7 @@ RUN_DIR/selection.csv (one row per decision, `apc run --selection-csv`), and wri
 
 import csv
 import pathlib
+import textwrap
 
 import matplotlib
 
@@ -118,7 +119,7 @@ def plot_suite(folder: pathlib.Path) -> list[pathlib.Path]:
                 ax.bar(x, sum(vals) / len(vals), width, color=f"C{j}", label=m if i == 0 else None)
                 ax.plot([x] * len(vals), vals, "k.", ms=3)
         ax.set_xticks(range(len(conditions)))
-        ax.set_xticklabels(conditions, fontsize=8)
+        ax.set_xticklabels([textwrap.fill(c, 26) for c in conditions], fontsize=8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=8)

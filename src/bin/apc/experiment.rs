@@ -77,7 +77,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 };
                 for (name, m) in METHODS {
                     out.push(Cell {
-                        condition: format!("goal {goal}, prior {bag}"),
+                        condition: format!("goal {goal} with prior {bag}"),
                         method: name.into(),
                         spec: base("pointmaze", Some(goal), Some(&bag), m),
                     });
@@ -88,7 +88,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
         "suboptimal" => {
             for (name, m) in METHODS {
                 out.push(Cell {
-                    condition: "car_racing, prior car_racing".into(),
+                    condition: "car_racing with prior car_racing".into(),
                     method: name.into(),
                     spec: base("car_racing", None, Some("car_racing"), m),
                 });
@@ -105,7 +105,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 spec.learned_selector = learned;
                 spec.reward_sharing = sharing;
                 out.push(Cell {
-                    condition: "car_racing, prior car_racing".into(),
+                    condition: "car_racing with prior car_racing".into(),
                     method: name.into(),
                     spec,
                 });
@@ -118,7 +118,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 "franka_kitchen_light_switch",
             ] {
                 out.push(Cell {
-                    condition: format!("microwave, prior {bag}"),
+                    condition: format!("microwave with prior {bag}"),
                     method: "apc".into(),
                     spec: base("franka_kitchen", Some("microwave"), Some(bag), Method::Apc),
                 });
@@ -135,7 +135,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 );
                 spec.episode_steps = Some(40);
                 out.push(Cell {
-                    condition: "goal top_left, prior pointmaze_bottom_right".into(),
+                    condition: "goal top_left with prior pointmaze_bottom_right".into(),
                     method: name.into(),
                     spec,
                 });
