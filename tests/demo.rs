@@ -304,7 +304,7 @@ fn the_experiment_runner_writes_its_table_and_charts_for_a_tiny_suite() {
         "{results:?}"
     );
     for r in &results {
-        let steps: u64 = r.split(',').nth(4).unwrap().parse().unwrap();
+        let steps: u64 = r.split(',').nth(3).unwrap().parse().unwrap();
         assert!(steps >= 120, "{r}");
     }
     let md = std::fs::read_to_string(folder.join("results.md")).unwrap();

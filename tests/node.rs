@@ -752,3 +752,60 @@ with AnyReader([Path('{}')], default_typestore=get_typestore(Stores.ROS2_JAZZY))
     assert_eq!(v["counts"]["/cmd_vel"], 25);
     assert_eq!(v["last_x"], 24.0);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn car_racing_an_observation_before_its_track_waits_for_the_track() {
+    let d = domain();
+    let cfg = config(
+        "task: {name: car_racing, obs_dim: 16, action_dim: 2, max_episode_steps: 1000}",
+        "  learning_starts: 1000",
+        "  features: {kind: car_racing}\n  command: {type: twist_stamped, topic: {name: /cmd_vel}, layout: steer_throttle}",
+    );
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
+    let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<TwistStamped> = mock.subscription("/", "cmd_vel");
+    let latched = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 });
+    let track_topic = mock
+        .node
+        .create_topic(
+            &Name::new("/", "track").unwrap(),
+            MessageTypeName::new("nav_msgs", "Path"),
+            &latched,
+        )
+        .unwrap();
+    let track_pub: Publisher<apc_rl::msgs::Path> = mock
+        .node
+        .create_publisher(&track_topic, Some(latched))
+        .unwrap();
+    mock.matched(&odom_pub).await;
+    mock.matched(&step_pub).await;
+    mock.matched(&track_pub).await;
+    mock.matched_sub(&cmd).await;
+    // The first observation comes before any track.
+    odom_pub.publish(odom(7_000, 0.0, 0.0)).unwrap();
+    step_pub.publish(feedback(7_000, 0, 0.0, false)).unwrap();
+    assert!(
+        recv(&cmd, Duration::from_millis(500)).await.is_none(),
+        "no command without the map"
+    );
+    // A straight track along x: the waiting observation is answered now, with its stamp.
+    let mut path = apc_rl::msgs::Path::default();
+    for i in 0..40 {
+        let mut p = apc_rl::msgs::PoseStamped::default();
+        p.pose.position.x = -20.0 + 3.5 * f64::from(i);
+        path.poses.push(p);
+    }
+    track_pub.publish(path).unwrap();
+    let c = recv(&cmd, WAIT)
+        .await
+        .expect("no command after the track came");
+    assert_eq!(c.header.stamp.as_nanos(), 7_000);
+    let summary = node.finish().await;
+    assert!(summary.rejected.is_empty(), "{:?}", summary.rejected);
+    assert_eq!(summary.commands, 1);
+}

@@ -444,6 +444,8 @@ struct EnvState {
     latest: Parts,
     feedback: Vec<StepFeedback>,
     track: Option<Track>,
+    /// Lock-step: a complete observation waiting for the track.
+    deferred: Option<(i64, Parts)>,
     pending: Option<Pending>,
     awaiting: Option<i64>,
     newest_stamp: i64,
@@ -549,6 +551,7 @@ impl EnvState {
             latest: Parts::default(),
             feedback: Vec::new(),
             track: None,
+            deferred: None,
             pending: None,
             awaiting: None,
             newest_stamp: i64::MIN,
@@ -683,6 +686,10 @@ impl Controller {
                         Ok(track) => {
                             tracing::info!("{topic}: track of {} points", path.poses.len());
                             self.envs[env].track = Some(track);
+                            // An observation that came before its map waited for it.
+                            if let Some((stamp, parts)) = self.envs[env].deferred.take() {
+                                return Ok(self.lockstep_step(env, stamp, parts, learner));
+                            }
                         }
                         Err(e) => self.reject_feature(env, &e),
                     }
@@ -731,6 +738,12 @@ impl Controller {
                                 e.partial.remove(&k);
                             }
                             e.newest_stamp = stamp;
+                            // DDS does not order topics: the latched track may come after the
+                            // first observation. In lock-step the simulator waits, so does this.
+                            if matches!(self.features, Features::Car(_)) && e.track.is_none() {
+                                e.deferred = Some((stamp, parts));
+                                return Ok(false);
+                            }
                             return Ok(self.lockstep_step(env, stamp, parts, learner));
                         }
                         while e.partial.len() > 16 {
