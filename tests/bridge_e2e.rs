@@ -5,10 +5,10 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod common;
-use common::{Guard, python, root};
+use common::{Guard, python, root, wait};
 
 fn small_config(shipped: &str, dir: &Path) -> PathBuf {
     common::small_config(
@@ -16,20 +16,6 @@ fn small_config(shipped: &str, dir: &Path) -> PathBuf {
         dir,
         &[("learning_starts: 30", "learning_starts: 40")],
     )
-}
-
-fn wait(child: &mut std::process::Child, limit: Duration, what: &str) -> std::process::ExitStatus {
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            return status;
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("{what} did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, domain: u16) {

@@ -7,7 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{Guard, python, root};
+use common::{Guard, python, root, wait};
 
 fn apc() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
@@ -51,20 +51,6 @@ fn small_config(dir: &Path) -> PathBuf {
             ("watchdog_timeout_ms: 100", "watchdog_timeout_ms: 300"),
         ],
     )
-}
-
-fn wait(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(
-            start.elapsed() < limit,
-            "process did not finish within {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 fn rows(csv: &Path) -> Vec<String> {
@@ -199,14 +185,14 @@ fn a_killed_bridge_gets_zero_and_a_restarted_one_is_served() {
     // A new simulator: the node serves it without a restart.
     let log2 = dir.path().join("bridge2.log");
     let mut second = bridge(d, 2, &log2);
-    assert!(wait(&mut second, Duration::from_secs(120)).success());
+    assert!(wait(&mut second, Duration::from_secs(120), "the second bridge").success());
     let log = std::fs::read_to_string(&log2).unwrap();
     assert!(log.contains("100 steps, 2 episodes, 0 timeouts"), "{log}");
     wait_for(&logs, "inputs resumed", Duration::from_secs(5));
     unsafe {
         libc::kill(node.id() as libc::pid_t, libc::SIGINT);
     }
-    assert!(wait(&mut node, Duration::from_secs(30)).success());
+    assert!(wait(&mut node, Duration::from_secs(30), "apc run").success());
 }
 
 #[test]
@@ -232,7 +218,7 @@ fn a_killed_node_resumes_from_its_last_checkpoint_with_the_episodes_it_wrote() {
         .filter(|r| r.split(',').nth(2).unwrap().parse::<u64>().unwrap() <= step)
         .count();
     assert!(ended_by_checkpoint >= 1);
-    assert!(wait(&mut node2, Duration::from_secs(60)).success());
+    assert!(wait(&mut node2, Duration::from_secs(60), "the resumed apc run").success());
     let after = rows(&dir.path().join("episodes.csv"));
     assert_eq!(
         &after[..before.len()],

@@ -364,30 +364,15 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
 #[test]
 fn the_same_seed_gives_the_same_run_and_another_seed_does_not() {
     let run = |seed: u64| {
-        let config = ApcConfig {
-            learning_starts: 50,
-            ..ApcConfig::default()
-        };
-        let sac = SacConfig {
-            actor_hidden: vec![16],
-            critic_hidden: vec![16],
-            batch_size: 16,
-            ..SacConfig::default()
-        };
-        let mut agent = Agent::new(
-            config,
-            sac,
-            4,
-            2,
-            1.0,
+        let (episodes, mut agent) = tiny_trained(
+            ApcConfig {
+                learning_starts: 50,
+                ..ApcConfig::default()
+            },
             vec![("p".into(), random_prior(1))],
-            None,
-            &test_device(),
             seed,
-        )
-        .unwrap();
-        let mut env = PointMass::new(PointMassConfig::default(), stream(seed, "env"));
-        let episodes = crate::apc::train(&mut agent, &mut env, 150, |_| {}).unwrap();
+            150,
+        );
         let (action, _) = agent
             .act(&[0.2, 0.1, 0.0, 0.0], ActMode::Deterministic)
             .unwrap();
@@ -402,34 +387,38 @@ fn the_same_seed_gives_the_same_run_and_another_seed_does_not() {
     assert_ne!(e1, e3);
 }
 
+/// An agent with [16] networks trained for `steps` on the point mass; its episodes too.
+fn tiny_trained(
+    config: ApcConfig,
+    priors: Vec<(String, RealNvp)>,
+    seed: u64,
+    steps: u64,
+) -> (Vec<crate::apc::EpisodeRecord>, Agent) {
+    let sac = SacConfig {
+        actor_hidden: vec![16],
+        critic_hidden: vec![16],
+        batch_size: 16,
+        ..SacConfig::default()
+    };
+    let mut agent = Agent::new(config, sac, 4, 2, 1.0, priors, None, &test_device(), seed).unwrap();
+    let mut env = PointMass::new(PointMassConfig::default(), stream(seed, "env"));
+    let episodes = crate::apc::train(&mut agent, &mut env, steps, |_| {}).unwrap();
+    (episodes, agent)
+}
+
 #[test]
 fn parallel_updates_give_exactly_the_sequential_result() {
     let run = |parallel: bool| {
-        let config = ApcConfig {
-            learning_starts: 40,
-            parallel_updates: parallel,
-            ..ApcConfig::default()
-        };
-        let sac = SacConfig {
-            actor_hidden: vec![16],
-            critic_hidden: vec![16],
-            batch_size: 16,
-            ..SacConfig::default()
-        };
-        let mut agent = Agent::new(
-            config,
-            sac,
-            4,
-            2,
-            1.0,
+        let (episodes, agent) = tiny_trained(
+            ApcConfig {
+                learning_starts: 40,
+                parallel_updates: parallel,
+                ..ApcConfig::default()
+            },
             vec![("a".into(), random_prior(1)), ("b".into(), random_prior(2))],
-            None,
-            &test_device(),
             7,
-        )
-        .unwrap();
-        let mut env = PointMass::new(PointMassConfig::default(), stream(7, "env"));
-        let episodes = crate::apc::train(&mut agent, &mut env, 120, |_| {}).unwrap();
+            120,
+        );
         let probe = [0.2, 0.1, 0.0, 0.0];
         let q: Vec<f32> = agent
             .actors

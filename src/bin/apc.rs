@@ -86,41 +86,7 @@ enum Command {
     ///
     /// Default: PointMaze with goal top_left and the prior of the bottom_right demonstrations
     /// (a misaligned prior), 10 minutes.
-    Demo {
-        /// pointmaze, car_racing or franka_kitchen.
-        #[arg(long, default_value = "pointmaze")]
-        task: String,
-        /// PointMaze goal (top_left, top_right, bottom_left, bottom_right) or FrankaKitchen task.
-        #[arg(long)]
-        goal: Option<String>,
-        /// Shipped bag (in bags/) whose demonstrations make the prior.
-        #[arg(long)]
-        prior_bag: Option<String>,
-        /// Training time budget in minutes.
-        #[arg(long, default_value_t = 10.0)]
-        minutes: f64,
-        /// Stop earlier after this many environment steps.
-        #[arg(long)]
-        steps: Option<u64>,
-        /// SAC hidden widths (the paper's are 512,256; smaller trains faster here).
-        #[arg(long, value_delimiter = ',', default_value = "256,256")]
-        hidden: Vec<usize>,
-        /// Override apc.learning_starts.
-        #[arg(long)]
-        learning_starts: Option<u64>,
-        /// Override flow.epochs when a prior has to be fitted.
-        #[arg(long)]
-        flow_epochs: Option<usize>,
-        /// Folder for run folders.
-        #[arg(long, default_value = "runs")]
-        runs: PathBuf,
-        /// Folder for cached priors.
-        #[arg(long, default_value = "priors")]
-        priors: PathBuf,
-        /// Seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-    },
+    Demo(demo::DemoOptions),
     /// Run one of the paper's experiments as a suite of runs through the bridge and the node,
     /// and write results.csv, results.md and bar charts.
     ///
@@ -129,35 +95,7 @@ enum Command {
     /// suboptimal (CarRacing with the sub-optimal driver's bag), ablation (CarRacing: arbitrator
     /// vs learned selector, reward sharing off), kitchen (microwave with each task's prior),
     /// tiny (two short runs, a check of the runner).
-    Experiment {
-        /// Suite name.
-        #[arg(long)]
-        suite: String,
-        /// Seeds per method and condition.
-        #[arg(long, default_value_t = 3)]
-        seeds: u64,
-        /// Environment steps per run.
-        #[arg(long, default_value_t = 20_000)]
-        steps: u64,
-        /// Time cap per run in minutes.
-        #[arg(long, default_value_t = 30.0)]
-        minutes: f64,
-        /// SAC hidden widths.
-        #[arg(long, value_delimiter = ',', default_value = "256,256")]
-        hidden: Vec<usize>,
-        /// Override apc.learning_starts.
-        #[arg(long)]
-        learning_starts: Option<u64>,
-        /// Override flow.epochs when a prior has to be fitted.
-        #[arg(long)]
-        flow_epochs: Option<usize>,
-        /// Output folder.
-        #[arg(long, default_value = "runs/experiments")]
-        out: PathBuf,
-        /// Prior cache.
-        #[arg(long, default_value = "priors")]
-        priors: PathBuf,
-    },
+    Experiment(experiment::ExperimentOptions),
     /// Start the processes a launch file describes (bridges, the node, a recorder); stop them
     /// all on Ctrl-C, when one fails, or when one marked `until_exit` finishes.
     Launch {
@@ -398,59 +336,13 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Demo {
-            task,
-            goal,
-            prior_bag,
-            minutes,
-            steps,
-            hidden,
-            learning_starts,
-            flow_epochs,
-            runs,
-            priors,
-            seed,
-        } => {
+        Command::Demo(options) => {
             init_logging_quiet();
-            demo::demo(&demo::DemoOptions {
-                task,
-                goal,
-                prior_bag,
-                minutes,
-                steps,
-                hidden,
-                learning_starts,
-                runs,
-                priors,
-                flow_epochs,
-                seed,
-            })
-            .map(|_| ())
+            demo::demo(&options).map(|_| ())
         }
-        Command::Experiment {
-            suite,
-            seeds,
-            steps,
-            minutes,
-            hidden,
-            learning_starts,
-            flow_epochs,
-            out,
-            priors,
-        } => {
+        Command::Experiment(options) => {
             init_logging_quiet();
-            experiment::experiment(&experiment::ExperimentOptions {
-                suite,
-                seeds,
-                steps,
-                minutes,
-                hidden,
-                learning_starts,
-                flow_epochs,
-                out,
-                priors,
-            })
-            .map(|_| ())
+            experiment::experiment(&options).map(|_| ())
         }
         Command::Launch { file } => {
             let f = apc_rl::launch::LaunchFile::load(&file)?;

@@ -2,7 +2,8 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::Child;
+use std::process::{Child, ExitStatus};
+use std::time::{Duration, Instant};
 
 /// A child process that is killed when the test ends, passed or failed.
 pub struct Guard(pub Child);
@@ -57,4 +58,19 @@ pub fn small_config(shipped: &str, dir: &Path, extra: &[(&str, &str)]) -> PathBu
     let path = dir.join("config.yaml");
     std::fs::write(&path, text).unwrap();
     path
+}
+
+/// Waits for `child` to exit; kills it and fails the test after `limit`.
+pub fn wait(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("{what} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }

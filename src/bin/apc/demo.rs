@@ -13,29 +13,41 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-/// What the demo runs.
+/// Options of the command (also its command-line arguments).
+#[derive(clap::Args, Debug)]
 pub struct DemoOptions {
-    /// pointmaze | car_racing | franka_kitchen.
+    /// pointmaze, car_racing or franka_kitchen.
+    #[arg(long, default_value = "pointmaze")]
     pub task: String,
-    /// PointMaze goal of the task; FrankaKitchen task.
+    /// PointMaze goal (top_left, top_right, bottom_left, bottom_right) or FrankaKitchen task.
+    #[arg(long)]
     pub goal: Option<String>,
-    /// The demonstration bag the prior comes from (a shipped bag name).
+    /// Shipped bag (in bags/) whose demonstrations make the prior.
+    #[arg(long)]
     pub prior_bag: Option<String>,
-    /// Training budget.
+    /// Training time budget in minutes.
+    #[arg(long, default_value_t = 10.0)]
     pub minutes: f64,
-    /// Step budget (whichever comes first).
+    /// Stop earlier after this many environment steps.
+    #[arg(long)]
     pub steps: Option<u64>,
-    /// Hidden widths of the SAC networks.
+    /// SAC hidden widths (the paper's are 512,256; smaller trains faster here).
+    #[arg(long, value_delimiter = ',', default_value = "256,256")]
     pub hidden: Vec<usize>,
-    /// Warm-up override.
+    /// Override apc.learning_starts.
+    #[arg(long)]
     pub learning_starts: Option<u64>,
-    /// Where run folders go.
-    pub runs: PathBuf,
-    /// Where priors are cached.
-    pub priors: PathBuf,
-    /// Flow epochs override (for quick runs).
+    /// Override flow.epochs when a prior has to be fitted.
+    #[arg(long)]
     pub flow_epochs: Option<usize>,
+    /// Folder for run folders.
+    #[arg(long, default_value = "runs")]
+    pub runs: PathBuf,
+    /// Folder for cached priors.
+    #[arg(long, default_value = "priors")]
+    pub priors: PathBuf,
     /// Seed.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
 }
 

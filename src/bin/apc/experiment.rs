@@ -16,25 +16,35 @@ struct Cell {
     spec: RunSpec,
 }
 
-/// Experiment options.
+/// Options of the command (also its command-line arguments).
+#[derive(clap::Args, Debug)]
 pub struct ExperimentOptions {
     /// Suite name.
+    #[arg(long)]
     pub suite: String,
-    /// Seeds per cell.
+    /// Seeds per method and condition.
+    #[arg(long, default_value_t = 3)]
     pub seeds: u64,
-    /// Step budget per run.
+    /// Environment steps per run.
+    #[arg(long, default_value_t = 20_000)]
     pub steps: u64,
-    /// Time cap per run.
+    /// Time cap per run in minutes.
+    #[arg(long, default_value_t = 30.0)]
     pub minutes: f64,
     /// SAC hidden widths.
+    #[arg(long, value_delimiter = ',', default_value = "256,256")]
     pub hidden: Vec<usize>,
-    /// Warm-up.
+    /// Override apc.learning_starts.
+    #[arg(long)]
     pub learning_starts: Option<u64>,
-    /// Flow epochs when a prior must be fitted.
+    /// Override flow.epochs when a prior has to be fitted.
+    #[arg(long)]
     pub flow_epochs: Option<usize>,
     /// Output folder.
+    #[arg(long, default_value = "runs/experiments")]
     pub out: PathBuf,
     /// Prior cache.
+    #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
 }
 
