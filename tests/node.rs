@@ -248,6 +248,33 @@ impl Maze {
     }
 }
 
+/// The FrankaKitchen mock: joint, object and kettle states and /apc/step out, /joint_command in.
+struct Kitchen {
+    joints: Publisher<JointState>,
+    objects: Publisher<JointState>,
+    kettle: Publisher<Odometry>,
+    step: Publisher<StepFeedback>,
+    cmd: Subscription<JointState>,
+}
+
+impl Kitchen {
+    async fn new(mock: &mut Mock) -> Self {
+        let k = Self {
+            joints: mock.publisher("/", "joint_states"),
+            objects: mock.publisher("/", "object_states"),
+            kettle: mock.publisher("/kettle", "odom"),
+            step: mock.publisher("/apc", "step"),
+            cmd: mock.subscription("/", "joint_command"),
+        };
+        mock.matched(&k.joints).await;
+        mock.matched(&k.objects).await;
+        mock.matched(&k.kettle).await;
+        mock.matched(&k.step).await;
+        mock.matched_sub(&k.cmd).await;
+        k
+    }
+}
+
 fn is_zero(t: &Twist) -> bool {
     [
         t.linear.x,
@@ -353,16 +380,13 @@ async fn kitchen_joint_states_in_any_order_give_joint_commands_within_the_urdf_l
     let robot = Robot::from_urdf_file("robots/franka_kitchen.urdf").unwrap();
     let node = Running::start(options(cfg, d));
     let mut mock = Mock::new(d);
-    let joints: Publisher<JointState> = mock.publisher("/", "joint_states");
-    let objects: Publisher<JointState> = mock.publisher("/", "object_states");
-    let kettle: Publisher<Odometry> = mock.publisher("/kettle", "odom");
-    let step: Publisher<StepFeedback> = mock.publisher("/apc", "step");
-    let cmd: Subscription<JointState> = mock.subscription("/", "joint_command");
-    mock.matched(&joints).await;
-    mock.matched(&objects).await;
-    mock.matched(&kettle).await;
-    mock.matched(&step).await;
-    mock.matched_sub(&cmd).await;
+    let Kitchen {
+        joints,
+        objects,
+        kettle,
+        step,
+        cmd,
+    } = Kitchen::new(&mut mock).await;
 
     // The node's command writer is announced with the rosidl type name on `rt/joint_command`.
     let writers = mock._context.domain_participant().discovered_writers();
@@ -434,17 +458,13 @@ async fn bad_inputs_are_rejected_counted_and_answered_with_zero_and_the_node_rec
     let names = robot.joint_names();
     let node = Running::start(options(cfg, d));
     let mut mock = Mock::new(d);
-    let joints: Publisher<JointState> = mock.publisher("/", "joint_states");
-    let objects: Publisher<JointState> = mock.publisher("/", "object_states");
-    let kettle: Publisher<Odometry> = mock.publisher("/kettle", "odom");
-    let step: Publisher<StepFeedback> = mock.publisher("/apc", "step");
-    let cmd: Subscription<JointState> = mock.subscription("/", "joint_command");
-    for p in [&joints, &objects] {
-        mock.matched(p).await;
-    }
-    mock.matched(&kettle).await;
-    mock.matched(&step).await;
-    mock.matched_sub(&cmd).await;
+    let Kitchen {
+        joints,
+        objects,
+        kettle,
+        step,
+        cmd,
+    } = Kitchen::new(&mut mock).await;
 
     let good = |stamp: i64| JointState {
         header: header(stamp),
