@@ -5,6 +5,8 @@
 //! one global generator per backend: tests and learners running in parallel threads would
 //! otherwise draw from each other's stream and no run would be repeatable.
 
+pub mod fast_tanh;
+
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::nn::Linear;
 use burn::optim::{AdamConfig, GradientsParams};
@@ -33,15 +35,10 @@ impl Activation {
     }
 }
 
-/// `tanh(x) = 2 sigmoid(2x) - 1`, the same function through burn's sigmoid.
-///
-/// burn's flex backend evaluates `tanh` with scalar `f32::tanh` per element and recomputes it
-/// in the backward pass; its sigmoid path is markedly cheaper, and tanh is the hidden activation
-/// of every SAC network. Tested against `activation::tanh` below.
+/// Element-wise `tanh`, the fast path of [`fast_tanh`] on flex (tested against
+/// `activation::tanh` below).
 pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    activation::sigmoid(x.mul_scalar(2.0))
-        .mul_scalar(2.0)
-        .sub_scalar(1.0)
+    fast_tanh::fast_tanh(x)
 }
 
 /// Configuration of an [`Mlp`]: `input -> hidden[0] -> ... -> hidden[k-1] -> output`.
@@ -284,7 +281,7 @@ mod tests {
     }
 
     #[test]
-    fn tanh_through_sigmoid_matches_the_reference_tanh_and_its_gradient() {
+    fn fast_tanh_matches_the_reference_tanh_and_its_gradient() {
         let device = test_device().autodiff();
         let values: Vec<f32> = (-400..=400).map(|i| i as f32 * 0.025).collect(); // [-10, 10]
         let n = values.len();
