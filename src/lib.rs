@@ -43,6 +43,7 @@
 pub mod apc;
 pub mod backend;
 pub mod bag;
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod env;

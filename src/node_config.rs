@@ -19,6 +19,20 @@ pub enum ControlMode {
     FreeRunning,
 }
 
+/// Lock-step: when a step's update rounds run relative to the next command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateTiming {
+    /// Before the next command (the paper's order: the command of step t + 1 is chosen by the
+    /// policy updated on step t; the simulator waits for the updates).
+    #[default]
+    BeforeAct,
+    /// After it: the learner answers a waiting observation first and runs the owed rounds while
+    /// the simulator steps, so the command is not delayed by learning (the policy acting at
+    /// t + 1 lacks step t's updates). The same number of rounds per step either way.
+    AfterAct,
+}
+
 /// DDS reliability.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -258,6 +272,8 @@ pub struct NodeConfig {
     pub watchdog_timeout_ms: u64,
     /// Lock-step: update rounds (one update per actor each) per environment step.
     pub updates_per_step: u32,
+    /// Lock-step: run a step's update rounds before or after the next command.
+    pub update_timing: UpdateTiming,
     /// Free-running: the control thread's policy is refreshed every this many update rounds.
     pub snapshot_every: u64,
     /// TrainingStatus period.
@@ -283,6 +299,7 @@ impl Default for NodeConfig {
             environments: vec![String::new()],
             watchdog_timeout_ms: 100,
             updates_per_step: 1,
+            update_timing: UpdateTiming::BeforeAct,
             snapshot_every: 20,
             status_period_s: 1.0,
             warn_period_s: 5.0,

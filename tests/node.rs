@@ -370,6 +370,34 @@ async fn lockstep_answers_every_observation_once_and_stores_every_transition() {
     assert!(selections[3..].iter().all(|s| !s.warmup));
 }
 
+/// One 12-step lock-step episode against the PointMaze mock; the node's summary.
+async fn lockstep_episode(node_yaml: &str) -> RunSummary {
+    let d = domain();
+    let node = Running::start(options(pointmaze(node_yaml), d));
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    const N: u32 = 12;
+    let t0 = 1_000_000_000;
+    for step in 0..N {
+        maze.exchange(t0 + i64::from(step) * 10_000_000, step).await;
+    }
+    maze.send(t0 + i64::from(N) * 10_000_000, 0.2, N, -0.5, true);
+    assert!(recv(&maze.cmd, Duration::from_millis(300)).await.is_none());
+    node.finish().await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn updates_after_the_command_do_as_many_rounds_as_updates_before_it() {
+    let before = lockstep_episode("  mode: lockstep\n  update_timing: before_act").await;
+    let after = lockstep_episode("  mode: lockstep\n  update_timing: after_act").await;
+    assert_eq!(before.commands, 12);
+    assert_eq!(after.commands, 12);
+    assert_eq!(after.transitions, before.transitions);
+    // One round per step stored after the warm-up of 3, in either order.
+    assert_eq!(before.update_rounds, before.transitions - 2);
+    assert_eq!(after.update_rounds, before.update_rounds);
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn kitchen_joint_states_in_any_order_give_joint_commands_within_the_urdf_limits() {
     let d = domain();

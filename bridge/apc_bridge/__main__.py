@@ -81,7 +81,10 @@ def cmd_sim(args) -> int:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    mode = "lock-step" if args.lockstep else f"free-running at {bridges[0].rate_hz:.1f} Hz"
+    if args.lockstep:
+        mode = "lock-step" + (f" at most {args.rate:.1f} Hz" if args.rate else "")
+    else:
+        mode = f"free-running at {bridges[0].rate_hz:.1f} Hz"
     for bridge in bridges:
         logging.info("%s on %s: %s, commands on %s", args.task, bridge.namespace or "/", mode,
                      bridge.command_name)
@@ -187,7 +190,9 @@ def main(argv=None) -> int:
                      help="seconds to wait for a command (lock-step) or after which the newest "
                           "command is stale (free-running); then zero is applied. Default 1.0")
     sim.add_argument("--rate", type=float, default=None,
-                     help="free-running control rate in Hz (default: real time, 1 / dt)")
+                     help="free-running: control rate in Hz (default: real time, 1 / dt); "
+                          "lock-step: at most this many steps per second (default: as fast "
+                          "as the node answers)")
     sim.add_argument("--episodes", type=int, default=None, help="stop after N episodes")
     sim.set_defaults(func=cmd_sim)
 

@@ -17,6 +17,10 @@ Then:
 4. after a terminated or truncated step, reset and publish the new episode's first observation
    (StepFeedback.step = 0); no command is awaited for the final observation of an episode.
 
+Lock-step with `rate_hz` given: as above, and observation t+1 is published no earlier than
+1 / rate_hz after observation t (the pace of a robot; the node's command latency is then measured
+without the simulator waiting back to back).
+
 Free-running: a timer at `rate_hz` (default 1 / dt, real time) steps the simulator with the
 newest unstamped command (Twist / Float64MultiArray), or with zero when none arrived within
 `command_timeout`; observations are stamped with the wall clock.
@@ -47,6 +51,8 @@ class Counters:
     rejected_commands: int = 0
     # lock-step: seconds from publishing observation t to receiving the command stamped t
     latencies: list = field(default_factory=list)
+    # time.monotonic() at each observation's publication (lock-step pacing, tests)
+    published: list = field(default_factory=list)
     returns: list = field(default_factory=list)
     successes: list = field(default_factory=list)
 
@@ -84,6 +90,8 @@ class RobotBridge:
         self.lockstep = lockstep
         self.command_timeout = command_timeout
         self.rate_hz = rate_hz or 1.0 / robot.dt
+        # lock-step with a rate: observations at most `rate_hz` per second (a robot's pace)
+        self.lockstep_rate_hz = rate_hz if lockstep else None
         self.episodes = episodes
         self.counters = Counters()
         self.stop_event = threading.Event()
@@ -141,6 +149,7 @@ class RobotBridge:
             feedback.success = outcome.success
         self._publish_feedback.publish(feedback)
         self._published_at = time.perf_counter()
+        self.counters.published.append(time.monotonic())
         return stamp_ns
 
     def publish_latched(self) -> None:
@@ -231,6 +240,9 @@ class RobotBridge:
                 action = self.wait_command(stamp)
                 if self.stop_event.is_set():
                     break
+                if self.lockstep_rate_hz:
+                    next_tick_time += 1.0 / self.lockstep_rate_hz
+                    time.sleep(max(0.0, next_tick_time - time.monotonic()))
             else:
                 next_tick_time += 1.0 / self.rate_hz
                 time.sleep(max(0.0, next_tick_time - time.monotonic()))

@@ -213,3 +213,26 @@ def test_free_running_applies_the_newest_command_and_zero_when_it_goes_stale(dom
     while not feedback.empty():
         stamps.append(feedback.get().header.stamp.to_ns())
     assert len(stamps) > 20 and all(b > a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_lockstep_with_a_rate_publishes_no_faster_than_it(domain):
+    robot = make_robot("pointmaze", goal="top_left", seed=0)
+    node = Node(domain, "ls7", robot)
+    bridge = RobotBridge(robot, CycloneTransport(domain=domain), namespace="ls7",
+                         command_timeout=5.0, rate_hz=50.0)
+    thread = start(bridge)
+    try:
+        feedback = node.next_feedback()
+        for k in range(1, 11):
+            node.twist(feedback.header.stamp, 0.5)
+            feedback = node.next_feedback()
+            assert feedback.step == k
+        # Observation k goes out no earlier than k periods after observation 0 (a lower bound:
+        # sleeping never ends early, however loaded the machine).
+        published = bridge.counters.published
+        assert len(published) == 11
+        for k in range(1, 11):
+            assert published[k] - published[0] >= k / 50.0 - 1e-4, k
+        assert bridge.counters.timeouts == 0
+    finally:
+        stop(bridge, thread)

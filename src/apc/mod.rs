@@ -271,11 +271,18 @@ impl Agent {
                 device,
                 &mut init,
             );
+            // The prior-free actor's latents are the executed actions (T is the identity and
+            // its bound the action bound), which the shared ring holds already.
+            let store = if prior.is_identity() && bound == action_bound {
+                LatentStore::actions(act_dim)
+            } else {
+                LatentStore::new(act_dim)
+            };
             slots.push(ActorSlot {
                 name,
                 prior,
                 sac,
-                store: LatentStore::new(act_dim),
+                store,
                 bound: bound as f32,
                 clipped_latents: 0,
                 dropped_latents: 0,
@@ -420,6 +427,10 @@ impl Agent {
                 actor.store.prune(oldest);
                 continue;
             }
+            if actor.store.uses_actions() {
+                actor.store.push(id, &transition.action, oldest)?;
+                continue;
+            }
             let z = if i == decision.chosen {
                 decision.latent.clone()
             } else {
@@ -531,7 +542,8 @@ impl Agent {
     }
 }
 
-fn argmax(p: &[f64]) -> usize {
+/// The index of the largest probability (the first of equals).
+pub fn argmax(p: &[f64]) -> usize {
     p.iter()
         .enumerate()
         .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, &v)| {
@@ -540,7 +552,8 @@ fn argmax(p: &[f64]) -> usize {
         .0
 }
 
-fn sample_categorical<R: Rng + ?Sized>(p: &[f64], rng: &mut R) -> usize {
+/// Draws an index with probabilities `p` (which sum to 1).
+pub fn sample_categorical<R: Rng + ?Sized>(p: &[f64], rng: &mut R) -> usize {
     let u: f64 = rng.random();
     let mut acc = 0.0;
     for (i, &pi) in p.iter().enumerate() {

@@ -118,7 +118,12 @@ fn with_reward_sharing_every_actor_stores_every_step_with_its_own_latent() {
         let id = step as u64 - 1;
         for (i, actor) in agent.actors.iter().enumerate() {
             assert_eq!(actor.store.len(), step, "actor {i} after step {step}");
-            let stored = actor.store.latent(id).unwrap();
+            let stored = match actor.store.latent(id) {
+                Some(z) => z,
+                // The prior-free actor's latent is the executed action in the shared ring.
+                None if actor.store.uses_actions() => agent.replay().get(id).unwrap().action,
+                None => panic!("actor {i} lacks step {id}"),
+            };
             if i == d.chosen {
                 assert_eq!(stored, d.latent);
             } else {

@@ -4,16 +4,13 @@
 //! point-mass task without ROS; `apc bench` prints benchmark figures.
 
 use anyhow::{Context, Result, bail};
-use apc_rl::apc::{ActMode, Agent, EpisodeRecord, Method, evaluate, train};
+use apc_rl::apc::{Agent, EpisodeRecord, Method, evaluate, train};
 use apc_rl::config::Config;
 use apc_rl::env::{PointMass, PointMassConfig};
 use apc_rl::flow::{RealNvp, fit};
-use apc_rl::replay::Batch;
 use apc_rl::rng::stream;
-use apc_rl::sac::{Sac, SacConfig};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -26,6 +23,8 @@ struct Cli {
 
 #[path = "apc/bags.rs"]
 mod bags;
+#[path = "apc/bench.rs"]
+mod bench;
 #[path = "apc/demo.rs"]
 mod demo;
 #[path = "apc/experiment.rs"]
@@ -217,44 +216,7 @@ enum Command {
     /// Benchmarks of the learning core; they print figures, they assert nothing.
     Bench {
         #[command(subcommand)]
-        what: Bench,
-    },
-}
-
-#[derive(Subcommand)]
-enum Bench {
-    /// SAC updates per second on random data (the paper's sizes by default).
-    SacUpdate {
-        /// Observation width.
-        #[arg(long, default_value_t = 59)]
-        obs: usize,
-        /// Action width.
-        #[arg(long, default_value_t = 9)]
-        act: usize,
-        /// Batch size.
-        #[arg(long, default_value_t = 256)]
-        batch: usize,
-        /// Hidden widths of actor and critics.
-        #[arg(long, value_delimiter = ',', default_value = "512,256")]
-        hidden: Vec<usize>,
-        /// Timed updates (after 3 warm-up updates).
-        #[arg(long, default_value_t = 30)]
-        iters: usize,
-    },
-    /// Latency of `Agent::act` for n priors + the prior-free actor (single observation).
-    Act {
-        /// Observation width.
-        #[arg(long, default_value_t = 59)]
-        obs: usize,
-        /// Action width.
-        #[arg(long, default_value_t = 9)]
-        act: usize,
-        /// Number of priors.
-        #[arg(long, default_value_t = 1)]
-        priors: usize,
-        /// Timed calls.
-        #[arg(long, default_value_t = 500)]
-        iters: usize,
+        what: bench::Bench,
     },
 }
 
@@ -464,21 +426,7 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             out,
         } => sim(config, steps, method, &prior, hidden, seed, out),
-        Command::Bench { what } => match what {
-            Bench::SacUpdate {
-                obs,
-                act,
-                batch,
-                hidden,
-                iters,
-            } => bench_sac(obs, act, batch, hidden, iters),
-            Bench::Act {
-                obs,
-                act,
-                priors,
-                iters,
-            } => bench_act(obs, act, priors, iters),
-        },
+        Command::Bench { what } => bench::run(what),
     }
 }
 
@@ -655,108 +603,5 @@ fn sim(
             dir.display()
         );
     }
-    Ok(())
-}
-
-fn random_batch(obs: usize, act: usize, n: usize, seed: u64) -> Batch {
-    let mut rng = stream(seed, "bench-batch");
-    let normal = |rng: &mut _, k| apc_rl::rng::normal_vec(rng, k);
-    Batch {
-        obs: normal(&mut rng, n * obs),
-        action: normal(&mut rng, n * act)
-            .into_iter()
-            .map(|x| x.clamp(-0.99, 0.99))
-            .collect(),
-        reward: normal(&mut rng, n),
-        next_obs: normal(&mut rng, n * obs),
-        terminated: (0..n).map(|i| i % 50 == 0).collect(),
-        truncated: vec![false; n],
-        len: n,
-    }
-}
-
-fn bench_sac(obs: usize, act: usize, batch: usize, hidden: Vec<usize>, iters: usize) -> Result<()> {
-    let device = apc_rl::backend::BackendKind::Flex.device()?;
-    let config = SacConfig {
-        actor_hidden: hidden.clone(),
-        critic_hidden: hidden.clone(),
-        batch_size: batch,
-        ..SacConfig::default()
-    };
-    let mut sac = Sac::new(config, obs, act, 1.0, &device, &mut stream(0, "bench"));
-    let b = random_batch(obs, act, batch, 0);
-    let mut rng = stream(0, "bench-update");
-    for _ in 0..3 {
-        sac.update(&b, None, &mut rng);
-    }
-    let start = Instant::now();
-    for _ in 0..iters {
-        sac.update(&b, None, &mut rng);
-    }
-    let secs = start.elapsed().as_secs_f64();
-    println!(
-        "sac update (flex, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {iters} timed)",
-        iters as f64 / secs,
-        1e3 * secs / iters as f64
-    );
-    Ok(())
-}
-
-fn bench_act(obs: usize, act: usize, n_priors: usize, iters: usize) -> Result<()> {
-    let device = apc_rl::backend::BackendKind::Flex.device()?;
-    let config = Config::load("config/franka_kitchen.yaml").unwrap_or_else(|_| {
-        Config::from_yaml(
-            include_str!("../../config/franka_kitchen.yaml"),
-            "franka_kitchen.yaml",
-        )
-        .expect("shipped config is valid")
-    });
-    let priors = (0..n_priors)
-        .map(|i| {
-            (
-                format!("prior{i}"),
-                RealNvp::new_random(
-                    &config.flow,
-                    obs,
-                    act,
-                    &device,
-                    &mut stream(i as u64, "bench-prior"),
-                ),
-            )
-        })
-        .collect();
-    let apc = apc_rl::apc::ApcConfig {
-        learning_starts: 0,
-        ..config.apc.clone()
-    };
-    let mut agent = Agent::new(
-        apc,
-        config.sac.clone(),
-        obs,
-        act,
-        1.0,
-        priors,
-        None,
-        &device,
-        0,
-    )?;
-    let o = apc_rl::rng::normal_vec(&mut stream(0, "bench-obs"), obs);
-    let mut times = Vec::with_capacity(iters);
-    for i in 0..iters + 20 {
-        let t = Instant::now();
-        agent.act(&o, ActMode::Explore)?;
-        if i >= 20 {
-            times.push(t.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    times.sort_by(f64::total_cmp);
-    let q = |p: f64| times[((times.len() - 1) as f64 * p) as usize];
-    println!(
-        "act() with {} actors (obs {obs}, act {act}, paper sizes): median {:.0} us, p99 {:.0} us",
-        n_priors + 1,
-        q(0.5),
-        q(0.99)
-    );
-    std::io::stdout().flush().ok();
     Ok(())
 }

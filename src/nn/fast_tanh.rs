@@ -152,9 +152,9 @@ mod tests {
         let x = Tensor::<2>::from_data(TensorData::new(values, [3, 4]), &device);
         let transposed = fast_tanh(x.clone().transpose())
             .into_data()
-            .to_vec::<f32>()
+            .try_to_vec::<f32>()
             .unwrap();
-        let reference = x.tanh().transpose().into_data().to_vec::<f32>().unwrap();
+        let reference = x.tanh().transpose().into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(transposed.len(), 12);
         for (a, b) in transposed.iter().zip(&reference) {
             assert!((a - b).abs() < 5e-7, "{a} vs {b}");

@@ -3,13 +3,15 @@
 //! With reward sharing every actor learns from every executed step: the transition
 //! `(s, a, r, s', terminated, truncated)` is the same for all of them and only the latent action
 //! `z_i = T~_i(a; s)` differs. [`SharedReplay`] therefore stores the shared part once, in one ring
-//! buffer, and each actor keeps a [`LatentStore`]: the ids of the transitions it has and its own
-//! latent for each. Without reward sharing only the chosen actor's store receives the step.
+//! buffer, and each actor keeps a [`LatentStore`]: the ids of the transitions it has (as runs
+//! of consecutive ids) and its own latent for each. Without reward sharing only the chosen
+//! actor's store receives the step.
 //!
-//! Memory: the shared ring holds `2 * obs + act + 1` floats and two flags per step; an actor's
-//! store holds `act` floats and one id per step it has. For FrankaKitchen (obs 59, act 9) that is
-//! 514 bytes shared and 44 bytes per actor, so n + 1 actors cost about (1 + 0.09 (n + 1)) times
-//! one plain SAC buffer.
+//! Memory: the shared ring holds `2 * obs + act + 1` floats and two flags per step; a prior
+//! actor's store holds `act` floats per step it has, and the prior-free actor's none (its latent
+//! is the executed action, already in the ring). For FrankaKitchen (obs 59, act 9) that is 514
+//! bytes shared and 36 bytes per prior, so n priors and the prior-free actor cost
+//! (1 + 0.07 n) times one plain SAC buffer (tested; `apc bench replay` prints it).
 
 use rand::Rng;
 use std::collections::VecDeque;
@@ -189,6 +191,16 @@ impl SharedReplay {
         })
     }
 
+    /// Releases spare capacity (for measuring memory).
+    pub fn shrink_to_fit(&mut self) {
+        self.obs.shrink_to_fit();
+        self.next_obs.shrink_to_fit();
+        self.action.shrink_to_fit();
+        self.reward.shrink_to_fit();
+        self.terminated.shrink_to_fit();
+        self.truncated.shrink_to_fit();
+    }
+
     /// Bytes held by the stored data (excluding the struct itself).
     pub fn memory_bytes(&self) -> usize {
         4 * (self.obs.capacity() + self.next_obs.capacity() + self.action.capacity())
@@ -205,7 +217,7 @@ impl SharedReplay {
         rng: &mut R,
     ) -> Option<Batch> {
         // Entries the ring has overwritten since the store was last pruned are skipped.
-        let first = store.ids.partition_point(|&id| id < self.oldest_id());
+        let first = store.count_below(self.oldest_id());
         let live = store.len() - first;
         if live == 0 {
             return None;
@@ -223,12 +235,17 @@ impl SharedReplay {
         };
         for _ in 0..batch_size {
             let k = first + rng.random_range(0..live);
-            let id = store.ids[k];
+            let id = store.id_at(k);
             let slot = (id % self.capacity as u64) as usize;
             b.obs.extend_from_slice(&self.obs[slot * o..(slot + 1) * o]);
             b.next_obs
                 .extend_from_slice(&self.next_obs[slot * o..(slot + 1) * o]);
-            b.action.extend(store.latents.range(k * la..(k + 1) * la));
+            if store.uses_actions {
+                b.action
+                    .extend_from_slice(&self.action[slot * la..(slot + 1) * la]);
+            } else {
+                b.action.extend(store.latents.range(k * la..(k + 1) * la));
+            }
             b.reward.push(self.reward[slot]);
             b.terminated.push(self.terminated[slot]);
             b.truncated.push(self.truncated[slot]);
@@ -238,10 +255,23 @@ impl SharedReplay {
 }
 
 /// One actor's share of the replay: which transitions it has and its latent action for each.
+///
+/// The ids are kept as runs of consecutive ids: with reward sharing an actor has every step, so
+/// its ids are one run (a new run starts only where a step is missing), and an id costs nothing.
+/// An actor whose latents are the executed actions (the prior-free actor: `T` is the identity)
+/// is made with [`LatentStore::actions`] and stores no latents; sampling reads the shared ring's
+/// action instead.
 #[derive(Clone, Debug)]
 pub struct LatentStore {
     latent_dim: usize,
-    ids: VecDeque<u64>,
+    /// Latents are the shared ring's actions; none are stored here.
+    uses_actions: bool,
+    /// `(first id, absolute index of its entry)` per run, oldest first.
+    runs: VecDeque<(u64, u64)>,
+    /// Absolute index of the oldest entry held.
+    base: u64,
+    /// Absolute index one past the newest entry.
+    end: u64,
     latents: VecDeque<f32>,
 }
 
@@ -250,57 +280,129 @@ impl LatentStore {
     pub fn new(latent_dim: usize) -> Self {
         Self {
             latent_dim,
-            ids: VecDeque::new(),
+            uses_actions: false,
+            runs: VecDeque::new(),
+            base: 0,
+            end: 0,
             latents: VecDeque::new(),
         }
     }
 
+    /// An empty store whose latents are the executed actions (of width `act_dim`).
+    pub fn actions(act_dim: usize) -> Self {
+        Self {
+            uses_actions: true,
+            ..Self::new(act_dim)
+        }
+    }
+
+    /// Whether the latents are the shared ring's actions.
+    pub fn uses_actions(&self) -> bool {
+        self.uses_actions
+    }
+
     /// Number of transitions this actor can learn from.
     pub fn len(&self) -> usize {
-        self.ids.len()
+        (self.end - self.base) as usize
     }
 
     /// Whether it has none.
     pub fn is_empty(&self) -> bool {
-        self.ids.is_empty()
+        self.end == self.base
+    }
+
+    /// The id of the `k`-th entry held (0 = oldest).
+    fn id_at(&self, k: usize) -> u64 {
+        let j = self.base + k as u64;
+        let r = self.runs.partition_point(|&(_, start)| start <= j) - 1;
+        let (first_id, start) = self.runs[r];
+        first_id + (j - start)
+    }
+
+    /// Number of entries with an id below `id` (ids increase with the entries).
+    fn count_below(&self, id: u64) -> usize {
+        let (mut lo, mut hi) = (0, self.len());
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if self.id_at(mid) < id {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
     }
 
     /// Records that this actor has transition `id` with latent `z`, forgetting the entries the
-    /// shared ring no longer holds (those older than `oldest_id`).
+    /// shared ring no longer holds (those older than `oldest_id`). Ids must increase. An action
+    /// store checks `z`'s width and keeps only the id.
     pub fn push(&mut self, id: u64, z: &[f32], oldest_id: u64) -> Result<(), ReplayError> {
         check("latent", z, self.latent_dim)?;
         self.prune(oldest_id);
-        self.ids.push_back(id);
-        self.latents.extend(z.iter().copied());
+        let continues = !self.is_empty() && self.last_id().is_some_and(|last| last + 1 == id);
+        if !continues {
+            self.runs.push_back((id, self.end));
+        }
+        self.end += 1;
+        if !self.uses_actions {
+            self.latents.extend(z.iter().copied());
+        }
         Ok(())
     }
 
     /// Forgets the entries older than `oldest_id` (overwritten in the shared ring).
     pub fn prune(&mut self, oldest_id: u64) {
-        let stale = self.ids.partition_point(|&id| id < oldest_id);
-        self.ids.drain(..stale);
-        self.latents.drain(..stale * self.latent_dim);
+        if self.is_empty() || self.id_at(0) >= oldest_id {
+            return;
+        }
+        let stale = self.count_below(oldest_id);
+        self.base += stale as u64;
+        while self.runs.len() > 1 && self.runs[1].1 <= self.base {
+            self.runs.pop_front();
+        }
+        if self.is_empty() {
+            self.runs.clear();
+        }
+        if !self.uses_actions {
+            self.latents.drain(..stale * self.latent_dim);
+        }
     }
 
-    /// The latent stored for transition `id`, if this actor has it.
+    /// The latent stored for transition `id`, if this actor has it (`None` for an action
+    /// store: its latents are [`SharedReplay::get`]'s actions).
     pub fn latent(&self, id: u64) -> Option<Vec<f32>> {
-        let k = self.ids.binary_search(&id).ok()?;
-        Some(
+        if self.uses_actions {
+            return None;
+        }
+        let k = self.count_below(id);
+        (k < self.len() && self.id_at(k) == id).then(|| {
             self.latents
                 .range(k * self.latent_dim..(k + 1) * self.latent_dim)
                 .copied()
-                .collect(),
-        )
+                .collect()
+        })
+    }
+
+    /// Whether this actor has transition `id`.
+    pub fn contains(&self, id: u64) -> bool {
+        let k = self.count_below(id);
+        k < self.len() && self.id_at(k) == id
     }
 
     /// Id of the most recent transition this actor has.
     pub fn last_id(&self) -> Option<u64> {
-        self.ids.back().copied()
+        (!self.is_empty()).then(|| self.id_at(self.len() - 1))
     }
 
     /// Bytes held by the stored data.
     pub fn memory_bytes(&self) -> usize {
-        8 * self.ids.capacity() + 4 * self.latents.capacity()
+        16 * self.runs.capacity() + 4 * self.latents.capacity()
+    }
+
+    /// Releases spare capacity (for measuring memory).
+    pub fn shrink_to_fit(&mut self) {
+        self.runs.shrink_to_fit();
+        self.latents.shrink_to_fit();
     }
 }
 
@@ -394,32 +496,93 @@ mod tests {
     }
 
     #[test]
-    fn shared_storage_costs_far_less_than_one_buffer_per_actor() {
-        // FrankaKitchen sizes: obs 59, act 9, 5 actors sharing every step.
-        let (obs, act, cap, actors) = (59, 9, 2000, 5);
-        let mut r = SharedReplay::new(obs, act, cap);
-        let mut stores: Vec<LatentStore> = (0..actors).map(|_| LatentStore::new(act)).collect();
-        let t = Transition {
-            obs: vec![0.0; obs],
-            action: vec![0.0; act],
-            reward: 0.0,
-            next_obs: vec![0.0; obs],
-            terminated: false,
-            truncated: false,
-        };
-        for _ in 0..cap {
-            let id = r.push(&t).unwrap();
-            for s in &mut stores {
-                s.push(id, &t.action, r.oldest_id()).unwrap();
+    fn n_priors_and_the_prior_free_actor_cost_at_most_1_plus_0_1_n_buffers() {
+        // FrankaKitchen sizes: obs 59, act 9; every actor stores every step.
+        let (obs, act, cap) = (59, 9, 3000);
+        for priors in [1usize, 2, 4] {
+            let mut r = SharedReplay::new(obs, act, cap);
+            let mut stores = vec![LatentStore::actions(act)];
+            stores.extend((0..priors).map(|_| LatentStore::new(act)));
+            let t = Transition {
+                obs: vec![0.0; obs],
+                action: vec![0.0; act],
+                reward: 0.0,
+                next_obs: vec![0.0; obs],
+                terminated: false,
+                truncated: false,
+            };
+            // Twice the capacity: the ring wraps and the stores are pruned.
+            for _ in 0..2 * cap {
+                let id = r.push(&t).unwrap();
+                for s in &mut stores {
+                    s.push(id, &t.action, r.oldest_id()).unwrap();
+                }
+            }
+            r.shrink_to_fit();
+            stores.iter_mut().for_each(LatentStore::shrink_to_fit);
+            assert!(stores.iter().all(|s| s.len() == cap));
+            let one_buffer = r.memory_bytes() as f64;
+            let total = one_buffer + stores.iter().map(|s| s.memory_bytes() as f64).sum::<f64>();
+            let bound = 1.0 + 0.1 * priors as f64;
+            assert!(
+                total <= bound * one_buffer,
+                "{priors} priors: {total} bytes vs {one_buffer} for one buffer (bound {bound}x)"
+            );
+        }
+    }
+
+    #[test]
+    fn ids_with_gaps_are_found_pruned_and_sampled_right() {
+        let mut r = SharedReplay::new(2, 1, 10);
+        let mut store = LatentStore::new(1);
+        let mut held = Vec::new();
+        for i in 0..25u64 {
+            let id = r.push(&step(i as usize)).unwrap();
+            // The actor misses every step whose id is a multiple of 3 or 7.
+            if !id.is_multiple_of(3) && !id.is_multiple_of(7) {
+                store.push(id, &[id as f32], r.oldest_id()).unwrap();
+                held.push(id);
             }
         }
-        let one_buffer = r.memory_bytes() as f64;
-        let total = one_buffer + stores.iter().map(|s| s.memory_bytes() as f64).sum::<f64>();
-        let n = (actors - 1) as f64;
-        // Allow for VecDeque's power-of-two growth of the per-actor stores.
-        assert!(
-            total <= (1.0 + 0.2 * n) * one_buffer,
-            "{total} vs {one_buffer}"
-        );
+        let live: Vec<u64> = held.into_iter().filter(|&id| id >= r.oldest_id()).collect();
+        assert_eq!(store.len(), live.len());
+        for id in 0..25u64 {
+            assert_eq!(store.contains(id), live.contains(&id), "id {id}");
+            assert_eq!(
+                store.latent(id),
+                live.contains(&id).then(|| vec![id as f32])
+            );
+        }
+        assert_eq!(store.last_id(), live.last().copied());
+        let b = r
+            .sample(&store, 200, &mut ChaCha8Rng::seed_from_u64(1))
+            .unwrap();
+        for k in 0..b.len {
+            // step(i) has obs [i, 0]; the latent is the id: each row must be a held step.
+            let id = b.obs[2 * k] as u64;
+            assert!(live.contains(&id), "sampled id {id}");
+            assert_eq!(b.action[k], id as f32);
+            assert_eq!(b.reward[k], id as f32);
+        }
+    }
+
+    #[test]
+    fn an_action_store_samples_the_executed_actions() {
+        let mut r = SharedReplay::new(2, 1, 8);
+        let mut store = LatentStore::actions(1);
+        for i in 0..5 {
+            let mut t = step(i);
+            t.action = vec![i as f32 * 0.1];
+            let id = r.push(&t).unwrap();
+            store.push(id, &t.action, r.oldest_id()).unwrap();
+        }
+        assert_eq!(store.latent(3), None);
+        assert!(store.contains(3));
+        let b = r
+            .sample(&store, 50, &mut ChaCha8Rng::seed_from_u64(2))
+            .unwrap();
+        for k in 0..b.len {
+            assert!((b.action[k] - b.obs[2 * k] * 0.1).abs() < 1e-6);
+        }
     }
 }

@@ -5,6 +5,10 @@
 //!   `updates_per_step` update rounds run before the next act request is served: the command of
 //!   step t + 1 waits for the updates of step t (the simulator is paused meanwhile), which keeps
 //!   the paper's one update per actor per step.
+//!   With `node.update_timing: after_act` the rounds are owed instead and run when no request
+//!   is waiting: an observation that arrives is answered first, and the updates overlap the
+//!   simulator's step (same rounds per step, the command no longer waits for them unless it
+//!   arrives while a round is running).
 //! - Free-running: the control loop acts on a [`Policy`] snapshot; this thread stores what it is
 //!   sent and otherwise updates as fast as it can, refreshing the snapshot every
 //!   `snapshot_every` rounds.
@@ -13,7 +17,7 @@ use crate::apc::{ActMode, Agent, Decision, Policy};
 use crate::checkpoint;
 use crate::config::Config;
 use crate::flow::store::load_prior;
-use crate::node_config::ControlMode;
+use crate::node_config::{ControlMode, UpdateTiming};
 use crate::replay::Transition;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -136,6 +140,8 @@ impl Learner {
                 let mut worker = Worker {
                     mode: config.node.mode,
                     updates_per_step: config.node.updates_per_step,
+                    update_timing: config.node.update_timing,
+                    owed_rounds: 0,
                     snapshot_every: config.node.snapshot_every,
                     stats: stats.clone(),
                     policy: policy.clone(),
@@ -200,6 +206,9 @@ fn build_agent(
 struct Worker {
     mode: ControlMode,
     updates_per_step: u32,
+    update_timing: UpdateTiming,
+    /// Lock-step, after_act: update rounds stored steps are still owed.
+    owed_rounds: u64,
     snapshot_every: u64,
     stats: Arc<Mutex<LearnerStats>>,
     policy: Arc<Mutex<Policy>>,
@@ -212,6 +221,16 @@ impl Worker {
     fn run(&mut self, rx: Receiver<Request>, reply: impl Fn(Reply)) {
         loop {
             let request = match self.mode {
+                ControlMode::Lockstep if self.owed_rounds > 0 => match rx.try_recv() {
+                    Ok(r) => r,
+                    Err(std::sync::mpsc::TryRecvError::Empty) => {
+                        self.owed_rounds -= 1;
+                        self.update_round();
+                        self.publish_stats();
+                        continue;
+                    }
+                    Err(_) => return,
+                },
                 ControlMode::Lockstep => match rx.recv() {
                     Ok(r) => r,
                     Err(_) => return,
@@ -257,8 +276,14 @@ impl Worker {
                         tracing::warn!("transition refused by the agent: {e}");
                         lock(&self.stats).refused += 1;
                     } else if self.mode == ControlMode::Lockstep {
-                        for _ in 0..self.updates_per_step {
-                            self.update_round();
+                        if self.update_timing == UpdateTiming::AfterAct {
+                            if self.agent.learning() {
+                                self.owed_rounds += u64::from(self.updates_per_step);
+                            }
+                        } else {
+                            for _ in 0..self.updates_per_step {
+                                self.update_round();
+                            }
                         }
                     } else if !was_learning && self.agent.learning() {
                         self.refresh_policy();
@@ -270,6 +295,12 @@ impl Worker {
                     reply(Reply::Checkpointed { path, result });
                 }
                 Request::Stop(path) => {
+                    // Owed rounds are run, so both update timings do the same rounds per step.
+                    while self.owed_rounds > 0 {
+                        self.owed_rounds -= 1;
+                        self.update_round();
+                    }
+                    self.publish_stats();
                     if let Some(path) = path {
                         let result = self.checkpoint(&path);
                         reply(Reply::Checkpointed { path, result });

@@ -104,6 +104,8 @@ pub struct RunSummary {
     pub agent_steps: u64,
     /// Transitions sent to the learner in this run.
     pub transitions: u64,
+    /// The agent's update rounds at the end (one update of every actor each).
+    pub update_rounds: u64,
     /// Episodes finished in this run.
     pub episodes: u64,
     /// Commands published from actions.
@@ -289,6 +291,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     drain(&mut rx, &mut ctl);
     ctl.publish_status(&learner, &status_pub);
     ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
+    ctl.summary.update_rounds = learner::lock(&learner.stats).update_rounds;
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }

@@ -159,6 +159,16 @@ pub struct SacPolicy {
 }
 
 impl SacPolicy {
+    /// The latent policy network.
+    pub fn actor(&self) -> &Actor {
+        &self.actor
+    }
+
+    /// The twin critics.
+    pub fn critic(&self) -> &TwinCritic {
+        &self.critic
+    }
+
     /// Samples an action for one observation (the mean action when `deterministic`).
     pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
         let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &self.device);

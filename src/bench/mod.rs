@@ -1,0 +1,247 @@
+//! The figures `apc bench` prints: the learning core's throughput, latency and memory, each
+//! measured the way its reference (bench/torch_apc.py, bench/nalgebra_act.rs) measures it.
+//!
+//! Nothing here asserts a speed: on a loaded 2-core machine timings move by tens of percent, so
+//! the figures are printed beside their references and read by a person (docs/PERFORMANCE.md).
+//! The environment is synthetic (normal observations and rewards) so that only the learning
+//! core is timed.
+
+#[path = "../../bench/nalgebra_act.rs"]
+pub mod nalgebra_act;
+
+use crate::apc::{ActMode, Agent, AgentError, ApcConfig, Method};
+use crate::config::Config;
+use crate::flow::{DemoSet, FitError, RealNvp, fit};
+use crate::replay::{LatentStore, SharedReplay, Transition};
+use crate::rng::{normal_vec, stream};
+use burn::tensor::Device;
+use std::time::Instant;
+
+/// Median and 99th percentile of a set of timings, in microseconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Latency {
+    /// Median.
+    pub median_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+}
+
+impl Latency {
+    /// From raw timings in microseconds.
+    pub fn of(mut us: Vec<f64>) -> Self {
+        if us.is_empty() {
+            return Self {
+                median_us: f64::NAN,
+                p99_us: f64::NAN,
+            };
+        }
+        us.sort_by(f64::total_cmp);
+        let q = |p: f64| us[((us.len() - 1) as f64 * p) as usize];
+        Self {
+            median_us: q(0.5),
+            p99_us: q(0.99),
+        }
+    }
+}
+
+/// An agent of `actors` actors (actor 0 and `actors - 1` random priors; plain SAC for one) with
+/// `config`'s networks, learning from step `learning_starts`.
+pub fn agent(
+    config: &Config,
+    obs: usize,
+    act: usize,
+    actors: usize,
+    learning_starts: u64,
+    device: &Device,
+) -> Result<Agent, AgentError> {
+    let priors = (1..actors)
+        .map(|i| {
+            let flow = RealNvp::new_random(
+                &config.flow,
+                obs,
+                act,
+                device,
+                &mut stream(i as u64, "bench/prior"),
+            );
+            (format!("prior{i}"), flow)
+        })
+        .collect();
+    let apc = ApcConfig {
+        method: if actors > 1 { Method::Apc } else { Method::Sac },
+        learning_starts,
+        priors: Vec::new(),
+        ..config.apc.clone()
+    };
+    Agent::new(
+        apc,
+        config.sac.clone(),
+        obs,
+        act,
+        1.0,
+        priors,
+        None,
+        device,
+        config.seed,
+    )
+}
+
+/// APC training throughput: environment steps per second (act, store, one update of every
+/// actor) after `warmup` untimed random steps, over `steps` timed ones.
+pub fn apc_steps_per_s(
+    config: &Config,
+    obs: usize,
+    act: usize,
+    actors: usize,
+    warmup: u64,
+    steps: u64,
+    device: &Device,
+) -> Result<f64, AgentError> {
+    let mut agent = agent(config, obs, act, actors, warmup, device)?;
+    let mut env = stream(config.seed, "bench/env");
+    let mut s = normal_vec(&mut env, obs);
+    let mut start = Instant::now();
+    for i in 0..warmup + steps {
+        if i == warmup {
+            start = Instant::now();
+        }
+        let (action, decision) = agent.act(&s, ActMode::Explore)?;
+        let next = normal_vec(&mut env, obs);
+        let t = Transition {
+            obs: s,
+            action,
+            reward: normal_vec(&mut env, 1)[0],
+            next_obs: next.clone(),
+            terminated: false,
+            truncated: false,
+        };
+        agent.observe(&t, &decision)?;
+        agent.update();
+        s = next;
+    }
+    Ok(steps as f64 / start.elapsed().as_secs_f64())
+}
+
+/// `Agent::act` latency for one observation, after the warm-up (every actor proposes).
+pub fn act_latency(agent: &mut Agent, obs: usize, iters: usize) -> Result<Latency, AgentError> {
+    let o = normal_vec(&mut stream(0, "bench/obs"), obs);
+    let mut times = Vec::with_capacity(iters);
+    for i in 0..iters + 20 {
+        let t = Instant::now();
+        let out = agent.act(&o, ActMode::Explore)?;
+        std::hint::black_box(out);
+        if i >= 20 {
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    Ok(Latency::of(times))
+}
+
+/// The same forward pass in plain nalgebra ([`nalgebra_act`]), on the same weights.
+pub fn nalgebra_act_latency(agent: &Agent, obs: usize, iters: usize) -> Latency {
+    let reference = nalgebra_act::NaPolicy::from_policy(&agent.policy());
+    let o = normal_vec(&mut stream(0, "bench/obs"), obs);
+    let mut rng = stream(0, "bench/nalgebra");
+    let mut times = Vec::with_capacity(iters);
+    for i in 0..iters + 20 {
+        let t = Instant::now();
+        std::hint::black_box(reference.act(&o, ActMode::Explore, &mut rng));
+        if i >= 20 {
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    Latency::of(times)
+}
+
+/// Flow pretraining throughput: optimiser steps per second of `apc pretrain`'s own fitting
+/// loop (one epoch over `steps` batches of random pairs, held-out evaluation included).
+pub fn flow_steps_per_s(
+    config: &Config,
+    obs: usize,
+    act: usize,
+    steps: usize,
+    device: &Device,
+) -> Result<f64, FitError> {
+    let batch = config.flow.batch_size.max(1);
+    let holdout = config.flow.holdout_fraction.clamp(0.0, 0.5);
+    let len = ((steps * batch) as f64 / (1.0 - holdout)).ceil() as usize;
+    let mut rng = stream(config.seed, "bench/flow-data");
+    let demos = DemoSet {
+        obs_dim: obs,
+        act_dim: act,
+        obs: normal_vec(&mut rng, len * obs),
+        actions: normal_vec(&mut rng, len * act)
+            .into_iter()
+            .map(|x| (x * 0.4).clamp(-1.0, 1.0))
+            .collect(),
+    };
+    let flow_config = crate::flow::FlowConfig {
+        epochs: 1,
+        patience: None,
+        ..config.flow.clone()
+    };
+    let start = Instant::now();
+    fit(
+        &flow_config,
+        &demos,
+        device,
+        &mut stream(config.seed, "bench/flow"),
+        |_| {},
+    )?;
+    Ok(steps as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Replay memory of `actors` actors with reward sharing (every actor stores every step) against
+/// one plain SAC buffer of the same capacity, both filled with `capacity` steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayMemory {
+    /// Bytes of one SAC buffer (the shared ring alone).
+    pub one_buffer: usize,
+    /// Bytes of the shared ring plus every actor's latent store.
+    pub shared: usize,
+}
+
+impl ReplayMemory {
+    /// `shared / one_buffer`.
+    pub fn ratio(&self) -> f64 {
+        self.shared as f64 / self.one_buffer as f64
+    }
+}
+
+/// Fills the stores and measures them; see [`ReplayMemory`].
+pub fn replay_memory(obs: usize, act: usize, actors: usize, capacity: usize) -> ReplayMemory {
+    let mut replay = SharedReplay::new(obs, act, capacity);
+    let mut stores: Vec<LatentStore> = (0..actors)
+        .map(|i| {
+            if i == 0 {
+                LatentStore::actions(act)
+            } else {
+                LatentStore::new(act)
+            }
+        })
+        .collect();
+    let t = Transition {
+        obs: vec![0.0; obs],
+        action: vec![0.0; act],
+        reward: 0.0,
+        next_obs: vec![0.0; obs],
+        terminated: false,
+        truncated: false,
+    };
+    for _ in 0..capacity {
+        let Ok(id) = replay.push(&t) else { break };
+        let oldest = replay.oldest_id();
+        for store in &mut stores {
+            let _ = store.push(id, &t.action, oldest);
+        }
+    }
+    replay.shrink_to_fit();
+    stores.iter_mut().for_each(LatentStore::shrink_to_fit);
+    let one_buffer = replay.memory_bytes();
+    ReplayMemory {
+        one_buffer,
+        shared: one_buffer + stores.iter().map(LatentStore::memory_bytes).sum::<usize>(),
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,86 @@
+use super::*;
+use crate::apc::ActMode;
+use crate::backend::test_device;
+
+fn small_config() -> Config {
+    let mut config = Config::from_yaml(
+        include_str!("../../config/franka_kitchen.yaml"),
+        "franka_kitchen.yaml",
+    )
+    .unwrap();
+    config.sac.actor_hidden = vec![32, 16];
+    config.sac.critic_hidden = vec![32, 16];
+    config.sac.batch_size = 16;
+    config.flow.couplings = 4;
+    config.flow.hidden = vec![24];
+    config
+}
+
+#[test]
+fn nalgebra_reference_acts_like_the_burn_policy() {
+    let config = small_config();
+    let device = test_device();
+    let (obs, act) = (7, 3);
+    let mut agent = agent(&config, obs, act, 3, 0, &device).unwrap();
+    // A few updates, so the weights are not their initial ones.
+    let mut rng = stream(3, "test/env");
+    for _ in 0..40 {
+        let s = normal_vec(&mut rng, obs);
+        let (a, d) = agent.act(&s, ActMode::Explore).unwrap();
+        let t = Transition {
+            obs: s,
+            action: a,
+            reward: normal_vec(&mut rng, 1)[0],
+            next_obs: normal_vec(&mut rng, obs),
+            terminated: false,
+            truncated: false,
+        };
+        agent.observe(&t, &d).unwrap();
+        agent.update();
+    }
+    let policy = agent.policy();
+    let reference = nalgebra_act::NaPolicy::from_policy(&policy);
+    let mut chosen = [0usize; 3];
+    for i in 0..50 {
+        let s: Vec<f32> = normal_vec(&mut rng, obs)
+            .into_iter()
+            .map(|x| x * (1.0 + i as f32 / 10.0))
+            .collect();
+        let (action, decision) = policy
+            .act(&s, ActMode::Deterministic, &mut stream(0, "a"))
+            .unwrap();
+        let na = reference.act(&s, ActMode::Deterministic, &mut stream(0, "b"));
+        assert_eq!(na.chosen, decision.chosen, "observation {i}");
+        chosen[na.chosen] += 1;
+        for (q_na, q) in na.q_values.iter().zip(&decision.q_values) {
+            assert!((q_na - q).abs() < 1e-4, "Q {q_na} vs {q}");
+        }
+        for (x, y) in na.latent.iter().zip(&decision.latent) {
+            assert!((x - y).abs() < 1e-4, "latent {x} vs {y}");
+        }
+        for (x, y) in na.action.iter().zip(&action) {
+            assert!(
+                (x - y).abs() < 1e-4,
+                "action {x} vs {y} (actor {})",
+                na.chosen
+            );
+        }
+    }
+    // The comparison must have gone through at least one flow, not only the identity actor.
+    assert!(chosen[1] + chosen[2] > 0, "chosen {chosen:?}");
+}
+
+#[test]
+fn replay_memory_figure_counts_the_prior_free_actor_as_free() {
+    let one = replay_memory(59, 9, 1, 500);
+    let two = replay_memory(59, 9, 2, 500);
+    // The prior-free actor alone stores one run of ids: a few bytes, not a few per step.
+    assert!(one.shared - one.one_buffer < 64, "{one:?}");
+    // One prior adds its 9 latents per step (36 bytes) and a few bytes of id runs.
+    let per_step = (two.shared - two.one_buffer) as f64 / 500.0;
+    assert!(
+        (36.0..37.0).contains(&per_step),
+        "{per_step} bytes per step"
+    );
+    assert!(two.ratio() <= 1.1, "{}", two.ratio());
+}

@@ -1,0 +1,446 @@
+//! `apc bench`: the learning core's figures, each beside its reference and the ratio.
+//!
+//! They print, they assert nothing (timings on a loaded machine move); docs/PERFORMANCE.md keeps
+//! the figures of one run with the machine and its load.
+
+use anyhow::{Context, Result, bail};
+use apc_rl::backend::BackendKind;
+use apc_rl::bench::{self, Latency};
+use apc_rl::config::Config;
+use apc_rl::replay::Batch;
+use apc_rl::rng::stream;
+use apc_rl::sac::{Sac, SacConfig};
+use burn::tensor::Device;
+use clap::{Args, Subcommand};
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Options every figure shares.
+#[derive(Args, Clone)]
+pub struct Common {
+    /// Config whose networks are measured (the paper's sizes: 512,256 SAC, 10-coupling flows).
+    #[arg(long, default_value = "config/franka_kitchen.yaml")]
+    config: PathBuf,
+    /// Backend override (flex; tch needs a build with `--features tch`).
+    #[arg(long, value_parser = parse_backend)]
+    backend: Option<BackendKind>,
+    /// Observation width (FrankaKitchen's 59).
+    #[arg(long, default_value_t = 59)]
+    obs: usize,
+    /// Action width (FrankaKitchen's 9).
+    #[arg(long, default_value_t = 9)]
+    act: usize,
+}
+
+fn parse_backend(s: &str) -> Result<BackendKind, String> {
+    serde_yaml::from_str(s).map_err(|_| format!("unknown backend `{s}` (flex, tch, cuda, wgpu)"))
+}
+
+impl Common {
+    fn load(&self) -> Result<(Config, Device)> {
+        let mut config = Config::load(&self.config)
+            .with_context(|| format!("loading {}", self.config.display()))?;
+        if let Some(b) = self.backend {
+            config.backend = b;
+        }
+        let device = config.backend.device()?;
+        Ok((config, device))
+    }
+}
+
+#[derive(Subcommand)]
+pub enum Bench {
+    /// SAC updates per second on random data.
+    SacUpdate {
+        #[command(flatten)]
+        common: Common,
+        /// Batch size.
+        #[arg(long, default_value_t = 256)]
+        batch: usize,
+        /// Timed updates (after 3 warm-up updates).
+        #[arg(long, default_value_t = 30)]
+        iters: usize,
+    },
+    /// `act()` latency for the priors + the prior-free actor, beside the plain nalgebra
+    /// implementation of the same forward pass (bench/nalgebra_act.rs) on the same weights.
+    Act {
+        #[command(flatten)]
+        common: Common,
+        /// Number of priors.
+        #[arg(long, default_value_t = 1)]
+        priors: usize,
+        /// Timed calls.
+        #[arg(long, default_value_t = 2000)]
+        iters: usize,
+    },
+    /// APC training throughput: environment steps per second (act, store, update every actor)
+    /// for each number of actors, on a synthetic environment.
+    Apc {
+        #[command(flatten)]
+        common: Common,
+        /// Numbers of actors (1 = plain SAC).
+        #[arg(long, value_delimiter = ',', default_value = "1,2,5")]
+        actors: Vec<usize>,
+        /// Timed steps per actor count.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Untimed random steps first (the replay's content).
+        #[arg(long, default_value_t = 300)]
+        warmup: u64,
+    },
+    /// Flow pretraining throughput: optimiser steps per second of `apc pretrain`'s loop.
+    Flow {
+        #[command(flatten)]
+        common: Common,
+        /// Timed optimiser steps.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+    },
+    /// Replay memory of n priors + the prior-free actor against one SAC buffer.
+    Replay {
+        #[command(flatten)]
+        common: Common,
+        /// Numbers of priors.
+        #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
+        priors: Vec<usize>,
+        /// Steps held.
+        #[arg(long, default_value_t = 100_000)]
+        capacity: usize,
+    },
+    /// Every figure above beside its reference, with the ratios and the targets, including the
+    /// PyTorch reference bench/torch_apc.py run by `--torch-python`.
+    Compare {
+        #[command(flatten)]
+        common: Common,
+        /// A Python with torch installed; without it the PyTorch columns stay empty.
+        #[arg(long)]
+        torch_python: Option<PathBuf>,
+        /// Timed APC steps per actor count (both sides).
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Untimed random steps first (both sides).
+        #[arg(long, default_value_t = 300)]
+        warmup: u64,
+        /// Timed flow optimiser steps (both sides).
+        #[arg(long, default_value_t = 100)]
+        flow_steps: usize,
+        /// Also write the table to this Markdown file.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+pub fn run(what: Bench) -> Result<()> {
+    match what {
+        Bench::SacUpdate {
+            common,
+            batch,
+            iters,
+        } => sac_update(&common, batch, iters),
+        Bench::Act {
+            common,
+            priors,
+            iters,
+        } => {
+            let (config, device) = common.load()?;
+            let (burn, na) = act_pair(&config, &common, priors, iters, &device)?;
+            println!(
+                "act() with {} actors: burn median {:.0} us, p99 {:.0} us | nalgebra median {:.0} us, p99 {:.0} us | p99 ratio {:.2}",
+                priors + 1,
+                burn.median_us,
+                burn.p99_us,
+                na.median_us,
+                na.p99_us,
+                burn.p99_us / na.p99_us
+            );
+            Ok(())
+        }
+        Bench::Apc {
+            common,
+            actors,
+            steps,
+            warmup,
+        } => {
+            let (config, device) = common.load()?;
+            let mut one = None;
+            for k in actors {
+                let rate = bench::apc_steps_per_s(
+                    &config, common.obs, common.act, k, warmup, steps, &device,
+                )?;
+                if k == 1 {
+                    one = Some(rate);
+                }
+                let cost = one
+                    .filter(|_| k > 1)
+                    .map(|r1| {
+                        format!(
+                            ", cost {:.2} x {k} single-actor steps",
+                            r1 / rate / k as f64
+                        )
+                    })
+                    .unwrap_or_default();
+                println!("APC with {k} actors: {rate:.1} env steps/s{cost}");
+                std::io::stdout().flush().ok();
+            }
+            Ok(())
+        }
+        Bench::Flow { common, steps } => {
+            let (config, device) = common.load()?;
+            let rate = bench::flow_steps_per_s(&config, common.obs, common.act, steps, &device)?;
+            println!(
+                "flow pretraining (batch {}, {} couplings, hidden {:?}): {rate:.1} optimiser steps/s",
+                config.flow.batch_size, config.flow.couplings, config.flow.hidden
+            );
+            Ok(())
+        }
+        Bench::Replay {
+            common,
+            priors,
+            capacity,
+        } => {
+            for n in priors {
+                let m = bench::replay_memory(common.obs, common.act, n + 1, capacity);
+                println!(
+                    "replay, {n} priors + prior-free actor, {capacity} steps: {:.1} MB vs {:.1} MB for one SAC buffer = {:.3}x (target <= {:.1}x)",
+                    m.shared as f64 / 1e6,
+                    m.one_buffer as f64 / 1e6,
+                    m.ratio(),
+                    1.0 + 0.1 * n as f64
+                );
+            }
+            Ok(())
+        }
+        Bench::Compare {
+            common,
+            torch_python,
+            steps,
+            warmup,
+            flow_steps,
+            out,
+        } => compare(&common, torch_python, steps, warmup, flow_steps, out),
+    }
+}
+
+fn act_pair(
+    config: &Config,
+    common: &Common,
+    priors: usize,
+    iters: usize,
+    device: &Device,
+) -> Result<(Latency, Latency)> {
+    let mut agent = bench::agent(config, common.obs, common.act, priors + 1, 0, device)?;
+    let burn = bench::act_latency(&mut agent, common.obs, iters)?;
+    let na = bench::nalgebra_act_latency(&agent, common.obs, iters);
+    Ok((burn, na))
+}
+
+/// The PyTorch reference's figures, parsed from its one JSON line.
+#[derive(serde::Deserialize)]
+struct TorchFigures {
+    torch: String,
+    threads: usize,
+    apc_steps_per_s: std::collections::BTreeMap<String, f64>,
+    flow_steps_per_s: f64,
+    act_us: TorchLatency,
+}
+
+#[derive(serde::Deserialize)]
+struct TorchLatency {
+    median: f64,
+    p99: f64,
+}
+
+fn run_torch(python: &PathBuf, steps: u64, warmup: u64, flow_steps: usize) -> Result<TorchFigures> {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bench/torch_apc.py");
+    eprintln!("running the PyTorch reference ({})", script.display());
+    let out = std::process::Command::new(python)
+        .arg(&script)
+        .args(["--actors", "1", "2", "5"])
+        .args([
+            "--steps",
+            &steps.to_string(),
+            "--warmup",
+            &warmup.to_string(),
+        ])
+        .args(["--flow-steps", &flow_steps.to_string()])
+        .output()
+        .with_context(|| format!("starting {}", python.display()))?;
+    if !out.status.success() {
+        bail!(
+            "the PyTorch reference failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().last().unwrap_or_default();
+    serde_json::from_str(line).with_context(|| format!("parsing the reference's output {line:?}"))
+}
+
+fn compare(
+    common: &Common,
+    torch_python: Option<PathBuf>,
+    steps: u64,
+    warmup: u64,
+    flow_steps: usize,
+    out: Option<PathBuf>,
+) -> Result<()> {
+    let (config, device) = common.load()?;
+    let torch = torch_python
+        .as_ref()
+        .map(|py| run_torch(py, steps, warmup, flow_steps))
+        .transpose()?;
+    let mut rows: Vec<[String; 5]> = Vec::new();
+    let ratio = |ours: f64, theirs: Option<f64>| {
+        theirs.map_or("-".to_string(), |t| format!("{:.2}", ours / t))
+    };
+    let mut rates = std::collections::BTreeMap::new();
+    for k in [1usize, 2, 5] {
+        eprintln!("APC with {k} actors ...");
+        let rate =
+            bench::apc_steps_per_s(&config, common.obs, common.act, k, warmup, steps, &device)?;
+        rates.insert(k, rate);
+        let theirs = torch
+            .as_ref()
+            .and_then(|t| t.apc_steps_per_s.get(&k.to_string()).copied());
+        rows.push([
+            format!("APC env steps/s, {k} actor{}", if k > 1 { "s" } else { "" }),
+            format!("{rate:.1}"),
+            theirs.map_or("-".into(), |t| format!("{t:.1} (PyTorch)")),
+            ratio(rate, theirs),
+            if k == 1 { "-".into() } else { ">= 1.3".into() },
+        ]);
+    }
+    let cost5 = rates[&1] / rates[&5] / 5.0;
+    rows.push([
+        "5-actor step cost / (5 x 1-actor step cost)".into(),
+        format!("{cost5:.2}"),
+        torch.as_ref().map_or("-".into(), |t| {
+            let r = &t.apc_steps_per_s;
+            format!("{:.2} (PyTorch)", r["1"] / r["5"] / 5.0)
+        }),
+        "-".into(),
+        "< 0.6".into(),
+    ]);
+    eprintln!("act() ...");
+    let (burn, na) = act_pair(&config, common, 1, 2000, &device)?;
+    rows.push([
+        "act() p99, 2 actors (us)".into(),
+        format!("{:.0} (median {:.0})", burn.p99_us, burn.median_us),
+        format!("{:.0} (nalgebra, median {:.0})", na.p99_us, na.median_us),
+        format!("{:.2}", burn.p99_us / na.p99_us),
+        "<= 2".into(),
+    ]);
+    if let Some(t) = &torch {
+        rows.push([
+            "act() p99, 2 actors, PyTorch (us)".into(),
+            format!("{:.0}", burn.p99_us),
+            format!(
+                "{:.0} (PyTorch, median {:.0})",
+                t.act_us.p99, t.act_us.median
+            ),
+            format!("{:.2}", burn.p99_us / t.act_us.p99),
+            "-".into(),
+        ]);
+    }
+    eprintln!("flow pretraining ...");
+    let flow = bench::flow_steps_per_s(&config, common.obs, common.act, flow_steps, &device)?;
+    let theirs = torch.as_ref().map(|t| t.flow_steps_per_s);
+    rows.push([
+        "flow pretraining optimiser steps/s".into(),
+        format!("{flow:.1}"),
+        theirs.map_or("-".into(), |t| format!("{t:.1} (PyTorch)")),
+        ratio(flow, theirs),
+        ">= 1".into(),
+    ]);
+    for n in [1usize, 4] {
+        let m = bench::replay_memory(common.obs, common.act, n + 1, 100_000);
+        rows.push([
+            format!("replay memory, {} actors, 100k steps (MB)", n + 1),
+            format!("{:.1}", m.shared as f64 / 1e6),
+            format!("{:.1} (one SAC buffer)", m.one_buffer as f64 / 1e6),
+            format!("{:.3}", m.ratio()),
+            format!("<= {:.1}", 1.0 + 0.1 * n as f64),
+        ]);
+    }
+    let mut table = String::new();
+    let _ = writeln!(
+        table,
+        "backend {:?}, obs {}, act {}, SAC {:?}, batch {}, flow {} couplings {:?}, parallel updates {}{}",
+        config.backend,
+        common.obs,
+        common.act,
+        config.sac.actor_hidden,
+        config.sac.batch_size,
+        config.flow.couplings,
+        config.flow.hidden,
+        config.apc.parallel_updates,
+        torch
+            .as_ref()
+            .map(|t| format!(", reference torch {} with {} threads", t.torch, t.threads))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(table);
+    let _ = writeln!(table, "| figure | apc_rl | reference | ratio | target |");
+    let _ = writeln!(table, "|---|---|---|---|---|");
+    for r in &rows {
+        let _ = writeln!(
+            table,
+            "| {} | {} | {} | {} | {} |",
+            r[0], r[1], r[2], r[3], r[4]
+        );
+    }
+    print!("{table}");
+    if let Some(path) = out {
+        std::fs::write(&path, &table).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn random_batch(obs: usize, act: usize, n: usize, seed: u64) -> Batch {
+    let mut rng = stream(seed, "bench-batch");
+    let normal = |rng: &mut _, k| apc_rl::rng::normal_vec(rng, k);
+    Batch {
+        obs: normal(&mut rng, n * obs),
+        action: normal(&mut rng, n * act)
+            .into_iter()
+            .map(|x| x.clamp(-0.99, 0.99))
+            .collect(),
+        reward: normal(&mut rng, n),
+        next_obs: normal(&mut rng, n * obs),
+        terminated: (0..n).map(|i| i % 50 == 0).collect(),
+        truncated: vec![false; n],
+        len: n,
+    }
+}
+
+fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
+    let (config, device) = common.load()?;
+    let sac_config = SacConfig {
+        batch_size: batch,
+        ..config.sac.clone()
+    };
+    let (obs, act) = (common.obs, common.act);
+    let hidden = sac_config.actor_hidden.clone();
+    let mut sac = Sac::new(sac_config, obs, act, 1.0, &device, &mut stream(0, "bench"));
+    let b = random_batch(obs, act, batch, 0);
+    let mut rng = stream(0, "bench-update");
+    for _ in 0..3 {
+        sac.update(&b, None, &mut rng);
+    }
+    let start = Instant::now();
+    for _ in 0..iters {
+        sac.update(&b, None, &mut rng);
+    }
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "sac update ({:?}, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {iters} timed)",
+        config.backend,
+        iters as f64 / secs,
+        1e3 * secs / iters as f64
+    );
+    Ok(())
+}
