@@ -159,7 +159,7 @@ struct NaFlow {
 
 impl NaFlow {
     fn from_prior(prior: &Prior) -> Option<Self> {
-        let Prior::Flow(flow) = prior else {
+        let Prior::Flow(flow, _) = prior else {
             return None;
         };
         let couplings = flow

@@ -53,6 +53,20 @@ impl BackendKind {
     }
 }
 
+/// Prepares `device` for `learners` learners updated on one OS thread each (`parallel`): with
+/// libtorch, one intra-op thread per learner, so the learners' threads do not fight over the
+/// cores (unless `OMP_NUM_THREADS` says otherwise). Nothing to do for the other backends.
+pub fn prepare(device: &Device, learners: usize, parallel: bool) {
+    #[cfg(feature = "tch")]
+    if parallel && learners > 1 && std::env::var_os("OMP_NUM_THREADS").is_none() {
+        if device.clone().inner() == Device::libtorch() {
+            tch::set_num_threads(1);
+        }
+    }
+    #[cfg(not(feature = "tch"))]
+    let _ = (device, learners, parallel);
+}
+
 /// The device the unit tests run on: flex, without autodiff.
 pub fn test_device() -> Device {
     Device::flex()

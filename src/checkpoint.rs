@@ -124,7 +124,7 @@ pub fn prior_fingerprint(prior: &Prior) -> u32 {
     }
     match prior {
         Prior::Identity { .. } => 0,
-        Prior::Flow(flow) => {
+        Prior::Flow(flow, _) => {
             let mut h = Hash(crc32fast::Hasher::new());
             flow.visit(&mut h);
             h.0.finalize()
@@ -477,6 +477,7 @@ pub fn load(
         s.log_alpha = h.log_alpha;
         s.alpha_optim = h.alpha_optim.clone();
         s.updates = h.updates;
+        s.networks_changed();
         slot.clipped_latents = h.clipped_latents;
         slot.dropped_latents = h.dropped_latents;
     }

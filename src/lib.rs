@@ -49,6 +49,7 @@ pub mod config;
 pub mod env;
 pub mod features;
 pub mod flow;
+pub mod infer;
 pub mod launch;
 pub mod msgs;
 pub mod nn;

@@ -298,6 +298,7 @@ impl Agent {
         for (name, flow) in prior_actors {
             add(name, Prior::from_flow(flow), config.latent_bound);
         }
+        crate::backend::prepare(device, slots.len(), config.parallel_updates);
         let selector = (config.selector == SelectorKind::Learned && slots.len() > 1).then(|| {
             LearnedSelector::new(
                 config.learned_selector.clone(),

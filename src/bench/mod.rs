@@ -85,6 +85,19 @@ pub fn agent(
     )
 }
 
+/// APC training throughput and where a step's time goes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Throughput {
+    /// Environment steps per second.
+    pub steps_per_s: f64,
+    /// Mean milliseconds per step in `act`.
+    pub act_ms: f64,
+    /// ... in `observe` (storing, every prior's `T~(a; s)`).
+    pub observe_ms: f64,
+    /// ... in `update` (one update of every actor).
+    pub update_ms: f64,
+}
+
 /// APC training throughput: environment steps per second (act, store, one update of every
 /// actor) after `warmup` untimed random steps, over `steps` timed ones.
 pub fn apc_steps_per_s(
@@ -95,18 +108,22 @@ pub fn apc_steps_per_s(
     warmup: u64,
     steps: u64,
     device: &Device,
-) -> Result<f64, AgentError> {
+) -> Result<Throughput, AgentError> {
     let mut agent = agent(config, obs, act, actors, warmup, device)?;
     let mut env = stream(config.seed, "bench/env");
     let mut s = normal_vec(&mut env, obs);
     let mut start = Instant::now();
+    let (mut act_s, mut observe_s, mut update_s) = (0.0, 0.0, 0.0);
     for i in 0..warmup + steps {
         if i == warmup {
             start = Instant::now();
+            (act_s, observe_s, update_s) = (0.0, 0.0, 0.0);
         }
+        let t = Instant::now();
         let (action, decision) = agent.act(&s, ActMode::Explore)?;
+        act_s += t.elapsed().as_secs_f64();
         let next = normal_vec(&mut env, obs);
-        let t = Transition {
+        let transition = Transition {
             obs: s,
             action,
             reward: normal_vec(&mut env, 1)[0],
@@ -114,11 +131,21 @@ pub fn apc_steps_per_s(
             terminated: false,
             truncated: false,
         };
-        agent.observe(&t, &decision)?;
+        let t = Instant::now();
+        agent.observe(&transition, &decision)?;
+        observe_s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
         agent.update();
+        update_s += t.elapsed().as_secs_f64();
         s = next;
     }
-    Ok(steps as f64 / start.elapsed().as_secs_f64())
+    let per_step = |x: f64| 1e3 * x / steps.max(1) as f64;
+    Ok(Throughput {
+        steps_per_s: steps as f64 / start.elapsed().as_secs_f64(),
+        act_ms: per_step(act_s),
+        observe_ms: per_step(observe_s),
+        update_ms: per_step(update_s),
+    })
 }
 
 /// `Agent::act` latency for one observation, after the warm-up (every actor proposes).

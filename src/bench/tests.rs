@@ -1,6 +1,8 @@
 use super::*;
-use crate::apc::ActMode;
+use crate::apc::{ActMode, argmax, softmax};
 use crate::backend::test_device;
+use crate::flow::Prior;
+use crate::nn::{from_rows, to_vec};
 
 fn small_config() -> Config {
     let mut config = Config::from_yaml(
@@ -46,24 +48,52 @@ fn nalgebra_reference_acts_like_the_burn_policy() {
             .into_iter()
             .map(|x| x * (1.0 + i as f32 / 10.0))
             .collect();
-        let (action, decision) = policy
-            .act(&s, ActMode::Deterministic, &mut stream(0, "a"))
-            .unwrap();
+        // The deterministic act() evaluated with the burn networks themselves.
+        let row = |v: &[f32], w| from_rows(v.to_vec(), 1, w, &device);
+        let mut latents = Vec::new();
+        let mut q_values = Vec::new();
+        for a in &policy.actors {
+            let z = to_vec(a.sac.actor().mean_action(row(&s, obs)));
+            q_values.push(f64::from(
+                to_vec(a.sac.critic().min_q(row(&s, obs), row(&z, act)))[0],
+            ));
+            latents.push(z);
+        }
+        let burn_chosen = argmax(&softmax(&q_values, policy.eta));
+        let burn_action: Vec<f32> = match &policy.actors[burn_chosen].prior {
+            Prior::Flow(flow, _) => to_vec(
+                flow.forward(row(&latents[burn_chosen], act), row(&s, obs))
+                    .0,
+            ),
+            Prior::Identity { .. } => latents[burn_chosen].clone(),
+        }
+        .into_iter()
+        .map(|x| x.clamp(-policy.action_bound, policy.action_bound))
+        .collect();
+
         let na = reference.act(&s, ActMode::Deterministic, &mut stream(0, "b"));
-        assert_eq!(na.chosen, decision.chosen, "observation {i}");
+        assert_eq!(na.chosen, burn_chosen, "observation {i}");
         chosen[na.chosen] += 1;
-        for (q_na, q) in na.q_values.iter().zip(&decision.q_values) {
+        for (q_na, q) in na.q_values.iter().zip(&q_values) {
             assert!((q_na - q).abs() < 1e-4, "Q {q_na} vs {q}");
         }
-        for (x, y) in na.latent.iter().zip(&decision.latent) {
+        for (x, y) in na.latent.iter().zip(&latents[burn_chosen]) {
             assert!((x - y).abs() < 1e-4, "latent {x} vs {y}");
         }
-        for (x, y) in na.action.iter().zip(&action) {
+        for (x, y) in na.action.iter().zip(&burn_action) {
             assert!(
                 (x - y).abs() < 1e-4,
                 "action {x} vs {y} (actor {})",
                 na.chosen
             );
+        }
+        // The agent's own act() (its acting copy of the networks) decides the same.
+        let (action, decision) = policy
+            .act(&s, ActMode::Deterministic, &mut stream(0, "a"))
+            .unwrap();
+        assert_eq!(decision.chosen, burn_chosen);
+        for (x, y) in action.iter().zip(&burn_action) {
+            assert!((x - y).abs() < 1e-4, "agent action {x} vs {y}");
         }
     }
     // The comparison must have gone through at least one flow, not only the identity actor.

@@ -12,9 +12,8 @@ pub mod store;
 pub use fit::{DemoSet, EpochStats, FitError, FitReport, fit};
 pub use realnvp::{Coupling, RealNvp};
 
-use crate::nn::{from_rows, to_vec};
 use burn::module::Module;
-use burn::tensor::Device;
+
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -81,14 +80,17 @@ pub enum Prior {
         /// Action width.
         dim: usize,
     },
-    /// A fitted conditional RealNVP (held without autodiff: priors are frozen online).
-    Flow(Box<RealNvp>),
+    /// A fitted conditional RealNVP (held without autodiff: priors are frozen online) and its
+    /// acting copy (one state at a time, [`crate::infer`]).
+    Flow(Box<RealNvp>, std::sync::Arc<crate::infer::FlowNets>),
 }
 
 impl Prior {
     /// A frozen prior from a fitted flow.
     pub fn from_flow(flow: RealNvp) -> Self {
-        Prior::Flow(Box::new(flow.valid()))
+        let flow = flow.valid();
+        let nets = std::sync::Arc::new(crate::infer::FlowNets::new(&flow));
+        Prior::Flow(Box::new(flow), nets)
     }
 
     /// Whether this is the identity.
@@ -100,7 +102,7 @@ impl Prior {
     pub fn dim(&self) -> usize {
         match self {
             Prior::Identity { dim } => *dim,
-            Prior::Flow(f) => f.act_dim(),
+            Prior::Flow(f, _) => f.act_dim(),
         }
     }
 
@@ -108,14 +110,7 @@ impl Prior {
     pub fn forward(&self, z: &[f32], s: &[f32]) -> (Vec<f32>, f32) {
         match self {
             Prior::Identity { .. } => (z.to_vec(), 0.0),
-            Prior::Flow(f) => {
-                let device = flow_device(f);
-                let (a, logdet) = f.forward(
-                    from_rows(z.to_vec(), 1, f.act_dim(), &device),
-                    from_rows(s.to_vec(), 1, f.obs_dim(), &device),
-                );
-                (to_vec(a), to_vec(logdet)[0])
-            }
+            Prior::Flow(_, nets) => nets.forward(z, s),
         }
     }
 
@@ -123,14 +118,7 @@ impl Prior {
     pub fn inverse(&self, a: &[f32], s: &[f32]) -> (Vec<f32>, f32) {
         match self {
             Prior::Identity { .. } => (a.to_vec(), 0.0),
-            Prior::Flow(f) => {
-                let device = flow_device(f);
-                let (z, logdet) = f.inverse(
-                    from_rows(a.to_vec(), 1, f.act_dim(), &device),
-                    from_rows(s.to_vec(), 1, f.obs_dim(), &device),
-                );
-                (to_vec(z), to_vec(logdet)[0])
-            }
+            Prior::Flow(_, nets) => nets.inverse(a, s),
         }
     }
 
@@ -142,7 +130,7 @@ impl Prior {
             Prior::Identity { dim } => (0..*dim)
                 .map(|_| rng.random_range(-bound..=bound))
                 .collect(),
-            Prior::Flow(f) => {
+            Prior::Flow(f, _) => {
                 let std = f.base_variance().sqrt() as f32;
                 crate::rng::normal_vec(rng, f.act_dim())
                     .into_iter()
@@ -151,12 +139,4 @@ impl Prior {
             }
         }
     }
-}
-
-/// The device a frozen flow lives on.
-fn flow_device(flow: &RealNvp) -> Device {
-    flow.devices()
-        .into_iter()
-        .next()
-        .unwrap_or_else(Device::flex)
 }

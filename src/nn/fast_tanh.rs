@@ -154,7 +154,12 @@ mod tests {
             .into_data()
             .try_to_vec::<f32>()
             .unwrap();
-        let reference = x.tanh().transpose().into_data().try_to_vec::<f32>().unwrap();
+        let reference = x
+            .tanh()
+            .transpose()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         assert_eq!(transposed.len(), 12);
         for (a, b) in transposed.iter().zip(&reference) {
             assert!((a - b).abs() < 5e-7, "{a} vs {b}");

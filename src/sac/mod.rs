@@ -11,6 +11,7 @@ mod networks;
 
 pub use networks::{Actor, TwinCritic};
 
+use crate::infer::SacNets;
 use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
 use crate::replay::Batch;
 use burn::module::Module;
@@ -151,11 +152,10 @@ impl ScalarAdam {
 /// control thread holds while the learner keeps training its own copy.
 #[derive(Clone, Debug)]
 pub struct SacPolicy {
+    nets: std::sync::Arc<SacNets>,
     actor: Actor,
     critic: TwinCritic,
-    obs_dim: usize,
     act_dim: usize,
-    device: Device,
 }
 
 impl SacPolicy {
@@ -169,28 +169,20 @@ impl SacPolicy {
         &self.critic
     }
 
-    /// Samples an action for one observation (the mean action when `deterministic`).
+    /// Samples an action for one observation (the mean action when `deterministic`), through
+    /// the acting copy of the networks ([`crate::infer`]).
     pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
-        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &self.device);
-        let action = if deterministic {
-            self.actor.mean_action(obs)
+        if deterministic {
+            self.nets.action(obs, None)
         } else {
-            let eps = from_rows(
-                crate::rng::normal_vec(rng, self.act_dim),
-                1,
-                self.act_dim,
-                &self.device,
-            );
-            self.actor.sample(obs, eps).0
-        };
-        to_vec(action)
+            let eps = crate::rng::normal_vec(rng, self.act_dim);
+            self.nets.action(obs, Some(&eps))
+        }
     }
 
     /// `min(Q1, Q2)(s, a)` for one observation and action.
     pub fn q_value(&self, obs: &[f32], action: &[f32]) -> f32 {
-        let obs = from_rows(obs.to_vec(), 1, self.obs_dim, &self.device);
-        let action = from_rows(action.to_vec(), 1, self.act_dim, &self.device);
-        to_vec(self.critic.min_q(obs, action))[0]
+        self.nets.min_q(obs, action)
     }
 }
 
@@ -211,6 +203,9 @@ pub struct Sac {
     pub(crate) log_alpha: f64,
     pub(crate) alpha_optim: ScalarAdam,
     pub(crate) updates: u64,
+    /// The acting networks copied out of `actor` and `critic`, made when first needed after
+    /// they changed (see [`crate::infer`]).
+    nets: std::sync::OnceLock<std::sync::Arc<SacNets>>,
 }
 
 impl Sac {
@@ -264,6 +259,7 @@ impl Sac {
             log_alpha,
             alpha_optim: ScalarAdam::default(),
             updates: 0,
+            nets: std::sync::OnceLock::new(),
         }
     }
 
@@ -301,14 +297,26 @@ impl Sac {
         self.config.target_entropy.unwrap_or(-(self.act_dim as f64))
     }
 
-    /// The networks frozen for acting (cheap: the parameters are shared, not copied).
+    /// Marks the networks as changed (after an update or a restore): the acting copy is made
+    /// anew when next needed.
+    pub(crate) fn networks_changed(&mut self) {
+        self.nets = std::sync::OnceLock::new();
+    }
+
+    /// The networks frozen for acting (the burn parameters are shared, not copied; the acting
+    /// copy is made once per update).
     pub fn policy(&self) -> SacPolicy {
+        let actor = self.actor.valid();
+        let critic = self.critic.valid();
+        let nets = self
+            .nets
+            .get_or_init(|| std::sync::Arc::new(SacNets::new(&actor, &critic)))
+            .clone();
         SacPolicy {
-            actor: self.actor.valid(),
-            critic: self.critic.valid(),
-            obs_dim: self.obs_dim,
+            nets,
+            actor,
+            critic,
             act_dim: self.act_dim,
-            device: self.device.clone().inner(),
         }
     }
 
@@ -420,6 +428,7 @@ impl Sac {
             .clone()
             .soft_update(&self.critic, self.config.tau);
         self.updates += 1;
+        self.networks_changed();
 
         UpdateStats {
             q_loss: q_loss_value,

@@ -145,15 +145,15 @@ pub fn run(what: Bench) -> Result<()> {
             iters,
         } => {
             let (config, device) = common.load()?;
-            let (burn, na) = act_pair(&config, &common, priors, iters, &device)?;
+            let (ours, na) = act_pair(&config, &common, priors, iters, &device)?;
             println!(
-                "act() with {} actors: burn median {:.0} us, p99 {:.0} us | nalgebra median {:.0} us, p99 {:.0} us | p99 ratio {:.2}",
+                "act() with {} actors: apc_rl median {:.0} us, p99 {:.0} us | nalgebra reference median {:.0} us, p99 {:.0} us | p99 ratio {:.2}",
                 priors + 1,
-                burn.median_us,
-                burn.p99_us,
+                ours.median_us,
+                ours.p99_us,
                 na.median_us,
                 na.p99_us,
-                burn.p99_us / na.p99_us
+                ours.p99_us / na.p99_us
             );
             Ok(())
         }
@@ -166,9 +166,10 @@ pub fn run(what: Bench) -> Result<()> {
             let (config, device) = common.load()?;
             let mut one = None;
             for k in actors {
-                let rate = bench::apc_steps_per_s(
+                let t = bench::apc_steps_per_s(
                     &config, common.obs, common.act, k, warmup, steps, &device,
                 )?;
+                let rate = t.steps_per_s;
                 if k == 1 {
                     one = Some(rate);
                 }
@@ -181,7 +182,10 @@ pub fn run(what: Bench) -> Result<()> {
                         )
                     })
                     .unwrap_or_default();
-                println!("APC with {k} actors: {rate:.1} env steps/s{cost}");
+                println!(
+                    "APC with {k} actors: {rate:.1} env steps/s{cost} (per step: act {:.2} ms, store {:.2} ms, update {:.2} ms)",
+                    t.act_ms, t.observe_ms, t.update_ms
+                );
                 std::io::stdout().flush().ok();
             }
             Ok(())
@@ -300,7 +304,8 @@ fn compare(
     for k in [1usize, 2, 5] {
         eprintln!("APC with {k} actors ...");
         let rate =
-            bench::apc_steps_per_s(&config, common.obs, common.act, k, warmup, steps, &device)?;
+            bench::apc_steps_per_s(&config, common.obs, common.act, k, warmup, steps, &device)?
+                .steps_per_s;
         rates.insert(k, rate);
         let theirs = torch
             .as_ref()
@@ -325,23 +330,23 @@ fn compare(
         "< 0.6".into(),
     ]);
     eprintln!("act() ...");
-    let (burn, na) = act_pair(&config, common, 1, 2000, &device)?;
+    let (ours, na) = act_pair(&config, common, 1, 2000, &device)?;
     rows.push([
         "act() p99, 2 actors (us)".into(),
-        format!("{:.0} (median {:.0})", burn.p99_us, burn.median_us),
+        format!("{:.0} (median {:.0})", ours.p99_us, ours.median_us),
         format!("{:.0} (nalgebra, median {:.0})", na.p99_us, na.median_us),
-        format!("{:.2}", burn.p99_us / na.p99_us),
+        format!("{:.2}", ours.p99_us / na.p99_us),
         "<= 2".into(),
     ]);
     if let Some(t) = &torch {
         rows.push([
             "act() p99, 2 actors, PyTorch (us)".into(),
-            format!("{:.0}", burn.p99_us),
+            format!("{:.0}", ours.p99_us),
             format!(
                 "{:.0} (PyTorch, median {:.0})",
                 t.act_us.p99, t.act_us.median
             ),
-            format!("{:.2}", burn.p99_us / t.act_us.p99),
+            format!("{:.2}", ours.p99_us / t.act_us.p99),
             "-".into(),
         ]);
     }
