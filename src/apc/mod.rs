@@ -85,7 +85,7 @@ pub struct ApcConfig {
     pub latent_bound: f64,
     /// Weight of the IL / QFilter imitation term.
     pub imitation_weight: f64,
-    /// Update the actors on one OS thread each (same results as one after another).
+    /// Spread the actors' updates over the cores (same results as one after another).
     pub parallel_updates: bool,
     /// The learned selector's settings (used with `selector: learned`).
     pub learned_selector: SelectorConfig,
@@ -502,33 +502,21 @@ impl Agent {
             let seed: u64 = self.update_rng.random();
             work.push(Some((batch, imitation, seed)));
         }
-        // The n + 1 learners are independent: with more than one, each updates on its own OS
-        // thread (the paper's cost grows with the number of actors; this spreads it over cores).
-        let run = |actor: &mut ActorSlot, job: Option<(Batch, Option<Imitation>, u64)>| {
-            job.map(|(batch, imitation, seed)| {
-                let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
-                actor.sac.update(&batch, imitation.as_ref(), &mut rng)
-            })
-        };
+        // The n + 1 learners are independent. With more than one, their updates are spread over
+        // the cores (the paper's cost grows with the number of actors); see `parallel_updates`.
         let out: Vec<Option<UpdateStats>> = if self.actors.len() > 1 && self.config.parallel_updates
         {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = self
-                    .actors
-                    .iter_mut()
-                    .zip(work)
-                    .map(|(actor, job)| scope.spawn(move || run(actor, job)))
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or(None))
-                    .collect()
-            })
+            parallel_updates(&mut self.actors, work)
         } else {
             self.actors
                 .iter_mut()
                 .zip(work)
-                .map(|(actor, job)| run(actor, job))
+                .map(|(actor, job)| {
+                    job.map(|(batch, imitation, seed)| {
+                        let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+                        actor.sac.update(&batch, imitation.as_ref(), &mut rng)
+                    })
+                })
                 .collect()
         };
         if let Some(selector) = &mut self.selector
@@ -541,6 +529,107 @@ impl Agent {
         self.counters.update_rounds += 1;
         out
     }
+}
+
+/// One actor's update job: its batch, imitation batch and noise seed.
+type UpdateJob = (Batch, Option<Imitation>, u64);
+
+/// Where one actor's update stands in [`parallel_updates`].
+enum Stage {
+    /// Nothing to do.
+    Idle,
+    /// Waiting for its critics' half.
+    Queued(UpdateJob),
+    /// Critics done; the actor's half can run.
+    CriticsDone(crate::sac::CriticsDone, Option<Imitation>, ChaCha8Rng),
+    /// Both halves done.
+    Done(UpdateStats),
+}
+
+/// Updates every actor on a pool of one worker per core. Each update is two tasks, the critics'
+/// half and the actor's half (which needs the first): all critics' halves are queued before all
+/// actors' halves, so n + 1 updates of about equal cost keep the cores busy to the end (five
+/// updates on two cores take five half-updates each, not three whole ones). Each actor draws
+/// from its own seeded stream in the same order as [`Sac::update`], so the result equals
+/// updating one after another (tested).
+fn parallel_updates(
+    actors: &mut [ActorSlot],
+    work: Vec<Option<UpdateJob>>,
+) -> Vec<Option<UpdateStats>> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::{Condvar, Mutex};
+    let n = actors.len();
+    let slots: Vec<(Mutex<(&mut ActorSlot, Stage)>, Condvar)> = actors
+        .iter_mut()
+        .zip(work)
+        .map(|(actor, job)| {
+            let stage = job.map_or(Stage::Idle, Stage::Queued);
+            (Mutex::new((actor, stage)), Condvar::new())
+        })
+        .collect();
+    let next = AtomicUsize::new(0);
+    let workers = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZeroUsize::get)
+        .clamp(1, n);
+    let work = || {
+        loop {
+            let task = next.fetch_add(1, Ordering::SeqCst);
+            if task >= 2 * n {
+                return;
+            }
+            let (lock, ready) = &slots[task % n];
+            let mut guard = lock
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            if task < n {
+                // The critics' half.
+                let (actor, stage) = &mut *guard;
+                if let Stage::Queued((batch, imitation, seed)) =
+                    std::mem::replace(stage, Stage::Idle)
+                {
+                    let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+                    let critics = actor.sac.update_critics(&batch, &mut rng);
+                    *stage = Stage::CriticsDone(critics, imitation, rng);
+                }
+                ready.notify_all();
+            } else {
+                // The actor's half: wait until its critics' half has run.
+                while matches!(guard.1, Stage::Queued(_)) {
+                    guard = ready
+                        .wait(guard)
+                        .unwrap_or_else(std::sync::PoisonError::into_inner);
+                }
+                let (actor, stage) = &mut *guard;
+                if let Stage::CriticsDone(critics, imitation, mut rng) =
+                    std::mem::replace(stage, Stage::Idle)
+                {
+                    let stats = actor
+                        .sac
+                        .update_actor(critics, imitation.as_ref(), &mut rng);
+                    *stage = Stage::Done(stats);
+                }
+            }
+        }
+    };
+    std::thread::scope(|scope| {
+        for _ in 1..workers {
+            scope.spawn(&work);
+        }
+        work();
+    });
+    slots
+        .into_iter()
+        .map(|(lock, _)| {
+            match lock
+                .into_inner()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .1
+            {
+                Stage::Done(stats) => Some(stats),
+                _ => None,
+            }
+        })
+        .collect()
 }
 
 /// The index of the largest probability (the first of equals).

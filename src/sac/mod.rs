@@ -72,6 +72,18 @@ impl Default for SacConfig {
     }
 }
 
+/// What the critics' half of an update hands to the actor's half ([`Sac::update_critics`]).
+#[derive(Clone, Debug)]
+pub struct CriticsDone {
+    /// The batch's observations, `[len, obs_dim]`.
+    obs: Vec<f32>,
+    /// The actor loss's reparameterisation noise, `[len, act_dim]`.
+    eps_pi: Vec<f32>,
+    len: usize,
+    q_loss: f32,
+    mean_q: f32,
+}
+
 /// The imitation term added to the actor loss (the IL and QFilter baselines).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -359,12 +371,20 @@ impl Sac {
 
     /// One gradient step of critics, actor and (if tuned) alpha on `batch`, then a Polyak step
     /// of the target critics. `imitation` adds the IL / QFilter term to the actor loss.
+    /// The same as [`Sac::update_critics`] followed by [`Sac::update_actor`].
     pub fn update<R: Rng + ?Sized>(
         &mut self,
         batch: &Batch,
         imitation: Option<&Imitation>,
         rng: &mut R,
     ) -> UpdateStats {
+        let critics = self.update_critics(batch, rng);
+        self.update_actor(critics, imitation, rng)
+    }
+
+    /// The first half of [`Sac::update`]: the critics' gradient step. Its result is the input of
+    /// the second half, which may run on another thread.
+    pub fn update_critics<R: Rng + ?Sized>(&mut self, batch: &Batch, rng: &mut R) -> CriticsDone {
         let n = batch.len;
         let device = self.device.clone();
         let plain = device.clone().inner();
@@ -374,27 +394,42 @@ impl Sac {
             self.act_dim,
             &plain,
         );
-        let eps_pi = from_rows(
-            crate::rng::normal_vec(rng, n * self.act_dim),
-            n,
-            self.act_dim,
-            &device,
-        );
+        let eps_pi = crate::rng::normal_vec(rng, n * self.act_dim);
 
-        // Critics.
         let next_q_value = self.td_target(batch, eps_next); // [batch, 1]
         let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &device);
         let actions = from_rows(batch.action.clone(), n, self.act_dim, &device);
-        let (qf1, qf2) = self.critic.forward(obs.clone(), actions);
+        let (qf1, qf2) = self.critic.forward(obs, actions);
         let qf1_loss = (qf1.clone() - next_q_value.clone()).powi_scalar(2).mean();
         let qf2_loss = (qf2.clone() - next_q_value).powi_scalar(2).mean();
         let qf_loss = qf1_loss + qf2_loss;
         let mean_q = to_vec(qf1.min_pair(qf2).detach().mean().unsqueeze::<2>())[0];
-        let q_loss_value = to_vec(qf_loss.clone().detach().unsqueeze::<2>())[0];
+        let q_loss = to_vec(qf_loss.clone().detach().unsqueeze::<2>())[0];
         let grads = GradientsParams::from_grads(qf_loss.backward(), &self.critic);
         self.critic = self
             .critic_optim
             .step(self.config.q_lr, self.critic.clone(), grads);
+        CriticsDone {
+            obs: batch.obs.clone(),
+            eps_pi,
+            len: n,
+            q_loss,
+            mean_q,
+        }
+    }
+
+    /// The second half of [`Sac::update`]: actor, entropy coefficient and target critics.
+    pub fn update_actor<R: Rng + ?Sized>(
+        &mut self,
+        critics: CriticsDone,
+        imitation: Option<&Imitation>,
+        rng: &mut R,
+    ) -> UpdateStats {
+        let device = self.device.clone();
+        let n = critics.len;
+        let obs = from_rows(critics.obs, n, self.obs_dim, &device);
+        let eps_pi = from_rows(critics.eps_pi, n, self.act_dim, &device);
+        let (q_loss_value, mean_q) = (critics.q_loss, critics.mean_q);
 
         // Actor: the critics are constants here; gradients flow only into the actor.
         let critic = self.critic.clone().no_grad();
@@ -428,7 +463,10 @@ impl Sac {
             .clone()
             .soft_update(&self.critic, self.config.tau);
         self.updates += 1;
+        // The acting copy is made here, on the updating thread (in parallel with the other
+        // actors' updates), rather than on the acting path.
         self.networks_changed();
+        let _ = self.policy();
 
         UpdateStats {
             q_loss: q_loss_value,
