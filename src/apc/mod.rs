@@ -534,14 +534,16 @@ impl Agent {
 /// One actor's update job: its batch, imitation batch and noise seed.
 type UpdateJob = (Batch, Option<Imitation>, u64);
 
-/// Where one actor's update stands in [`parallel_updates`].
+/// Where one actor's update stands in [`parallel_updates`] (n + 1 of them per round: their
+/// size does not matter).
+#[allow(clippy::large_enum_variant)]
 enum Stage {
     /// Nothing to do.
     Idle,
     /// Waiting for its critics' half.
     Queued(UpdateJob),
     /// Critics done; the actor's half can run.
-    CriticsDone(crate::sac::CriticsDone, Option<Imitation>, ChaCha8Rng),
+    CriticsDone(Box<(crate::sac::CriticsDone, Option<Imitation>, ChaCha8Rng)>),
     /// Both halves done.
     Done(UpdateStats),
 }
@@ -589,7 +591,7 @@ fn parallel_updates(
                 {
                     let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
                     let critics = actor.sac.update_critics(&batch, &mut rng);
-                    *stage = Stage::CriticsDone(critics, imitation, rng);
+                    *stage = Stage::CriticsDone(Box::new((critics, imitation, rng)));
                 }
                 ready.notify_all();
             } else {
@@ -600,9 +602,8 @@ fn parallel_updates(
                         .unwrap_or_else(std::sync::PoisonError::into_inner);
                 }
                 let (actor, stage) = &mut *guard;
-                if let Stage::CriticsDone(critics, imitation, mut rng) =
-                    std::mem::replace(stage, Stage::Idle)
-                {
+                if let Stage::CriticsDone(done) = std::mem::replace(stage, Stage::Idle) {
+                    let (critics, imitation, mut rng) = *done;
                     let stats = actor
                         .sac
                         .update_actor(critics, imitation.as_ref(), &mut rng);
@@ -613,7 +614,7 @@ fn parallel_updates(
     };
     std::thread::scope(|scope| {
         for _ in 1..workers {
-            scope.spawn(&work);
+            scope.spawn(work);
         }
         work();
     });
