@@ -23,10 +23,11 @@ work=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$work"' EXIT
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((100 + $$ % 100))}
 
-for timing in before_act after_act; do
+for timing in ${TIMINGS:-before_act after_act}; do
   sed -e "s|^  priors: \[\].*|  priors: [{name: slide_cabinet, path: $(realpath "$prior")}]|" \
-      -e "s|^  learning_starts: .*|  learning_starts: 50|" \
+      -e "s|^  learning_starts: .*|  learning_starts: ${LEARNING_STARTS:-50}|" \
       -e "s|^  update_timing: .*|  update_timing: $timing|" \
+      -e "s|^  parallel_updates: .*|  parallel_updates: ${PARALLEL_UPDATES:-true}|" \
       config/franka_kitchen.yaml > "$work/$timing.yaml"
   "$py" -m apc_bridge sim --task franka_kitchen --lockstep --rate 12.5 \
       > "$work/bridge_$timing.log" 2>&1 &

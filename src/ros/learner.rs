@@ -5,10 +5,10 @@
 //!   `updates_per_step` update rounds run before the next act request is served: the command of
 //!   step t + 1 waits for the updates of step t (the simulator is paused meanwhile), which keeps
 //!   the paper's one update per actor per step.
-//!   With `node.update_timing: after_act` the rounds are owed instead and run when no request
-//!   is waiting: an observation that arrives is answered first, and the updates overlap the
-//!   simulator's step (same rounds per step, the command no longer waits for them unless it
-//!   arrives while a round is running).
+//!   With `node.update_timing: after_act` the rounds are owed instead: they run once the act
+//!   request that follows the stored step has been answered, and only while no request is
+//!   waiting, so the updates overlap the simulator's step (same rounds per step; the command
+//!   waits for learning only if it arrives while a round is still running).
 //! - Free-running: the control loop acts on a [`Policy`] snapshot; this thread stores what it is
 //!   sent and otherwise updates as fast as it can, refreshing the snapshot every
 //!   `snapshot_every` rounds.
@@ -142,6 +142,7 @@ impl Learner {
                     updates_per_step: config.node.updates_per_step,
                     update_timing: config.node.update_timing,
                     owed_rounds: 0,
+                    hold_owed: false,
                     snapshot_every: config.node.snapshot_every,
                     stats: stats.clone(),
                     policy: policy.clone(),
@@ -209,6 +210,9 @@ struct Worker {
     update_timing: UpdateTiming,
     /// Lock-step, after_act: update rounds stored steps are still owed.
     owed_rounds: u64,
+    /// Lock-step, after_act: a step was stored and the act request that follows it has not
+    /// been answered yet; the owed rounds wait for it.
+    hold_owed: bool,
     snapshot_every: u64,
     stats: Arc<Mutex<LearnerStats>>,
     policy: Arc<Mutex<Policy>>,
@@ -221,7 +225,7 @@ impl Worker {
     fn run(&mut self, rx: Receiver<Request>, reply: impl Fn(Reply)) {
         loop {
             let request = match self.mode {
-                ControlMode::Lockstep if self.owed_rounds > 0 => match rx.try_recv() {
+                ControlMode::Lockstep if self.owed_rounds > 0 && !self.hold_owed => match rx.try_recv() {
                     Ok(r) => r,
                     Err(std::sync::mpsc::TryRecvError::Empty) => {
                         self.owed_rounds -= 1;
@@ -266,6 +270,7 @@ impl Worker {
                         obs,
                         result,
                     });
+                    self.hold_owed = false;
                 }
                 Request::Observe {
                     transition,
@@ -279,6 +284,7 @@ impl Worker {
                         if self.update_timing == UpdateTiming::AfterAct {
                             if self.agent.learning() {
                                 self.owed_rounds += u64::from(self.updates_per_step);
+                                self.hold_owed = true;
                             }
                         } else {
                             for _ in 0..self.updates_per_step {
