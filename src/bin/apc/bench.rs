@@ -259,7 +259,11 @@ struct TorchLatency {
 fn run_torch(python: &PathBuf, steps: u64, warmup: u64, flow_steps: usize) -> Result<TorchFigures> {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bench/torch_apc.py");
     eprintln!("running the PyTorch reference ({})", script.display());
+    // The reference runs as the authors run it: torch's default intra-op threads, whatever
+    // this process was started with.
     let out = std::process::Command::new(python)
+        .env_remove("OMP_NUM_THREADS")
+        .env_remove("MKL_NUM_THREADS")
         .arg(&script)
         .args(["--actors", "1", "2", "5"])
         .args([
