@@ -122,3 +122,99 @@ fn run_explains_itself_and_refuses_a_config_that_cannot_work() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("node.command.type"), "{err}");
 }
+
+/// A small config for the benchmark commands (the paper's sizes would take minutes).
+fn small_bench_config(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string("config/franka_kitchen.yaml")
+        .unwrap()
+        .replace("actor_hidden: [512, 256]", "actor_hidden: [16]")
+        .replace("critic_hidden: [512, 256]", "critic_hidden: [16]")
+        .replace("batch_size: 256", "batch_size: 8")
+        .replace("couplings: 10", "couplings: 2");
+    let path = dir.join("small.yaml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn bench_compare_puts_each_figure_beside_the_reference_it_ran() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_bench_config(dir.path());
+    // A stand-in for the PyTorch reference: the figures it prints are known.
+    let fake = dir.path().join("python");
+    std::fs::write(
+        &fake,
+        "#!/bin/sh\necho 'starting'\necho '{\"torch\": \"test\", \"threads\": 2, \"apc_steps_per_s\": {\"1\": 100.0, \"2\": 50.0, \"5\": 20.0}, \"flow_steps_per_s\": 10.0, \"act_us\": {\"median\": 900.0, \"p99\": 1000.0}}'\n",
+    )
+    .unwrap();
+    let mut perms = std::fs::metadata(&fake).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
+    std::fs::set_permissions(&fake, perms).unwrap();
+    let table = dir.path().join("table.md");
+    let out = apc()
+        .args([
+            "bench",
+            "compare",
+            "--steps",
+            "5",
+            "--warmup",
+            "30",
+            "--flow-steps",
+            "3",
+        ])
+        .arg("--config")
+        .arg(&config)
+        .arg("--torch-python")
+        .arg(&fake)
+        .arg("--out")
+        .arg(&table)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&table).unwrap();
+    assert_eq!(text, String::from_utf8_lossy(&out.stdout));
+    assert!(
+        text.contains("reference torch test with 2 threads"),
+        "{text}"
+    );
+    let row = |name: &str| -> Vec<String> {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no row {name} in\n{text}"));
+        line.split('|').map(|c| c.trim().to_string()).collect()
+    };
+    // | figure | apc_rl | reference | ratio | target |
+    let two = row("APC env steps/s, 2 actors");
+    assert_eq!(two[3], "50.0 (PyTorch)");
+    let ours: f64 = two[2].parse().unwrap();
+    let ratio: f64 = two[4].parse().unwrap();
+    assert!((ratio - ours / 50.0).abs() < 0.01, "{two:?}");
+    assert_eq!(two[5], ">= 1.3");
+    let cost = row("5-actor step cost / (5 x 1-actor step cost)");
+    assert_eq!(cost[3], "1.00 (PyTorch)"); // 100 / 20 / 5
+    let flow = row("flow pretraining optimiser steps/s");
+    assert_eq!(flow[3], "10.0 (PyTorch)");
+    let replay = row("replay memory, 2 actors, 100k steps (MB)");
+    let replay_ratio: f64 = replay[4].parse().unwrap();
+    assert!(replay_ratio > 1.0 && replay_ratio <= 1.1, "{replay:?}");
+}
+
+#[test]
+fn bench_compare_names_a_reference_that_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_bench_config(dir.path());
+    let out = apc()
+        .args(["bench", "compare", "--torch-python", "/nonexistent/python"])
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/python"), "{err}");
+}

@@ -225,16 +225,18 @@ impl Worker {
     fn run(&mut self, rx: Receiver<Request>, reply: impl Fn(Reply)) {
         loop {
             let request = match self.mode {
-                ControlMode::Lockstep if self.owed_rounds > 0 && !self.hold_owed => match rx.try_recv() {
-                    Ok(r) => r,
-                    Err(std::sync::mpsc::TryRecvError::Empty) => {
-                        self.owed_rounds -= 1;
-                        self.update_round();
-                        self.publish_stats();
-                        continue;
+                ControlMode::Lockstep if self.owed_rounds > 0 && !self.hold_owed => {
+                    match rx.try_recv() {
+                        Ok(r) => r,
+                        Err(std::sync::mpsc::TryRecvError::Empty) => {
+                            self.owed_rounds -= 1;
+                            self.update_round();
+                            self.publish_stats();
+                            continue;
+                        }
+                        Err(_) => return,
                     }
-                    Err(_) => return,
-                },
+                }
                 ControlMode::Lockstep => match rx.recv() {
                     Ok(r) => r,
                     Err(_) => return,
