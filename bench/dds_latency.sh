@@ -30,6 +30,7 @@ for timing in ${TIMINGS:-before_act after_act}; do
       -e "s|^  parallel_updates: .*|  parallel_updates: ${PARALLEL_UPDATES:-true}|" \
       config/franka_kitchen.yaml > "$work/$timing.yaml"
   "$py" -m apc_bridge sim --task franka_kitchen --lockstep --rate 12.5 \
+      --latency-csv "${LATENCY_CSV_DIR:-$work}/latency_$timing.csv" \
       > "$work/bridge_$timing.log" 2>&1 &
   bridge=$!
   "$apc" run --config "$work/$timing.yaml" --steps "$steps" > "$work/node_$timing.log" 2>&1

@@ -101,6 +101,11 @@ def cmd_sim(args) -> int:
             bridge.namespace or "/", c.steps, c.episodes, c.timeouts, c.late_commands,
             c.rejected_commands,
         )
+        if c.latencies and args.latency_csv:
+            path = args.latency_csv if len(bridges) == 1 else f"{args.latency_csv}.{bridge.namespace.strip('/') or 'root'}"
+            with open(path, "w") as f:
+                f.write("step,latency_ms\n")
+                f.writelines(f"{i},{1e3 * x:.4f}\n" for i, x in enumerate(c.latencies))
         if c.latencies:
             ms = sorted(1e3 * x for x in c.latencies)
             logging.info(
@@ -194,6 +199,9 @@ def main(argv=None) -> int:
                           "lock-step: at most this many steps per second (default: as fast "
                           "as the node answers)")
     sim.add_argument("--episodes", type=int, default=None, help="stop after N episodes")
+    sim.add_argument("--latency-csv", default=None,
+                     help="lock-step: write each step's observation -> command latency (ms) "
+                          "to this CSV at exit")
     sim.set_defaults(func=cmd_sim)
 
     demo = sub.add_parser("demo", help="record scripted demonstrations as a rosbag2 bag",

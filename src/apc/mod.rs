@@ -613,10 +613,12 @@ fn parallel_updates(
         }
     };
     std::thread::scope(|scope| {
-        for _ in 1..workers {
-            scope.spawn(work);
+        for _ in 0..workers {
+            scope.spawn(|| {
+                lower_priority();
+                work();
+            });
         }
-        work();
     });
     slots
         .into_iter()
@@ -631,6 +633,18 @@ fn parallel_updates(
             }
         })
         .collect()
+}
+
+/// Lowers the calling thread's scheduling priority (Linux: nice +10 for this thread only), so
+/// that on a busy machine the control loop, DDS and the simulator run before the learning
+/// workers; on an idle one it changes nothing. Failure is harmless and ignored.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: gettid and setpriority take no pointers; they act on the calling thread only.
+    unsafe {
+        let tid = libc::gettid();
+        libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10);
+    }
 }
 
 /// The index of the largest probability (the first of equals).
