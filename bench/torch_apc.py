@@ -163,6 +163,22 @@ def ratio(num, den):
     return (num.pow(2).sum(1) / (den.pow(2).sum(1) + 1e-8)).mean()
 
 
+def apc_act(learners, flows, s):
+    """One APC decision for the observation `s` (a [1, obs] tensor): every actor proposes a
+    latent and scores it with min(Q1, Q2), the arbitrator draws softmax(Q / eta) with eta = 1,
+    the chosen latent goes through its flow."""
+    with torch.no_grad():
+        zs, qs = [], []
+        for learner in learners:
+            z, _ = learner.actor.sample(s)
+            q1, q2 = learner.critic(s, z)
+            zs.append(z)
+            qs.append(torch.min(q1, q2).item())
+        k = int(torch.multinomial(torch.softmax(torch.tensor(qs), 0), 1))
+        a = zs[k] if flows[k] is None else flows[k](zs[k], s)[0]
+        return a.clamp(-1, 1)
+
+
 def apc_steps(actors: int, steps: int, warmup: int, obs: int, act: int, hidden: list[int]):
     """Env steps/s of APC with `actors` actors (actor 0 + actors - 1 priors)."""
     torch.manual_seed(0)
@@ -188,17 +204,7 @@ def apc_steps(actors: int, steps: int, warmup: int, obs: int, act: int, hidden: 
         s = s2
     t0 = time.perf_counter()
     for i in range(warmup, warmup + steps):
-        with torch.no_grad():
-            zs, qs = [], []
-            for learner in learners:
-                z, _ = learner.actor.sample(s)
-                q1, q2 = learner.critic(s, z)
-                zs.append(z)
-                qs.append(torch.min(q1, q2).item())
-            p = torch.softmax(torch.tensor(qs) / 1.0, 0)
-            k = int(torch.multinomial(p, 1))
-            a = zs[k] if flows[k] is None else flows[k](zs[k], s)[0]
-            a = a.clamp(-1, 1)
+        a = apc_act(learners, flows, s)
         s2 = torch.randn(1, obs)
         store(i, s, a, float(torch.randn(())), s2)
         s = s2
@@ -249,20 +255,11 @@ def act_latency(actors: int, iters: int, obs: int, act: int, hidden: list[int]):
     flows = [None] + [RealNvp(act, obs).eval() for _ in range(actors - 1)]
     s = torch.randn(1, obs)
     times = []
-    with torch.no_grad():
-        for i in range(iters + 20):
-            t0 = time.perf_counter()
-            zs, qs = [], []
-            for learner in learners:
-                z, _ = learner.actor.sample(s)
-                q1, q2 = learner.critic(s, z)
-                zs.append(z)
-                qs.append(torch.min(q1, q2).item())
-            k = int(torch.multinomial(torch.softmax(torch.tensor(qs), 0), 1))
-            a = zs[k] if flows[k] is None else flows[k](zs[k], s)[0]
-            a.clamp(-1, 1).tolist()
-            if i >= 20:
-                times.append((time.perf_counter() - t0) * 1e6)
+    for i in range(iters + 20):
+        t0 = time.perf_counter()
+        apc_act(learners, flows, s).tolist()
+        if i >= 20:
+            times.append((time.perf_counter() - t0) * 1e6)
     times.sort()
     return times[len(times) // 2], times[int((len(times) - 1) * 0.99)]
 

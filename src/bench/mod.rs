@@ -218,7 +218,8 @@ pub fn flow_steps_per_s(
 }
 
 /// Replay memory of `actors` actors with reward sharing (every actor stores every step) against
-/// one plain SAC buffer of the same capacity, both filled with `capacity` steps.
+/// one plain SAC buffer of the same capacity, after `2 * capacity` steps (the ring has wrapped
+/// and the stores have been pruned).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReplayMemory {
     /// Bytes of one SAC buffer (the shared ring alone).
@@ -254,7 +255,7 @@ pub fn replay_memory(obs: usize, act: usize, actors: usize, capacity: usize) -> 
         terminated: false,
         truncated: false,
     };
-    for _ in 0..capacity {
+    for _ in 0..2 * capacity {
         let Ok(id) = replay.push(&t) else { break };
         let oldest = replay.oldest_id();
         for store in &mut stores {

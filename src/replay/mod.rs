@@ -497,36 +497,14 @@ mod tests {
 
     #[test]
     fn n_priors_and_the_prior_free_actor_cost_at_most_1_plus_0_1_n_buffers() {
-        // FrankaKitchen sizes: obs 59, act 9; every actor stores every step.
-        let (obs, act, cap) = (59, 9, 3000);
+        // FrankaKitchen sizes: obs 59, act 9; every actor stores every step; the ring wraps.
         for priors in [1usize, 2, 4] {
-            let mut r = SharedReplay::new(obs, act, cap);
-            let mut stores = vec![LatentStore::actions(act)];
-            stores.extend((0..priors).map(|_| LatentStore::new(act)));
-            let t = Transition {
-                obs: vec![0.0; obs],
-                action: vec![0.0; act],
-                reward: 0.0,
-                next_obs: vec![0.0; obs],
-                terminated: false,
-                truncated: false,
-            };
-            // Twice the capacity: the ring wraps and the stores are pruned.
-            for _ in 0..2 * cap {
-                let id = r.push(&t).unwrap();
-                for s in &mut stores {
-                    s.push(id, &t.action, r.oldest_id()).unwrap();
-                }
-            }
-            r.shrink_to_fit();
-            stores.iter_mut().for_each(LatentStore::shrink_to_fit);
-            assert!(stores.iter().all(|s| s.len() == cap));
-            let one_buffer = r.memory_bytes() as f64;
-            let total = one_buffer + stores.iter().map(|s| s.memory_bytes() as f64).sum::<f64>();
+            let m = crate::bench::replay_memory(59, 9, priors + 1, 3000);
             let bound = 1.0 + 0.1 * priors as f64;
             assert!(
-                total <= bound * one_buffer,
-                "{priors} priors: {total} bytes vs {one_buffer} for one buffer (bound {bound}x)"
+                m.ratio() <= bound,
+                "{priors} priors: {m:?} is {}x one buffer (bound {bound}x)",
+                m.ratio()
             );
         }
     }
