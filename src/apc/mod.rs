@@ -590,8 +590,15 @@ fn parallel_updates(
                     std::mem::replace(stage, Stage::Idle)
                 {
                     let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
-                    let critics = actor.sac.update_critics(&batch, &mut rng);
-                    *stage = Stage::CriticsDone(Box::new((critics, imitation, rng)));
+                    // A panicking update leaves this actor without a result this round (and
+                    // Idle, so its actor's half does not wait for it); the others go on.
+                    let critics = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        actor.sac.update_critics(&batch, &mut rng)
+                    }));
+                    match critics {
+                        Ok(c) => *stage = Stage::CriticsDone(Box::new((c, imitation, rng))),
+                        Err(_) => tracing::error!("the update of actor `{}` panicked", actor.name),
+                    }
                 }
                 ready.notify_all();
             } else {
@@ -604,10 +611,15 @@ fn parallel_updates(
                 let (actor, stage) = &mut *guard;
                 if let Stage::CriticsDone(done) = std::mem::replace(stage, Stage::Idle) {
                     let (critics, imitation, mut rng) = *done;
-                    let stats = actor
-                        .sac
-                        .update_actor(critics, imitation.as_ref(), &mut rng);
-                    *stage = Stage::Done(stats);
+                    let stats = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        actor
+                            .sac
+                            .update_actor(critics, imitation.as_ref(), &mut rng)
+                    }));
+                    match stats {
+                        Ok(stats) => *stage = Stage::Done(stats),
+                        Err(_) => tracing::error!("the update of actor `{}` panicked", actor.name),
+                    }
                 }
             }
         }
