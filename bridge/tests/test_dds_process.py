@@ -18,8 +18,9 @@ from apc_bridge.transport import CycloneTransport
 WAIT = 30.0
 
 
-def test_sim_process_round_trip_with_ros2_names(domain):
+def test_sim_process_round_trip_with_ros2_names(domain, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    latency_csv = tmp_path / "latency.csv"
     node = CycloneTransport(domain=domain)
     feedback: queue.Queue = queue.Queue()
     odoms: dict = {}
@@ -31,7 +32,8 @@ def test_sim_process_round_trip_with_ros2_names(domain):
     process = subprocess.Popen(
         [sys.executable, "-m", "apc_bridge", "--transport", "cyclonedds", "sim",
          "--task", "pointmaze", "--goal", "bottom_right", "--namespace", "proc",
-         "--lockstep", "--episodes", "1", "--max-steps", "20", "--command-timeout", "10"],
+         "--lockstep", "--episodes", "1", "--max-steps", "20", "--command-timeout", "10",
+         "--latency-csv", str(latency_csv)],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     try:
@@ -57,6 +59,11 @@ def test_sim_process_round_trip_with_ros2_names(domain):
             process.kill()
     assert process.returncode == 0, output
     assert "20 steps, 1 episodes, 0 timeouts" in output
+    # one latency per command the bridge waited for and got
+    rows = latency_csv.read_text().splitlines()
+    assert rows[0] == "step,latency_ms"
+    assert [int(r.split(",")[0]) for r in rows[1:]] == list(range(20))
+    assert all(0.0 < float(r.split(",")[1]) < 1e3 * WAIT for r in rows[1:])
 
 
 def test_cli_help_explains_the_commands():
