@@ -75,8 +75,14 @@ impl Net {
         }
     }
 
-    /// The network's output for one input row.
+    /// The network's output for one input row (callers check its width: the agent validates
+    /// observations before acting).
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+        debug_assert_eq!(
+            self.layers.first().map_or(x.len(), |l| l.w.len() / l.b.len().max(1)),
+            x.len(),
+            "input width"
+        );
         let mut h = x.to_vec();
         let mut next = Vec::new();
         let last = self.layers.len().saturating_sub(1);
