@@ -79,7 +79,9 @@ impl Net {
     /// observations before acting).
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
         debug_assert_eq!(
-            self.layers.first().map_or(x.len(), |l| l.w.len() / l.b.len().max(1)),
+            self.layers
+                .first()
+                .map_or(x.len(), |l| l.w.len() / l.b.len().max(1)),
             x.len(),
             "input width"
         );
