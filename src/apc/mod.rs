@@ -659,6 +659,24 @@ fn lower_priority() {
     }
 }
 
+/// "`name` `p`%": the actor chosen most often in `counts` (per actor, in `names`' order) and its
+/// share, for progress lines; empty when there are no actors.
+pub fn favoured_actor(names: &[String], counts: &[u64]) -> String {
+    let total: u64 = counts.iter().sum();
+    counts
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, c)| **c)
+        .map(|(i, c)| {
+            format!(
+                "{} {:.0}%",
+                names.get(i).map_or("?", String::as_str),
+                100.0 * *c as f64 / total.max(1) as f64
+            )
+        })
+        .unwrap_or_default()
+}
+
 /// The index of the largest probability (the first of equals).
 pub fn argmax(p: &[f64]) -> usize {
     p.iter()

@@ -435,3 +435,11 @@ fn parallel_updates_give_exactly_the_sequential_result() {
     };
     assert_eq!(run(true), run(false));
 }
+
+#[test]
+fn favoured_actor_names_the_most_chosen_with_its_share() {
+    let names = vec!["prior_free".to_string(), "top_left".to_string()];
+    assert_eq!(super::favoured_actor(&names, &[30, 90]), "top_left 75%");
+    assert_eq!(super::favoured_actor(&names, &[0, 0]), "top_left 0%");
+    assert_eq!(super::favoured_actor(&[], &[]), "");
+}

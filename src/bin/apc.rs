@@ -545,20 +545,7 @@ fn sim(
             recent.pop_front();
         }
         let rate = recent.iter().filter(|&&s| s).count() as f64 / recent.len() as f64;
-        let total: u64 = e.chosen.iter().sum();
-        let favoured = e
-            .chosen
-            .iter()
-            .enumerate()
-            .max_by_key(|(_, c)| **c)
-            .map(|(i, c)| {
-                format!(
-                    "{} {:.0}%",
-                    names[i],
-                    100.0 * *c as f64 / total.max(1) as f64
-                )
-            })
-            .unwrap_or_default();
+        let favoured = apc_rl::apc::favoured_actor(&names, &e.chosen);
         bar.set_position(e.end_step);
         bar.set_message(format!(
             "ep {}  return {:.1}  success(20) {:.0}%  selector: {favoured}",

@@ -932,19 +932,7 @@ impl Controller {
         }
         self.last_return = ret;
         if let Some(pb) = &self.progress {
-            let total: u64 = chosen_last.iter().sum();
-            let favoured = chosen_last
-                .iter()
-                .enumerate()
-                .max_by_key(|(_, c)| **c)
-                .map(|(i, c)| {
-                    format!(
-                        "{} {:.0}%",
-                        self.actor_names.get(i).map_or("?", String::as_str),
-                        100.0 * *c as f64 / total.max(1) as f64
-                    )
-                })
-                .unwrap_or_default();
+            let favoured = crate::apc::favoured_actor(&self.actor_names, &chosen_last);
             pb.set_message(format!(
                 "episodes {} | success {:.0}% (last 20) | return {ret:.1} | favours {favoured}",
                 self.summary.episodes,
