@@ -10,9 +10,8 @@ use apc_rl::msgs::{Header, Odometry, StepFeedback, Time, TwistStamped};
 use std::path::Path;
 use std::process::Command;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::{apc, root, succeeded};
 
 fn python(script: &str) -> String {
     let py = root().join(".venv/bin/python");
@@ -22,11 +21,7 @@ fn python(script: &str) -> String {
         py.display()
     );
     let out = Command::new(py).arg("-c").arg(script).output().unwrap();
-    assert!(
-        out.status.success(),
-        "python failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
@@ -389,12 +384,6 @@ with AnyReader([Path('{}')], default_typestore=get_typestore(Stores.ROS2_JAZZY))
     assert_eq!(v["types"]["/apc/step"], "apc_rl/msg/StepFeedback");
 }
 
-fn apc() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
-    c.current_dir(root());
-    c
-}
-
 #[test]
 fn pretrain_on_a_bimodal_bag_gives_a_prior_whose_samples_show_both_modes() {
     let dir = tempfile::tempdir().unwrap();
@@ -426,12 +415,7 @@ fn pretrain_on_a_bimodal_bag_gives_a_prior_whose_samples_show_both_modes() {
         .args(["--out", prior.to_str().unwrap()])
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}\n{stdout}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = succeeded(&out);
     assert!(stdout.contains("800 pair(s) kept"), "{stdout}");
     assert!(stdout.contains("prior epoch   0: loss"), "{stdout}");
     assert!(stdout.contains("held-out NLL"), "{stdout}");
@@ -447,11 +431,7 @@ fn pretrain_on_a_bimodal_bag_gives_a_prior_whose_samples_show_both_modes() {
         .args(["--state", "0.5,0,0,0", "-n", "400"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let rows: Vec<Vec<f64>> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .skip(1)

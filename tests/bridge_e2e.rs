@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 mod common;
-use common::{Guard, python, root, wait};
+use common::{Guard, bridge_sim, root, wait};
 
 fn small_config(shipped: &str, dir: &Path) -> PathBuf {
     common::small_config(
@@ -24,19 +24,8 @@ fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, do
     let csv = dir.path().join("episodes.csv");
     let bridge_log = dir.path().join("bridge.log");
     let mut bridge = Guard(
-        Command::new(python())
-            .current_dir(root())
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .args([
-                "-m",
-                "apc_bridge",
-                "--transport",
-                "cyclonedds",
-                "sim",
-                "--task",
-                task,
-            ])
-            .args(["--lockstep", "--episodes", &episodes.to_string()])
+        bridge_sim(task, domain)
+            .args(["--episodes", &episodes.to_string()])
             .args([
                 "--max-steps",
                 &episode_steps.to_string(),

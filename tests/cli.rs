@@ -1,12 +1,7 @@
 //! The `apc` binary as a user meets it.
 
-use std::process::Command;
-
-fn apc() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
+mod common;
+use common::{apc, succeeded};
 
 #[test]
 fn check_accepts_the_shipped_configs_and_names_the_bad_key_of_a_broken_one() {
@@ -19,11 +14,7 @@ fn check_accepts_the_shipped_configs_and_names_the_bad_key_of_a_broken_one() {
         ])
         .output()
         .unwrap();
-    assert!(
-        ok.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
+    succeeded(&ok);
     assert_eq!(
         String::from_utf8_lossy(&ok.stdout).matches(": ok").count(),
         3
@@ -51,11 +42,7 @@ fn sim_trains_and_writes_a_loadable_run_folder() {
         .arg(dir.path())
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("trained 400 steps"), "{stdout}");
     let csv = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
@@ -170,11 +157,7 @@ fn bench_compare_puts_each_figure_beside_the_reference_it_ran() {
         .arg(&table)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let text = std::fs::read_to_string(&table).unwrap();
     assert_eq!(text, String::from_utf8_lossy(&out.stdout));
     assert!(

@@ -3,17 +3,11 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{Guard, python, root, wait};
-
-fn apc() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
-    c.current_dir(root());
-    c
-}
+use common::{Guard, apc, bridge_sim, succeeded, wait};
 
 fn domain(offset: u16) -> u16 {
     40 + (std::process::id() % 40) as u16 * 3 + offset
@@ -21,19 +15,8 @@ fn domain(offset: u16) -> u16 {
 
 fn bridge(domain: u16, episodes: usize, log: &Path) -> Guard {
     Guard(
-        Command::new(python())
-            .current_dir(root())
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .args([
-                "-m",
-                "apc_bridge",
-                "--transport",
-                "cyclonedds",
-                "sim",
-                "--task",
-                "pointmaze",
-            ])
-            .args(["--lockstep", "--max-steps", "50", "--command-timeout", "10"])
+        bridge_sim("pointmaze", domain)
+            .args(["--max-steps", "50", "--command-timeout", "10"])
             .args(["--episodes", &episodes.to_string()])
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(log).unwrap())
@@ -82,12 +65,7 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
         .args(["--priors", dir.path().join("priors").to_str().unwrap()])
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = succeeded(&out);
     let run: PathBuf = std::fs::read_dir(&runs)
         .unwrap()
         .next()
@@ -271,12 +249,7 @@ fn the_experiment_runner_writes_its_table_and_charts_for_a_tiny_suite() {
         .args(["--priors", dir.path().join("priors").to_str().unwrap()])
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let folder = std::fs::read_dir(dir.path().join("exp"))
         .unwrap()
         .next()

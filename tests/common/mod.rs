@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, ExitStatus};
+use std::process::{Child, Command, ExitStatus, Output};
 use std::time::{Duration, Instant};
 
 /// A child process that is killed when the test ends, passed or failed.
@@ -26,6 +26,44 @@ impl std::ops::DerefMut for Guard {
     fn deref_mut(&mut self) -> &mut Child {
         &mut self.0
     }
+}
+
+/// The `apc` binary, run from the repository root.
+pub fn apc() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
+    c.current_dir(root());
+    c
+}
+
+/// `python -m apc_bridge --transport cyclonedds sim --task TASK` on DDS domain `domain`, from the
+/// repository root, in lock-step; the caller adds the rest.
+pub fn bridge_sim(task: &str, domain: u16) -> Command {
+    let mut c = Command::new(python());
+    c.current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "-m",
+            "apc_bridge",
+            "--transport",
+            "cyclonedds",
+            "sim",
+            "--task",
+            task,
+        ])
+        .arg("--lockstep");
+    c
+}
+
+/// Asserts that a finished command succeeded (showing its output if not); its stdout.
+pub fn succeeded(out: &Output) -> String {
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}\n{stdout}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
 }
 
 /// The repository root.
