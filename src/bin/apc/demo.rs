@@ -31,6 +31,19 @@ pub struct DemoOptions {
     /// Stop earlier after this many environment steps.
     #[arg(long)]
     pub steps: Option<u64>,
+    #[command(flatten)]
+    pub training: TrainingArgs,
+    /// Folder for run folders.
+    #[arg(long, default_value = "runs")]
+    pub runs: PathBuf,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// What `apc demo` and `apc experiment` both let a user change about training.
+#[derive(clap::Args, Clone, Debug)]
+pub struct TrainingArgs {
     /// SAC hidden widths (the paper's are 512,256; smaller trains faster here).
     #[arg(long, value_delimiter = ',', default_value = "256,256")]
     pub hidden: Vec<usize>,
@@ -40,15 +53,9 @@ pub struct DemoOptions {
     /// Override flow.epochs when a prior has to be fitted.
     #[arg(long)]
     pub flow_epochs: Option<usize>,
-    /// Folder for run folders.
-    #[arg(long, default_value = "runs")]
-    pub runs: PathBuf,
     /// Folder for cached priors.
     #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
-    /// Seed.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
 }
 
 pub fn civil_now() -> String {
@@ -136,18 +143,12 @@ pub struct RunSpec {
     pub steps: Option<u64>,
     /// Episode length override (the bridge's --max-steps).
     pub episode_steps: Option<usize>,
-    /// SAC hidden widths.
-    pub hidden: Vec<usize>,
-    /// Warm-up override.
-    pub learning_starts: Option<u64>,
-    /// Flow epochs override.
-    pub flow_epochs: Option<usize>,
+    /// Network widths, warm-up and flow-epoch overrides, prior cache.
+    pub training: TrainingArgs,
     /// Seed.
     pub seed: u64,
     /// The run folder to create.
     pub run: PathBuf,
-    /// Prior cache.
-    pub priors: PathBuf,
     /// Progress bar.
     pub progress: bool,
 }
@@ -195,12 +196,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     };
     let mut config = Config::load(config_file)?;
     config.seed = o.seed;
-    config.sac.actor_hidden = o.hidden.clone();
-    config.sac.critic_hidden = o.hidden.clone();
-    if let Some(n) = o.learning_starts {
+    config.sac.actor_hidden = o.training.hidden.clone();
+    config.sac.critic_hidden = o.training.hidden.clone();
+    if let Some(n) = o.training.learning_starts {
         config.apc.learning_starts = n;
     }
-    if let Some(e) = o.flow_epochs {
+    if let Some(e) = o.training.flow_epochs {
         config.flow.epochs = e;
     }
     if let Some(m) = o.method {
@@ -217,7 +218,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let needs_demos = matches!(config.apc.method, Method::Il | Method::Qfilter);
     config.apc.priors = Vec::new();
     if needs_prior {
-        let prior_dir = o.priors.join(&bag_name);
+        let prior_dir = o.training.priors.join(&bag_name);
         ensure_prior(&bag_dir, &config, &prior_dir)?;
         config.apc.priors = vec![PriorSpec {
             name: bag_name.clone(),
@@ -336,12 +337,9 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         minutes: o.minutes,
         steps: o.steps,
         episode_steps: None,
-        hidden: o.hidden.clone(),
-        learning_starts: o.learning_starts,
-        flow_epochs: o.flow_epochs,
+        training: o.training.clone(),
         seed: o.seed,
         run: o.runs.join(format!("{}-{}", civil_now(), o.task)),
-        priors: o.priors.clone(),
         progress: true,
     })?;
     let (run, summary) = (result.run, result.summary);

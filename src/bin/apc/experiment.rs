@@ -31,21 +31,11 @@ pub struct ExperimentOptions {
     /// Time cap per run in minutes.
     #[arg(long, default_value_t = 30.0)]
     pub minutes: f64,
-    /// SAC hidden widths.
-    #[arg(long, value_delimiter = ',', default_value = "256,256")]
-    pub hidden: Vec<usize>,
-    /// Override apc.learning_starts.
-    #[arg(long)]
-    pub learning_starts: Option<u64>,
-    /// Override flow.epochs when a prior has to be fitted.
-    #[arg(long)]
-    pub flow_epochs: Option<usize>,
+    #[command(flatten)]
+    pub training: super::demo::TrainingArgs,
     /// Output folder.
     #[arg(long, default_value = "runs/experiments")]
     pub out: PathBuf,
-    /// Prior cache.
-    #[arg(long, default_value = "priors")]
-    pub priors: PathBuf,
 }
 
 const METHODS: [(&str, Method); 5] = [
@@ -67,12 +57,9 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
         minutes: o.minutes,
         steps: Some(o.steps),
         episode_steps: None,
-        hidden: o.hidden.clone(),
-        learning_starts: o.learning_starts,
-        flow_epochs: o.flow_epochs,
+        training: o.training.clone(),
         seed: 0,
         run: PathBuf::new(),
-        priors: o.priors.clone(),
         progress: false,
     };
     let mut out = Vec::new();
