@@ -27,6 +27,7 @@ for timing in ${TIMINGS:-before_act after_act}; do
   sed -e "s|^  priors: \[\].*|  priors: [{name: slide_cabinet, path: $(realpath "$prior")}]|" \
       -e "s|^  learning_starts: .*|  learning_starts: ${LEARNING_STARTS:-50}|" \
       -e "s|^  update_timing: .*|  update_timing: $timing|" \
+      -e "s|^  updates_per_step: .*|  updates_per_step: ${UPDATES_PER_STEP:-1}|" \
       -e "s|^  parallel_updates: .*|  parallel_updates: ${PARALLEL_UPDATES:-true}|" \
       config/franka_kitchen.yaml > "$work/$timing.yaml"
   "$py" -m apc_bridge sim --task franka_kitchen --lockstep --rate 12.5 \
@@ -37,4 +38,5 @@ for timing in ${TIMINGS:-before_act after_act}; do
   kill -INT "$bridge"
   wait "$bridge" || true
   echo "update_timing $timing: $(grep -o 'observation published -> its command received.*' "$work/bridge_$timing.log")"
+  grep -A2 '^observation -> command (node)' "$work/node_$timing.log" | sed 's/^/  /' || true
 done

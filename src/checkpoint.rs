@@ -491,6 +491,7 @@ pub fn load(
         sel.critic_optim = co;
     }
     agent.counters = header.counters;
+    agent.acting = None;
     agent.act_rng = header.act_rng;
     agent.update_rng = header.update_rng;
     Ok(())

@@ -33,6 +33,19 @@ pub enum UpdateTiming {
     AfterAct,
 }
 
+/// The scheduling priority of the learner's update rounds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdatePriority {
+    /// Below everything else (Linux `SCHED_IDLE`; nice +19 where that is refused): the control
+    /// loop, DDS and other processes take a core from the updates the moment they wake, so
+    /// learning never delays a command; learning gets what CPU is left.
+    #[default]
+    Background,
+    /// The node's own priority: learning competes with everything else for the cores.
+    Normal,
+}
+
 /// DDS reliability.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -274,6 +287,8 @@ pub struct NodeConfig {
     pub updates_per_step: u32,
     /// Lock-step: run a step's update rounds before or after the next command.
     pub update_timing: UpdateTiming,
+    /// The update rounds' scheduling priority.
+    pub update_priority: UpdatePriority,
     /// Free-running: the control thread's policy is refreshed every this many update rounds.
     pub snapshot_every: u64,
     /// TrainingStatus period.
@@ -300,6 +315,7 @@ impl Default for NodeConfig {
             watchdog_timeout_ms: 100,
             updates_per_step: 1,
             update_timing: UpdateTiming::BeforeAct,
+            update_priority: UpdatePriority::Background,
             snapshot_every: 20,
             status_period_s: 1.0,
             warn_period_s: 5.0,

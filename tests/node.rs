@@ -368,6 +368,20 @@ async fn lockstep_answers_every_observation_once_and_stores_every_transition() {
     }
     assert!(selections[..3].iter().all(|s| s.warmup));
     assert!(selections[3..].iter().all(|s| !s.warmup));
+    // The node timed every answer: whole latency, its wait for the learner, the act.
+    let lat = summary.latency;
+    let (total, wait, act) = (
+        lat.total.expect("latency recorded"),
+        lat.learner_wait.expect("wait recorded"),
+        lat.act.expect("act recorded"),
+    );
+    assert_eq!((total.count, wait.count, act.count), (12, 12, 12));
+    // Each answer's whole latency holds its act (3 significant digits of histogram precision).
+    let at_least = |a: u64, b: u64| a as f64 >= b as f64 * 0.999;
+    assert!(at_least(total.p50_us, act.p50_us), "{lat:?}");
+    assert!(at_least(total.max_us, act.max_us), "{lat:?}");
+    assert!(at_least(total.max_us, wait.max_us), "{lat:?}");
+    assert!(total.p50_us <= total.p99_us && total.p99_us <= total.max_us);
 }
 
 /// One 12-step lock-step episode against the PointMaze mock; the node's summary.
@@ -396,6 +410,13 @@ async fn updates_after_the_command_do_as_many_rounds_as_updates_before_it() {
     // One round per step stored after the warm-up of 3, in either order.
     assert_eq!(before.update_rounds, before.transitions - 2);
     assert_eq!(after.update_rounds, before.update_rounds);
+    // Rounds at the node's own priority instead of in the background: the same rounds.
+    let normal = lockstep_episode(
+        "  mode: lockstep\n  update_timing: after_act\n  update_priority: normal",
+    )
+    .await;
+    assert_eq!(normal.commands, 12);
+    assert_eq!(normal.update_rounds, before.update_rounds);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

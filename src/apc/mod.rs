@@ -201,6 +201,10 @@ pub struct Agent {
     pub(crate) act_rng: ChaCha8Rng,
     pub(crate) update_rng: ChaCha8Rng,
     pub(crate) counters: Counters,
+    /// The acting snapshot, kept from one act to the next while it is current (making one
+    /// clones every actor's modules, about 0.1 ms that the control path need not pay each
+    /// step); made anew at the end of each update round, on the updating thread.
+    pub(crate) acting: Option<Policy>,
 }
 
 impl Agent {
@@ -322,6 +326,7 @@ impl Agent {
             act_rng: stream(seed, "act"),
             update_rng: stream(seed, "update"),
             counters: Counters::default(),
+            acting: None,
         })
     }
 
@@ -397,9 +402,26 @@ impl Agent {
         }
     }
 
+    /// Whether `policy` acts as [`Agent::policy`] would now: the same warm-up state, update
+    /// rounds, and every actor's networks and prior unchanged.
+    fn is_current(&self, policy: &Policy) -> bool {
+        policy.learning == self.learning()
+            && policy.update_rounds == self.counters.update_rounds
+            && policy.actors.len() == self.actors.len()
+            && policy
+                .actors
+                .iter()
+                .zip(&self.actors)
+                .all(|(p, a)| p.sac.is_current(&a.sac) && p.prior.is_same(&a.prior))
+    }
+
     /// Chooses an actor and returns the action to execute with the decision behind it.
     pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<(Vec<f32>, Decision), AgentError> {
-        let (action, decision) = self.policy().act(obs, mode, &mut self.act_rng)?;
+        if !self.acting.as_ref().is_some_and(|p| self.is_current(p)) {
+            self.acting = Some(self.policy());
+        }
+        let policy = self.acting.as_ref().expect("the acting snapshot was just made");
+        let (action, decision) = policy.act(obs, mode, &mut self.act_rng)?;
         if decision.action_clamped {
             self.counters.clamped_actions += 1;
         }
@@ -456,6 +478,22 @@ impl Agent {
         }
         self.counters.steps += 1;
         Ok(())
+    }
+
+    /// Reads every acting weight (each actor's policy and critics, each prior's flow) into the
+    /// cache, after an update round evicted them, so that the next [`Agent::act`] does not
+    /// fetch them from memory (see [`crate::infer::Net::touch`]). Returns their sum.
+    pub fn warm_acting_path(&self) -> f32 {
+        self.actors
+            .iter()
+            .map(|a| {
+                a.sac.touch_acting_copy()
+                    + match &a.prior {
+                        Prior::Flow(_, nets) => nets.touch(),
+                        Prior::Identity { .. } => 0.0,
+                    }
+            })
+            .sum()
     }
 
     /// One update of every actor (and of the learned selector), once the warm-up is over.
@@ -527,6 +565,9 @@ impl Agent {
             selector.update(&batch);
         }
         self.counters.update_rounds += 1;
+        // The next act's snapshot, made here (on the updating thread) rather than on the
+        // control path.
+        self.acting = Some(self.policy());
         out
     }
 }
@@ -626,10 +667,7 @@ fn parallel_updates(
     };
     std::thread::scope(|scope| {
         for _ in 0..workers {
-            scope.spawn(|| {
-                lower_priority();
-                work();
-            });
+            scope.spawn(work);
         }
     });
     slots
@@ -647,15 +685,24 @@ fn parallel_updates(
         .collect()
 }
 
-/// Lowers the calling thread's scheduling priority (Linux: nice +10 for this thread only), so
-/// that on a busy machine the control loop, DDS and the simulator run before the learning
-/// workers; on an idle one it changes nothing. Failure is harmless and ignored.
-fn lower_priority() {
+/// Puts the calling thread below every other (Linux: `SCHED_IDLE` for this thread only; nice
+/// +19 where that is refused; nothing elsewhere). Threads it starts inherit the policy, so a
+/// whole update round (and its [`parallel_updates`] workers) run in the background.
+///
+/// A thread of normal priority that wakes up (a DDS receive, the control loop) then takes the
+/// core at once. Under a nice value alone the kernel's wakeup preemption still lets the running
+/// thread finish its time slice, and a command waited whole scheduler ticks (4-8 ms here) for a
+/// core. Failure is harmless and ignored.
+pub fn background_priority() {
     #[cfg(target_os = "linux")]
-    // SAFETY: gettid and setpriority take no pointers; they act on the calling thread only.
+    // SAFETY: gettid takes nothing; sched_setscheduler reads the sched_param it is given, which
+    // lives for the call; both act on the calling thread only.
     unsafe {
         let tid = libc::gettid();
-        libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10);
+        let param = libc::sched_param { sched_priority: 0 };
+        if libc::sched_setscheduler(tid, libc::SCHED_IDLE, &raw const param) != 0 {
+            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19);
+        }
     }
 }
 

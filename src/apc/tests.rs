@@ -443,3 +443,66 @@ fn favoured_actor_names_the_most_chosen_with_its_share() {
     assert_eq!(super::favoured_actor(&names, &[0, 0]), "top_left 0%");
     assert_eq!(super::favoured_actor(&[], &[]), "");
 }
+
+#[test]
+fn the_kept_acting_snapshot_acts_as_a_fresh_one_across_updates() {
+    let (_, mut agent) = tiny_trained(
+        ApcConfig {
+            learning_starts: 40,
+            ..ApcConfig::default()
+        },
+        vec![("a".into(), random_prior(1))],
+        3,
+        60,
+    );
+    let obs = [0.3, -0.2, 0.1, 0.0];
+    // The same act stream through a snapshot made now and through the kept one.
+    let same_as_fresh = |agent: &mut Agent| {
+        for mode in [ActMode::Explore, ActMode::Deterministic] {
+            let mut rng = agent.act_rng.clone();
+            let fresh = agent.policy().act(&obs, mode, &mut rng).unwrap();
+            let kept = agent.act(&obs, mode).unwrap();
+            assert_eq!(kept.0, fresh.0);
+            assert_eq!(kept.1.q_values, fresh.1.q_values);
+        }
+        // The deterministic estimates, which change only with the networks.
+        agent.act(&obs, ActMode::Deterministic).unwrap().1.q_values
+    };
+    let q0 = same_as_fresh(&mut agent);
+    assert_eq!(same_as_fresh(&mut agent), q0, "nothing changed: same estimates");
+    agent.update();
+    let q1 = same_as_fresh(&mut agent);
+    assert_ne!(q1, q0, "an update changes the critics the snapshot reads");
+    // A snapshot of the current networks is current; after an update it is not.
+    let snapshot = agent.policy();
+    assert!(agent.is_current(&snapshot));
+    agent.update();
+    assert!(!agent.is_current(&snapshot));
+    // A restore replacing the networks after an act: checkpoint_tests::save_then_load_gives_the_same_actions.
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn background_priority_applies_to_the_thread_and_the_threads_it_starts() {
+    // SAFETY: sched_getscheduler / getpriority read the calling thread's settings only.
+    let policy_and_nice = || unsafe {
+        let tid = libc::gettid();
+        (
+            libc::sched_getscheduler(tid),
+            libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t),
+        )
+    };
+    let before = policy_and_nice();
+    let (own, child) = std::thread::spawn(move || {
+        super::background_priority();
+        let own = policy_and_nice();
+        let child = std::thread::spawn(policy_and_nice).join().unwrap();
+        (own, child)
+    })
+    .join()
+    .unwrap();
+    let lowered = |(policy, nice): (i32, i32)| policy == libc::SCHED_IDLE || nice == 19;
+    assert!(lowered(own), "{own:?}");
+    assert!(lowered(child), "inherited: {child:?}");
+    assert_eq!(policy_and_nice(), before, "other threads keep their priority");
+}

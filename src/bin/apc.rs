@@ -285,6 +285,12 @@ fn run_node(
             .map(|p| format!(", checkpoint {}", p.display()))
             .unwrap_or_default()
     );
+    if let Some(total) = summary.latency.total {
+        println!("observation -> command (node): {total}");
+        if let (Some(wait), Some(act)) = (summary.latency.learner_wait, summary.latency.act) {
+            println!("  waiting for the learner: {wait}\n  acting: {act}");
+        }
+    }
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     Ok(())
 }

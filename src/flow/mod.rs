@@ -93,6 +93,15 @@ impl Prior {
         Prior::Flow(Box::new(flow), nets)
     }
 
+    /// Whether `other` is this very prior (the same acting copy, not merely equal weights).
+    pub fn is_same(&self, other: &Prior) -> bool {
+        match (self, other) {
+            (Prior::Identity { dim: a }, Prior::Identity { dim: b }) => a == b,
+            (Prior::Flow(_, a), Prior::Flow(_, b)) => std::sync::Arc::ptr_eq(a, b),
+            _ => false,
+        }
+    }
+
     /// Whether this is the identity.
     pub fn is_identity(&self) -> bool {
         matches!(self, Prior::Identity { .. })

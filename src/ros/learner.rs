@@ -17,7 +17,7 @@ use crate::apc::{ActMode, Agent, Decision, Policy};
 use crate::checkpoint;
 use crate::config::Config;
 use crate::flow::store::load_prior;
-use crate::node_config::{ControlMode, UpdateTiming};
+use crate::node_config::{ControlMode, UpdatePriority, UpdateTiming};
 use crate::replay::Transition;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -41,6 +41,8 @@ pub enum Request {
         stamp: i64,
         /// The observation.
         obs: Vec<f32>,
+        /// When the request was sent (its wait for this thread is measured from here).
+        sent: std::time::Instant,
     },
     /// Store an executed step.
     Observe {
@@ -68,6 +70,10 @@ pub enum Reply {
         obs: Vec<f32>,
         /// The action and the decision, or why there is none.
         result: Result<(Vec<f32>, Decision), String>,
+        /// How long the request waited for this thread (an update round still running).
+        waited: Duration,
+        /// How long the act took.
+        acting: Duration,
     },
     /// A checkpoint was written (or not).
     Checkpointed {
@@ -141,6 +147,7 @@ impl Learner {
                     mode: config.node.mode,
                     updates_per_step: config.node.updates_per_step,
                     update_timing: config.node.update_timing,
+                    update_priority: config.node.update_priority,
                     owed_rounds: 0,
                     hold_owed: false,
                     snapshot_every: config.node.snapshot_every,
@@ -208,6 +215,7 @@ struct Worker {
     mode: ControlMode,
     updates_per_step: u32,
     update_timing: UpdateTiming,
+    update_priority: UpdatePriority,
     /// Lock-step, after_act: update rounds stored steps are still owed.
     owed_rounds: u64,
     /// Lock-step, after_act: a step was stored and the act request that follows it has not
@@ -261,7 +269,13 @@ impl Worker {
                 }
             };
             match request {
-                Request::Act { env, stamp, obs } => {
+                Request::Act {
+                    env,
+                    stamp,
+                    obs,
+                    sent,
+                } => {
+                    let start = std::time::Instant::now();
                     let result = self
                         .agent
                         .act(&obs, ActMode::Explore)
@@ -271,6 +285,8 @@ impl Worker {
                         stamp,
                         obs,
                         result,
+                        waited: start.saturating_duration_since(sent),
+                        acting: start.elapsed(),
                     });
                     self.hold_owed = false;
                 }
@@ -329,7 +345,34 @@ impl Worker {
         if !self.agent.learning() {
             return;
         }
-        let stats = self.agent.update();
+        let agent = &mut self.agent;
+        let stats = match self.update_priority {
+            UpdatePriority::Normal => agent.update(),
+            // On a thread of its own at background priority (its workers inherit it), so that
+            // this thread's next act, the control loop and DDS never wait for a core.
+            UpdatePriority::Background => {
+                let round = std::thread::scope(|scope| {
+                    std::thread::Builder::new()
+                        .name("apc-update".into())
+                        .spawn_scoped(scope, || {
+                            crate::apc::background_priority();
+                            agent.update()
+                        })
+                        .map(|t| t.join())
+                });
+                match round {
+                    Ok(Ok(stats)) => stats,
+                    Ok(Err(_)) => {
+                        tracing::error!("an update round panicked; learning goes on");
+                        Vec::new()
+                    }
+                    Err(e) => {
+                        tracing::warn!("cannot start an update thread ({e}); updating here");
+                        self.agent.update()
+                    }
+                }
+            }
+        };
         for (i, s) in stats.into_iter().enumerate() {
             if s.is_some() {
                 if self.last.len() <= i {

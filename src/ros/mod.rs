@@ -19,6 +19,7 @@
 //! `watchdog_timeout_ms`. A non-finite action is never published.
 
 pub mod io;
+pub mod latency;
 pub mod learner;
 pub mod record;
 
@@ -118,6 +119,8 @@ pub struct RunSummary {
     pub stale: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,
+    /// Lock-step: the node's observation -> command latency.
+    pub latency: latency::LatencySummary,
 }
 
 /// The checkpoint file inside a checkpoint directory.
@@ -214,6 +217,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
         envs,
         actor_names,
         summary: RunSummary::default(),
+        latencies: latency::Latencies::default(),
         warn: Warner::new(Duration::from_secs_f64(nc.warn_period_s)),
         checkpoint_dir,
         csv: match &options.episodes_csv {
@@ -292,6 +296,7 @@ pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Res
     ctl.publish_status(&learner, &status_pub);
     ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
     ctl.summary.update_rounds = learner::lock(&learner.stats).update_rounds;
+    ctl.summary.latency = ctl.latencies.summary();
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
@@ -451,6 +456,8 @@ struct EnvState {
     deferred: Option<(i64, Parts)>,
     pending: Option<Pending>,
     awaiting: Option<i64>,
+    /// When the observation of `awaiting` was complete (its last topic received).
+    awaiting_since: Option<Instant>,
     newest_stamp: i64,
     last_activity: Option<Instant>,
     stale: bool,
@@ -557,6 +564,7 @@ impl EnvState {
             deferred: None,
             pending: None,
             awaiting: None,
+            awaiting_since: None,
             newest_stamp: i64::MIN,
             last_activity: None,
             stale: false,
@@ -645,6 +653,8 @@ struct Controller {
     progress: Option<indicatif::ProgressBar>,
     /// Steps the agent had before this run (a resumed checkpoint's).
     step_offset: u64,
+    /// Lock-step: observation -> command latencies.
+    latencies: latency::Latencies,
 }
 
 impl Controller {
@@ -760,18 +770,26 @@ impl Controller {
                 stamp,
                 obs,
                 result,
+                waited,
+                acting,
             }) => {
                 let e = &mut self.envs[env];
                 if e.awaiting != Some(stamp) {
                     return Ok(false);
                 }
                 e.awaiting = None;
+                let complete = e.awaiting_since.take();
                 e.last_activity = Some(Instant::now());
                 let header = Header {
                     stamp: Time::from_nanos(stamp),
                     frame_id: String::new(),
                 };
                 self.answer(env, &header, obs, result);
+                if let Some(t) = complete {
+                    self.latencies.total.record(t.elapsed());
+                    self.latencies.learner_wait.record(waited);
+                    self.latencies.act.record(acting);
+                }
             }
             Event::Learner(Reply::Checkpointed { path, result }) => self.checkpointed(path, result),
         }
@@ -860,8 +878,19 @@ impl Controller {
             self.publish_zero(env, &header);
             return true;
         }
-        let _ = learner.requests.send(Request::Act { env, stamp, obs });
-        self.envs[env].awaiting = Some(stamp);
+        let _ = learner.requests.send(Request::Act {
+            env,
+            stamp,
+            obs,
+            sent: Instant::now(),
+        });
+        let e = &mut self.envs[env];
+        e.awaiting = Some(stamp);
+        e.awaiting_since = roles(&self.features)
+            .iter()
+            .chain([&Role::Step])
+            .filter_map(|r| parts.arrived(*r))
+            .max();
         false
     }
 

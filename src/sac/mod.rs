@@ -196,6 +196,13 @@ impl SacPolicy {
     pub fn q_value(&self, obs: &[f32], action: &[f32]) -> f32 {
         self.nets.min_q(obs, action)
     }
+
+    /// Whether this snapshot still holds `sac`'s current networks (no update or restore since).
+    pub fn is_current(&self, sac: &Sac) -> bool {
+        sac.nets
+            .get()
+            .is_some_and(|n| std::sync::Arc::ptr_eq(n, &self.nets))
+    }
 }
 
 /// One SAC learner: networks, targets, optimisers and the entropy coefficient.
@@ -313,6 +320,11 @@ impl Sac {
     /// anew when next needed.
     pub(crate) fn networks_changed(&mut self) {
         self.nets = std::sync::OnceLock::new();
+    }
+
+    /// Reads the acting copy's weights into the cache if it exists ([`SacNets::touch`]).
+    pub fn touch_acting_copy(&self) -> f32 {
+        self.nets.get().map_or(0.0, |n| n.touch())
     }
 
     /// The networks frozen for acting (the burn parameters are shared, not copied; the acting

@@ -1,0 +1,147 @@
+//! The node's own control latency: from a complete observation to its command handed to DDS,
+//! split into the wait for the learner thread and the act itself, so that a slow answer can be
+//! told apart from a slow transport (the bridge measures the whole round trip on its clock).
+//!
+//! Recorded in HDR histograms (the `hdrhistogram` crate: fixed memory, 3 significant digits,
+//! microseconds up to a minute), so a node that runs for days keeps the same footprint.
+
+use hdrhistogram::Histogram;
+use std::time::Duration;
+
+/// Percentiles of one latency, microseconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LatencyReport {
+    /// Samples recorded.
+    pub count: u64,
+    /// Median.
+    pub p50_us: u64,
+    /// 99th percentile.
+    pub p99_us: u64,
+    /// Largest.
+    pub max_us: u64,
+}
+
+impl std::fmt::Display for LatencyReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "median {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} steps)",
+            self.p50_us as f64 / 1e3,
+            self.p99_us as f64 / 1e3,
+            self.max_us as f64 / 1e3,
+            self.count
+        )
+    }
+}
+
+/// One latency's histogram.
+#[derive(Clone, Debug)]
+pub struct Latency(Histogram<u64>);
+
+impl Default for Latency {
+    fn default() -> Self {
+        // 1 us .. 60 s at 3 significant digits: a few tens of kB.
+        Self(Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid histogram bounds"))
+    }
+}
+
+impl Latency {
+    /// Records one sample (longer than a minute is recorded as a minute).
+    pub fn record(&mut self, d: Duration) {
+        let us = u64::try_from(d.as_micros()).unwrap_or(u64::MAX);
+        self.0.saturating_record(us.max(1));
+    }
+
+    /// The percentiles so far; `None` before the first sample.
+    pub fn report(&self) -> Option<LatencyReport> {
+        (!self.0.is_empty()).then(|| LatencyReport {
+            count: self.0.len(),
+            p50_us: self.0.value_at_quantile(0.5),
+            p99_us: self.0.value_at_quantile(0.99),
+            max_us: self.0.max(),
+        })
+    }
+}
+
+/// The node's latencies in one run (lock-step only: in free-running mode commands follow the
+/// control clock, not observations).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LatencySummary {
+    /// Observation complete (its last topic received) -> command published.
+    pub total: Option<LatencyReport>,
+    /// Of which: the act request waiting for the learner thread (an update round still running).
+    pub learner_wait: Option<LatencyReport>,
+    /// Of which: the act itself (selector, actors, flows).
+    pub act: Option<LatencyReport>,
+}
+
+/// The three histograms behind a [`LatencySummary`].
+#[derive(Clone, Debug, Default)]
+pub struct Latencies {
+    /// See [`LatencySummary::total`].
+    pub total: Latency,
+    /// See [`LatencySummary::learner_wait`].
+    pub learner_wait: Latency,
+    /// See [`LatencySummary::act`].
+    pub act: Latency,
+}
+
+impl Latencies {
+    /// The percentiles so far.
+    pub fn summary(&self) -> LatencySummary {
+        LatencySummary {
+            total: self.total.report(),
+            learner_wait: self.learner_wait.report(),
+            act: self.act.report(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_known_samples() {
+        let mut l = Latency::default();
+        assert_eq!(l.report(), None);
+        // 1..=1000 us: median 500, p99 990, max 1000 (3 significant digits are exact here).
+        for us in 1..=1000u64 {
+            l.record(Duration::from_micros(us));
+        }
+        let r = l.report().unwrap();
+        assert_eq!(r.count, 1000);
+        assert_eq!(r.p50_us, 500);
+        assert_eq!(r.p99_us, 990);
+        assert_eq!(r.max_us, 1000);
+    }
+
+    #[test]
+    fn one_slow_sample_in_a_hundred_sets_the_p99_but_not_the_median() {
+        let mut l = Latency::default();
+        for i in 0..200 {
+            let us = if i % 100 == 0 { 8_000 } else { 900 };
+            l.record(Duration::from_micros(us));
+        }
+        let r = l.report().unwrap();
+        assert_eq!(r.p50_us, 900);
+        assert_eq!(r.p99_us, 900);
+        assert!((7_990..=8_010).contains(&r.max_us), "{r:?}");
+        l.record(Duration::from_micros(8_000));
+        l.record(Duration::from_micros(8_000));
+        let r = l.report().unwrap();
+        assert!(r.p99_us >= 7_990, "3 of 202 slow: the p99 is the slow value, {r:?}");
+        assert_eq!(r.p50_us, 900);
+    }
+
+    #[test]
+    fn out_of_range_samples_are_clamped_not_lost() {
+        let mut l = Latency::default();
+        l.record(Duration::ZERO);
+        l.record(Duration::from_secs(3600));
+        let r = l.report().unwrap();
+        assert_eq!(r.count, 2);
+        assert_eq!(r.p50_us, 1);
+        assert!(r.max_us >= 59_000_000);
+    }
+}
