@@ -30,11 +30,6 @@ struct Layer {
 }
 
 impl Layer {
-    /// Reads every weight once (see [`Net::touch`]).
-    fn touch(&self) -> f32 {
-        self.w.iter().chain(&self.b).fold(0.0, |a, &v| a + v)
-    }
-
     /// `out = b + x W`.
     fn apply(&self, x: &[f32], out: &mut Vec<f32>) {
         out.clear();
@@ -78,14 +73,6 @@ impl Net {
             layers,
             activation: mlp.activation,
         }
-    }
-
-    /// Reads every weight once and returns their sum, so that the next forward pass finds them
-    /// in the cache: the learner calls this after an update round, whose working set (batches,
-    /// gradients, optimiser moments) evicts the acting weights, so that the next act does not
-    /// pay for fetching them from memory on the control path.
-    pub fn touch(&self) -> f32 {
-        std::hint::black_box(self.layers.iter().map(Layer::touch).sum())
     }
 
     /// The network's output for one input row (callers check its width: the agent validates
@@ -139,11 +126,6 @@ impl SacNets {
             log_std_min: actor.log_std_min as f32,
             log_std_max: actor.log_std_max as f32,
         }
-    }
-
-    /// Reads every weight once (see [`Net::touch`]).
-    pub fn touch(&self) -> f32 {
-        self.actor.touch() + self.q1.touch() + self.q2.touch()
     }
 
     /// `bound * tanh(mu(s) + sigma(s) * eps)`, or `bound * tanh(mu(s))` without `eps`
@@ -207,14 +189,6 @@ pub struct FlowNets {
 }
 
 impl FlowNets {
-    /// Reads every weight once (see [`Net::touch`]).
-    pub fn touch(&self) -> f32 {
-        self.couplings
-            .iter()
-            .map(|c| c.scale.touch() + c.shift.touch())
-            .sum()
-    }
-
     /// Copies `flow`'s weights.
     pub fn new(flow: &RealNvp) -> Self {
         let couplings = flow

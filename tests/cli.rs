@@ -201,3 +201,49 @@ fn bench_compare_names_a_reference_that_fails() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/nonexistent/python"), "{err}");
 }
+
+#[test]
+fn bench_dds_times_every_observation_through_a_node_in_another_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_bench_config(dir.path());
+    let domain = 180 + (std::process::id() % 40) as u16;
+    let out = apc()
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "bench",
+            "dds",
+            "--steps",
+            "30",
+            "--rate",
+            "0",
+            "--episode-len",
+            "10",
+            "--learning-starts",
+            "5",
+            "--update-timing",
+            "after_act",
+        ])
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    let text = succeeded(&out);
+    // The probe timed 30 answers (3 episodes of 10, each last observation needing none), none
+    // missing or for another stamp; the node in the other process timed the same 30.
+    let probe = text
+        .lines()
+        .find(|l| {
+            l.starts_with("update_timing after_act: feedback published -> its command received")
+        })
+        .unwrap_or_else(|| panic!("no probe figure in\n{text}"));
+    assert!(
+        probe.ends_with("(30 steps) | timeouts 0, stray 0"),
+        "{probe}"
+    );
+    let node = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("observation -> command (node)"))
+        .unwrap_or_else(|| panic!("no node figure in\n{text}"));
+    assert!(node.ends_with("(30 steps)"), "{node}");
+    assert!(text.contains("acting: median"), "{text}");
+}

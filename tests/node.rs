@@ -411,10 +411,9 @@ async fn updates_after_the_command_do_as_many_rounds_as_updates_before_it() {
     assert_eq!(before.update_rounds, before.transitions - 2);
     assert_eq!(after.update_rounds, before.update_rounds);
     // Rounds at the node's own priority instead of in the background: the same rounds.
-    let normal = lockstep_episode(
-        "  mode: lockstep\n  update_timing: after_act\n  update_priority: normal",
-    )
-    .await;
+    let normal =
+        lockstep_episode("  mode: lockstep\n  update_timing: after_act\n  update_priority: normal")
+            .await;
     assert_eq!(normal.commands, 12);
     assert_eq!(normal.update_rounds, before.update_rounds);
 }

@@ -420,7 +420,10 @@ impl Agent {
         if !self.acting.as_ref().is_some_and(|p| self.is_current(p)) {
             self.acting = Some(self.policy());
         }
-        let policy = self.acting.as_ref().expect("the acting snapshot was just made");
+        let policy = self
+            .acting
+            .as_ref()
+            .expect("the acting snapshot was just made");
         let (action, decision) = policy.act(obs, mode, &mut self.act_rng)?;
         if decision.action_clamped {
             self.counters.clamped_actions += 1;
@@ -478,22 +481,6 @@ impl Agent {
         }
         self.counters.steps += 1;
         Ok(())
-    }
-
-    /// Reads every acting weight (each actor's policy and critics, each prior's flow) into the
-    /// cache, after an update round evicted them, so that the next [`Agent::act`] does not
-    /// fetch them from memory (see [`crate::infer::Net::touch`]). Returns their sum.
-    pub fn warm_acting_path(&self) -> f32 {
-        self.actors
-            .iter()
-            .map(|a| {
-                a.sac.touch_acting_copy()
-                    + match &a.prior {
-                        Prior::Flow(_, nets) => nets.touch(),
-                        Prior::Identity { .. } => 0.0,
-                    }
-            })
-            .sum()
     }
 
     /// One update of every actor (and of the learned selector), once the warm-up is over.

@@ -469,7 +469,11 @@ fn the_kept_acting_snapshot_acts_as_a_fresh_one_across_updates() {
         agent.act(&obs, ActMode::Deterministic).unwrap().1.q_values
     };
     let q0 = same_as_fresh(&mut agent);
-    assert_eq!(same_as_fresh(&mut agent), q0, "nothing changed: same estimates");
+    assert_eq!(
+        same_as_fresh(&mut agent),
+        q0,
+        "nothing changed: same estimates"
+    );
     agent.update();
     let q1 = same_as_fresh(&mut agent);
     assert_ne!(q1, q0, "an update changes the critics the snapshot reads");
@@ -504,5 +508,9 @@ fn background_priority_applies_to_the_thread_and_the_threads_it_starts() {
     let lowered = |(policy, nice): (i32, i32)| policy == libc::SCHED_IDLE || nice == 19;
     assert!(lowered(own), "{own:?}");
     assert!(lowered(child), "inherited: {child:?}");
-    assert_eq!(policy_and_nice(), before, "other threads keep their priority");
+    assert_eq!(
+        policy_and_nice(),
+        before,
+        "other threads keep their priority"
+    );
 }

@@ -66,6 +66,18 @@ pub fn publisher<M: RosMessage + Serialize>(
         .with_context(|| format!("cannot publish on {}", resolve(namespace, &topic.name)))
 }
 
+/// A plain subscription to `M` on `topic` under `namespace` (for the latency probe; the node's
+/// own inputs go through [`subscribe`]).
+pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
+    node: &mut Node,
+    namespace: &str,
+    topic: &TopicConfig,
+) -> Result<ros2_client::Subscription<M>> {
+    let t = create_topic::<M>(node, namespace, topic)?;
+    node.create_subscription::<M>(&t, Some(qos_profile(&topic.qos)))
+        .with_context(|| format!("cannot subscribe to {}", resolve(namespace, &topic.name)))
+}
+
 /// Which input a message is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Role {

@@ -130,7 +130,10 @@ mod tests {
         l.record(Duration::from_micros(8_000));
         l.record(Duration::from_micros(8_000));
         let r = l.report().unwrap();
-        assert!(r.p99_us >= 7_990, "3 of 202 slow: the p99 is the slow value, {r:?}");
+        assert!(
+            r.p99_us >= 7_990,
+            "3 of 202 slow: the p99 is the slow value, {r:?}"
+        );
         assert_eq!(r.p50_us, 900);
     }
 

@@ -21,6 +21,7 @@
 pub mod io;
 pub mod latency;
 pub mod learner;
+pub mod probe;
 pub mod record;
 
 use crate::apc::{ActMode, Decision, Policy};
@@ -136,7 +137,25 @@ enum Event {
 
 /// Runs the node until `shutdown` resolves or `max_steps` is reached; writes a last
 /// checkpoint on the way out when checkpoints are configured.
-pub async fn run(options: RunOptions, shutdown: impl Future<Output = ()>) -> Result<RunSummary> {
+///
+/// The control loop runs as a task of the current tokio runtime (not on the thread that awaits
+/// this), so that a message received on a runtime worker wakes it on that same worker: one
+/// cross-thread wake-up less per observation.
+pub async fn run(
+    options: RunOptions,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<RunSummary> {
+    match tokio::spawn(control_loop(options, shutdown)).await {
+        Ok(r) => r,
+        Err(e) if e.is_panic() => std::panic::resume_unwind(e.into_panic()),
+        Err(e) => Err(anyhow::anyhow!("the control loop was cancelled: {e}")),
+    }
+}
+
+async fn control_loop(
+    options: RunOptions,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<RunSummary> {
     let config = options.config.clone();
     let nc = &config.node;
     let features = Features::from_config(&config).map_err(anyhow::Error::msg)?;

@@ -322,11 +322,6 @@ impl Sac {
         self.nets = std::sync::OnceLock::new();
     }
 
-    /// Reads the acting copy's weights into the cache if it exists ([`SacNets::touch`]).
-    pub fn touch_acting_copy(&self) -> f32 {
-        self.nets.get().map_or(0.0, |n| n.touch())
-    }
-
     /// The networks frozen for acting (the burn parameters are shared, not copied; the acting
     /// copy is made once per update).
     pub fn policy(&self) -> SacPolicy {

@@ -109,6 +109,34 @@ pub enum Bench {
         #[arg(long, default_value_t = 100_000)]
         capacity: usize,
     },
+    /// Observation in -> command out over DDS on loopback, lock-step, learning running: `apc
+    /// run` in a child process serves a robot stand-in played here (the config's observation
+    /// topics with random states, paced at a robot's rate; no simulator, no Python), which
+    /// times each feedback's publication to its command's arrival. Prints this figure and the
+    /// node's own (its wait for the learner and its act) for each update timing.
+    Dds {
+        /// The node's config (FrankaKitchen: obs 59, act 9, the paper's network sizes).
+        #[arg(long, default_value = "config/franka_kitchen.yaml")]
+        config: PathBuf,
+        /// A prior to load, `NAME=DIR` (repeatable); without one the prior-free actor alone.
+        #[arg(long = "prior", value_name = "NAME=DIR")]
+        priors: Vec<String>,
+        /// Observations answered per update timing.
+        #[arg(long, default_value_t = 600)]
+        steps: u64,
+        /// Observations per second (FrankaKitchen's real-time rate: 12.5).
+        #[arg(long, default_value_t = 12.5)]
+        rate: f64,
+        /// Steps per episode.
+        #[arg(long, default_value_t = 280)]
+        episode_len: u32,
+        /// Learning starts after this many steps.
+        #[arg(long, default_value_t = 50)]
+        learning_starts: u64,
+        /// Update timings to measure, in turn.
+        #[arg(long, value_delimiter = ',', default_value = "before_act,after_act")]
+        update_timing: Vec<String>,
+    },
     /// Every figure above beside its reference, with the ratios and the targets, including the
     /// PyTorch reference bench/torch_apc.py run by `--torch-python`.
     Compare {
@@ -224,6 +252,23 @@ pub fn run(what: Bench) -> Result<()> {
             flow_steps,
             out,
         } => compare(&common, torch_python, steps, warmup, flow_steps, out),
+        Bench::Dds {
+            config,
+            priors,
+            steps,
+            rate,
+            episode_len,
+            learning_starts,
+            update_timing,
+        } => dds(
+            &config,
+            &priors,
+            steps,
+            rate,
+            episode_len,
+            learning_starts,
+            &update_timing,
+        ),
     }
 }
 
@@ -452,4 +497,89 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
         1e3 * secs / iters as f64
     );
     Ok(())
+}
+
+/// `apc bench dds`: see [`Bench::Dds`].
+fn dds(
+    config_path: &std::path::Path,
+    priors: &[String],
+    steps: u64,
+    rate: f64,
+    episode_len: u32,
+    learning_starts: u64,
+    timings: &[String],
+) -> Result<()> {
+    let mut config =
+        Config::load(config_path).with_context(|| format!("loading {}", config_path.display()))?;
+    for p in priors {
+        let (name, dir) = p
+            .split_once('=')
+            .with_context(|| format!("--prior {p}: expected NAME=DIR"))?;
+        config.apc.priors.push(apc_rl::apc::PriorSpec {
+            name: name.into(),
+            path: dir.into(),
+        });
+    }
+    config.apc.learning_starts = learning_starts;
+    config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
+    // The probe never fails to answer: a long watchdog keeps zero commands out of the figure.
+    config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
+    let domain = std::env::var("ROS_DOMAIN_ID")
+        .ok()
+        .and_then(|d| d.parse::<u16>().ok())
+        .filter(|d| *d <= 232)
+        .unwrap_or(100 + (std::process::id() % 100) as u16);
+    let work = tempfile_dir()?;
+    let exe = std::env::current_exe().context("cannot find the apc binary")?;
+    println!(
+        "observation -> command over DDS, lock-step at {rate} Hz, {} actor(s), learning from step {learning_starts}, domain {domain}",
+        config.apc.priors.len() + 1
+    );
+    for timing in timings {
+        config.node.update_timing = serde_yaml::from_str(timing)
+            .map_err(|_| anyhow::anyhow!("--update-timing {timing}: before_act or after_act"))?;
+        let path = work.join(format!("{timing}.yaml"));
+        std::fs::write(&path, serde_yaml::to_string(&config)?)?;
+        let child = std::process::Command::new(&exe)
+            .args(["run", "--config"])
+            .arg(&path)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .context("cannot start `apc run`")?;
+        let probe = apc_rl::ros::probe::ProbeOptions {
+            config: config.clone(),
+            steps,
+            rate_hz: rate,
+            episode_len,
+            domain_id: domain,
+            command_timeout: std::time::Duration::from_secs(5),
+            discovery_timeout: std::time::Duration::from_secs(60),
+        };
+        let report = crate::runtime()?.block_on(apc_rl::ros::probe::run(probe));
+        // SAFETY: kill sends a signal to the child's pid; no memory is involved.
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+        }
+        let out = child.wait_with_output().context("waiting for `apc run`")?;
+        let report = report?;
+        println!(
+            "update_timing {timing}: feedback published -> its command received: {} | timeouts {}, stray {}",
+            report.latency, report.timeouts, report.stray
+        );
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            if line.starts_with("observation -> command") || line.starts_with("  ") {
+                println!("  {}", line.trim_start());
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&work);
+    Ok(())
+}
+
+fn tempfile_dir() -> Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("apc-bench-dds-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    Ok(dir)
 }
