@@ -247,3 +247,36 @@ fn bench_dds_times_every_observation_through_a_node_in_another_process() {
     assert!(node.ends_with("(30 steps)"), "{node}");
     assert!(text.contains("acting: median"), "{text}");
 }
+
+#[test]
+fn demo_refuses_a_temperature_that_is_not_positive_by_name() {
+    for eta in ["0", "-1", "nan"] {
+        let out = apc()
+            .args(["demo", "--steps", "1"])
+            .arg(format!("--eta={eta}"))
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "--eta {eta} was accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("--eta {eta}")) || err.contains("--eta NaN"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn experiment_refuses_a_method_its_suite_does_not_have_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = apc()
+        .args(["experiment", "--suite", "tiny", "--methods", "sac,parrot"])
+        .args(["--out", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no method `parrot`") && err.contains("apc, sac"),
+        "{err}"
+    );
+}

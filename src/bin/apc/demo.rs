@@ -53,6 +53,10 @@ pub struct TrainingArgs {
     /// Override flow.epochs when a prior has to be fitted.
     #[arg(long)]
     pub flow_epochs: Option<usize>,
+    /// Override apc.eta, the arbitrator's temperature (smaller: the actor with the higher Q
+    /// estimate is chosen more surely).
+    #[arg(long)]
+    pub eta: Option<f64>,
     /// Folder for cached priors.
     #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
@@ -203,6 +207,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     if let Some(e) = o.training.flow_epochs {
         config.flow.epochs = e;
+    }
+    if let Some(eta) = o.training.eta {
+        if !(eta.is_finite() && eta > 0.0) {
+            bail!("--eta {eta}: the temperature must be a positive number");
+        }
+        config.apc.eta = eta;
     }
     if let Some(m) = o.method {
         config.apc.method = m;

@@ -31,6 +31,10 @@ pub struct ExperimentOptions {
     /// Time cap per run in minutes.
     #[arg(long, default_value_t = 30.0)]
     pub minutes: f64,
+    /// Only these methods (apc, sac, parrot, il, qfilter, and the ablation's variants), in the
+    /// suite's order; all of the suite's by default.
+    #[arg(long, value_delimiter = ',')]
+    pub methods: Vec<String>,
     #[command(flatten)]
     pub training: super::demo::TrainingArgs,
     /// Output folder.
@@ -190,7 +194,23 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
 pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
     let dir = o.out.join(format!("{}-{}", civil_now(), o.suite));
     std::fs::create_dir_all(&dir)?;
-    let cells = cells(o)?;
+    let mut cells = cells(o)?;
+    if !o.methods.is_empty() {
+        let mut known: Vec<String> = Vec::new();
+        for c in &cells {
+            if !known.contains(&c.method) {
+                known.push(c.method.clone());
+            }
+        }
+        if let Some(m) = o.methods.iter().find(|m| !known.contains(m)) {
+            bail!(
+                "--methods: suite {} has no method `{m}` (it has {})",
+                o.suite,
+                known.join(", ")
+            );
+        }
+        cells.retain(|c| o.methods.contains(&c.method));
+    }
     let total = cells.len() as u64 * o.seeds;
     println!(
         "suite {}: {} run(s) of {} steps (at most {:.1} min each) -> {}",
