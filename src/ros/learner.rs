@@ -9,6 +9,10 @@
 //!   request that follows the stored step has been answered, and only while no request is
 //!   waiting, so the updates overlap the simulator's step (same rounds per step; the command
 //!   waits for learning only if it arrives while a round is still running).
+//! - Each update round runs, with `node.update_priority: background` (the default), on a
+//!   thread of its own below every other ([`crate::apc::background_priority`]), so that this
+//!   thread's next act, the control loop, DDS and a simulator on the same machine take a core
+//!   from learning the moment they need one.
 //! - Free-running: the control loop acts on a [`Policy`] snapshot; this thread stores what it is
 //!   sent and otherwise updates as fast as it can, refreshing the snapshot every
 //!   `snapshot_every` rounds.
