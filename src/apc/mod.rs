@@ -417,14 +417,13 @@ impl Agent {
 
     /// Chooses an actor and returns the action to execute with the decision behind it.
     pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<(Vec<f32>, Decision), AgentError> {
-        if !self.acting.as_ref().is_some_and(|p| self.is_current(p)) {
-            self.acting = Some(self.policy());
-        }
-        let policy = self
-            .acting
-            .as_ref()
-            .expect("the acting snapshot was just made");
-        let (action, decision) = policy.act(obs, mode, &mut self.act_rng)?;
+        let policy = match self.acting.take() {
+            Some(p) if self.is_current(&p) => p,
+            _ => self.policy(),
+        };
+        let acted = policy.act(obs, mode, &mut self.act_rng);
+        self.acting = Some(policy);
+        let (action, decision) = acted?;
         if decision.action_clamped {
             self.counters.clamped_actions += 1;
         }

@@ -206,19 +206,20 @@ pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
 fn publish_observation<R: Rng>(obs: &Obs, header: &Header, rng: &mut R) -> Result<()> {
     let mut uniform =
         |n: usize| -> Vec<f64> { (0..n).map(|_| rng.random_range(-0.5..0.5)).collect() };
+    // Odometry at random position (x, y, z) moving at random (vx, vy).
+    let odometry = |v: Vec<f64>| {
+        let mut m = Odometry {
+            header: header.clone(),
+            ..Default::default()
+        };
+        let p = &mut m.pose.pose.position;
+        (p.x, p.y, p.z) = (v[0], v[1], v[2]);
+        let t = &mut m.twist.twist.linear;
+        (t.x, t.y) = (v[3], v[4]);
+        m
+    };
     match obs {
-        Obs::Pointmaze(p) => {
-            let mut m = Odometry {
-                header: header.clone(),
-                ..Default::default()
-            };
-            let v = uniform(4);
-            m.pose.pose.position.x = v[0];
-            m.pose.pose.position.y = v[1];
-            m.twist.twist.linear.x = v[2];
-            m.twist.twist.linear.y = v[3];
-            p.publish(m).map_err(publish_error)
-        }
+        Obs::Pointmaze(p) => p.publish(odometry(uniform(5))).map_err(publish_error),
         Obs::Kitchen {
             joints,
             objects,
@@ -241,15 +242,7 @@ fn publish_observation<R: Rng>(obs: &Obs, header: &Header, rng: &mut R) -> Resul
             objects
                 .publish(states(object_joints, uniform(n), uniform(n)))
                 .map_err(publish_error)?;
-            let mut k = Odometry {
-                header: header.clone(),
-                ..Default::default()
-            };
-            let v = uniform(3);
-            k.pose.pose.position.x = v[0];
-            k.pose.pose.position.y = v[1];
-            k.pose.pose.position.z = v[2];
-            kettle.publish(k).map_err(publish_error)
+            kettle.publish(odometry(uniform(5))).map_err(publish_error)
         }
     }
 }
