@@ -13,6 +13,10 @@
 # PRIOR_DIR: a FrankaKitchen prior (e.g. `apc pretrain --bag bags/franka_kitchen_slide_cabinet
 # --config config/franka_kitchen.yaml --out priors/slide --epochs 2`; its quality does not
 # matter here). STEPS: steps per run (default 600; learning starts at step 50).
+# Environment: TIMINGS (default "before_act after_act"), LEARNING_STARTS (50; a huge value:
+# acting only), UPDATES_PER_STEP (1), PARALLEL_UPDATES (true), LATENCY_CSV_DIR (keep the
+# per-step CSVs there). Each run also prints the node's own figures (`apc run`'s summary).
+# `apc bench dds` measures the same without the simulator and Python.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 prior=${1:?usage: bench/dds_latency.sh PRIOR_DIR [STEPS] [APC_BINARY]}
