@@ -55,6 +55,27 @@ fn create_topic<M: RosMessage>(
     .with_context(|| format!("cannot create topic {}", resolve(namespace, &topic.name)))
 }
 
+/// DDS on `domain` and a ROS 2 node `name` on it, its spinner running on the current tokio
+/// runtime (discovery, graph events). Keep the context alive as long as the node.
+pub fn start_node(domain: u16, name: &str) -> Result<(ros2_client::Context, Node)> {
+    let context =
+        ros2_client::Context::with_options(ros2_client::ContextOptions::new().domain_id(domain))
+            .context("cannot start DDS")?;
+    let mut node = context
+        .new_node(
+            ros2_client::NodeName::new("/", name).with_context(|| format!("node name `{name}`"))?,
+            ros2_client::NodeOptions::new(),
+        )
+        .with_context(|| format!("cannot create the ROS 2 node `{name}`"))?;
+    let spinner = node
+        .spinner()
+        .with_context(|| format!("cannot start the spinner of `{name}`"))?;
+    tokio::spawn(async move {
+        let _ = spinner.spin().await;
+    });
+    Ok((context, node))
+}
+
 /// A publisher of `M` on `topic` under `namespace`.
 pub fn publisher<M: RosMessage + Serialize>(
     node: &mut Node,

@@ -18,7 +18,7 @@ use crate::msgs::{Header, JointState, Odometry, StepFeedback, Time, TwistStamped
 use anyhow::{Context as _, Result, bail};
 use futures::StreamExt;
 use rand::Rng;
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions, Publisher};
+use ros2_client::Publisher;
 use std::time::{Duration, Instant};
 
 /// What to run.
@@ -72,18 +72,7 @@ pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
     let config = &options.config;
     let nc = &config.node;
     let features = Features::from_config(config).map_err(anyhow::Error::msg)?;
-    let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
-        .context("cannot start DDS")?;
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "apc_latency_probe").context("probe node name")?,
-            NodeOptions::new(),
-        )
-        .context("cannot create the probe's node")?;
-    let spinner = node.spinner().context("cannot start the probe's spinner")?;
-    tokio::spawn(async move {
-        let _ = spinner.spin().await;
-    });
+    let (_context, mut node) = io::start_node(options.domain_id, "apc_latency_probe")?;
     let ns = nc.environments.first().map_or("", String::as_str);
     let t = &nc.topics;
     let obs = match features {

@@ -14,7 +14,7 @@ use crate::msgs::{
 use crate::node_config::{Durability, FeaturesConfig, Reliability, TopicConfig, resolve};
 use anyhow::{Context as _, Result};
 use futures::StreamExt;
-use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
+use ros2_client::Node;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::future::Future;
@@ -121,18 +121,7 @@ pub async fn record(
     shutdown: impl Future<Output = ()>,
 ) -> Result<RecordSummary> {
     let mut writer = BagWriter::create(out)?;
-    let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
-        .context("cannot start DDS")?;
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "apc_record").context("node name")?,
-            NodeOptions::new(),
-        )
-        .context("cannot create the recorder node")?;
-    let spinner = node.spinner().context("spinner")?;
-    tokio::spawn(async move {
-        let _ = spinner.spin().await;
-    });
+    let (_context, mut node) = io::start_node(domain_id, "apc_record")?;
     let (tx, mut rx) = unbounded_channel::<Sample>();
     for ns in &config.node.environments {
         for (topic, ty) in recorded_topics(config) {
