@@ -280,3 +280,29 @@ fn experiment_refuses_a_method_its_suite_does_not_have_by_name() {
         "{err}"
     );
 }
+
+#[test]
+fn experiment_refuses_a_goal_its_suite_does_not_have_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |suite: &str, goals: &str| {
+        let out = apc()
+            .args(["experiment", "--suite", suite, "--goals", goals])
+            .args(["--out", dir.path().to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{suite} --goals {goals} was accepted");
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let err = run("aligned", "top_left,middle");
+    assert!(
+        err.contains("no goal `middle`") && err.contains("top_left, top_right, bottom_left"),
+        "{err}"
+    );
+    let err = run("kitchen", "microwave");
+    assert!(
+        err.contains("no goal `microwave`") && err.contains("slide_cabinet, light_switch, none"),
+        "{err}"
+    );
+    let err = run("suboptimal", "top_left");
+    assert!(err.contains("one condition only"), "{err}");
+}

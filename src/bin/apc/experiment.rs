@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 /// One run of a suite before seeds: a condition and a method.
 struct Cell {
     condition: String,
+    /// What `--goals` selects by: the PointMaze goal or the kitchen prior's task.
+    goal: String,
     method: String,
     spec: RunSpec,
 }
@@ -35,6 +37,10 @@ pub struct ExperimentOptions {
     /// suite's order; all of the suite's by default.
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
+    /// Only these goals (PointMaze suites: top_left, top_right, bottom_left; kitchen: the
+    /// prior's task, slide_cabinet, light_switch), in the suite's order; all by default.
+    #[arg(long, value_delimiter = ',')]
+    pub goals: Vec<String>,
     #[command(flatten)]
     pub training: super::demo::TrainingArgs,
     /// Output folder.
@@ -79,6 +85,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 for (name, m) in METHODS {
                     out.push(Cell {
                         condition: format!("goal {goal} with prior {bag}"),
+                        goal: goal.into(),
                         method: name.into(),
                         spec: base("pointmaze", Some(goal), Some(&bag), m),
                     });
@@ -90,6 +97,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
             for (name, m) in METHODS {
                 out.push(Cell {
                     condition: "car_racing with prior car_racing".into(),
+                    goal: String::new(),
                     method: name.into(),
                     spec: base("car_racing", None, Some("car_racing"), m),
                 });
@@ -107,23 +115,30 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 spec.reward_sharing = sharing;
                 out.push(Cell {
                     condition: "car_racing with prior car_racing".into(),
+                    goal: String::new(),
                     method: name.into(),
                     spec,
                 });
             }
         }
-        // FrankaKitchen microwave with each available task's prior.
+        // FrankaKitchen microwave with each available task's prior, and SAC without one as the
+        // reference the paper measures the speed-up against.
         "kitchen" => {
-            for bag in [
-                "franka_kitchen_slide_cabinet",
-                "franka_kitchen_light_switch",
-            ] {
+            for task in ["slide_cabinet", "light_switch"] {
+                let bag = format!("franka_kitchen_{task}");
                 out.push(Cell {
                     condition: format!("microwave with prior {bag}"),
+                    goal: task.into(),
                     method: "apc".into(),
-                    spec: base("franka_kitchen", Some("microwave"), Some(bag), Method::Apc),
+                    spec: base("franka_kitchen", Some("microwave"), Some(&bag), Method::Apc),
                 });
             }
+            out.push(Cell {
+                condition: "microwave without prior".into(),
+                goal: "none".into(),
+                method: "sac".into(),
+                spec: base("franka_kitchen", Some("microwave"), None, Method::Sac),
+            });
         }
         // A few seconds per run: the runner's own check.
         "tiny" => {
@@ -137,6 +152,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
                 spec.episode_steps = Some(40);
                 out.push(Cell {
                     condition: "goal top_left with prior pointmaze_bottom_right".into(),
+                    goal: "top_left".into(),
                     method: name.into(),
                     spec,
                 });
@@ -210,6 +226,25 @@ pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
             );
         }
         cells.retain(|c| o.methods.contains(&c.method));
+    }
+    if !o.goals.is_empty() {
+        let mut known: Vec<String> = Vec::new();
+        for c in &cells {
+            if !c.goal.is_empty() && !known.contains(&c.goal) {
+                known.push(c.goal.clone());
+            }
+        }
+        if let Some(g) = o.goals.iter().find(|g| !known.contains(g)) {
+            if known.is_empty() {
+                bail!("--goals: suite {} has one condition only (no `{g}`)", o.suite);
+            }
+            bail!(
+                "--goals: suite {} has no goal `{g}` (it has {})",
+                o.suite,
+                known.join(", ")
+            );
+        }
+        cells.retain(|c| o.goals.contains(&c.goal));
     }
     let total = cells.len() as u64 * o.seeds;
     println!(
