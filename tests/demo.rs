@@ -36,6 +36,10 @@ fn small_config(dir: &Path) -> PathBuf {
     )
 }
 
+fn numbers(field: &str) -> Vec<f64> {
+    field.split(';').map(|x| x.parse().unwrap()).collect()
+}
+
 fn rows(csv: &Path) -> Vec<String> {
     std::fs::read_to_string(csv)
         .unwrap_or_default()
@@ -94,8 +98,34 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
             p.display()
         );
     }
-    assert!(!rows(&run.join("episodes.csv")).is_empty());
-    assert!(rows(&run.join("selection.csv")).len() >= 200);
+    let episodes = rows(&run.join("episodes.csv"));
+    assert!(!episodes.is_empty());
+    // The first episode (200 steps) ended after learning began at 50: each actor's latest mean Q
+    // and log-probability are in its row.
+    let fields: Vec<&str> = episodes[0].split(',').collect();
+    for col in [7, 8] {
+        let v = numbers(fields[col]);
+        assert!(v.len() == 2 && v.iter().all(|x| x.is_finite()), "{}", episodes[0]);
+    }
+    let selection = rows(&run.join("selection.csv"));
+    assert!(selection.len() >= 200);
+    // After the warm-up each decision's probabilities are the arbitrator's softmax(Q / eta) of
+    // the Q values written beside them (eta = 1).
+    let mut checked = 0;
+    for row in &selection {
+        let f: Vec<&str> = row.split(',').collect();
+        if f[4] != "0" {
+            continue;
+        }
+        let (p, q) = (numbers(f[5]), numbers(f[6]));
+        assert_eq!((p.len(), q.len()), (2, 2), "{row}");
+        let z: f64 = q.iter().map(|x| x.exp()).sum();
+        for (pi, qi) in p.iter().zip(&q) {
+            assert!((pi - qi.exp() / z).abs() < 1e-3, "{row}");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 100, "{checked} decisions after the warm-up");
     assert!(stdout.contains("run folder:"), "{stdout}");
     // The config in the run folder is the resolved one and loads as it is.
     let config = apc_rl::config::Config::load(run.join("config.yaml")).unwrap();

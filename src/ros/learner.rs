@@ -103,6 +103,10 @@ pub struct LearnerStats {
     pub critic_loss: Vec<f64>,
     /// Latest actor loss per actor.
     pub actor_loss: Vec<f64>,
+    /// Latest mean `min(Q1, Q2)` of the replayed actions per actor.
+    pub mean_q: Vec<f64>,
+    /// Latest mean log-probability of each actor's fresh actions (its policy's entropy, negated).
+    pub mean_log_pi: Vec<f64>,
     /// Entropy coefficient per actor.
     pub alpha: Vec<f64>,
     /// Steps at which learning started (the warm-up length).
@@ -423,5 +427,7 @@ impl Worker {
         };
         s.critic_loss = loss(|u| u.q_loss);
         s.actor_loss = loss(|u| u.actor_loss);
+        s.mean_q = loss(|u| u.mean_q);
+        s.mean_log_pi = loss(|u| u.mean_log_pi);
     }
 }

@@ -242,14 +242,14 @@ async fn control_loop(
         csv: match &options.episodes_csv {
             Some(p) => Some(EpisodeCsv::open(
                 p,
-                "env,episode,end_step,length,return,success,chosen_per_actor",
+                "env,episode,end_step,length,return,success,chosen_per_actor,mean_q,mean_log_pi",
             )?),
             None => None,
         },
         selection_csv: match &options.selection_csv {
             Some(p) => Some(EpisodeCsv::open(
                 p,
-                "env,episode,step,chosen,warmup,probabilities",
+                "env,episode,step,chosen,warmup,probabilities,q_values",
             )?),
             None => None,
         },
@@ -652,6 +652,12 @@ impl EpisodeCsv {
     }
 }
 
+/// `xs` as one CSV field: `;`-separated, `digits` decimals.
+fn joined(xs: &[f64], digits: usize) -> String {
+    let v: Vec<String> = xs.iter().map(|x| format!("{x:.digits$}")).collect();
+    v.join(";")
+}
+
 struct Controller {
     config: Config,
     features: Features,
@@ -866,7 +872,7 @@ impl Controller {
                     self.publish_zero(env, &header);
                 }
                 if ended {
-                    self.end_episode(env, &fb);
+                    self.end_episode(env, &fb, learner);
                 }
                 return false;
             }
@@ -889,7 +895,7 @@ impl Controller {
             );
         }
         if ended {
-            self.end_episode(env, &fb);
+            self.end_episode(env, &fb, learner);
             return done;
         }
         if done {
@@ -937,7 +943,7 @@ impl Controller {
             .is_some_and(|m| self.summary.transitions >= m)
     }
 
-    fn end_episode(&mut self, env: usize, fb: &StepFeedback) {
+    fn end_episode(&mut self, env: usize, fb: &StepFeedback, learner: &Learner) {
         let e = &mut self.envs[env];
         let ret = e.episode_return;
         let len = e.episode_len;
@@ -955,9 +961,14 @@ impl Controller {
         );
         if let Some(csv) = &mut self.csv {
             let chosen: Vec<String> = e.chosen.iter().map(u64::to_string).collect();
+            // The learner's latest per-actor figures (NaN before its first update).
+            let (mean_q, mean_log_pi) = {
+                let s = learner::lock(&learner.stats);
+                (joined(&s.mean_q, 3), joined(&s.mean_log_pi, 4))
+            };
             // One write per row: a process killed mid-row leaves no torn line.
             let row = format!(
-                "{},{},{},{},{:.6},{},{}\n",
+                "{},{},{},{},{:.6},{},{},{mean_q},{mean_log_pi}\n",
                 e.namespace,
                 fb.episode,
                 self.step_offset + self.summary.transitions,
@@ -1094,19 +1105,15 @@ impl Controller {
                     action_clamped: decision.action_clamped || mapped.clamped,
                 };
                 if let Some(csv) = &mut self.selection_csv {
-                    let p: Vec<String> = sel
-                        .probabilities
-                        .iter()
-                        .map(|x| format!("{x:.4}"))
-                        .collect();
                     let row = format!(
-                        "{},{},{},{},{},{}\n",
+                        "{},{},{},{},{},{},{}\n",
                         e.namespace,
                         e.episode,
                         e.episode_len,
                         sel.chosen,
                         u8::from(sel.warmup),
-                        p.join(";")
+                        joined(&sel.probabilities, 4),
+                        joined(&sel.q_values, 3)
                     );
                     let _ = csv.file.write_all(row.as_bytes());
                 }
@@ -1274,7 +1281,7 @@ impl Controller {
                     }
                     if let Some(f) = ended {
                         let f = f.clone();
-                        self.end_episode(env, &f);
+                        self.end_episode(env, &f, learner);
                     }
                 } else {
                     self.reject(env, "non_finite", "step feedback reward is not finite");
