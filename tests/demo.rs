@@ -90,6 +90,7 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
         "success.png",
         "return.png",
         "selection.png",
+        "values.png",
     ] {
         let p = run.join(f);
         assert!(

@@ -225,12 +225,12 @@ def main(argv=None) -> int:
     bench.add_argument("--steps", type=int, default=2000, help="steps to time (default 2000)")
     bench.set_defaults(func=cmd_bench)
 
-    plot = sub.add_parser("plot", help="PNG plots of a run folder (success, return, selection)",
+    plot = sub.add_parser("plot", help="PNG plots of a run folder (success, return, selection, values)",
                           description="Write success.png, return.png and selection.png into a "
                                       "run folder from its episodes.csv and selection.csv.")
     plot.add_argument("run", help="the run folder")
     plot.add_argument("--actors", default=None,
-                      help="actor names, comma-separated, for the selection plot")
+                      help="actor names, comma-separated, for the selection and values plots")
     plot.add_argument("--last", type=int, default=3, help="episodes in the selection plot")
     plot.set_defaults(func=cmd_plot)
 

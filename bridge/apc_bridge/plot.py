@@ -5,7 +5,11 @@ RUN_DIR/selection.csv (one row per decision, `apc run --selection-csv`), and wri
 - success.png: running success rate (last 20 episodes) over environment steps;
 - return.png: episode return over environment steps, with its running mean;
 - selection.png: which actor the selector chose at each step of the last few episodes (the
-  paper's Fig. 6), one row per episode.
+  paper's Fig. 6), one row per episode;
+- values.png (when selection.csv has the `q_values` column): each actor's Q estimate at the
+  arbitrator's decisions and the selector's probability for it, averaged over blocks of
+  decisions after the warm-up: whether the critics have separated, and how far the choice
+  follows them.
 """
 
 import csv
@@ -31,6 +35,27 @@ def running(values: list[float], window: int = 20) -> list[float]:
         chunk = values[max(0, i + 1 - window): i + 1]
         out.append(sum(chunk) / len(chunk))
     return out
+
+
+def value_curves(decisions: list[dict], block: int = 200):
+    """Block means of the decisions after the warm-up: `(x, q, p)` with x the index (in all
+    decisions) of each block's last decision, and q[i] / p[i] actor i's mean Q estimate and
+    selection probability per block. Empty when no row has Q values."""
+    rows = [r for r in decisions if r.get("warmup") == "0" and r.get("q_values")]
+    x, q, p = [], [], []
+    index = {id(r): i for i, r in enumerate(decisions)}
+    for start in range(0, len(rows), block):
+        chunk = rows[start:start + block]
+        qs = [[float(v) for v in r["q_values"].split(";")] for r in chunk]
+        ps = [[float(v) for v in r["probabilities"].split(";")] for r in chunk]
+        n = len(qs[0])
+        if not q:
+            q, p = [[] for _ in range(n)], [[] for _ in range(n)]
+        x.append(index[id(chunk[-1])])
+        for i in range(n):
+            q[i].append(sum(v[i] for v in qs) / len(qs))
+            p[i].append(sum(v[i] for v in ps) / len(ps))
+    return x, q, p
 
 
 def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int = 3) -> list[pathlib.Path]:
@@ -93,6 +118,26 @@ def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int 
     fig.savefig(run / "selection.png", dpi=110)
     plt.close(fig)
     written.append(run / "selection.png")
+
+    x, q, p = value_curves(decisions)
+    if x:
+        fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for i, (qi, pi) in enumerate(zip(q, p)):
+            label = actor_names[i] if i < len(actor_names) else f"actor {i}"
+            top.plot(x, qi, color=f"C{i}", label=label)
+            bottom.plot(x, [100 * v for v in pi], color=f"C{i}", label=label)
+        top.set_ylabel("Q estimate (block mean)")
+        top.grid(alpha=0.3)
+        top.legend(fontsize=8)
+        top.set_title(f"{run.name}: the arbitrator's inputs and choice", fontsize=10)
+        bottom.set_ylabel("selection probability (%)")
+        bottom.set_ylim(-5, 105)
+        bottom.set_xlabel("decisions (environment steps, all envs)")
+        bottom.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(run / "values.png", dpi=110)
+        plt.close(fig)
+        written.append(run / "values.png")
     return written
 
 

@@ -5,25 +5,32 @@ import sys
 
 import pytest
 
-from apc_bridge.plot import plot_run, running
+from apc_bridge.plot import plot_run, running, value_curves
 
 
 def test_running_mean_uses_the_last_window():
     assert running([0, 1, 1, 1], window=2) == [0, 0.5, 1, 1]
 
 
-def write_run(tmp_path):
+def write_run(tmp_path, with_q=False):
     (tmp_path / "episodes.csv").write_text(
         "env,episode,end_step,length,return,success,chosen_per_actor\n"
         + "".join(f"/,{i},{(i + 1) * 50},50,{-50 + i},{int(i > 3)},25;25\n" for i in range(8))
     )
-    rows = "".join(f"/,{e},{s},{(s // 10) % 2},0,0.5;0.5\n" for e in range(5) for s in range(50))
-    (tmp_path / "selection.csv").write_text("env,episode,step,chosen,warmup,probabilities\n" + rows)
+    if with_q:
+        rows = "".join(f"/,{e},{s},{(s // 10) % 2},{int(e == 0)},0.5;0.5,{-e}.0;{-e}.0\n"
+                       for e in range(5) for s in range(50))
+        header = "env,episode,step,chosen,warmup,probabilities,q_values\n"
+    else:
+        rows = "".join(f"/,{e},{s},{(s // 10) % 2},0,0.5;0.5\n" for e in range(5) for s in range(50))
+        header = "env,episode,step,chosen,warmup,probabilities\n"
+    (tmp_path / "selection.csv").write_text(header + rows)
 
 
 def test_plots_are_png_files(tmp_path):
     write_run(tmp_path)
     written = plot_run(tmp_path, ["prior_free", "top_left"])
+    # selection.csv without Q values (an older run): no values.png, the rest as before.
     assert [p.name for p in written] == ["success.png", "return.png", "selection.png"]
     for p in written:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -37,3 +44,25 @@ def test_cli_names_what_is_missing(tmp_path):
     assert "episodes.csv" in out.stderr
     with pytest.raises(SystemExit):
         plot_run(tmp_path)
+
+
+def test_values_plot_from_q_values(tmp_path):
+    write_run(tmp_path, with_q=True)
+    written = plot_run(tmp_path, ["prior_free", "top_left"])
+    assert [p.name for p in written][-1] == "values.png"
+    assert written[-1].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_value_curves_are_block_means_after_the_warmup():
+    header = ["env", "episode", "step", "chosen", "warmup", "probabilities", "q_values"]
+    rows = [dict(zip(header, r)) for r in [
+        ["/", "0", "0", "0", "1", "0.5;0.5", "0;0"],       # warm-up: left out
+        ["/", "0", "1", "0", "0", "0.2;0.8", "-1.0;-3.0"],
+        ["/", "0", "2", "1", "0", "0.4;0.6", "-3.0;-5.0"],
+        ["/", "0", "3", "1", "0", "0.9;0.1", "-6.0;-2.0"],
+    ]]
+    x, q, p = value_curves(rows, block=2)
+    assert x == [2, 3]
+    assert q == [[-2.0, -6.0], [-4.0, -2.0]]
+    assert [[round(v, 6) for v in pi] for pi in p] == [[0.3, 0.9], [0.7, 0.1]]
+    assert value_curves(rows[:1]) == ([], [], [])

@@ -370,6 +370,7 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         "success.png",
         "return.png",
         "selection.png",
+        "values.png",
         "bridge.log",
     ] {
         if run.join(f).exists() {
