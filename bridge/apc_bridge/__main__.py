@@ -226,8 +226,9 @@ def main(argv=None) -> int:
     bench.set_defaults(func=cmd_bench)
 
     plot = sub.add_parser("plot", help="PNG plots of a run folder (success, return, selection, values)",
-                          description="Write success.png, return.png and selection.png into a "
-                                      "run folder from its episodes.csv and selection.csv.")
+                          description="Write success.png, return.png, selection.png and (when "
+                                      "selection.csv has Q values) values.png into a run "
+                                      "folder from its episodes.csv and selection.csv.")
     plot.add_argument("run", help="the run folder")
     plot.add_argument("--actors", default=None,
                       help="actor names, comma-separated, for the selection and values plots")
