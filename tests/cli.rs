@@ -290,7 +290,10 @@ fn experiment_refuses_a_goal_its_suite_does_not_have_by_name() {
             .args(["--out", dir.path().to_str().unwrap()])
             .output()
             .unwrap();
-        assert!(!out.status.success(), "{suite} --goals {goals} was accepted");
+        assert!(
+            !out.status.success(),
+            "{suite} --goals {goals} was accepted"
+        );
         String::from_utf8_lossy(&out.stderr).to_string()
     };
     let err = run("aligned", "top_left,middle");

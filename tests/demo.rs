@@ -106,7 +106,11 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
     let fields: Vec<&str> = episodes[0].split(',').collect();
     for col in [7, 8] {
         let v = numbers(fields[col]);
-        assert!(v.len() == 2 && v.iter().all(|x| x.is_finite()), "{}", episodes[0]);
+        assert!(
+            v.len() == 2 && v.iter().all(|x| x.is_finite()),
+            "{}",
+            episodes[0]
+        );
     }
     let selection = rows(&run.join("selection.csv"));
     assert!(selection.len() >= 200);

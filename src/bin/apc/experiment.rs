@@ -236,7 +236,10 @@ pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
         }
         if let Some(g) = o.goals.iter().find(|g| !known.contains(g)) {
             if known.is_empty() {
-                bail!("--goals: suite {} has one condition only (no `{g}`)", o.suite);
+                bail!(
+                    "--goals: suite {} has one condition only (no `{g}`)",
+                    o.suite
+                );
             }
             bail!(
                 "--goals: suite {} has no goal `{g}` (it has {})",
