@@ -308,4 +308,6 @@ fn experiment_refuses_a_goal_its_suite_does_not_have_by_name() {
     );
     let err = run("suboptimal", "top_left");
     assert!(err.contains("one condition only"), "{err}");
+    // Refused before anything is written: no empty suite folder is left behind.
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none());
 }

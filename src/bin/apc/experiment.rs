@@ -38,7 +38,8 @@ pub struct ExperimentOptions {
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
     /// Only these goals (PointMaze suites: top_left, top_right, bottom_left; kitchen: the
-    /// prior's task, slide_cabinet, light_switch), in the suite's order; all by default.
+    /// prior's task, slide_cabinet or light_switch, or none for SAC without a prior), in the
+    /// suite's order; all by default.
     #[arg(long, value_delimiter = ',')]
     pub goals: Vec<String>,
     #[command(flatten)]
@@ -206,49 +207,55 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
+/// Keeps the cells whose `key` is in `wanted` (all when it is empty); a wanted value no cell has
+/// is refused by name, with the ones the suite has.
+fn keep(
+    cells: &mut Vec<Cell>,
+    wanted: &[String],
+    key: fn(&Cell) -> &str,
+    (suite, flag, what): (&str, &str, &str),
+) -> Result<()> {
+    if wanted.is_empty() {
+        return Ok(());
+    }
+    let mut known: Vec<&str> = Vec::new();
+    for c in cells.iter() {
+        let k = key(c);
+        if !k.is_empty() && !known.contains(&k) {
+            known.push(k);
+        }
+    }
+    if let Some(w) = wanted.iter().find(|w| !known.contains(&w.as_str())) {
+        if known.is_empty() {
+            bail!("{flag}: suite {suite} has one condition only (no `{w}`)");
+        }
+        bail!(
+            "{flag}: suite {suite} has no {what} `{w}` (it has {})",
+            known.join(", ")
+        );
+    }
+    cells.retain(|c| wanted.iter().any(|w| w == key(c)));
+    Ok(())
+}
+
 /// Runs a suite; returns its folder.
 pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
+    let mut cells = cells(o)?;
+    let suite = o.suite.as_str();
+    keep(
+        &mut cells,
+        &o.methods,
+        |c| &c.method,
+        (suite, "--methods", "method"),
+    )?;
+    keep(
+        &mut cells,
+        &o.goals,
+        |c| &c.goal,
+        (suite, "--goals", "goal"),
+    )?;
     let dir = o.out.join(format!("{}-{}", civil_now(), o.suite));
     std::fs::create_dir_all(&dir)?;
-    let mut cells = cells(o)?;
-    if !o.methods.is_empty() {
-        let mut known: Vec<String> = Vec::new();
-        for c in &cells {
-            if !known.contains(&c.method) {
-                known.push(c.method.clone());
-            }
-        }
-        if let Some(m) = o.methods.iter().find(|m| !known.contains(m)) {
-            bail!(
-                "--methods: suite {} has no method `{m}` (it has {})",
-                o.suite,
-                known.join(", ")
-            );
-        }
-        cells.retain(|c| o.methods.contains(&c.method));
-    }
-    if !o.goals.is_empty() {
-        let mut known: Vec<String> = Vec::new();
-        for c in &cells {
-            if !c.goal.is_empty() && !known.contains(&c.goal) {
-                known.push(c.goal.clone());
-            }
-        }
-        if let Some(g) = o.goals.iter().find(|g| !known.contains(g)) {
-            if known.is_empty() {
-                bail!(
-                    "--goals: suite {} has one condition only (no `{g}`)",
-                    o.suite
-                );
-            }
-            bail!(
-                "--goals: suite {} has no goal `{g}` (it has {})",
-                o.suite,
-                known.join(", ")
-            );
-        }
-        cells.retain(|c| o.goals.contains(&c.goal));
-    }
     let total = cells.len() as u64 * o.seeds;
     println!(
         "suite {}: {} run(s) of {} steps (at most {:.1} min each) -> {}",
