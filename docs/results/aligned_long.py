@@ -1,19 +1,20 @@
 """The figures and window table of docs/RESULTS.md's longer aligned runs, from the run folders
-of `apc experiment --suite aligned --goals top_left --methods apc,parrot,sac --seeds 3
---steps 40000` (path below). Writes OUT/success_curves.png (running success over the last 20
+of `apc experiment --suite aligned --goals top_left --methods ... --seeds 3 --steps 40000`
+(one or more suite folders). Writes OUT/success_curves.png (running success over the last 20
 episodes against steps, every run), OUT/apc_windows.png (APC: the prior actor's share of the
 decisions and the critics' mean gap Q_prior - Q_free, per 5,000 steps) and prints the
-per-window table. Usage: python aligned_long.py RUNS_FOLDER OUT_FOLDER"""
+per-window table. Usage: python aligned_long.py RUNS_FOLDER [RUNS_FOLDER ...] OUT_FOLDER"""
 import csv, glob, os, sys
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-root, out = sys.argv[1], sys.argv[2]
+roots, out = sys.argv[1:-1], sys.argv[-1]
 WINDOW = 5000
-colors = {"apc": "tab:blue", "parrot": "tab:orange", "sac": "tab:gray"}
+colors = {"apc": "tab:blue", "parrot": "tab:orange", "sac": "tab:gray", "il": "tab:green",
+          "qfilter": "tab:red"}
 fig, ax = plt.subplots(figsize=(7, 4))
-for d in sorted(glob.glob(os.path.join(root, "*", "*-seed*"))):
+for d in sorted(d for root in roots for d in glob.glob(os.path.join(root, "*", "*-seed*"))):
     method = d.rsplit("-", 2)[-2]
     eps = list(csv.DictReader(open(os.path.join(d, "episodes.csv"))))
     steps = [int(e["end_step"]) for e in eps]
@@ -34,7 +35,7 @@ fig.savefig(os.path.join(out, "success_curves.png"), dpi=100)
 print("| run | window (steps) | success | prior actor's share | mean Q_prior - Q_free |")
 print("|---|---|---|---|---|")
 fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-for d in sorted(glob.glob(os.path.join(root, "*", "*-apc-seed*"))):
+for d in sorted(d for root in roots for d in glob.glob(os.path.join(root, "*", "*-apc-seed*"))):
     seed = d.rsplit("seed", 1)[-1]
     eps = list(csv.DictReader(open(os.path.join(d, "episodes.csv"))))
     sel = list(csv.DictReader(open(os.path.join(d, "selection.csv"))))
