@@ -41,17 +41,16 @@ def value_curves(decisions: list[dict], block: int = 200):
     """Block means of the decisions after the warm-up: `(x, q, p)` with x the index (in all
     decisions) of each block's last decision, and q[i] / p[i] actor i's mean Q estimate and
     selection probability per block. Empty when no row has Q values."""
-    rows = [r for r in decisions if r.get("warmup") == "0" and r.get("q_values")]
+    rows = [(i, r) for i, r in enumerate(decisions) if r.get("warmup") == "0" and r.get("q_values")]
     x, q, p = [], [], []
-    index = {id(r): i for i, r in enumerate(decisions)}
     for start in range(0, len(rows), block):
         chunk = rows[start:start + block]
-        qs = [[float(v) for v in r["q_values"].split(";")] for r in chunk]
-        ps = [[float(v) for v in r["probabilities"].split(";")] for r in chunk]
+        qs = [[float(v) for v in r["q_values"].split(";")] for _, r in chunk]
+        ps = [[float(v) for v in r["probabilities"].split(";")] for _, r in chunk]
         n = len(qs[0])
         if not q:
             q, p = [[] for _ in range(n)], [[] for _ in range(n)]
-        x.append(index[id(chunk[-1])])
+        x.append(chunk[-1][0])
         for i in range(n):
             q[i].append(sum(v[i] for v in qs) / len(qs))
             p[i].append(sum(v[i] for v in ps) / len(ps))
