@@ -415,7 +415,8 @@ impl Worker {
         s.learning_starts = a.config().learning_starts;
         s.updates = a.actors.iter().map(|x| x.sac.updates()).collect();
         s.alpha = a.actors.iter().map(|x| x.sac.alpha()).collect();
-        let loss = |f: fn(&crate::sac::UpdateStats) -> f32| -> Vec<f64> {
+        // One figure of each actor's latest update (NaN before its first).
+        let latest = |f: fn(&crate::sac::UpdateStats) -> f32| -> Vec<f64> {
             (0..a.actors.len())
                 .map(|i| {
                     self.last
@@ -425,9 +426,9 @@ impl Worker {
                 })
                 .collect()
         };
-        s.critic_loss = loss(|u| u.q_loss);
-        s.actor_loss = loss(|u| u.actor_loss);
-        s.mean_q = loss(|u| u.mean_q);
-        s.mean_log_pi = loss(|u| u.mean_log_pi);
+        s.critic_loss = latest(|u| u.q_loss);
+        s.actor_loss = latest(|u| u.actor_loss);
+        s.mean_q = latest(|u| u.mean_q);
+        s.mean_log_pi = latest(|u| u.mean_log_pi);
     }
 }
