@@ -38,7 +38,7 @@ bags: venv
 	$(PY) -m apc_bridge ship --out bags
 
 check-configs:
-	$(CARGO) run --quiet --bin apc -- check config/*.yaml
+	$(CARGO) run --quiet --bin apc -- check config/*.yaml config/paper/*.yaml
 
 fmt:
 	$(CARGO) fmt --all

@@ -165,18 +165,19 @@ impl NaFlow {
         let couplings = flow
             .couplings
             .iter()
+            // The separate conditioner only (the shipped configs'); a joint one has no copy here.
             .map(|c| {
-                let scale = NaMlp::from_burn(&c.scale);
+                let scale = NaMlp::from_burn(c.scale.as_ref()?);
                 let width = scale.layers[0].w.ncols();
-                NaCoupling {
+                Some(NaCoupling {
                     scale,
-                    shift: NaMlp::from_burn(&c.shift),
+                    shift: NaMlp::from_burn(c.shift.as_ref()?),
                     split: c.split,
                     clamp: c.scale_clamp as f32,
                     input: RefCell::new(DVector::zeros(width)),
-                }
+                })
             })
-            .collect();
+            .collect::<Option<Vec<_>>>()?;
         Some(Self { couplings })
     }
 

@@ -29,6 +29,7 @@ sac:
 
 flow:
   couplings: 10
+  conditioner: separate   # separate v / q nets (the paper's text) | joint (the authors' code; config/paper/)
   hidden: [256]
   activation: relu
   base_variance: 0.2
@@ -36,6 +37,8 @@ flow:
   lr: 0.0001
   batch_size: 64
   epochs: 100
+  min_steps: 20000       # at least this many optimiser steps (small bags get more epochs)
+  weight_decay: 0.0
   grad_clip: 1.0
   lambda_ic: 0.001
   lambda_fs: 0.001
@@ -49,16 +52,18 @@ apc:
   reward_sharing: true
   selector: arbitrator   # arbitrator | learned
   learning_starts: 1000
+  update_every: 1        # one update round every N stored transitions (N environments: N)
   buffer_size: 1000000
   latent_bound: 1.0      # prior actors' latents in [-1, 1] (about 2.2 sigma of the base)
+  clip_shared_latents: false # reward sharing stores T~(a; s) unclipped (the authors' way); counted either way
   imitation_weight: 1.0  # IL / QFilter only
   parallel_updates: true # update the actors on one OS thread each (same results, faster on several cores)
   learned_selector:      # selector: learned only
     hidden: [256, 256]
-    lr: 0.0003
-    alpha: 0.1
-    gamma: 0.99
-    tau: 0.01
+    lr: null             # null: the task's sac.policy_lr
+    alpha: null          # null: sac.alpha
+    gamma: null          # null: sac.gamma
+    tau: null            # null: sac.tau
   priors: []             # e.g. [{name: top_left, path: priors/pointmaze_top_left}]
 
 node:                    # apc run: the ROS 2 node
@@ -93,3 +98,4 @@ node:                    # apc run: the ROS 2 node
   checkpoint:
     dir: null            # directory for agent.ckpt; null = none
     every_steps: 10000   # and on shutdown (0 = only on shutdown)
+    replay: true         # save the replay memory beside it (agent.replay): a resumed run continues exactly

@@ -8,6 +8,7 @@ uint64[] updates           # gradient updates per actor so far
 float64[] critic_loss      # latest critic loss per actor (NaN before the first update)
 float64[] actor_loss       # latest actor loss per actor (NaN before the first update)
 float64[] alpha            # entropy temperature per actor
+float64[] latents_out_of_bound # per actor: share of its reward-shared latents T~(a; s) outside the latent bound
 float64 updates_per_step   # achieved updates per actor per environment step
 float64 success_rate       # over the last 20 episodes
 float64 episode_return     # of the last finished episode

@@ -5,8 +5,10 @@
 //!
 //! Layout: `APCCKPT1` | header length (u64 LE) | header (JSON) | sections (burnpack bytes of
 //! each module and optimiser, in the header's order) | CRC-32 of everything before it (u32 LE).
-//! The replay buffer and the (frozen, separately stored) priors are not in it; each prior's
-//! weights are fingerprinted so a checkpoint is never resumed against a different prior.
+//! The (frozen, separately stored) priors are not in it; each prior's weights are fingerprinted
+//! so a checkpoint is never resumed against a different prior. The replay memory goes in a file
+//! of its own beside it ([`save_replay`], `agent.replay`), optional and tied to the
+//! checkpoint's step.
 //!
 //! The container is hand-written because burn's burnpack stores one module or one optimiser
 //! per file, and an agent is many of both that must be replaced together or not at all.
@@ -24,6 +26,10 @@ use burn::tensor::{Bytes, Tensor};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+#[path = "checkpoint_replay.rs"]
+mod replay;
+pub use replay::{load_replay, replay_file, save_replay};
 
 const MAGIC: &[u8; 8] = b"APCCKPT1";
 const FORMAT: u32 = 1;
@@ -77,6 +83,14 @@ pub enum CheckpointError {
         /// Its value in the current config.
         current: String,
     },
+    /// A replay file that does not belong to the agent's checkpoint.
+    #[error("{path}: replay does not match the checkpoint: {reason}")]
+    ReplayMismatch {
+        /// The file.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
     /// The agent's actors differ from the checkpoint's.
     #[error("{path}: checkpoint actors do not match the agent: {reason}")]
     ActorMismatch {
@@ -105,6 +119,8 @@ struct ActorHeader {
     log_alpha: f64,
     alpha_optim: ScalarAdam,
     updates: u64,
+    #[serde(default)]
+    shared_latents: u64,
     clipped_latents: u64,
     dropped_latents: u64,
 }
@@ -183,6 +199,7 @@ pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<()
             log_alpha: s.log_alpha,
             alpha_optim: s.alpha_optim.clone(),
             updates: s.updates,
+            shared_latents: a.shared_latents,
             clipped_latents: a.clipped_latents,
             dropped_latents: a.dropped_latents,
         });
@@ -337,6 +354,28 @@ fn show(v: Option<&serde_json::Value>) -> String {
     v.map_or_else(|| "absent".into(), |v| v.to_string())
 }
 
+/// The number of environment steps the checkpoint at `path` holds (reads its header only).
+pub fn saved_steps(path: impl AsRef<Path>) -> Result<u64, CheckpointError> {
+    use std::io::Read;
+    let path = path.as_ref();
+    let p = || path.to_path_buf();
+    let io = |source| CheckpointError::Io { path: p(), source };
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut start = [0u8; 16];
+    f.read_exact(&mut start).map_err(io)?;
+    if &start[..8] != MAGIC {
+        return Err(CheckpointError::NotACheckpoint { path: p() });
+    }
+    let len = u64::from_le_bytes(start[8..16].try_into().unwrap_or([0; 8]));
+    let mut header = vec![0u8; usize::try_from(len).unwrap_or(0).min(1 << 30)];
+    f.read_exact(&mut header).map_err(io)?;
+    let header: Header = serde_json::from_slice(&header).map_err(|e| CheckpointError::Corrupt {
+        path: p(),
+        reason: format!("header: {e}"),
+    })?;
+    Ok(header.counters.steps)
+}
+
 /// Restores `agent` (built from `config` and the same priors) from `path`. On any error the
 /// agent is left exactly as it was.
 pub fn load(
@@ -478,6 +517,7 @@ pub fn load(
         s.alpha_optim = h.alpha_optim.clone();
         s.updates = h.updates;
         s.networks_changed();
+        slot.shared_latents = h.shared_latents;
         slot.clipped_latents = h.clipped_latents;
         slot.dropped_latents = h.dropped_latents;
     }

@@ -215,3 +215,136 @@ fn a_header_claiming_absurd_lengths_is_an_error_not_a_panic() {
     let err = load(&mut agent(&c, 0), &c, &path).unwrap_err();
     assert!(matches!(err, CheckpointError::Truncated { .. }), "{err}");
 }
+
+/// Runs `agent` on `env` for `steps` transitions as the node does: act, step, observe, and an
+/// update round when one is due.
+fn drive(agent: &mut Agent, env: &mut PointMass, obs: &mut Vec<f32>, steps: usize) {
+    use crate::env::Env;
+    for _ in 0..steps {
+        let (action, decision) = agent.act(obs, ActMode::Explore).unwrap();
+        let step = env.step(&action).unwrap();
+        agent
+            .observe(
+                &crate::replay::Transition {
+                    obs: obs.clone(),
+                    action,
+                    reward: step.reward,
+                    next_obs: step.obs.clone(),
+                    terminated: step.terminated,
+                    truncated: step.truncated,
+                },
+                &decision,
+            )
+            .unwrap();
+        if agent.update_due() {
+            agent.update();
+        }
+        *obs = if step.terminated || step.truncated {
+            env.reset().unwrap()
+        } else {
+            step.obs
+        };
+    }
+}
+
+fn resumed_at(k: usize, total: usize, with_replay: bool) -> (Agent, Agent) {
+    use crate::env::Env;
+    let mut c = config();
+    c.apc.update_every = 2;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+
+    let mut straight = agent(&c, 0);
+    let mut env = PointMass::new(PointMassConfig::default(), stream(0, "env"));
+    let mut obs = env.reset().unwrap();
+    drive(&mut straight, &mut env, &mut obs, total);
+
+    let mut first = agent(&c, 0);
+    let mut env = PointMass::new(PointMassConfig::default(), stream(0, "env"));
+    let mut obs = env.reset().unwrap();
+    drive(&mut first, &mut env, &mut obs, k);
+    save_replay(&first, replay_file(&path)).unwrap();
+    save(&first, &c, &path).unwrap();
+    drop(first);
+    let mut resumed = agent(&c, 7);
+    load(&mut resumed, &c, &path).unwrap();
+    if with_replay {
+        load_replay(&mut resumed, replay_file(&path)).unwrap();
+    }
+    drive(&mut resumed, &mut env, &mut obs, total - k);
+    (straight, resumed)
+}
+
+#[test]
+fn a_run_resumed_with_its_replay_makes_the_same_updates_as_one_that_never_stopped() {
+    let (mut straight, mut resumed) = resumed_at(50, 90, true);
+    assert_eq!(straight.counters(), resumed.counters());
+    assert_eq!(straight.replay(), resumed.replay());
+    for (x, y) in straight.actors.iter().zip(&resumed.actors) {
+        assert_eq!(x.store, y.store);
+        assert_eq!(x.sac.updates(), y.sac.updates());
+    }
+    assert_eq!(
+        straight.act(&OBS, ActMode::Deterministic).unwrap(),
+        resumed.act(&OBS, ActMode::Deterministic).unwrap()
+    );
+    // Without the memory, the resumed run samples other batches: the check can fail.
+    let (mut straight, mut forgetful) = resumed_at(50, 90, false);
+    assert_ne!(
+        straight.act(&OBS, ActMode::Deterministic).unwrap().0,
+        forgetful.act(&OBS, ActMode::Deterministic).unwrap().0
+    );
+}
+
+#[test]
+fn a_replay_of_another_step_or_a_damaged_one_is_a_named_error_and_changes_nothing() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let mut a = trained(&c);
+    save(&a, &c, &path).unwrap();
+    let replay = replay_file(&path);
+    assert_eq!(replay, dir.path().join("agent.replay"));
+    let mut env = PointMass::new(PointMassConfig::default(), stream(1, "env"));
+    crate::apc::train(&mut a, &mut env, 5, |_| {}).unwrap();
+    save_replay(&a, &replay).unwrap(); // five steps newer than the checkpoint
+
+    let mut fresh = agent(&c, 3);
+    load(&mut fresh, &c, &path).unwrap();
+    let before = fresh.replay().clone();
+    let err = load_replay(&mut fresh, &replay).unwrap_err();
+    assert!(
+        matches!(err, CheckpointError::ReplayMismatch { .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("step 65"), "{err}");
+    assert_eq!(fresh.replay(), &before);
+
+    let mut bytes = std::fs::read(&replay).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0xff;
+    std::fs::write(&replay, &bytes).unwrap();
+    let err = load_replay(&mut fresh, &replay).unwrap_err();
+    assert!(matches!(err, CheckpointError::Corrupt { .. }), "{err}");
+    std::fs::write(&replay, &bytes[..4]).unwrap();
+    assert!(matches!(
+        load_replay(&mut fresh, &replay).unwrap_err(),
+        CheckpointError::Truncated { .. }
+    ));
+    assert_eq!(fresh.replay(), &before);
+}
+
+#[test]
+fn saved_steps_reads_the_header_only() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let a = trained(&c);
+    save(&a, &c, &path).unwrap();
+    assert_eq!(saved_steps(&path).unwrap(), 60);
+    std::fs::write(&path, b"not a checkpoint at all").unwrap();
+    assert!(matches!(
+        saved_steps(&path).unwrap_err(),
+        CheckpointError::NotACheckpoint { .. }
+    ));
+}

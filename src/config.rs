@@ -164,6 +164,11 @@ impl Config {
         v.positive("flow.lr", f.lr);
         v.check("flow.batch_size", f.batch_size >= 1, "must be at least 1");
         v.check("flow.epochs", f.epochs >= 1, "must be at least 1");
+        v.check(
+            "flow.weight_decay",
+            f.weight_decay >= 0.0 && f.weight_decay.is_finite(),
+            "must be finite and >= 0",
+        );
         v.positive("flow.grad_clip", f.grad_clip);
         v.check(
             "flow.lambda_ic",
@@ -185,6 +190,11 @@ impl Config {
         let a = &self.apc;
         v.positive("apc.eta", a.eta);
         v.check("apc.buffer_size", a.buffer_size >= 1, "must be at least 1");
+        v.check(
+            "apc.update_every",
+            a.update_every >= 1,
+            "must be at least 1",
+        );
         v.positive("apc.latent_bound", a.latent_bound);
         v.check(
             "apc.imitation_weight",
@@ -213,17 +223,21 @@ impl Config {
         if a.selector == SelectorKind::Learned {
             let l = &a.learned_selector;
             v.widths("apc.learned_selector.hidden", &l.hidden);
-            v.positive("apc.learned_selector.lr", l.lr);
-            v.positive("apc.learned_selector.alpha", l.alpha);
+            if let Some(lr) = l.lr {
+                v.positive("apc.learned_selector.lr", lr);
+            }
+            if let Some(alpha) = l.alpha {
+                v.positive("apc.learned_selector.alpha", alpha);
+            }
             v.check(
                 "apc.learned_selector.gamma",
-                (0.0..1.0).contains(&l.gamma),
-                "must be in [0, 1)",
+                l.gamma.is_none_or(|g| (0.0..1.0).contains(&g)),
+                "must be in [0, 1) or null",
             );
             v.check(
                 "apc.learned_selector.tau",
-                l.tau > 0.0 && l.tau <= 1.0,
-                "must be in (0, 1]",
+                l.tau.is_none_or(|t| t > 0.0 && t <= 1.0),
+                "must be in (0, 1] or null",
             );
         }
         self.node
@@ -317,6 +331,57 @@ mod tests {
             ),
             (4, 0.99, 0.01, 0.1)
         );
+    }
+
+    #[test]
+    fn the_paper_configs_hold_the_authors_settings() {
+        let load = |name: &str| {
+            Config::load(shipped(&format!("paper/{name}"))).unwrap_or_else(|e| panic!("{e}"))
+        };
+        let maze = load("pointmaze.yaml");
+        assert_eq!(
+            (maze.task.max_episode_steps, maze.sac.gamma, maze.sac.tau),
+            (400, 0.995, 0.005)
+        );
+        assert_eq!(
+            (
+                maze.apc.learning_starts,
+                maze.apc.update_every,
+                maze.node.environments.len()
+            ),
+            (50_000, 5, 5)
+        );
+        assert_eq!(maze.apc.imitation_weight, 0.5);
+        let kitchen = load("franka_kitchen.yaml");
+        assert_eq!(
+            (
+                kitchen.apc.learning_starts,
+                kitchen.apc.update_every,
+                kitchen.node.environments.len(),
+                kitchen.sac.tau,
+                kitchen.apc.imitation_weight
+            ),
+            (100_000, 10, 10, 0.01, 2.0)
+        );
+        let car = load("car_racing.yaml");
+        assert_eq!(
+            (
+                car.apc.learning_starts,
+                car.apc.update_every,
+                car.flow.epochs,
+                car.flow.batch_size,
+                car.flow.weight_decay,
+                car.sac.alpha
+            ),
+            (1000, 1, 50, 1024, 1e-6, 0.005)
+        );
+        for c in [&maze, &kitchen, &car] {
+            assert_eq!(c.flow.conditioner, crate::flow::Conditioner::Joint);
+            assert_eq!(c.flow.hidden, vec![256, 256]);
+            assert_eq!((c.flow.holdout_fraction, c.flow.min_steps), (0.0, 0));
+            assert_eq!(c.sac.actor_hidden, vec![512, 256]);
+            assert!(!c.apc.clip_shared_latents);
+        }
     }
 
     fn base() -> String {

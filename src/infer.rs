@@ -157,28 +157,48 @@ impl SacNets {
     }
 }
 
+/// A coupling's conditioner (see `flow::Conditioner`).
+#[derive(Clone, Debug)]
+enum ConditionerNets {
+    /// `v = c tanh(scale(h) / c)`, `q = shift(h)`.
+    Separate { scale: Net, shift: Net, clamp: f32 },
+    /// `(raw, q) = net(h)`, `v = rescale * tanh(raw)`.
+    Joint { net: Net, rescale: Vec<f32> },
+}
+
 /// One affine coupling (see `flow::realnvp::Coupling`).
 #[derive(Clone, Debug)]
 struct CouplingNets {
-    scale: Net,
-    shift: Net,
+    conditioner: ConditionerNets,
     split: usize,
-    clamp: f32,
 }
 
 impl CouplingNets {
-    /// Soft-clamped log-scale and shift given the pass-through part and the state.
+    /// Bounded log-scale and shift given the pass-through part and the state.
     fn scale_shift(&self, x1: &[f32], s: &[f32]) -> (Vec<f32>, Vec<f32>) {
         let mut h = Vec::with_capacity(x1.len() + s.len());
         h.extend_from_slice(x1);
         h.extend_from_slice(s);
-        let v = self
-            .scale
-            .forward(&h)
-            .into_iter()
-            .map(|r| (r / self.clamp).tanh() * self.clamp)
-            .collect();
-        (v, self.shift.forward(&h))
+        match &self.conditioner {
+            ConditionerNets::Separate {
+                scale,
+                shift,
+                clamp,
+            } => {
+                let v = scale
+                    .forward(&h)
+                    .into_iter()
+                    .map(|r| (r / clamp).tanh() * clamp)
+                    .collect();
+                (v, shift.forward(&h))
+            }
+            ConditionerNets::Joint { net, rescale } => {
+                let mut out = net.forward(&h);
+                let q = out.split_off(rescale.len());
+                let v = out.iter().zip(rescale).map(|(r, w)| w * r.tanh()).collect();
+                (v, q)
+            }
+        }
     }
 }
 
@@ -195,10 +215,19 @@ impl FlowNets {
             .couplings
             .iter()
             .map(|c| CouplingNets {
-                scale: Net::from_mlp(&c.scale),
-                shift: Net::from_mlp(&c.shift),
+                conditioner: match (&c.net, &c.rescale, &c.scale, &c.shift) {
+                    (Some(net), Some(w), _, _) => ConditionerNets::Joint {
+                        net: Net::from_mlp(net),
+                        rescale: to_vec(w.val().unsqueeze_dim::<2>(0)),
+                    },
+                    (_, _, Some(scale), Some(shift)) => ConditionerNets::Separate {
+                        scale: Net::from_mlp(scale),
+                        shift: Net::from_mlp(shift),
+                        clamp: c.scale_clamp as f32,
+                    },
+                    _ => unreachable!("a coupling is built with one of the two conditioners"),
+                },
                 split: c.split,
-                clamp: c.scale_clamp as f32,
             })
             .collect();
         Self { couplings }
@@ -239,7 +268,7 @@ impl FlowNets {
 mod tests {
     use super::*;
     use crate::backend::test_device;
-    use crate::flow::FlowConfig;
+    use crate::flow::{Conditioner, FlowConfig};
     use crate::nn::from_rows;
     use crate::rng::{normal_vec, stream};
     use crate::sac::{Sac, SacConfig};
@@ -289,10 +318,17 @@ mod tests {
 
     #[test]
     fn flow_nets_give_the_burn_flow_both_ways() {
+        for conditioner in [Conditioner::Separate, Conditioner::Joint] {
+            flow_nets_match(conditioner);
+        }
+    }
+
+    fn flow_nets_match(conditioner: Conditioner) {
         let device = test_device();
         let config = FlowConfig {
             couplings: 6,
-            hidden: vec![32],
+            hidden: vec![32, 16],
+            conditioner,
             ..FlowConfig::default()
         };
         let (obs, act) = (5, 9);

@@ -258,6 +258,9 @@ pub struct CheckpointConfig {
     pub dir: Option<String>,
     /// Write one every this many environment steps (0 = only on shutdown).
     pub every_steps: u64,
+    /// Save the replay memory beside each checkpoint (`agent.replay`) and load it on resume,
+    /// so a resumed run continues exactly; off, a resumed run starts with an empty memory.
+    pub replay: bool,
 }
 
 impl Default for CheckpointConfig {
@@ -265,6 +268,7 @@ impl Default for CheckpointConfig {
         Self {
             dir: None,
             every_steps: 10_000,
+            replay: true,
         }
     }
 }

@@ -406,7 +406,8 @@ fn pretrain_on_a_bimodal_bag_gives_a_prior_whose_samples_show_both_modes() {
         .replace("couplings: 10", "couplings: 4")
         .replace("hidden: [256]", "hidden: [32]")
         .replace("lr: 0.0001", "lr: 0.003")
-        .replace("epochs: 100", "epochs: 40");
+        .replace("epochs: 100", "epochs: 40")
+        .replace("min_steps: 20000", "min_steps: 0");
     std::fs::write(&config, text).unwrap();
     let prior = dir.path().join("prior");
     let out = apc()

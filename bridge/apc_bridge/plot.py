@@ -9,7 +9,8 @@ RUN_DIR/selection.csv (one row per decision, `apc run --selection-csv`), and wri
 - values.png (when selection.csv has the `q_values` column): each actor's Q estimate at the
   arbitrator's decisions and the selector's probability for it, averaged over blocks of
   decisions after the warm-up: whether the critics have separated, and how far the choice
-  follows them.
+  follows them; with episodes.csv's `latents_out_of_bound` column, a third panel: each prior
+  actor's share of reward-shared latents T~(a; s) outside its latent bound.
 """
 
 import csv
@@ -55,6 +56,19 @@ def value_curves(decisions: list[dict], block: int = 200):
             q[i].append(sum(v[i] for v in qs) / len(qs))
             p[i].append(sum(v[i] for v in ps) / len(ps))
     return x, q, p
+
+
+def out_of_bound_curves(episodes: list[dict]):
+    """(end steps, per-actor series) of episodes.csv's `latents_out_of_bound` column: each
+    actor's share of reward-shared latents outside its bound when the episode ended (NaN before
+    its first). ([], []) when the column is absent (older runs)."""
+    rows = [r for r in episodes if r.get("latents_out_of_bound")]
+    if not rows:
+        return [], []
+    series = [[float(v) for v in r["latents_out_of_bound"].split(";")] for r in rows]
+    width = max(len(s) for s in series)
+    steps = [int(r["end_step"]) for r in rows]
+    return steps, [[s[i] if i < len(s) else float("nan") for s in series] for i in range(width)]
 
 
 def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int = 3) -> list[pathlib.Path]:
@@ -119,8 +133,11 @@ def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int 
     written.append(run / "selection.png")
 
     x, q, p = value_curves(decisions)
+    oob_steps, oob = out_of_bound_curves(episodes)
     if x:
-        fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        rows = 3 if oob else 2
+        fig, axes = plt.subplots(rows, 1, figsize=(7, 2.5 * rows), sharex=True)
+        top, bottom = axes[0], axes[1]
         for i, (qi, pi) in enumerate(zip(q, p)):
             label = actor_names[i] if i < len(actor_names) else f"actor {i}"
             top.plot(x, qi, color=f"C{i}", label=label)
@@ -131,8 +148,16 @@ def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int 
         top.set_title(f"{run.name}: the arbitrator's inputs and choice", fontsize=10)
         bottom.set_ylabel("selection probability (%)")
         bottom.set_ylim(-5, 105)
-        bottom.set_xlabel("decisions (environment steps, all envs)")
         bottom.grid(alpha=0.3)
+        if oob:
+            for i, series in enumerate(oob):
+                if any(v == v for v in series):  # not all NaN
+                    label = actor_names[i] if i < len(actor_names) else f"actor {i}"
+                    axes[2].plot(oob_steps, [100 * v for v in series], color=f"C{i}", label=label)
+            axes[2].set_ylabel("shared latents out\nof bound (%)")
+            axes[2].set_ylim(-5, 105)
+            axes[2].grid(alpha=0.3)
+        axes[-1].set_xlabel("decisions (environment steps, all envs)")
         fig.tight_layout()
         fig.savefig(run / "values.png", dpi=110)
         plt.close(fig)

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from apc_bridge.plot import plot_run, running, value_curves
+from apc_bridge.plot import out_of_bound_curves, plot_run, running, value_curves
 
 
 def test_running_mean_uses_the_last_window():
@@ -66,3 +66,27 @@ def test_value_curves_are_block_means_after_the_warmup():
     assert q == [[-2.0, -6.0], [-4.0, -2.0]]
     assert [[round(v, 6) for v in pi] for pi in p] == [[0.3, 0.9], [0.7, 0.1]]
     assert value_curves(rows[:1]) == ([], [], [])
+
+
+def test_out_of_bound_curves_read_each_actor_s_share_per_episode():
+    rows = [
+        {"end_step": "50", "latents_out_of_bound": "0.0000;NaN"},
+        {"end_step": "100", "latents_out_of_bound": "0.0000;0.2500"},
+        {"end_step": "150", "latents_out_of_bound": ""},  # not written: left out
+    ]
+    steps, series = out_of_bound_curves(rows)
+    assert steps == [50, 100]
+    assert series[0] == [0.0, 0.0]
+    assert series[1][0] != series[1][0] and series[1][1] == 0.25  # NaN, then 25 %
+    assert out_of_bound_curves([{"end_step": "5"}]) == ([], [])
+
+
+def test_values_plot_gains_the_out_of_bound_panel(tmp_path):
+    write_run(tmp_path, with_q=True)
+    plain = plot_run(tmp_path, ["prior_free", "top_left"])[-1].stat().st_size
+    text = (tmp_path / "episodes.csv").read_text().splitlines()
+    rows = [text[0] + ",latents_out_of_bound"] + [f"{r},0.0000;0.{i}000" for i, r in enumerate(text[1:])]
+    (tmp_path / "episodes.csv").write_text("\n".join(rows) + "\n")
+    written = plot_run(tmp_path, ["prior_free", "top_left"])
+    assert written[-1].name == "values.png"
+    assert written[-1].stat().st_size > plain  # a third panel drawn

@@ -16,7 +16,7 @@ mod selector;
 mod train;
 
 pub use policy::{Policy, PolicyActor};
-pub use selector::{LearnedSelector, SelectorConfig, SelectorPolicy, softmax};
+pub use selector::{LearnedSelector, SelectorConfig, SelectorPolicy, SelectorSettings, softmax};
 pub use train::{EpisodeRecord, LoopError, evaluate, train};
 
 use crate::flow::{DemoSet, Prior, RealNvp};
@@ -77,12 +77,23 @@ pub struct ApcConfig {
     pub reward_sharing: bool,
     /// Arbitrator or learned selector.
     pub selector: SelectorKind,
-    /// Steps of random actions (random actor, latent from the base distribution) before learning.
+    /// Transitions of random actions (random actor, latent from the base distribution) before
+    /// learning; with N environments a vector step is N transitions (the authors' 10,000 vector
+    /// steps of 5 PointMaze environments are 50,000).
     pub learning_starts: u64,
+    /// One update round (an update of every actor) every this many stored transitions: 1 is
+    /// one round per transition; N with N environments is the authors' one round per vector
+    /// step.
+    pub update_every: u64,
     /// Shared replay capacity in steps.
     pub buffer_size: usize,
     /// Prior-based actors' latents lie in `[-latent_bound, latent_bound]`.
     pub latent_bound: f64,
+    /// Reward sharing: clip a mapped-back latent `T~(a; s)` that falls outside the bound
+    /// before storing it. Off (the authors' way), it is stored as it is: clipped, it would
+    /// label the step with a latent whose `T(z; s)` is another action. Either way such latents
+    /// are counted.
+    pub clip_shared_latents: bool,
     /// Weight of the IL / QFilter imitation term.
     pub imitation_weight: f64,
     /// Spread the actors' updates over the cores (same results as one after another).
@@ -101,8 +112,10 @@ impl Default for ApcConfig {
             reward_sharing: true,
             selector: SelectorKind::Arbitrator,
             learning_starts: 1000,
+            update_every: 1,
             buffer_size: 1_000_000,
             latent_bound: 1.0,
+            clip_shared_latents: false,
             imitation_weight: 1.0,
             parallel_updates: true,
             learned_selector: SelectorConfig::default(),
@@ -167,10 +180,27 @@ pub struct ActorSlot {
     pub store: LatentStore,
     /// Latents lie in `[-bound, bound]`.
     pub bound: f32,
-    /// Latents from `T~(a; s)` that fell outside the bound and were clipped.
+    /// Latents from `T~(a; s)` stored for this actor (reward sharing: steps another actor took).
+    pub shared_latents: u64,
+    /// Of those, the latents that fell outside the bound (clipped only with
+    /// `clip_shared_latents`).
     pub clipped_latents: u64,
     /// Latents from `T~(a; s)` that were non-finite and were not stored.
     pub dropped_latents: u64,
+}
+
+impl ActorSlot {
+    /// The share of the reward-shared latents `T~(a; s)` stored for this actor that fell
+    /// outside its bound (NaN before the first; 0 for an actor whose latent is the action).
+    pub fn out_of_bound_fraction(&self) -> f64 {
+        if self.store.uses_actions() {
+            0.0
+        } else if self.shared_latents == 0 {
+            f64::NAN
+        } else {
+            self.clipped_latents as f64 / self.shared_latents as f64
+        }
+    }
 }
 
 /// Counters of the agent.
@@ -196,7 +226,7 @@ pub struct Agent {
     pub actors: Vec<ActorSlot>,
     replay: SharedReplay,
     pub(crate) selector: Option<LearnedSelector>,
-    selector_store: LatentStore,
+    pub(crate) selector_store: LatentStore,
     demos: Option<DemoSet>,
     pub(crate) act_rng: ChaCha8Rng,
     pub(crate) update_rng: ChaCha8Rng,
@@ -288,6 +318,7 @@ impl Agent {
                 sac,
                 store,
                 bound: bound as f32,
+                shared_latents: 0,
                 clipped_latents: 0,
                 dropped_latents: 0,
             });
@@ -305,7 +336,7 @@ impl Agent {
         crate::backend::prepare(device, slots.len(), config.parallel_updates);
         let selector = (config.selector == SelectorKind::Learned && slots.len() > 1).then(|| {
             LearnedSelector::new(
-                config.learned_selector.clone(),
+                config.learned_selector.resolve(&sac_config),
                 obs_dim,
                 slots.len(),
                 device,
@@ -375,9 +406,34 @@ impl Agent {
         &self.replay
     }
 
+    /// Replaces the replay memory (a resumed run's; see `checkpoint::load_replay`, which checks
+    /// that it fits).
+    pub(crate) fn set_replay(
+        &mut self,
+        shared: SharedReplay,
+        stores: Vec<LatentStore>,
+        selector: LatentStore,
+    ) {
+        self.replay = shared;
+        for (actor, store) in self.actors.iter_mut().zip(stores) {
+            actor.store = store;
+        }
+        self.selector_store = selector;
+    }
+
     /// Whether the warm-up is over.
     pub fn learning(&self) -> bool {
         self.counters.steps >= self.config.learning_starts
+    }
+
+    /// Whether the transition just stored is owed an update round: after the warm-up, every
+    /// `update_every`-th transition.
+    pub fn update_due(&self) -> bool {
+        self.learning()
+            && self
+                .counters
+                .steps
+                .is_multiple_of(self.config.update_every.max(1))
     }
 
     /// The agent frozen for acting (see [`Policy`]); cheap, the parameters are shared.
@@ -466,11 +522,20 @@ impl Agent {
                 continue;
             }
             let b = actor.bound;
-            let z: Vec<f32> = if z.iter().any(|x| x.abs() > b) {
-                actor.clipped_latents += 1;
-                z.iter().map(|x| x.clamp(-b, b)).collect()
-            } else {
+            let z: Vec<f32> = if i == decision.chosen {
                 z
+            } else {
+                actor.shared_latents += 1;
+                if z.iter().any(|x| x.abs() > b) {
+                    actor.clipped_latents += 1;
+                    if self.config.clip_shared_latents {
+                        z.iter().map(|x| x.clamp(-b, b)).collect()
+                    } else {
+                        z
+                    }
+                } else {
+                    z
+                }
             };
             actor.store.push(id, &z, oldest)?;
         }

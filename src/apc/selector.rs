@@ -35,30 +35,61 @@ pub fn softmax(q: &[f64], eta: f64) -> Vec<f64> {
     w.into_iter().map(|x| x / z).collect()
 }
 
-/// Settings of the learned selector.
+/// Settings of the learned selector. Left out (`null`), the learning rate, entropy
+/// coefficient, discount and Polyak coefficient are the task's SAC settings (`sac.policy_lr`,
+/// `sac.alpha`, `sac.gamma`, `sac.tau`), so the selector plans over the same horizon as the
+/// actors it chooses between.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SelectorConfig {
     /// Hidden widths of its policy and critics.
     pub hidden: Vec<usize>,
-    /// Adam learning rate (policy and critics).
-    pub lr: f64,
-    /// Entropy coefficient.
-    pub alpha: f64,
-    /// Discount factor.
-    pub gamma: f64,
-    /// Polyak coefficient of its target critics.
-    pub tau: f64,
+    /// Adam learning rate (policy and critics); `None`: `sac.policy_lr`.
+    pub lr: Option<f64>,
+    /// Entropy coefficient; `None`: `sac.alpha`.
+    pub alpha: Option<f64>,
+    /// Discount factor; `None`: `sac.gamma`.
+    pub gamma: Option<f64>,
+    /// Polyak coefficient of its target critics; `None`: `sac.tau`.
+    pub tau: Option<f64>,
 }
 
 impl Default for SelectorConfig {
     fn default() -> Self {
         Self {
             hidden: vec![256, 256],
-            lr: 3e-4,
-            alpha: 0.1,
-            gamma: 0.99,
-            tau: 0.01,
+            lr: None,
+            alpha: None,
+            gamma: None,
+            tau: None,
+        }
+    }
+}
+
+/// [`SelectorConfig`] with every value given.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SelectorSettings {
+    /// Hidden widths.
+    pub hidden: Vec<usize>,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Entropy coefficient.
+    pub alpha: f64,
+    /// Discount factor.
+    pub gamma: f64,
+    /// Polyak coefficient.
+    pub tau: f64,
+}
+
+impl SelectorConfig {
+    /// The settings, the task's SAC values filling what is left out.
+    pub fn resolve(&self, sac: &crate::sac::SacConfig) -> SelectorSettings {
+        SelectorSettings {
+            hidden: self.hidden.clone(),
+            lr: self.lr.unwrap_or(sac.policy_lr),
+            alpha: self.alpha.unwrap_or(sac.alpha),
+            gamma: self.gamma.unwrap_or(sac.gamma),
+            tau: self.tau.unwrap_or(sac.tau),
         }
     }
 }
@@ -92,7 +123,7 @@ impl SelectorPolicy {
 
 /// A discrete SAC over the choice of actor.
 pub struct LearnedSelector {
-    pub(crate) config: SelectorConfig,
+    pub(crate) config: SelectorSettings,
     obs_dim: usize,
     choices: usize,
     device: Device,
@@ -114,7 +145,7 @@ impl std::fmt::Debug for LearnedSelector {
 impl LearnedSelector {
     /// A new selector over `choices` actors.
     pub fn new<R: Rng + ?Sized>(
-        config: SelectorConfig,
+        config: SelectorSettings,
         obs_dim: usize,
         choices: usize,
         device: &Device,

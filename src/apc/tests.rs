@@ -155,17 +155,17 @@ fn without_reward_sharing_only_the_chosen_actor_stores_the_step() {
     assert_eq!(agent.replay().len(), 20);
 }
 
-#[test]
-fn latents_outside_the_bound_are_clipped_and_counted_never_nan() {
+/// Ten steps of actor 0 at actions that map far outside a latent bound of 0.01 for actor 1.
+fn out_of_bound_steps(clip: bool) -> Agent {
     let config = ApcConfig {
         learning_starts: 0,
         latent_bound: 0.01,
+        clip_shared_latents: clip,
         ..ApcConfig::default()
     };
     let mut agent = agent_with(config, vec![("p1".into(), random_prior(3))]);
     let obs = [0.5, -0.5, 0.0, 0.0];
     for _ in 0..10 {
-        // Actions at the bounds map far outside a latent bound of 0.01.
         let d = Decision {
             chosen: 0,
             probabilities: vec![0.5, 0.5],
@@ -176,10 +176,53 @@ fn latents_outside_the_bound_are_clipped_and_counted_never_nan() {
         };
         agent.observe(&transition(&obs, &[1.0, -1.0]), &d).unwrap();
     }
+    agent
+}
+
+#[test]
+fn shared_latents_are_stored_as_the_inverse_gives_them_and_counted() {
+    let agent = out_of_bound_steps(false);
+    let prior_actor = &agent.actors[1];
+    assert_eq!(
+        (prior_actor.shared_latents, prior_actor.clipped_latents),
+        (10, 10)
+    );
+    assert_eq!(prior_actor.out_of_bound_fraction(), 1.0);
+    assert_eq!(agent.actors[0].out_of_bound_fraction(), 0.0);
+    let z = prior_actor.store.latent(9).unwrap();
+    let (expected, _) = prior_actor
+        .prior
+        .inverse(&[1.0, -1.0], &[0.5, -0.5, 0.0, 0.0]);
+    assert_eq!(
+        z, expected,
+        "stored unclipped: T(z; s) is the executed action"
+    );
+    assert!(z.iter().any(|x| x.abs() > 0.01), "{z:?}");
+}
+
+#[test]
+fn with_clip_shared_latents_they_are_clipped_and_counted_never_nan() {
+    let agent = out_of_bound_steps(true);
     let prior_actor = &agent.actors[1];
     assert_eq!(prior_actor.clipped_latents, 10);
     let z = prior_actor.store.latent(9).unwrap();
     assert!(z.iter().all(|x| x.is_finite() && x.abs() <= 0.01), "{z:?}");
+}
+
+#[test]
+fn update_every_n_runs_one_round_per_n_transitions_after_the_warm_up() {
+    let config = ApcConfig {
+        learning_starts: 20,
+        update_every: 5,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1))]);
+    let mut env =
+        crate::env::PointMass::new(crate::env::PointMassConfig::default(), stream(0, "env"));
+    super::train(&mut agent, &mut env, 63, |_| {}).unwrap();
+    // Steps 20, 25, ..., 60 are due: 9 rounds, one update of each actor per round.
+    assert_eq!(agent.counters().update_rounds, 9);
+    assert!(agent.actors.iter().all(|a| a.sac.updates() == 9));
 }
 
 #[test]
@@ -319,6 +362,7 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
         lr: 1e-3,
         batch_size: 64,
         epochs: 30,
+        min_steps: 0,
         ..FlowConfig::default()
     };
     let demos = PointMass::expert_demonstrations(&task, 30, 0);

@@ -71,7 +71,9 @@ fn episode<E: Env + ?Sized>(
                 },
                 &decision,
             )?;
-            agent.update();
+            if agent.update_due() {
+                agent.update();
+            }
         }
         obs = step.obs;
         let out_of_budget = match left.as_deref_mut() {

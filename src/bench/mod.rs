@@ -203,6 +203,7 @@ pub fn flow_steps_per_s(
     };
     let flow_config = crate::flow::FlowConfig {
         epochs: 1,
+        min_steps: 0,
         patience: None,
         ..config.flow.clone()
     };

@@ -152,13 +152,46 @@ pub struct FitReport {
     pub heldout_len: usize,
     /// Whether early stopping ended the fit.
     pub stopped_early: bool,
+    /// Optimiser steps taken.
+    pub steps: usize,
+    /// How much the score (held-out NLL, or training NLL when nothing is held out) still fell
+    /// over the last quarter of the epochs: the best of that quarter against the best before
+    /// it, in nats (positive: still improving).
+    pub late_improvement: f64,
 }
+
+/// A fit whose score still fell by more than this over its last quarter has not converged.
+pub const CONVERGED_NATS: f64 = 0.05;
 
 impl FitReport {
     /// Held-out NLL of the returned weights.
     pub fn best_heldout_nll(&self) -> Option<f64> {
         self.epochs.get(self.best_epoch).and_then(|e| e.heldout_nll)
     }
+
+    /// Whether the fit had stopped improving: its score fell by at most [`CONVERGED_NATS`] over
+    /// the last quarter of its epochs (or early stopping ended it).
+    pub fn converged(&self) -> bool {
+        self.stopped_early || self.late_improvement <= CONVERGED_NATS
+    }
+}
+
+/// The best score of the last quarter of `scores` against the best before it (positive:
+/// the last quarter improved on everything before); 0 for fewer than 4 epochs.
+fn late_improvement(scores: &[f64]) -> f64 {
+    if scores.len() < 4 {
+        return 0.0;
+    }
+    let cut = scores.len() - scores.len() / 4;
+    let best = |s: &[f64]| s.iter().copied().fold(f64::INFINITY, f64::min);
+    best(&scores[..cut]) - best(&scores[cut..])
+}
+
+/// Epochs a fit runs: `epochs`, or more when that many passes over `train_len` pairs would
+/// take fewer than `min_steps` optimiser steps.
+pub fn planned_epochs(config: &FlowConfig, train_len: usize) -> usize {
+    let batches = train_len.div_ceil(config.batch_size.max(1)).max(1);
+    config.epochs.max(config.min_steps.div_ceil(batches))
 }
 
 /// Mean NLL of `demos` rows `idx` under `flow` (no gradients), in chunks.
@@ -198,7 +231,15 @@ pub fn fit<R: Rng + ?Sized>(
     let mut train = train.to_vec();
 
     let mut flow = RealNvp::new(config, obs_dim, act_dim, &train_device, rng);
-    let mut optim = adam().init();
+    let mut optim = if config.weight_decay > 0.0 {
+        adam()
+            .with_weight_decay(Some(burn::optim::decay::WeightDecayConfig::new(
+                config.weight_decay as f32,
+            )))
+            .init()
+    } else {
+        adam().init()
+    };
     let heldout_nll =
         |f: &RealNvp| (!heldout.is_empty()).then(|| mean_nll(&f.valid(), demos, heldout, &plain));
     let initial_heldout_nll = heldout_nll(&flow);
@@ -210,10 +251,13 @@ pub fn fit<R: Rng + ?Sized>(
         train_len: train.len(),
         heldout_len,
         stopped_early: false,
+        steps: 0,
+        late_improvement: 0.0,
     };
     let mut best: Option<(f64, RealNvp)> = None;
+    let mut scores = Vec::new();
     let sigma = config.noise_std;
-    for epoch in 0..config.epochs {
+    for epoch in 0..planned_epochs(config, train.len()) {
         train.shuffle(rng);
         let (mut loss_sum, mut nll_sum, mut batches) = (0.0, 0.0, 0usize);
         for chunk in train.chunks(config.batch_size.max(1)) {
@@ -244,7 +288,9 @@ pub fn fit<R: Rng + ?Sized>(
             let z_eps = z_all.slice([n..2 * n, 0..act_dim]);
             let logdet = logdet_all.slice([0..n, 0..1]);
             let nll = (flow.base_log_prob(z.clone()) + logdet).mean().neg();
-            let ic = ratio(z_eps - z.clone(), eps_a);
+            // The reference latent is a constant (as the authors' code has it): the penalty
+            // moves the perturbed latent towards it, not both towards each other.
+            let ic = ratio(z_eps - z.clone().detach(), eps_a);
 
             // One forward pass over [z; z + delta]: the forward-smoothness penalty.
             let z = z.detach();
@@ -265,6 +311,7 @@ pub fn fit<R: Rng + ?Sized>(
             let grads = GradientsParams::from_grads(loss.backward(), &flow);
             let grads = clip_grad_norm(grads, &flow, config.grad_clip);
             flow = optim.step(config.lr, flow, grads);
+            report.steps += 1;
         }
         let stats = EpochStats {
             epoch,
@@ -274,6 +321,7 @@ pub fn fit<R: Rng + ?Sized>(
         };
         on_epoch(&stats);
         let score = stats.heldout_nll.unwrap_or(stats.train_nll);
+        scores.push(score);
         report.epochs.push(stats);
         if best.as_ref().is_none_or(|(b, _)| score < *b) {
             best = Some((score, flow.valid()));
@@ -293,6 +341,7 @@ pub fn fit<R: Rng + ?Sized>(
     if heldout.is_empty() {
         report.best_epoch = report.epochs.len().saturating_sub(1);
     }
+    report.late_improvement = late_improvement(&scores);
     Ok((flow, report))
 }
 

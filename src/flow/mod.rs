@@ -9,8 +9,23 @@ mod fit;
 mod realnvp;
 pub mod store;
 
-pub use fit::{DemoSet, EpochStats, FitError, FitReport, fit};
+pub use fit::{CONVERGED_NATS, DemoSet, EpochStats, FitError, FitReport, fit, planned_epochs};
 pub use realnvp::{Coupling, RealNvp};
+
+/// How a coupling computes its log-scale and shift from `(x[:d], s)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Conditioner {
+    /// Two nets, `v` and `q`, each with `flow.hidden`; `v = c tanh(raw / c)` with
+    /// `c = flow.scale_clamp`; their last layers start at zero, so an untrained flow is the
+    /// identity (the paper's App. B: one hidden layer of 256 each).
+    #[default]
+    Separate,
+    /// One net with `flow.hidden` giving `(raw, t)`; `v = w * tanh(raw)` with a learnable
+    /// per-dimension scale `w` starting at 1, every layer PyTorch's default initialisation: the
+    /// conditioner of the authors' code (two hidden layers of 256), which made the paper's plots.
+    Joint,
+}
 
 use burn::module::Module;
 
@@ -23,20 +38,28 @@ use serde::{Deserialize, Serialize};
 pub struct FlowConfig {
     /// Number of affine coupling layers (a flip follows each).
     pub couplings: usize,
-    /// Hidden widths of each coupling's scale and shift nets.
+    /// Separate scale and shift nets, or the authors' joint conditioner.
+    pub conditioner: Conditioner,
+    /// Hidden widths of each coupling's conditioner net(s).
     pub hidden: Vec<usize>,
     /// Hidden activation of those nets.
     pub activation: crate::nn::Activation,
     /// Variance of the isotropic Gaussian base distribution.
     pub base_variance: f64,
-    /// Log-scales are soft-clamped to `[-scale_clamp, scale_clamp]` (keeps `exp` finite).
+    /// Separate conditioner: log-scales are soft-clamped to `[-scale_clamp, scale_clamp]` (keeps
+    /// `exp` finite; the joint conditioner bounds them by `w * tanh`).
     pub scale_clamp: f64,
     /// Adam learning rate.
     pub lr: f64,
     /// Minibatch size.
     pub batch_size: usize,
-    /// Passes over the training split.
+    /// Passes over the training split (at least; see `min_steps`).
     pub epochs: usize,
+    /// At least this many optimiser steps: a small demonstration set gets more epochs, since
+    /// 100 passes over 4,000 pairs (6,000 steps) leave a multimodal prior unimodal.
+    pub min_steps: usize,
+    /// Adam's L2 weight decay (PyTorch's `weight_decay`).
+    pub weight_decay: f64,
     /// Global gradient-norm clip.
     pub grad_clip: f64,
     /// Weight of the inverse-consistency penalty.
@@ -55,6 +78,7 @@ impl Default for FlowConfig {
     fn default() -> Self {
         Self {
             couplings: 10,
+            conditioner: Conditioner::Separate,
             hidden: vec![256],
             activation: crate::nn::Activation::Relu,
             base_variance: 0.2,
@@ -62,6 +86,8 @@ impl Default for FlowConfig {
             lr: 1e-4,
             batch_size: 64,
             epochs: 100,
+            min_steps: 20_000,
+            weight_decay: 0.0,
             grad_clip: 1.0,
             lambda_ic: 1e-3,
             lambda_fs: 1e-3,

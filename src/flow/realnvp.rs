@@ -1,8 +1,10 @@
 //! The conditional RealNVP (Dinh et al., 2017; conditioned on the state as in PARROT):
 //! affine couplings `y[d:] = x[d:] * exp(v(x[:d], s)) + q(x[:d], s)`, each followed by a flip of
-//! the dimension order.
+//! the dimension order. The conditioner giving `(v, q)` is either two nets (the paper's
+//! description) or one net with a learnable log-scale factor (the authors' code); see
+//! [`super::Conditioner`].
 
-use super::FlowConfig;
+use super::{Conditioner, FlowConfig};
 use crate::nn::{Mlp, MlpConfig};
 use burn::module::{Module, Param};
 use burn::tensor::{Device, Tensor};
@@ -13,10 +15,14 @@ const LOG_2PI: f64 = 1.837_877_066_409_345_5;
 /// One affine coupling layer.
 #[derive(Module, Debug)]
 pub struct Coupling {
-    /// Log-scale net `v : (x[:d], s) -> R^(D-d)`.
-    pub scale: Mlp,
-    /// Shift net `q : (x[:d], s) -> R^(D-d)`.
-    pub shift: Mlp,
+    /// Separate conditioner: log-scale net `v : (x[:d], s) -> R^(D-d)`.
+    pub scale: Option<Mlp>,
+    /// Separate conditioner: shift net `q : (x[:d], s) -> R^(D-d)`.
+    pub shift: Option<Mlp>,
+    /// Joint conditioner: `(x[:d], s) -> (raw, q)`, `R^(2 (D-d))`.
+    pub net: Option<Mlp>,
+    /// Joint conditioner: `v = rescale * tanh(raw)`, `[D - d]`.
+    pub rescale: Option<Param<Tensor<1>>>,
     /// Number of pass-through dimensions `d`.
     #[module(skip)]
     pub split: usize,
@@ -39,10 +45,24 @@ impl Coupling {
         } else {
             Tensor::cat(vec![x1, s], 1)
         };
-        let raw = self.scale.forward(h.clone());
-        let c = self.scale_clamp;
-        let v = raw.div_scalar(c).tanh().mul_scalar(c);
-        (v, self.shift.forward(h))
+        match (&self.net, &self.rescale, &self.scale, &self.shift) {
+            (Some(net), Some(w), _, _) => {
+                let out = net.forward(h); // [batch, 2 (D - d)]
+                let [batch, width] = out.dims();
+                let half = width / 2;
+                let raw = out.clone().slice([0..batch, 0..half]);
+                let q = out.slice([0..batch, half..width]);
+                let v = raw.tanh() * w.val().unsqueeze_dim::<2>(0);
+                (v, q)
+            }
+            (_, _, Some(scale), Some(shift)) => {
+                let raw = scale.forward(h.clone());
+                let c = self.scale_clamp;
+                let v = raw.div_scalar(c).tanh().mul_scalar(c);
+                (v, shift.forward(h))
+            }
+            _ => unreachable!("a coupling is built with one of the two conditioners"),
+        }
     }
 
     fn split_cols(&self, x: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
@@ -102,8 +122,9 @@ pub struct RealNvp {
 }
 
 impl RealNvp {
-    /// A freshly initialised flow; weights from `rng`. The output layers of the scale and shift
-    /// nets start at zero, so an untrained flow is the identity.
+    /// A freshly initialised flow; weights from `rng`. With separate scale and shift nets their
+    /// output layers start at zero, so an untrained flow is the identity; the joint conditioner
+    /// starts from PyTorch's default initialisation, as the authors' code does.
     pub fn new<R: Rng + ?Sized>(
         config: &FlowConfig,
         obs_dim: usize,
@@ -137,19 +158,45 @@ impl RealNvp {
         let start = |m: Mlp| if identity { zero_last_layer(m) } else { m };
         let split = act_dim / 2;
         let out = act_dim - split;
-        let net = MlpConfig::new(
-            split + obs_dim,
-            config.hidden.clone(),
-            out,
-            config.activation,
-        );
+        let net = |width: usize| {
+            MlpConfig::new(
+                split + obs_dim,
+                config.hidden.clone(),
+                width,
+                config.activation,
+            )
+        };
         let couplings = (0..config.couplings)
-            .map(|_| Coupling {
-                scale: start(net.init(device, rng)),
-                shift: start(net.init(device, rng)),
-                split,
-                dim: act_dim,
-                scale_clamp: config.scale_clamp,
+            .map(|_| {
+                let mut c = Coupling {
+                    scale: None,
+                    shift: None,
+                    net: None,
+                    rescale: None,
+                    split,
+                    dim: act_dim,
+                    scale_clamp: config.scale_clamp,
+                };
+                match config.conditioner {
+                    Conditioner::Separate => {
+                        c.scale = Some(start(net(out).init(device, rng)));
+                        c.shift = Some(start(net(out).init(device, rng)));
+                    }
+                    Conditioner::Joint => {
+                        c.net = Some(net(2 * out).init(device, rng));
+                        // `new_random` (tests, benchmarks) also draws the rescale.
+                        let w: Vec<f32> = if identity {
+                            vec![1.0; out]
+                        } else {
+                            (0..out).map(|_| rng.random_range(0.5..1.5)).collect()
+                        };
+                        c.rescale = Some(Param::from_tensor(Tensor::<1>::from_data(
+                            burn::tensor::TensorData::new(w, [out]),
+                            device,
+                        )));
+                    }
+                }
+                c
             })
             .collect();
         Self {

@@ -43,6 +43,12 @@ pub struct PriorInfo {
     /// Epochs run.
     #[serde(default)]
     pub epochs: usize,
+    /// Optimiser steps taken.
+    #[serde(default)]
+    pub steps: usize,
+    /// Whether the fit had stopped improving (see `FitReport::converged`); `None` when unknown.
+    #[serde(default)]
+    pub converged: Option<bool>,
 }
 
 /// Why a prior could not be stored or loaded.
@@ -148,6 +154,8 @@ pub fn describe(flow: &RealNvp, config: &FlowConfig) -> PriorInfo {
         pairs: 0,
         heldout_nll: None,
         epochs: 0,
+        steps: 0,
+        converged: None,
     }
 }
 

@@ -1,7 +1,9 @@
 use super::*;
 use crate::backend::test_device;
 use crate::flow::FitError;
-use crate::flow::{DemoSet, FlowConfig, Prior, fit};
+use crate::flow::{
+    CONVERGED_NATS, Conditioner, DemoSet, FitReport, FlowConfig, Prior, fit, planned_epochs,
+};
 use crate::nn::{from_rows, to_vec};
 use crate::rng::{normal_vec, stream};
 use proptest::prelude::*;
@@ -15,8 +17,15 @@ fn small_config() -> FlowConfig {
 }
 
 fn random_flow(obs: usize, act: usize, seed: u64) -> RealNvp {
+    random_flow_with(Conditioner::Separate, obs, act, seed)
+}
+
+fn random_flow_with(conditioner: Conditioner, obs: usize, act: usize, seed: u64) -> RealNvp {
     RealNvp::new_random(
-        &small_config(),
+        &FlowConfig {
+            conditioner,
+            ..small_config()
+        },
         obs,
         act,
         &test_device(),
@@ -56,10 +65,12 @@ proptest! {
     fn inverse_undoes_forward_and_logdets_cancel(
         seed in 0u64..1000,
         act in 1usize..5,
+        joint in any::<bool>(),
         s in prop::collection::vec(-3.0f32..3.0, 3),
         z in prop::collection::vec(-2.0f32..2.0, 4),
     ) {
-        let flow = random_flow(3, act, seed);
+        let conditioner = if joint { Conditioner::Joint } else { Conditioner::Separate };
+        let flow = random_flow_with(conditioner, 3, act, seed);
         let prior = Prior::from_flow(flow);
         let z = &z[..act];
         let (a, ld_fwd) = prior.forward(z, &s);
@@ -79,8 +90,14 @@ proptest! {
 
 #[test]
 fn log_det_matches_finite_difference_jacobian() {
+    for conditioner in [Conditioner::Separate, Conditioner::Joint] {
+        log_det_matches_numerical_jacobian_with(conditioner);
+    }
+}
+
+fn log_det_matches_numerical_jacobian_with(conditioner: Conditioner) {
     let act = 3;
-    let flow = random_flow(2, act, 11);
+    let flow = random_flow_with(conditioner, 2, act, 11);
     let prior = Prior::from_flow(flow);
     let s = [0.3f32, -0.7];
     for trial in 0..5 {
@@ -102,7 +119,7 @@ fn log_det_matches_finite_difference_jacobian() {
         let numeric = det(jac, act).abs().ln();
         assert!(
             (numeric - f64::from(ld)).abs() < 2e-2,
-            "trial {trial}: finite-difference log|det J| {numeric} vs analytic {ld}"
+            "{conditioner:?}, trial {trial}: finite-difference log|det J| {numeric} vs analytic {ld}"
         );
     }
 }
@@ -133,6 +150,123 @@ fn a_new_flow_is_the_identity() {
     assert_eq!(ld, 0.0);
 }
 
+#[test]
+fn a_new_joint_flow_starts_as_the_authors_with_unit_rescale_and_is_invertible() {
+    let config = FlowConfig {
+        conditioner: Conditioner::Joint,
+        ..small_config()
+    };
+    let flow = RealNvp::new(&config, 2, 3, &test_device(), &mut stream(0, "f"));
+    for c in &flow.couplings {
+        assert!(c.scale.is_none() && c.shift.is_none());
+        let w = to_vec(c.rescale.as_ref().unwrap().val().unsqueeze_dim::<2>(0));
+        assert_eq!(w, vec![1.0; 3 - 3 / 2]);
+        // One net giving (raw, t): the config's hidden layer of 16, 2 (D - d) outputs.
+        let net = c.net.as_ref().unwrap();
+        assert_eq!(net.layers.len(), 2);
+        assert_eq!(net.layers[1].weight.dims(), [16, 4]);
+    }
+    let prior = Prior::from_flow(flow);
+    let (a, ld) = prior.forward(&[0.1, 0.2, -0.3], &[1.0, 1.0]);
+    assert_ne!(
+        a,
+        vec![0.1, 0.2, -0.3],
+        "PyTorch's default init, not the identity"
+    );
+    let (z, ld_inv) = prior.inverse(&a, &[1.0, 1.0]);
+    for (x, y) in z.iter().zip([0.1, 0.2, -0.3]) {
+        assert!((x - y).abs() < 1e-5, "{z:?}");
+    }
+    assert!((ld + ld_inv).abs() < 1e-5);
+}
+
+#[test]
+fn min_steps_gives_a_small_set_more_epochs_and_the_report_counts_them() {
+    let config = FlowConfig {
+        couplings: 2,
+        hidden: vec![8],
+        batch_size: 50,
+        epochs: 3,
+        min_steps: 40,
+        holdout_fraction: 0.0,
+        ..FlowConfig::default()
+    };
+    // 200 pairs in batches of 50: 4 steps an epoch, so 40 steps take 10 epochs.
+    assert_eq!(planned_epochs(&config, 200), 10);
+    assert_eq!(planned_epochs(&config, 2000), 3);
+    let demos = bimodal(200, 4);
+    let (_, report) = fit(&config, &demos, &test_device(), &mut stream(0, "x"), |_| {}).unwrap();
+    assert_eq!((report.epochs.len(), report.steps), (10, 40));
+    assert_eq!(
+        report.best_epoch, 9,
+        "nothing held out: the last epoch is kept"
+    );
+}
+
+#[test]
+fn a_fit_still_improving_at_its_end_is_reported_as_not_converged() {
+    let config = FlowConfig {
+        couplings: 4,
+        hidden: vec![32],
+        lr: 1e-3,
+        batch_size: 64,
+        epochs: 8,
+        min_steps: 0,
+        ..FlowConfig::default()
+    };
+    let demos = bimodal(1000, 2);
+    let (_, short) = fit(&config, &demos, &test_device(), &mut stream(0, "x"), |_| {}).unwrap();
+    assert!(
+        !short.converged() && short.late_improvement > CONVERGED_NATS,
+        "{} nats in the last quarter",
+        short.late_improvement
+    );
+    let flat = FitReport {
+        late_improvement: 0.01,
+        ..short.clone()
+    };
+    assert!(flat.converged());
+}
+
+#[test]
+fn weight_decay_shrinks_the_fitted_weights() {
+    let base = FlowConfig {
+        couplings: 2,
+        hidden: vec![16],
+        lr: 1e-2,
+        batch_size: 64,
+        epochs: 5,
+        min_steps: 0,
+        holdout_fraction: 0.0,
+        ..FlowConfig::default()
+    };
+    let norm = |f: &RealNvp| -> f32 {
+        f.couplings
+            .iter()
+            .flat_map(|c| c.scale.iter().chain(&c.shift))
+            .flat_map(|m| &m.layers)
+            .map(|l| to_vec(l.weight.val()).iter().map(|w| w * w).sum::<f32>())
+            .sum()
+    };
+    let demos = bimodal(500, 3);
+    let fit_with = |wd: f64| {
+        let c = FlowConfig {
+            weight_decay: wd,
+            ..base.clone()
+        };
+        fit(&c, &demos, &test_device(), &mut stream(0, "x"), |_| {})
+            .unwrap()
+            .0
+    };
+    let (plain, decayed) = (fit_with(0.0), fit_with(0.5));
+    assert!(
+        norm(&decayed) < norm(&plain),
+        "{} vs {}",
+        norm(&decayed),
+        norm(&plain)
+    );
+}
+
 /// Two state-dependent clusters: 70 % near (0.5 + 0.3 s, 0.5), 30 % near (-0.5, -0.5 - 0.3 s).
 fn bimodal(n: usize, seed: u64) -> DemoSet {
     use rand::Rng;
@@ -159,6 +293,7 @@ fn fitting_a_bimodal_distribution_lowers_heldout_nll_and_samples_both_modes() {
         lr: 2e-3,
         batch_size: 128,
         epochs: 40,
+        min_steps: 0,
         ..FlowConfig::default()
     };
     let demos = bimodal(3000, 1);

@@ -264,6 +264,7 @@ ros_message! {
         critic_loss: Vec<f64>,
         actor_loss: Vec<f64>,
         alpha: Vec<f64>,
+        latents_out_of_bound: Vec<f64>,
         updates_per_step: f64,
         success_rate: f64,
         episode_return: f64,

@@ -53,7 +53,7 @@ pub struct Batch {
 }
 
 /// The shared ring buffer of transitions; ids are global step counts.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SharedReplay {
     obs_dim: usize,
     act_dim: usize,
@@ -201,6 +201,21 @@ impl SharedReplay {
         self.truncated.shrink_to_fit();
     }
 
+    /// Observation width.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Action width.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// Id the next pushed transition gets (the number of transitions ever pushed).
+    pub fn next_id(&self) -> u64 {
+        self.next_id
+    }
+
     /// Bytes held by the stored data (excluding the struct itself).
     pub fn memory_bytes(&self) -> usize {
         4 * (self.obs.capacity() + self.next_obs.capacity() + self.action.capacity())
@@ -261,7 +276,7 @@ impl SharedReplay {
 /// An actor whose latents are the executed actions (the prior-free actor: `T` is the identity)
 /// is made with [`LatentStore::actions`] and stores no latents; sampling reads the shared ring's
 /// action instead.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LatentStore {
     latent_dim: usize,
     /// Latents are the shared ring's actions; none are stored here.

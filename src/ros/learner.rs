@@ -109,6 +109,9 @@ pub struct LearnerStats {
     pub mean_log_pi: Vec<f64>,
     /// Entropy coefficient per actor.
     pub alpha: Vec<f64>,
+    /// Per actor: the share of its reward-shared latents that fell outside the latent bound
+    /// (NaN before the first; 0 for the prior-free actor, whose latent is the action).
+    pub latents_out_of_bound: Vec<f64>,
     /// Steps at which learning started (the warm-up length).
     pub learning_starts: u64,
     /// Transitions the agent refused.
@@ -215,6 +218,27 @@ fn build_agent(
     let mut agent = Agent::from_config(config, priors, demos, &device)?;
     if let Some(path) = resume {
         checkpoint::load(&mut agent, config, path)?;
+        let replay = checkpoint::replay_file(path);
+        if !config.node.checkpoint.replay {
+            tracing::warn!(
+                "resumed at step {} with an empty replay memory (node.checkpoint.replay is off)",
+                agent.counters().steps
+            );
+        } else if replay.exists() {
+            checkpoint::load_replay(&mut agent, &replay).with_context(
+                || "set node.checkpoint.replay: false to resume with an empty memory instead",
+            )?;
+            tracing::info!(
+                "replay memory restored: {} transitions",
+                agent.replay().len()
+            );
+        } else {
+            tracing::warn!(
+                "no replay memory at {}: resumed at step {} with an empty one",
+                replay.display(),
+                agent.counters().steps
+            );
+        }
     }
     Ok(agent)
 }
@@ -307,12 +331,13 @@ impl Worker {
                         tracing::warn!("transition refused by the agent: {e}");
                         lock(&self.stats).refused += 1;
                     } else if self.mode == ControlMode::Lockstep {
-                        if self.update_timing == UpdateTiming::AfterAct {
-                            if self.agent.learning() {
-                                self.owed_rounds += u64::from(self.updates_per_step);
-                                self.hold_owed = true;
-                            }
-                        } else {
+                        // `apc.update_every`: with N environments, one round per N
+                        // transitions (the authors' one round per vector step).
+                        let due = self.agent.update_due();
+                        if due && self.update_timing == UpdateTiming::AfterAct {
+                            self.owed_rounds += u64::from(self.updates_per_step);
+                            self.hold_owed = true;
+                        } else if due {
                             for _ in 0..self.updates_per_step {
                                 self.update_round();
                             }
@@ -343,7 +368,13 @@ impl Worker {
         }
     }
 
+    /// Writes the checkpoint, and the replay memory beside it first (so a checkpoint on disk
+    /// never has an older memory than its own step beside it unless that write failed).
     fn checkpoint(&self, path: &std::path::Path) -> Result<u64, String> {
+        if self.config.node.checkpoint.replay {
+            checkpoint::save_replay(&self.agent, checkpoint::replay_file(path))
+                .map_err(|e| e.to_string())?;
+        }
         checkpoint::save(&self.agent, &self.config, path)
             .map(|()| self.agent.counters().steps)
             .map_err(|e| e.to_string())
@@ -415,6 +446,7 @@ impl Worker {
         s.learning_starts = a.config().learning_starts;
         s.updates = a.actors.iter().map(|x| x.sac.updates()).collect();
         s.alpha = a.actors.iter().map(|x| x.sac.alpha()).collect();
+        s.latents_out_of_bound = a.actors.iter().map(|x| x.out_of_bound_fraction()).collect();
         // One figure of each actor's latest update (NaN before its first).
         let latest = |f: fn(&crate::sac::UpdateStats) -> f32| -> Vec<f64> {
             (0..a.actors.len())

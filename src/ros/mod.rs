@@ -242,7 +242,7 @@ async fn control_loop(
         csv: match &options.episodes_csv {
             Some(p) => Some(EpisodeCsv::open(
                 p,
-                "env,episode,end_step,length,return,success,chosen_per_actor,mean_q,mean_log_pi",
+                "env,episode,end_step,length,return,success,chosen_per_actor,mean_q,mean_log_pi,latents_out_of_bound",
             )?),
             None => None,
         },
@@ -962,13 +962,17 @@ impl Controller {
         if let Some(csv) = &mut self.csv {
             let chosen: Vec<String> = e.chosen.iter().map(u64::to_string).collect();
             // The learner's latest per-actor figures (NaN before its first update).
-            let (mean_q, mean_log_pi) = {
+            let (mean_q, mean_log_pi, out_of_bound) = {
                 let s = learner::lock(&learner.stats);
-                (joined(&s.mean_q, 3), joined(&s.mean_log_pi, 4))
+                (
+                    joined(&s.mean_q, 3),
+                    joined(&s.mean_log_pi, 4),
+                    joined(&s.latents_out_of_bound, 4),
+                )
             };
             // One write per row: a process killed mid-row leaves no torn line.
             let row = format!(
-                "{},{},{},{},{:.6},{},{},{mean_q},{mean_log_pi}\n",
+                "{},{},{},{},{:.6},{},{},{mean_q},{mean_log_pi},{out_of_bound}\n",
                 e.namespace,
                 fb.episode,
                 self.step_offset + self.summary.transitions,
@@ -1313,6 +1317,7 @@ impl Controller {
             critic_loss: s.critic_loss.clone(),
             actor_loss: s.actor_loss.clone(),
             alpha: s.alpha.clone(),
+            latents_out_of_bound: s.latents_out_of_bound.clone(),
             updates_per_step: if after_warmup == 0 {
                 0.0
             } else {

@@ -513,7 +513,9 @@ impl Sac {
                 let q_pi = critic.min_q(s.clone(), actor.sample(s, eps).0);
                 let mask = q_demo.greater(q_pi).float(); // [batch, 1]
                 let kept = to_vec(mask.clone().sum().unsqueeze::<2>())[0];
-                let loss = -(log_prob * mask).sum().div_scalar(kept.max(1.0));
+                // A mean over the whole batch, filtered rows counting zero (as the authors
+                // weight it): with a misaligned prior the few rows kept are not imitated harder.
+                let loss = -(log_prob * mask).sum().div_scalar(n as f64);
                 (loss, kept / n as f32)
             }
             _ => (-log_prob.mean(), 1.0),

@@ -65,7 +65,10 @@ pub fn fit_one(
         .backend
         .device()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let pb = ProgressBar::new(config.flow.epochs as u64);
+    let train_len = demos.len()
+        - ((demos.len() as f64 * config.flow.holdout_fraction).floor() as usize)
+            .min(demos.len().saturating_sub(1));
+    let pb = ProgressBar::new(apc_rl::flow::planned_epochs(&config.flow, train_len) as u64);
     pb.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} epochs {elapsed} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
@@ -99,6 +102,8 @@ pub fn fit_one(
     info.pairs = demos.len();
     info.heldout_nll = report.best_heldout_nll();
     info.epochs = report.epochs.len();
+    info.steps = report.steps;
+    info.converged = Some(report.converged());
     save_prior(out, &flow, &info)?;
     let mut csv = std::fs::File::create(out.join("fit.csv"))?;
     writeln!(csv, "epoch,train_loss,train_nll,heldout_nll")?;
@@ -126,6 +131,16 @@ pub fn fit_one(
         info.heldout_nll.map_or("-".into(), |h| format!("{h:.4}")),
         out.display()
     );
+    if !report.converged() {
+        eprintln!(
+            "warning: prior {name} has not converged: its NLL still fell by {:.3} nats over the \
+             last quarter of {} optimiser steps (more than {}); raise flow.min_steps or \
+             flow.epochs, or set flow.patience to stop when it settles",
+            report.late_improvement,
+            report.steps,
+            apc_rl::flow::CONVERGED_NATS
+        );
+    }
     Ok(())
 }
 

@@ -44,9 +44,16 @@ pub struct DemoOptions {
 /// What `apc demo` and `apc experiment` both let a user change about training.
 #[derive(clap::Args, Clone, Debug)]
 pub struct TrainingArgs {
-    /// SAC hidden widths (the paper's are 512,256; smaller trains faster here).
-    #[arg(long, value_delimiter = ',', default_value = "256,256")]
-    pub hidden: Vec<usize>,
+    /// SAC hidden widths (the paper's are 512,256; smaller trains faster here). Default: 256,256
+    /// with the shipped configs, the config's own (512,256) with --paper.
+    #[arg(long, value_delimiter = ',')]
+    pub hidden: Option<Vec<usize>>,
+    /// Train as the APC authors train: config/paper/<task>.yaml (their discount, Polyak
+    /// coefficient, episode length, warm-up, flow conditioner and fitting, IL weight), and as
+    /// many simulators as its node.environments lists (5 PointMaze, 10 FrankaKitchen), with one
+    /// update round per vector step (apc.update_every).
+    #[arg(long)]
+    pub paper: bool,
     /// Override apc.learning_starts.
     #[arg(long)]
     pub learning_starts: Option<u64>,
@@ -155,6 +162,9 @@ pub struct RunSpec {
     pub run: PathBuf,
     /// Progress bar.
     pub progress: bool,
+    /// Continue the run in `run` from its checkpoint (and replay memory) if it has one; `steps`
+    /// then counts from the run's start, not from the resume.
+    pub resume: bool,
 }
 
 /// What a run left behind.
@@ -168,7 +178,7 @@ pub struct RunResult {
 /// Trains once: prior (cached), bridge, node, run folder with CSVs and plots.
 pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let py = python()?;
-    let (config_file, bridge_args, default_bag): (&str, Vec<String>, String) = match o.task.as_str()
+    let (config_name, bridge_args, default_bag): (&str, Vec<String>, String) = match o.task.as_str()
     {
         "pointmaze" => {
             let goal = o.goal.clone().unwrap_or_else(|| "top_left".into());
@@ -198,10 +208,22 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         }
         other => bail!("--task {other}: one of pointmaze, car_racing, franka_kitchen"),
     };
-    let mut config = Config::load(config_file)?;
+    let config_file = if o.training.paper {
+        config_name.replace("config/", "config/paper/")
+    } else {
+        config_name.to_string()
+    };
+    let mut config = Config::load(&config_file)?;
     config.seed = o.seed;
-    config.sac.actor_hidden = o.training.hidden.clone();
-    config.sac.critic_hidden = o.training.hidden.clone();
+    let hidden = match (&o.training.hidden, o.training.paper) {
+        (Some(h), _) => Some(h.clone()),
+        (None, false) => Some(vec![256, 256]),
+        (None, true) => None,
+    };
+    if let Some(h) = hidden {
+        config.sac.actor_hidden = h.clone();
+        config.sac.critic_hidden = h;
+    }
     if let Some(n) = o.training.learning_starts {
         config.apc.learning_starts = n;
     }
@@ -244,6 +266,29 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     config.validate("apc demo")?;
 
     let run = o.run.clone();
+    let checkpoint = run.join("agent.ckpt");
+    let resumed = if o.resume && checkpoint.exists() {
+        let steps = apc_rl::checkpoint::saved_steps(&checkpoint)?;
+        println!("run {}: resuming at step {steps}", run.display());
+        Some(steps)
+    } else {
+        None
+    };
+    if let (Some(done), Some(target)) = (resumed, o.steps)
+        && done >= target
+    {
+        println!(
+            "run {}: finished ({done} of {target} steps), not run again",
+            run.display()
+        );
+        return Ok(RunResult {
+            run,
+            summary: apc_rl::ros::RunSummary {
+                agent_steps: done,
+                ..Default::default()
+            },
+        });
+    }
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     std::fs::write(run.join("config.yaml"), config.to_yaml())?;
     // ROS_DOMAIN_ID when set; otherwise a domain of its own, away from a robot on domain 0.
@@ -265,8 +310,25 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         o.minutes
     );
     let mut bridge_args = bridge_args;
-    if let Some(n) = o.episode_steps {
+    let episode_steps = o.episode_steps.or_else(|| {
+        // The bridge's own limits are the shipped configs'; a paper config may differ.
+        o.training
+            .paper
+            .then_some(config.task.max_episode_steps as usize)
+    });
+    if let Some(n) = episode_steps {
         bridge_args.extend(["--max-steps".to_string(), n.to_string()]);
+    }
+    let instances = config.node.environments.len();
+    if instances > 1 {
+        // The bridge names its instances env0..env{N-1}; the config must list the same.
+        let expected: Vec<String> = (0..instances).map(|i| format!("/env{i}")).collect();
+        if config.node.environments != expected {
+            bail!(
+                "{config_file}: node.environments must be {expected:?} to run {instances} simulators"
+            );
+        }
+        bridge_args.extend(["--instances".to_string(), instances.to_string()]);
     }
     let mut bridge = Command::new(&py)
         .args(["-m", "apc_bridge", "--transport", "cyclonedds", "sim"])
@@ -280,7 +342,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         ])
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stdout(Stdio::null())
-        .stderr(std::fs::File::create(run.join("bridge.log"))?)
+        .stderr(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(run.join("bridge.log"))?,
+        )
         .spawn()
         .context("cannot start the simulator bridge")?;
 
@@ -290,7 +357,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     options.episodes_csv = Some(run.join("episodes.csv"));
     options.selection_csv = Some(run.join("selection.csv"));
     options.max_duration = Some(Duration::from_secs_f64(o.minutes * 60.0));
-    options.max_steps = o.steps;
+    if let Some(done) = resumed {
+        options.resume = Some(run.clone());
+        options.max_steps = o.steps.map(|t| t - done);
+    } else {
+        options.max_steps = o.steps;
+    }
     options.progress = o.progress;
     options.demos = demos;
     let runtime = super::runtime()?;
@@ -351,6 +423,7 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         seed: o.seed,
         run: o.runs.join(format!("{}-{}", civil_now(), o.task)),
         progress: true,
+        resume: false,
     })?;
     let (run, summary) = (result.run, result.summary);
     println!(

@@ -47,6 +47,11 @@ pub struct ExperimentOptions {
     /// Output folder.
     #[arg(long, default_value = "runs/experiments")]
     pub out: PathBuf,
+    /// The suite's folder itself (instead of a new dated one under --out). Runs already in it
+    /// continue from their checkpoints (and replay memories); finished runs are not run again.
+    /// For long runs: the same command resumes an interrupted suite.
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
 }
 
 const METHODS: [(&str, Method); 5] = [
@@ -72,6 +77,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
         seed: 0,
         run: PathBuf::new(),
         progress: false,
+        resume: false,
     };
     let mut out = Vec::new();
     match o.suite.as_str() {
@@ -254,7 +260,11 @@ pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
         |c| &c.goal,
         (suite, "--goals", "goal"),
     )?;
-    let dir = o.out.join(format!("{}-{}", civil_now(), o.suite));
+    let resume = o.dir.is_some();
+    let dir = o
+        .dir
+        .clone()
+        .unwrap_or_else(|| o.out.join(format!("{}-{}", civil_now(), o.suite)));
     std::fs::create_dir_all(&dir)?;
     let total = cells.len() as u64 * o.seeds;
     println!(
@@ -280,6 +290,7 @@ pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
             k += 1;
             let mut spec = cell.spec.clone();
             spec.seed = seed;
+            spec.resume = resume;
             spec.run = dir.join(format!(
                 "{}-{}-seed{seed}",
                 cell.condition.replace([' ', ','], "_").replace("__", "_"),

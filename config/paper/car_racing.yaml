@@ -1,0 +1,105 @@
+# The APC authors' own training settings (frietz58/apc-rl, configs/car_racing.yaml, runner_car.sh), which made
+# the paper's plots. Where a value differs from the paper's appendix tables (or from apc_rl's
+# shipped config/car_racing.yaml), the comment gives both. Sizes: [512, 256] SAC, the authors' flow.
+# One simulator, one update round per transition.
+
+task:
+  name: car_racing
+  obs_dim: 16            # observation vector width (see DESIGN: features per task)
+  action_dim: 2
+  action_bound: 1.0      # actions in [-1, 1]
+  max_episode_steps: 1000
+
+seed: 0
+backend: flex            # flex (pure Rust, default) | tch | cuda | wgpu (cargo features)
+
+sac:
+  gamma: 0.995
+  tau: 0.005
+  alpha: 0.005
+  autotune_alpha: false
+  target_entropy: null   # null = -action_dim (used only with autotune_alpha)
+  batch_size: 256
+  policy_lr: 0.0003
+  q_lr: 0.001
+  actor_hidden: [512, 256]
+  critic_hidden: [512, 256]
+  activation: tanh
+  log_std_min: -5.0
+  log_std_max: 2.0
+
+flow:
+  couplings: 10
+  conditioner: joint     # authors' code: one net -> (s, t), s = w tanh(raw); the paper's text: separate v / q nets
+  hidden: [256, 256]     # authors' code: two hidden layers; the paper's Tab. 2: one of 256
+  activation: relu
+  base_variance: 0.2
+  scale_clamp: 5.0       # soft clamp of the couplings' log-scales (keeps exp finite)
+  lr: 0.0001
+  batch_size: 1024
+  epochs: 50             # authors: 50 (the paper's table: 100)
+  min_steps: 0           # authors: exactly `epochs` passes
+  weight_decay: 0.000001 # authors: flow_wd 1e-6 (the paper's table: none)
+  grad_clip: 1.0
+  lambda_ic: 0.001
+  lambda_fs: 0.001
+  noise_std: 0.01
+  holdout_fraction: 0.0  # authors: fit on every pair, keep the last epoch (apc_rl's default: 10 % held out, best kept)
+  patience: null         # epochs without better held-out NLL before stopping; null = never
+
+apc:
+  method: apc            # apc | sac | parrot | il | qfilter
+  eta: 1.0               # arbitrator temperature
+  reward_sharing: true
+  selector: arbitrator   # arbitrator | learned
+  learning_starts: 1000
+  update_every: 1        # one update round every N stored transitions (N environments: N)
+  buffer_size: 1000000
+  latent_bound: 1.0      # prior actors' latents in [-1, 1] (about 2.2 sigma of the base)
+  clip_shared_latents: false # reward sharing stores T~(a; s) unclipped (the authors' way); counted either way
+  imitation_weight: 2.0  # authors' runner_car.sh: --il_coef 2.0 (shipped: 1.0)
+  parallel_updates: true # update the actors on one OS thread each (same results, faster on several cores)
+  learned_selector:      # selector: learned only
+    hidden: [256, 256]
+    lr: null             # null: the task's sac.policy_lr
+    alpha: null          # null: sac.alpha
+    gamma: null          # null: sac.gamma
+    tau: null            # null: sac.tau
+  priors: []             # e.g. [{name: top_left, path: priors/pointmaze_top_left}]
+
+node:                    # apc run: the ROS 2 node
+  name: apc
+  mode: lockstep         # lockstep (simulation) | free_running (hardware: fixed-rate timer)
+  rate_hz: 20.0          # free_running control rate
+  environments: [""]     # one namespace per environment instance, e.g. ["/env0", "/env1"]
+  watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
+  updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
+  update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
+  update_priority: background  # update rounds: background (SCHED_IDLE: commands, DDS, simulator first) | normal
+  snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
+  status_period_s: 1.0   # TrainingStatus period
+  warn_period_s: 5.0     # at most one warning per kind of rejected input per period
+  features:
+    kind: car_racing     # 16-D from topics.odom and topics.track
+    half_width: 6.667    # half the road width (m)
+    lookahead: 5         # look-ahead waypoints in the car frame
+    stride: 1            # every stride-th centre-line point
+  command:
+    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | float64_multi_array (free-running)
+    topic: {name: /cmd_vel}
+    layout: steer_throttle # action = (angular.z steering, linear.x throttle; negative brakes)
+    urdf: null
+    scale: 1.0
+  topics:                # names (relative to each environment namespace) and QoS
+    odom: {name: /odom}
+    joint_states: {name: /joint_states}
+    object_states: {name: /object_states}
+    kettle_odom: {name: /kettle/odom}
+    track: {name: /track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
+    step: {name: /apc/step}
+    selection: {name: /apc/selection}
+    status: {name: /apc/status}
+  checkpoint:
+    dir: null            # directory for agent.ckpt; null = none
+    every_steps: 10000   # and on shutdown (0 = only on shutdown)
+    replay: true         # save the replay memory beside it (agent.replay): a resumed run continues exactly

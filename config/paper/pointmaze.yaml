@@ -1,0 +1,102 @@
+# The APC authors' own training settings (frietz58/apc-rl, configs/maze.yaml, runner_maze.sh), which made
+# the paper's plots. Where a value differs from the paper's appendix tables (or from apc_rl's
+# shipped config/pointmaze.yaml), the comment gives both. Sizes: [512, 256] SAC, the authors' flow.
+# Run with 5 simulators (`--instances 5`): one update round per vector step of 5 transitions.
+
+task:
+  name: pointmaze
+  obs_dim: 4            # observation vector width (see DESIGN: features per task)
+  action_dim: 2
+  action_bound: 1.0      # actions in [-1, 1]
+  max_episode_steps: 400 # authors: env_ep_len 400; the paper's table: 200
+
+seed: 0
+backend: flex            # flex (pure Rust, default) | tch | cuda | wgpu (cargo features)
+
+sac:
+  gamma: 0.995           # authors: 0.995; the paper's table: 0.99
+  tau: 0.005             # authors: 0.005; the paper's table: 0.01
+  alpha: 0.1
+  autotune_alpha: false
+  target_entropy: null   # null = -action_dim (used only with autotune_alpha)
+  batch_size: 256
+  policy_lr: 0.0003
+  q_lr: 0.001
+  actor_hidden: [512, 256]
+  critic_hidden: [512, 256]
+  activation: tanh
+  log_std_min: -5.0
+  log_std_max: 2.0
+
+flow:
+  couplings: 10
+  conditioner: joint     # authors' code: one net -> (s, t), s = w tanh(raw); the paper's text: separate v / q nets
+  hidden: [256, 256]     # authors' code: two hidden layers; the paper's Tab. 2: one of 256
+  activation: relu
+  base_variance: 0.2
+  scale_clamp: 5.0       # soft clamp of the couplings' log-scales (keeps exp finite)
+  lr: 0.0001
+  batch_size: 64
+  epochs: 100
+  min_steps: 0           # authors: exactly `epochs` passes
+  weight_decay: 0.0
+  grad_clip: 1.0
+  lambda_ic: 0.001
+  lambda_fs: 0.001
+  noise_std: 0.01
+  holdout_fraction: 0.0  # authors: fit on every pair, keep the last epoch (apc_rl's default: 10 % held out, best kept)
+  patience: null         # epochs without better held-out NLL before stopping; null = never
+
+apc:
+  method: apc            # apc | sac | parrot | il | qfilter
+  eta: 1.0               # arbitrator temperature
+  reward_sharing: true
+  selector: arbitrator   # arbitrator | learned
+  learning_starts: 50000 # authors: 10,000 vector steps x 5 environments (shipped: 1000)
+  update_every: 5        # authors: one update round per vector step of 5 environments (shipped: 1)
+  buffer_size: 1000000
+  latent_bound: 1.0      # prior actors' latents in [-1, 1] (about 2.2 sigma of the base)
+  clip_shared_latents: false # reward sharing stores T~(a; s) unclipped (the authors' way); counted either way
+  imitation_weight: 0.5  # authors' runner_maze.sh: --il_coef 0.5 (shipped: 1.0)
+  parallel_updates: true # update the actors on one OS thread each (same results, faster on several cores)
+  learned_selector:      # selector: learned only
+    hidden: [256, 256]
+    lr: null             # null: the task's sac.policy_lr
+    alpha: null          # null: sac.alpha
+    gamma: null          # null: sac.gamma
+    tau: null            # null: sac.tau
+  priors: []             # e.g. [{name: top_left, path: priors/pointmaze_top_left}]
+
+node:                    # apc run: the ROS 2 node
+  name: apc
+  mode: lockstep         # lockstep (simulation) | free_running (hardware: fixed-rate timer)
+  rate_hz: 20.0          # free_running control rate
+  environments: [/env0, /env1, /env2, /env3, /env4]  # the bridge's --instances 5
+  watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
+  updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
+  update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
+  update_priority: background  # update rounds: background (SCHED_IDLE: commands, DDS, simulator first) | normal
+  snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
+  status_period_s: 1.0   # TrainingStatus period
+  warn_period_s: 5.0     # at most one warning per kind of rejected input per period
+  features:
+    kind: pointmaze      # (x, y, vx, vy) from topics.odom
+  command:
+    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | float64_multi_array (free-running)
+    topic: {name: /cmd_vel}
+    layout: holonomic    # holonomic: action = (linear.x, linear.y) | steer_throttle: (angular.z, linear.x)
+    urdf: null           # joint commands only: robot description (joint order, velocity limits)
+    scale: 1.0           # joint commands only: velocity = scale * action
+  topics:                # names (relative to each environment namespace) and QoS
+    odom: {name: /odom}
+    joint_states: {name: /joint_states}
+    object_states: {name: /object_states}
+    kettle_odom: {name: /kettle/odom}
+    track: {name: /track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
+    step: {name: /apc/step}
+    selection: {name: /apc/selection}
+    status: {name: /apc/status}
+  checkpoint:
+    dir: null            # directory for agent.ckpt; null = none
+    every_steps: 10000   # and on shutdown (0 = only on shutdown)
+    replay: true         # save the replay memory beside it (agent.replay): a resumed run continues exactly
