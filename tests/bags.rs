@@ -421,6 +421,28 @@ fn pretrain_on_a_bimodal_bag_gives_a_prior_whose_samples_show_both_modes() {
     assert!(stdout.contains("prior epoch   0: loss"), "{stdout}");
     assert!(stdout.contains("held-out NLL"), "{stdout}");
     assert!(prior.join("prior.yaml").exists() && prior.join("fit.csv").exists());
+    // The paper's Fig. 4a in the prior's folder: samples beside the demonstrations.
+    let samples = std::fs::read_to_string(prior.join("samples.csv")).unwrap();
+    let of = |kind: &str, m: f64| {
+        samples
+            .lines()
+            .filter(|l| l.starts_with(&format!("0,{kind},")))
+            .filter(|l| {
+                let a: Vec<f64> = l.split(',').skip(2).map(|x| x.parse().unwrap()).collect();
+                (a[0] - m).abs() < 0.3 && (a[1] - m).abs() < 0.3
+            })
+            .count()
+    };
+    assert!(
+        of("prior", 0.6) > 100 && of("prior", -0.6) > 100,
+        "prior samples at state 0: {} near +0.6, {} near -0.6 of 500",
+        of("prior", 0.6),
+        of("prior", -0.6)
+    );
+    assert_eq!(of("demonstration", 0.6) + of("demonstration", -0.6), 200);
+    if root().join(".venv/bin/python").exists() {
+        assert!(prior.join("samples.png").exists(), "samples.png not drawn");
+    }
     let info = std::fs::read_to_string(prior.join("prior.yaml")).unwrap();
     assert!(
         info.contains("crc32:") && info.contains("bimodal"),

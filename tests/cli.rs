@@ -11,13 +11,16 @@ fn check_accepts_the_shipped_configs_and_names_the_bad_key_of_a_broken_one() {
             "config/pointmaze.yaml",
             "config/franka_kitchen.yaml",
             "config/car_racing.yaml",
+            "config/paper/pointmaze.yaml",
+            "config/paper/franka_kitchen.yaml",
+            "config/paper/car_racing.yaml",
         ])
         .output()
         .unwrap();
     succeeded(&ok);
     assert_eq!(
         String::from_utf8_lossy(&ok.stdout).matches(": ok").count(),
-        3
+        6
     );
 
     let dir = tempfile::tempdir().unwrap();

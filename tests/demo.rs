@@ -307,3 +307,50 @@ fn the_experiment_runner_writes_its_table_and_charts_for_a_tiny_suite() {
         assert!(folder.join(f).metadata().unwrap().len() > 1000, "{f}");
     }
 }
+
+#[test]
+fn a_paper_suite_in_a_fixed_folder_resumes_its_runs_and_skips_finished_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = dir.path().join("suite");
+    let run = |steps: &str| {
+        let out = apc()
+            .args(["experiment", "--suite", "tiny", "--methods", "sac"])
+            .args(["--seeds", "1", "--steps", steps, "--paper"])
+            .args(["--hidden", "16,16", "--learning-starts", "40"])
+            .args(["--dir", suite.to_str().unwrap()])
+            .args(["--priors", dir.path().join("priors").to_str().unwrap()])
+            .output()
+            .unwrap();
+        succeeded(&out)
+    };
+    let first = run("250");
+    assert!(!first.contains("resuming"), "{first}");
+    let second = run("500");
+    assert!(second.contains("resuming at step 250"), "{second}");
+    let folder = std::fs::read_dir(&suite)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    // The paper's PointMaze settings: five simulators, one update round per vector step.
+    let config = std::fs::read_to_string(folder.join("config.yaml")).unwrap();
+    assert!(config.contains("update_every: 5"), "{config}");
+    assert!(
+        folder.join("agent.replay").exists(),
+        "no replay memory beside the checkpoint"
+    );
+    let steps = apc_rl::checkpoint::saved_steps(folder.join("agent.ckpt")).unwrap();
+    assert!(steps >= 500, "{steps}");
+    let envs: std::collections::BTreeSet<String> = rows(&folder.join("episodes.csv"))
+        .iter()
+        .map(|r| r.split(',').next().unwrap().to_string())
+        .collect();
+    assert!(envs.len() > 1, "episodes from one simulator only: {envs:?}");
+    let third = run("500");
+    assert!(third.contains("not run again"), "{third}");
+    assert_eq!(
+        apc_rl::checkpoint::saved_steps(folder.join("agent.ckpt")).unwrap(),
+        steps
+    );
+}

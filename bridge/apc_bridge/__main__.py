@@ -165,6 +165,15 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_plot_prior(args) -> int:
+    import pathlib
+
+    from .plot import plot_prior
+
+    print(plot_prior(pathlib.Path(args.prior)))
+    return 0
+
+
 def cmd_plot_suite(args) -> int:
     import pathlib
 
@@ -238,6 +247,11 @@ def main(argv=None) -> int:
     suite = sub.add_parser("plot-suite", help="bar charts of an experiment folder's results.csv")
     suite.add_argument("folder", help="the experiment folder")
     suite.set_defaults(func=cmd_plot_suite)
+
+    prior = sub.add_parser("plot-prior", help="a prior's samples beside its demonstrations "
+                           "(samples.png from the samples.csv `apc pretrain` writes)")
+    prior.add_argument("prior", help="the prior's folder")
+    prior.set_defaults(func=cmd_plot_prior)
 
     args = parser.parse_args(argv)
     logging.basicConfig(

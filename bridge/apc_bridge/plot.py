@@ -165,6 +165,46 @@ def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int 
     return written
 
 
+def prior_samples(rows: list[dict]) -> dict[int, dict[str, list[tuple[float, float]]]]:
+    """samples.csv rows -> {state: {"demonstration": [(a0, a1)], "prior": [(a0, a1)]}}: the first
+    two action dimensions of each kind, per state shown."""
+    out: dict[int, dict[str, list[tuple[float, float]]]] = {}
+    for r in rows:
+        a1 = float(r["a1"]) if "a1" in r else 0.0
+        out.setdefault(int(r["state"]), {"demonstration": [], "prior": []})[r["kind"]].append(
+            (float(r["a0"]), a1))
+    return out
+
+
+def plot_prior(prior: pathlib.Path) -> pathlib.Path:
+    """samples.png: per state, the prior's samples over the nearby demonstrations (Fig. 4a)."""
+    rows = _read(prior / "samples.csv")
+    if not rows:
+        raise SystemExit(f"{prior / 'samples.csv'}: no samples to plot")
+    by_state = prior_samples(rows)
+    n = len(by_state)
+    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.4), squeeze=False)
+    for ax, (k, kinds) in zip(axes[0], sorted(by_state.items())):
+        for kind, color, size in (("prior", "tab:blue", 4), ("demonstration", "black", 6)):
+            pts = kinds[kind]
+            ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=size, alpha=0.35 if kind == "prior" else 0.6,
+                       color=color, label=f"{kind} ({len(pts)})")
+        ax.set_xlim(-1.6, 1.6)
+        ax.set_ylim(-1.6, 1.6)
+        ax.set_aspect("equal")
+        ax.set_title(f"state {k}", fontsize=9)
+        ax.set_xlabel("action 0")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("action 1")
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{prior.name}: prior samples T(z; s) beside the demonstrations near s", fontsize=10)
+    fig.tight_layout()
+    out = prior / "samples.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def plot_suite(folder: pathlib.Path) -> list[pathlib.Path]:
     """Bar charts of an experiment folder's results.csv: final success and final return per
     method, one group per condition, mean over seeds with the seeds as dots."""

@@ -90,3 +90,20 @@ def test_values_plot_gains_the_out_of_bound_panel(tmp_path):
     written = plot_run(tmp_path, ["prior_free", "top_left"])
     assert written[-1].name == "values.png"
     assert written[-1].stat().st_size > plain  # a third panel drawn
+
+
+def test_prior_samples_plot_groups_by_state_and_kind(tmp_path):
+    from apc_bridge.plot import plot_prior, prior_samples
+
+    lines = ["state,kind,a0,a1"]
+    lines += [f"0,demonstration,0.6,0.{i}" for i in range(5)]
+    lines += [f"0,prior,-0.6,0.{i}" for i in range(7)]
+    lines += ["1,prior,0.1,0.2"]
+    (tmp_path / "samples.csv").write_text("\n".join(lines) + "\n")
+    groups = prior_samples([dict(zip(lines[0].split(","), l.split(","))) for l in lines[1:]])
+    assert sorted(groups) == [0, 1]
+    assert len(groups[0]["demonstration"]) == 5 and len(groups[0]["prior"]) == 7
+    assert groups[0]["prior"][3] == (-0.6, 0.3)
+    assert groups[1]["demonstration"] == []
+    out = plot_prior(tmp_path)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -29,6 +29,8 @@ mod bench;
 mod demo;
 #[path = "apc/experiment.rs"]
 mod experiment;
+#[path = "apc/samples.rs"]
+mod samples;
 
 #[derive(Subcommand)]
 enum BagCommand {

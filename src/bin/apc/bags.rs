@@ -118,6 +118,7 @@ pub fn fit_one(
         )?;
     }
     std::fs::write(out.join("config.yaml"), config.to_yaml())?;
+    super::samples::write(out, &flow, demos, config.seed)?;
     println!(
         "{name}: {} pairs, {} epochs{} in {:.1} s, best held-out NLL {} -> {}",
         demos.len(),

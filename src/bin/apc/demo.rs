@@ -111,6 +111,7 @@ fn ensure_prior(bag_dir: &Path, config: &Config, dir: &Path) -> Result<()> {
     if let Ok(info) = prior_info(dir)
         && info.data_hash == hash
         && info.flow.couplings == config.flow.couplings
+        && info.flow.conditioner == config.flow.conditioner
         && info.flow.hidden == config.flow.hidden
         && dir.join("weights.bpk").exists()
     {
