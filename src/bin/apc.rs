@@ -123,7 +123,7 @@ enum Command {
         /// Fit one prior on all bags together.
         #[arg(long)]
         joint: bool,
-        /// Override flow.epochs.
+        /// Override flow.epochs (exactly that many: flow.min_steps is then not applied).
         #[arg(long)]
         epochs: Option<usize>,
         /// Override flow.patience (early stop after N epochs without a better held-out NLL).

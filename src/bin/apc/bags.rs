@@ -157,7 +157,9 @@ pub fn pretrain(
 ) -> Result<()> {
     let mut config = Config::load(config_path)?;
     if let Some(e) = epochs {
+        // An epoch count asked for is run as asked: no step budget stretches it.
         config.flow.epochs = e;
+        config.flow.min_steps = 0;
     }
     if patience.is_some() {
         config.flow.patience = patience;

@@ -57,7 +57,8 @@ pub struct TrainingArgs {
     /// Override apc.learning_starts.
     #[arg(long)]
     pub learning_starts: Option<u64>,
-    /// Override flow.epochs when a prior has to be fitted.
+    /// Override flow.epochs when a prior has to be fitted (exactly that many: flow.min_steps is
+    /// then not applied).
     #[arg(long)]
     pub flow_epochs: Option<usize>,
     /// Override apc.eta, the arbitrator's temperature (smaller: the actor with the higher Q
@@ -229,7 +230,9 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         config.apc.learning_starts = n;
     }
     if let Some(e) = o.training.flow_epochs {
+        // An epoch count asked for is run as asked: no step budget stretches it.
         config.flow.epochs = e;
+        config.flow.min_steps = 0;
     }
     if let Some(eta) = o.training.eta {
         if !(eta.is_finite() && eta > 0.0) {
