@@ -314,3 +314,28 @@ fn experiment_refuses_a_goal_its_suite_does_not_have_by_name() {
     // Refused before anything is written: no empty suite folder is left behind.
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none());
 }
+
+#[test]
+fn a_malformed_ros_domain_id_is_refused_by_name_never_read_as_domain_0() {
+    for (bad, words) in [("abc", "not an integer"), ("300", "outside 0-232")] {
+        for args in [
+            vec!["run", "--config", "config/pointmaze.yaml", "--steps", "1"],
+            vec!["demo", "--steps", "1", "--minutes", "0.1"],
+        ] {
+            let out = apc()
+                .args(&args)
+                .env("ROS_DOMAIN_ID", bad)
+                .output()
+                .unwrap();
+            assert!(
+                !out.status.success(),
+                "{args:?} with ROS_DOMAIN_ID={bad} ran"
+            );
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                err.contains("ROS_DOMAIN_ID") && err.contains(bad) && err.contains(words),
+                "{args:?}: {err}"
+            );
+        }
+    }
+}

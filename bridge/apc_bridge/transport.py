@@ -57,14 +57,17 @@ def resolve(namespace: str, topic: str) -> str:
 
 
 def domain_id() -> int:
-    """ROS_DOMAIN_ID as ROS 2 reads it (0 when unset)."""
-    raw = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
-    try:
-        value = int(raw)
-    except ValueError as err:
-        raise ValueError(f"ROS_DOMAIN_ID={raw!r} is not an integer") from err
-    if not 0 <= value <= 232:
-        raise ValueError(f"ROS_DOMAIN_ID={value} is outside 0..232")
+    """ROS_DOMAIN_ID as ROS 2 reads it (0 when unset or empty), by the rule the Rust side
+    (`apc_rl::ros::domain`) uses: digits only, surrounding whitespace allowed, 0-232; anything
+    else is an error naming the value, never a fall-back to domain 0."""
+    raw = (os.environ.get("ROS_DOMAIN_ID") or "").strip()
+    if not raw:
+        return 0
+    if not (raw.isascii() and raw.isdigit()):
+        raise ValueError(f"ROS_DOMAIN_ID={raw!r} is not an integer (a DDS domain is 0-232)")
+    value = int(raw)
+    if value > 232:
+        raise ValueError(f"ROS_DOMAIN_ID={value} is outside 0-232")
     return value
 
 

@@ -87,3 +87,20 @@ def test_standard_types_are_jazzys_own():
     stock = get_typestore(Stores.ROS2_JAZZY)
     for cls in MIRRORS[:-1]:
         assert msgs.ros_type_name(cls) in stock.fielddefs
+
+
+def test_ros_domain_id_is_read_by_the_node_s_rule(monkeypatch):
+    import pytest
+
+    from apc_bridge.transport import domain_id
+
+    for raw, expected in [(None, 0), ("", 0), (" 7 ", 7), ("232", 232)]:
+        if raw is None:
+            monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+        else:
+            monkeypatch.setenv("ROS_DOMAIN_ID", raw)
+        assert domain_id() == expected
+    for raw in ["233", "-1", "+4", "4_2", "abc", "4.2"]:
+        monkeypatch.setenv("ROS_DOMAIN_ID", raw)
+        with pytest.raises(ValueError, match="ROS_DOMAIN_ID"):
+            domain_id()

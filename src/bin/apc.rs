@@ -264,6 +264,7 @@ fn run_node(
     init_logging();
     let config = Config::load(&config_path)?;
     let mut options = apc_rl::ros::RunOptions::new(config);
+    options.domain_id = apc_rl::ros::domain_from_env()?.unwrap_or(0);
     options.resume = resume;
     options.checkpoint_dir = checkpoint_dir;
     options.max_steps = steps;
@@ -369,7 +370,7 @@ fn run(cli: Cli) -> Result<()> {
                 &config,
                 &out,
                 duration.map(std::time::Duration::from_secs_f64),
-                apc_rl::ros::domain_from_env(),
+                apc_rl::ros::domain_from_env()?.unwrap_or(0),
                 async {
                     let _ = tokio::signal::ctrl_c().await;
                 },

@@ -18,6 +18,7 @@
 //! not stored. A watchdog publishes the zero command when the newest observation is older than
 //! `watchdog_timeout_ms`. A non-finite action is never published.
 
+pub mod domain;
 pub mod io;
 pub mod latency;
 pub mod learner;
@@ -73,7 +74,8 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
-    /// Options for `config` with nothing else set, on the domain of `ROS_DOMAIN_ID` (or 0).
+    /// Options for `config` with nothing else set, on domain 0 (callers set `domain_id` from
+    /// [`domain_from_env`]).
     pub fn new(config: Config) -> Self {
         Self {
             config,
@@ -84,20 +86,13 @@ impl RunOptions {
             selection_csv: None,
             max_duration: None,
             demos: None,
-            domain_id: domain_from_env(),
+            domain_id: 0,
             progress: false,
         }
     }
 }
 
-/// `ROS_DOMAIN_ID` from the environment, 0 when unset or malformed.
-pub fn domain_from_env() -> u16 {
-    std::env::var("ROS_DOMAIN_ID")
-        .ok()
-        .and_then(|v| v.trim().parse().ok())
-        .filter(|d: &u16| *d <= 232)
-        .unwrap_or(0)
-}
+pub use domain::{DomainError, domain_from_env};
 
 /// What a run did.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -524,11 +524,7 @@ fn dds(
     config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
     // The probe never fails to answer: a long watchdog keeps zero commands out of the figure.
     config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
-    let domain = std::env::var("ROS_DOMAIN_ID")
-        .ok()
-        .and_then(|d| d.parse::<u16>().ok())
-        .filter(|d| *d <= 232)
-        .unwrap_or(100 + (std::process::id() % 100) as u16);
+    let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
     let work = tempfile_dir()?;
     let exe = std::env::current_exe().context("cannot find the apc binary")?;
     println!(

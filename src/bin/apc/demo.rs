@@ -180,6 +180,9 @@ pub struct RunResult {
 /// Trains once: prior (cached), bridge, node, run folder with CSVs and plots.
 pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let py = python()?;
+    // ROS_DOMAIN_ID when set; otherwise a domain of its own, away from a robot on domain 0.
+    // Read first: a malformed value is refused before minutes of prior fitting.
+    let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
     let (config_name, bridge_args, default_bag): (&str, Vec<String>, String) = match o.task.as_str()
     {
         "pointmaze" => {
@@ -295,12 +298,6 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     std::fs::write(run.join("config.yaml"), config.to_yaml())?;
-    // ROS_DOMAIN_ID when set; otherwise a domain of its own, away from a robot on domain 0.
-    let domain = std::env::var("ROS_DOMAIN_ID")
-        .ok()
-        .and_then(|v| v.trim().parse::<u16>().ok())
-        .filter(|d| *d <= 232)
-        .unwrap_or(100 + (std::process::id() % 100) as u16);
     println!(
         "run {}: {} ({:?}{}), {:.1} min budget, DDS domain {domain}",
         run.display(),
