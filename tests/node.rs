@@ -877,3 +877,46 @@ async fn car_racing_an_observation_before_its_track_waits_for_the_track() {
     assert!(summary.rejected.is_empty(), "{:?}", summary.rejected);
     assert_eq!(summary.commands, 1);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_dead_learner_stops_the_node_loudly_with_a_zero_command_and_names_the_checkpoint() {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = options(
+        pointmaze("  mode: lockstep\n  watchdog_timeout_ms: 5000"),
+        d,
+    );
+    o.checkpoint_dir = Some(dir.path().to_path_buf());
+    o.inject_learner_panic_at = Some(5);
+    let node = Running::start(o);
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    let t0 = 1_000_000_000;
+    for step in 0..6 {
+        let c = maze.exchange(t0 + i64::from(step) * 10_000_000, step).await;
+        assert!(c.twist.linear.x.abs() <= 1.0);
+    }
+    // Step 6 closes the sixth transition: the learner dies storing it, and the act request
+    // behind it is never answered. The robot gets the zero command instead of silence.
+    let stamp = t0 + 60_000_000;
+    maze.send(stamp, 0.06, 6, -0.5, false);
+    let c = recv(&maze.cmd, WAIT)
+        .await
+        .expect("no command after the learner died");
+    assert!(is_zero(&c.twist), "{c:?}");
+    assert_eq!(c.header.stamp.as_nanos(), stamp);
+    let ended = timeout(Duration::from_secs(10), node.handle)
+        .await
+        .expect("the node kept running without its learner")
+        .unwrap();
+    let err = ended.expect_err("a dead learner must end the run with an error");
+    let text = format!("{err:#}");
+    assert!(
+        text.contains("learner thread panicked") && text.contains("fault injected at step 5"),
+        "{text}"
+    );
+    assert!(
+        text.contains("zero command") && text.contains("checkpoint"),
+        "{text}"
+    );
+}

@@ -138,6 +138,7 @@ impl Learner {
         config: Config,
         resume: Option<PathBuf>,
         demos: Option<crate::flow::DemoSet>,
+        fault: Option<u64>,
         reply: impl Fn(Reply) + Send + 'static,
     ) -> Result<Self> {
         let (requests, rx) = std::sync::mpsc::channel();
@@ -167,6 +168,7 @@ impl Learner {
                     agent,
                     config,
                     last: Vec::new(),
+                    fault,
                 };
                 worker.publish_stats();
                 let _ = ready_tx.send(Ok((stats, policy, worker.agent.counters().steps)));
@@ -182,6 +184,30 @@ impl Learner {
             policy,
             resumed_steps,
             thread: Some(thread),
+        })
+    }
+
+    /// Why the thread ended, if it has while it should be running (a panic, with its message):
+    /// the node then goes to its safe state. `None` while it runs.
+    pub fn failure(&mut self) -> Option<String> {
+        if !self
+            .thread
+            .as_ref()
+            .is_some_and(std::thread::JoinHandle::is_finished)
+        {
+            return None;
+        }
+        let ended = self.thread.take()?.join();
+        Some(match ended {
+            Ok(()) => "the learner thread ended".to_string(),
+            Err(payload) => {
+                let why = payload
+                    .downcast_ref::<&str>()
+                    .map(|s| (*s).to_string())
+                    .or_else(|| payload.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "no message".into());
+                format!("the learner thread panicked: {why}")
+            }
         })
     }
 
@@ -259,6 +285,8 @@ struct Worker {
     agent: Agent,
     config: Config,
     last: Vec<Option<crate::sac::UpdateStats>>,
+    /// Fault injection (tests): panic once this many steps are stored.
+    fault: Option<u64>,
 }
 
 impl Worker {
@@ -326,6 +354,12 @@ impl Worker {
                     transition,
                     decision,
                 } => {
+                    if self
+                        .fault
+                        .is_some_and(|at| self.agent.counters().steps >= at)
+                    {
+                        panic!("fault injected at step {}", self.agent.counters().steps);
+                    }
                     let was_learning = self.agent.learning();
                     if let Err(e) = self.agent.observe(&transition, &decision) {
                         tracing::warn!("transition refused by the agent: {e}");

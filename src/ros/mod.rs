@@ -71,6 +71,9 @@ pub struct RunOptions {
     pub domain_id: u16,
     /// Show a progress bar on the terminal.
     pub progress: bool,
+    /// Fault injection for tests: the learner thread panics once this many steps are stored.
+    #[doc(hidden)]
+    pub inject_learner_panic_at: Option<u64>,
 }
 
 impl RunOptions {
@@ -88,6 +91,7 @@ impl RunOptions {
             demos: None,
             domain_id: 0,
             progress: false,
+            inject_learner_panic_at: None,
         }
     }
 }
@@ -184,9 +188,16 @@ async fn control_loop(
 
     let (tx, mut rx) = unbounded_channel::<Event>();
     let reply_tx = tx.clone();
-    let mut learner = Learner::start(config.clone(), resume, options.demos.clone(), move |r| {
-        let _ = reply_tx.send(Event::Learner(r));
-    })?;
+    let mut learner = Learner::start(
+        config.clone(),
+        resume,
+        options.demos.clone(),
+        options.inject_learner_panic_at,
+        move |r| {
+            // Fails only once the control loop is gone (shutting down): nothing to tell.
+            let _ = reply_tx.send(Event::Learner(r));
+        },
+    )?;
     let actor_names = learner::lock(&learner.stats).actor_names.clone();
 
     let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
@@ -261,6 +272,9 @@ async fn control_loop(
     let timeout = Duration::from_millis(nc.watchdog_timeout_ms);
     let mut watchdog = tokio::time::interval((timeout / 4).max(Duration::from_millis(1)));
     watchdog.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    // The learner's health: a dead learner thread is found within one tick.
+    let mut health = tokio::time::interval(Duration::from_millis(50));
+    health.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut status = tokio::time::interval(Duration::from_secs_f64(nc.status_period_s));
     status.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut control = tokio::time::interval(Duration::from_secs_f64(1.0 / nc.rate_hz));
@@ -299,6 +313,11 @@ async fn control_loop(
                 }
             }
             _ = watchdog.tick(), if !free_running => ctl.watchdog(timeout),
+            _ = health.tick() => {
+                if let Some(why) = learner.failure() {
+                    break Err(ctl.learner_failed(&why));
+                }
+            }
             _ = status.tick() => ctl.publish_status(&learner, &status_pub),
         }
     };
@@ -627,6 +646,7 @@ impl Warner {
 
 struct EpisodeCsv {
     file: std::fs::File,
+    path: PathBuf,
 }
 
 impl EpisodeCsv {
@@ -643,7 +663,19 @@ impl EpisodeCsv {
         if new {
             writeln!(file, "{header}")?;
         }
-        Ok(Self { file })
+        Ok(Self {
+            file,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Appends one whole row (one write: a process killed mid-row leaves no torn line); a
+    /// failure (a full disk) is returned as a message naming the file, for a rate-limited
+    /// warning: the robot's control does not stop for a log.
+    fn append(&mut self, row: &str) -> Result<(), String> {
+        self.file
+            .write_all(row.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))
     }
 }
 
@@ -898,12 +930,21 @@ impl Controller {
             self.publish_zero(env, &header);
             return true;
         }
-        let _ = learner.requests.send(Request::Act {
-            env,
-            stamp,
-            obs,
-            sent: Instant::now(),
-        });
+        if learner
+            .requests
+            .send(Request::Act {
+                env,
+                stamp,
+                obs,
+                sent: Instant::now(),
+            })
+            .is_err()
+        {
+            // The learner is gone; the health check ends the run within one tick.
+            tracing::error!("the learner thread is gone: no action for step {stamp}");
+            self.publish_zero(env, &header);
+            return false;
+        }
         let e = &mut self.envs[env];
         e.awaiting = Some(stamp);
         e.awaiting_since = roles(&self.features)
@@ -916,10 +957,17 @@ impl Controller {
 
     /// Sends a transition to the learner; `true` when the step budget is spent.
     fn store(&mut self, learner: &Learner, transition: Transition, decision: Decision) -> bool {
-        let _ = learner.requests.send(Request::Observe {
-            transition,
-            decision,
-        });
+        if learner
+            .requests
+            .send(Request::Observe {
+                transition,
+                decision,
+            })
+            .is_err()
+        {
+            tracing::error!("the learner thread is gone: a transition was not stored");
+            return false;
+        }
         self.summary.transitions += 1;
         let steps = learner.resumed_steps + self.summary.transitions;
         let every = self.config.node.checkpoint.every_steps;
@@ -976,7 +1024,9 @@ impl Controller {
                 u8::from(fb.success),
                 chosen.join(";")
             );
-            let _ = csv.file.write_all(row.as_bytes());
+            if let Err(m) = csv.append(&row) {
+                self.warn.warn("episodes_csv", &m);
+            }
         }
         e.episode += 1;
         e.episode_return = 0.0;
@@ -1114,9 +1164,16 @@ impl Controller {
                         joined(&sel.probabilities, 4),
                         joined(&sel.q_values, 3)
                     );
-                    let _ = csv.file.write_all(row.as_bytes());
+                    if let Err(m) = csv.append(&row) {
+                        self.warn.warn("selection_csv", &m);
+                    }
                 }
-                let _ = e.selection.publish(sel);
+                if let Err(err) = e.selection.publish(sel) {
+                    self.warn.warn(
+                        "publish_selection",
+                        &format!("{}: cannot publish ActorSelection: {err:?}", e.namespace),
+                    );
+                }
                 true
             }
             Err(err) => {
@@ -1125,6 +1182,34 @@ impl Controller {
                 false
             }
         }
+    }
+
+    /// The learner thread is gone: every environment gets the zero command, nothing more is
+    /// stored or learned, and the run ends with an error naming the cause and the last good
+    /// checkpoint (the learner wrote it; nothing newer can be written).
+    fn learner_failed(&mut self, why: &str) -> anyhow::Error {
+        tracing::error!("{why}: zero command on every environment, learning stopped");
+        for env in 0..self.envs.len() {
+            let header = Header {
+                stamp: Time::from_nanos(self.envs[env].newest_stamp.max(0)),
+                frame_id: String::new(),
+            };
+            self.publish_zero(env, &header);
+            self.envs[env].awaiting = None;
+            self.envs[env].pending = None;
+        }
+        let last = self
+            .checkpoint_dir
+            .as_ref()
+            .map(|d| checkpoint_file(d))
+            .filter(|f| f.exists());
+        anyhow::anyhow!(
+            "{why}; the robot was sent the zero command and learning stopped; {}",
+            match last {
+                Some(f) => format!("the last good checkpoint is {}", f.display()),
+                None => "no checkpoint had been written".to_string(),
+            }
+        )
     }
 
     fn publish_zero(&mut self, env: usize, header: &Header) {
@@ -1332,6 +1417,33 @@ impl Controller {
             status.rejected_inputs,
             status.zero_commands
         );
-        let _ = publisher.publish(status);
+        if let Err(err) = publisher.publish(status) {
+            self.warn.warn(
+                "publish_status",
+                &format!("cannot publish TrainingStatus: {err:?}"),
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::EpisodeCsv;
+
+    #[test]
+    fn a_csv_row_that_cannot_be_written_is_a_message_naming_the_file() {
+        let path = std::path::PathBuf::from("/dev/full");
+        let Ok(file) = std::fs::OpenOptions::new().append(true).open(&path) else {
+            return; // no /dev/full on this system
+        };
+        let mut csv = EpisodeCsv { file, path };
+        let err = csv.append("a,b\n").unwrap_err();
+        assert!(
+            err.contains("/dev/full") && err.contains("cannot write"),
+            "{err}"
+        );
+        // And opening one there fails with the same naming, never a panic.
+        let err = EpisodeCsv::open(std::path::Path::new("/dev/full"), "h").err();
+        assert!(err.is_some());
     }
 }
