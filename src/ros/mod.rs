@@ -24,6 +24,7 @@ pub mod latency;
 pub mod learner;
 pub mod probe;
 pub mod record;
+pub mod run_logs;
 
 use crate::apc::{ActMode, Decision, Policy};
 use crate::config::Config;

@@ -276,7 +276,13 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let checkpoint = run.join("agent.ckpt");
     let resumed = if o.resume && checkpoint.exists() {
         let steps = apc_rl::checkpoint::saved_steps(&checkpoint)?;
-        println!("run {}: resuming at step {steps}", run.display());
+        // Rows after the checkpoint describe steps the resumed agent never saw.
+        let (episodes, decisions) = apc_rl::ros::run_logs::trim_to_step(&run, steps)
+            .with_context(|| format!("cannot trim the logs in {}", run.display()))?;
+        println!(
+            "run {}: resuming at step {steps} (logs after it cut: {episodes} episode(s), {decisions} decision(s))",
+            run.display()
+        );
         Some(steps)
     } else {
         None
