@@ -35,11 +35,15 @@ for what, key, scale, ylabel in (("success", "success", 100, "success, last 50 e
         m = method_of(r)
         ax.plot([int(e["end_step"]) for e in eps], [scale * v for v in running([float(e[key]) for e in eps])],
                 color=colors.get(m, "k"), label=f"{m} (here, {int(eps[-1]['end_step']) if eps else 0:,} steps)")
+    last = max((int(e["end_step"]) for eps in episodes.values() for e in eps), default=0)
+    right = max(520_000, 1.05 * last)
     for mark in filter(None, marks.split(";")):
         plot, m, steps, value, label = mark.split(":", 4)
         if plot == what:
-            ax.plot([float(steps)], [float(value)], marker="*", ms=14, color=colors.get(m, "k"), ls="none",
-                    label=f"paper: {label}")
+            # A claim beyond the plotted range sits at its right edge (its label says where).
+            ax.plot([min(float(steps), right)], [float(value)], marker="*", ms=14, color=colors.get(m, "k"),
+                    ls="none", label=f"paper: {label}")
+    ax.set_xlim(0, right)
     ax.set_xlabel("environment steps (all environments)")
     ax.set_ylabel(ylabel)
     if what == "success":

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# The paper-budget runs of docs/RESULTS.md ("At the paper's budget"), one process per method,
+# each in its own suite folder under runs/paper/, from a binary copied out of target/ (so that
+# rebuilding does not disturb them). Run it again to resume: every run continues from its
+# checkpoint and replay memory; finished runs are skipped. A fresh checkout first unpacks the
+# state committed in docs/results/paper/state/ (the last checkpoint of each unfinished run).
+#
+#   docs/results/paper/run.sh misaligned      # (i)   PointMaze top-left, bottom-right prior
+#   docs/results/paper/run.sh suboptimal      # (iii) CarRacing, the sub-optimal driver's prior
+#   docs/results/paper/run.sh kitchen         # FrankaKitchen microwave, slide-cabinet prior
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+suite=${1:?misaligned, suboptimal or kitchen}
+mkdir -p runs/paper/bin
+if [ ! -x runs/paper/bin/apc ] || [ target/release/apc -nt runs/paper/bin/apc ]; then
+  cargo build --release --bin apc
+  cp target/release/apc runs/paper/bin/apc
+fi
+make venv >/dev/null
+for state in docs/results/paper/state/"$suite"-*.tar.xz; do
+  [ -e "$state" ] || continue
+  name=$(basename "$state" .tar.xz)
+  [ -d "runs/paper/$name" ] || tar -xJf "$state" -C runs/paper
+done
+B=runs/paper/bin/apc
+case "$suite" in
+  misaligned) common=(--suite misaligned --goals top_left --steps 500000); methods=(apc sac parrot)
+    prior=pointmaze_bottom_right ;;
+  suboptimal) common=(--suite suboptimal --steps 250000); methods=(apc sac parrot); prior=car_racing ;;
+  kitchen) common=(--suite kitchen --goals slide_cabinet,none --steps 300000); methods=(apc sac)
+    prior=franka_kitchen_slide_cabinet ;;
+  *) echo "unknown suite $suite" >&2; exit 2 ;;
+esac
+domain=40
+for m in "${methods[@]}"; do
+  domain=$((domain + 1))
+  (
+    # APC fits the prior; PARROT, which uses the same one, waits for it.
+    if [ "$m" = parrot ]; then
+      while [ ! -f "runs/paper/priors/$prior/samples.csv" ]; do sleep 20; done
+    fi
+    ROS_DOMAIN_ID=$domain $B experiment "${common[@]}" --paper --seeds 1 --minutes 100000 \
+      --priors runs/paper/priors --methods "$m" --dir "runs/paper/$suite-$m" \
+      >> "runs/paper/$suite-$m.log" 2>&1
+  ) &
+done
+wait
