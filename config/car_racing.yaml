@@ -84,11 +84,12 @@ node:                    # apc run: the ROS 2 node
     lookahead: 5         # look-ahead waypoints in the car frame
     stride: 1            # every stride-th centre-line point
   command:
-    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | float64_multi_array (free-running)
+    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | twist_stamped | float64_multi_array (free-running)
     topic: {name: /cmd_vel}
     layout: steer_throttle # action = (angular.z steering, linear.x throttle; negative brakes)
     urdf: null
     scale: 1.0
+    frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
   topics:                # names (relative to each environment namespace) and QoS
     odom: {name: /odom}
     joint_states: {name: /joint_states}

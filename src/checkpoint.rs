@@ -322,9 +322,27 @@ impl Sections<'_> {
 }
 
 /// The first key (dotted path) where two JSON values differ.
+/// The part of a run config the agent's weights depend on: the task, the seed, the SAC and
+/// agent settings. The node's section (mode, topics, watchdog, ...), the backend and the flow
+/// fitting settings (the priors are fingerprinted themselves) may change between a checkpoint
+/// and its resume: a policy trained in simulation resumes on a hardware config.
+fn agent_part(config: &serde_json::Value) -> serde_json::Value {
+    let mut part = serde_json::Map::new();
+    for key in ["task", "seed", "sac", "apc"] {
+        if let Some(v) = config.get(key) {
+            part.insert(key.into(), v.clone());
+        }
+    }
+    serde_json::Value::Object(part)
+}
+
+/// The first key (dotted path) where `a` (saved) and `b` (current) differ. A key the saved
+/// config lacks (it predates the key) matches when the current value is the key's default in
+/// `defaults`.
 fn first_difference(
     a: &serde_json::Value,
     b: &serde_json::Value,
+    defaults: Option<&serde_json::Value>,
     prefix: &str,
 ) -> Option<(String, String, String)> {
     use serde_json::Value;
@@ -339,8 +357,10 @@ fn first_difference(
                 } else {
                     format!("{prefix}.{k}")
                 };
+                let default = defaults.and_then(|d| d.get(k));
                 match (x.get(k), y.get(k)) {
-                    (Some(p), Some(q)) => first_difference(p, q, &key),
+                    (Some(p), Some(q)) => first_difference(p, q, default, &key),
+                    (None, Some(q)) if default == Some(q) => None,
                     (p, q) => Some((key, show(p), show(q))),
                 }
             })
@@ -440,7 +460,16 @@ pub fn load(
         )));
     }
     let current = serde_json::to_value(config).map_err(|e| corrupt(e.to_string()))?;
-    if let Some((key, saved, current)) = first_difference(&header.config, &current, "") {
+    let defaults = serde_json::json!({
+        "sac": crate::sac::SacConfig::default(),
+        "apc": crate::apc::ApcConfig::default(),
+    });
+    if let Some((key, saved, current)) = first_difference(
+        &agent_part(&header.config),
+        &agent_part(&current),
+        Some(&defaults),
+        "",
+    ) {
         return Err(CheckpointError::ConfigMismatch {
             path: p(),
             key,

@@ -154,6 +154,54 @@ fn loading_under_a_different_config_names_the_differing_key() {
 }
 
 #[test]
+fn a_policy_trained_in_simulation_resumes_on_a_hardware_config() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let mut trained = trained(&c);
+    save(&trained, &c, &path).unwrap();
+    // The robot: free-running, its own topics and watchdog, another flow-fitting budget.
+    let mut robot = c.clone();
+    robot.node.mode = crate::node_config::ControlMode::FreeRunning;
+    robot.node.command.kind = crate::features::command::CommandType::Twist;
+    robot.node.watchdog_timeout_ms = 50;
+    robot.node.command.topic.name = "/base/cmd_vel".into();
+    robot.flow.epochs = 7;
+    robot.validate("robot.yaml").unwrap();
+    let mut resumed = agent(&robot, 3);
+    load(&mut resumed, &robot, &path).unwrap();
+    assert_eq!(
+        trained.act(&OBS, ActMode::Deterministic).unwrap(),
+        resumed.act(&OBS, ActMode::Deterministic).unwrap()
+    );
+    // A checkpoint from before a key existed matches while the key has its default value.
+    let mut header_only = serde_json::to_value(&c).unwrap();
+    header_only["apc"]
+        .as_object_mut()
+        .unwrap()
+        .remove("clip_shared_latents");
+    let defaults = serde_json::json!({"apc": crate::apc::ApcConfig::default()});
+    let current = serde_json::to_value(&c).unwrap();
+    assert_eq!(
+        first_difference(&header_only, &current, Some(&defaults), ""),
+        None
+    );
+    let mut clipping = c.clone();
+    clipping.apc.clip_shared_latents = true;
+    let (key, saved, _) = first_difference(
+        &header_only,
+        &serde_json::to_value(&clipping).unwrap(),
+        Some(&defaults),
+        "",
+    )
+    .unwrap();
+    assert_eq!(
+        (key.as_str(), saved.as_str()),
+        ("apc.clip_shared_latents", "absent")
+    );
+}
+
+#[test]
 fn a_checkpoint_is_not_resumed_against_another_prior() {
     let c = config();
     let dir = tempfile::tempdir().unwrap();

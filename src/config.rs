@@ -416,6 +416,31 @@ mod tests {
     }
 
     #[test]
+    fn free_running_takes_twist_stamped_in_its_frame_but_not_joint_state() {
+        let free = base().replace("mode: lockstep", "mode: free_running");
+        let c = Config::from_yaml(&free, "x.yaml").unwrap();
+        assert_eq!(c.node.command.frame_id, "base_link");
+        let framed = free.replace("frame_id: base_link", "frame_id: chassis");
+        assert_eq!(
+            Config::from_yaml(&framed, "x.yaml")
+                .unwrap()
+                .node
+                .command
+                .frame_id,
+            "chassis"
+        );
+        let joints = std::fs::read_to_string(shipped("franka_kitchen.yaml"))
+            .unwrap()
+            .replace("mode: lockstep", "mode: free_running");
+        let err = Config::from_yaml(&joints, "k.yaml").unwrap_err();
+        assert!(
+            err.to_string().contains("node.command.type")
+                && err.to_string().contains("joint_state"),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn a_wrongly_typed_value_is_an_error_naming_the_key() {
         let text = base().replace("batch_size: 256", "batch_size: many");
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();

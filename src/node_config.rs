@@ -217,8 +217,9 @@ impl FeaturesConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CommandConfig {
-    /// Message type: `twist_stamped` / `joint_state` (stamped, lock-step) or `twist` /
-    /// `float64_multi_array` (unstamped, free-running).
+    /// Message type: `twist_stamped` / `joint_state` (stamped: lock-step needs one) or `twist` /
+    /// `float64_multi_array` (unstamped). Free-running takes `twist`, `twist_stamped` (Jazzy's
+    /// diff_drive_controller) or `float64_multi_array`.
     #[serde(rename = "type")]
     pub kind: CommandType,
     /// Topic (and QoS).
@@ -232,6 +233,14 @@ pub struct CommandConfig {
     /// Joint commands: joint velocity = `scale * action` (rad/s or m/s per unit action).
     #[serde(default = "unit")]
     pub scale: f64,
+    /// `header.frame_id` of TwistStamped commands: the frame the velocity is expressed in
+    /// (REP 105: the robot's base frame).
+    #[serde(default = "base_link")]
+    pub frame_id: String,
+}
+
+fn base_link() -> String {
+    "base_link".into()
 }
 
 fn unit() -> f64 {
@@ -246,6 +255,7 @@ impl Default for CommandConfig {
             layout: Some(PlanarLayout::Holonomic),
             urdf: None,
             scale: 1.0,
+            frame_id: base_link(),
         }
     }
 }
@@ -390,8 +400,9 @@ impl NodeConfig {
             ),
             ControlMode::FreeRunning => check(
                 "node.command.type",
-                !stamped,
-                "free-running sends unstamped commands (twist or float64_multi_array)",
+                self.command.kind != CommandType::JointState,
+                "free-running sends twist, twist_stamped or float64_multi_array (joint_state \
+                 commands answer lock-step observations)",
             ),
         }
         let planar = matches!(

@@ -920,3 +920,49 @@ async fn a_dead_learner_stops_the_node_loudly_with_a_zero_command_and_names_the_
         "{text}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn free_running_sends_twist_stamped_in_the_configured_frame() {
+    let d = domain();
+    let cfg = pointmaze(
+        "  mode: free_running\n  rate_hz: 50\n  watchdog_timeout_ms: 200\n  command: {type: twist_stamped, topic: {name: /cmd_vel}, layout: holonomic, frame_id: odom_base}",
+    );
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
+    let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<TwistStamped> = mock.subscription("/", "cmd_vel");
+    mock.matched(&odom_pub).await;
+    mock.matched(&step_pub).await;
+    mock.matched_sub(&cmd).await;
+    let mut got = Vec::new();
+    for k in 0..40u32 {
+        odom_pub.publish(odom(i64::from(k), 0.0, 0.0)).unwrap();
+        step_pub
+            .publish(feedback(i64::from(k), k, -1.0, false))
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        while let Ok(Some((c, _))) = cmd.take() {
+            got.push(c);
+        }
+    }
+    assert!(got.len() >= 5, "{} TwistStamped commands", got.len());
+    for c in &got {
+        assert_eq!(c.header.frame_id, "odom_base");
+        assert!(
+            c.header.stamp.as_nanos() > 0,
+            "stamped with the time it was made"
+        );
+    }
+    // Stale: the zero command carries the frame too.
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    while let Ok(Some(_)) = cmd.take() {}
+    let z = recv(&cmd, Duration::from_secs(1))
+        .await
+        .expect("no command while stale");
+    assert!(
+        is_zero(&z.twist) && z.header.frame_id == "odom_base",
+        "{z:?}"
+    );
+    node.finish().await;
+}

@@ -88,6 +88,7 @@ node:                    # apc run: the ROS 2 node
     layout: null
     urdf: robots/franka_kitchen.urdf  # joint order and velocity limits (relative to the working directory)
     scale: 2.0           # joint velocity per unit action (FrankaKitchen: its action is velocity / 2)
+    frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
   topics:                # names (relative to each environment namespace) and QoS
     odom: {name: /odom}
     joint_states: {name: /joint_states}

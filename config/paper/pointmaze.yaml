@@ -82,11 +82,12 @@ node:                    # apc run: the ROS 2 node
   features:
     kind: pointmaze      # (x, y, vx, vy) from topics.odom
   command:
-    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | float64_multi_array (free-running)
+    type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | twist_stamped | float64_multi_array (free-running)
     topic: {name: /cmd_vel}
     layout: holonomic    # holonomic: action = (linear.x, linear.y) | steer_throttle: (angular.z, linear.x)
     urdf: null           # joint commands only: robot description (joint order, velocity limits)
     scale: 1.0           # joint commands only: velocity = scale * action
+    frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
   topics:                # names (relative to each environment namespace) and QoS
     odom: {name: /odom}
     joint_states: {name: /joint_states}

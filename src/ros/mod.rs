@@ -1132,6 +1132,7 @@ impl Controller {
     ) -> bool {
         let kind = self.config.node.command.kind;
         let action64: Vec<f64> = action.iter().map(|&a| f64::from(a)).collect();
+        let header = &self.command_header(header);
         match self.mapping.command(kind, &action64, header) {
             Ok(mapped) => {
                 let e = &mut self.envs[env];
@@ -1213,8 +1214,21 @@ impl Controller {
         )
     }
 
+    /// The header a command goes out with: the stamp it answers (lock-step) or the time it was
+    /// made (free-running), and for TwistStamped the configured frame.
+    fn command_header(&self, header: &Header) -> Header {
+        Header {
+            stamp: header.stamp,
+            frame_id: match self.config.node.command.kind {
+                CommandType::TwistStamped => self.config.node.command.frame_id.clone(),
+                _ => header.frame_id.clone(),
+            },
+        }
+    }
+
     fn publish_zero(&mut self, env: usize, header: &Header) {
         let kind = self.config.node.command.kind;
+        let header = &self.command_header(header);
         match self.mapping.zero(kind, header) {
             Ok(zero) => {
                 let e = &self.envs[env];

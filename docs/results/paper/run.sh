@@ -17,11 +17,6 @@ if [ ! -x runs/paper/bin/apc ] || [ target/release/apc -nt runs/paper/bin/apc ];
   cp target/release/apc runs/paper/bin/apc
 fi
 make venv >/dev/null
-for state in docs/results/paper/state/"$suite"-*.tar.xz; do
-  [ -e "$state" ] || continue
-  name=$(basename "$state" .tar.xz)
-  [ -d "runs/paper/$name" ] || tar -xJf "$state" -C runs/paper
-done
 B=runs/paper/bin/apc
 case "$suite" in
   misaligned) common=(--suite misaligned --goals top_left --steps 500000); methods=(apc sac parrot)
@@ -31,7 +26,16 @@ case "$suite" in
     prior=franka_kitchen_slide_cabinet ;;
   *) echo "unknown suite $suite" >&2; exit 2 ;;
 esac
-domain=40
+mkdir -p runs/paper/priors
+for state in docs/results/paper/state/"$suite"-*.tar.xz; do
+  [ -e "$state" ] || continue
+  name=$(basename "$state" .tar.xz)
+  case "$name" in
+    *-prior) [ -d "runs/paper/priors/$prior" ] || tar -xJf "$state" -C runs/paper ;;
+    *) [ -d "runs/paper/$name" ] || tar -xJf "$state" -C runs/paper ;;
+  esac
+done
+domain=229  # above the test suites' domains (20-222), so a test never meets a long run
 for m in "${methods[@]}"; do
   domain=$((domain + 1))
   (
