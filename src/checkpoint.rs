@@ -121,7 +121,8 @@ struct ActorHeader {
     updates: u64,
     #[serde(default)]
     shared_latents: u64,
-    clipped_latents: u64,
+    #[serde(alias = "clipped_latents")]
+    out_of_bound_latents: u64,
     dropped_latents: u64,
 }
 
@@ -200,7 +201,7 @@ pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<()
             alpha_optim: s.alpha_optim.clone(),
             updates: s.updates,
             shared_latents: a.shared_latents,
-            clipped_latents: a.clipped_latents,
+            out_of_bound_latents: a.out_of_bound_latents,
             dropped_latents: a.dropped_latents,
         });
     }
@@ -547,7 +548,7 @@ pub fn load(
         s.updates = h.updates;
         s.networks_changed();
         slot.shared_latents = h.shared_latents;
-        slot.clipped_latents = h.clipped_latents;
+        slot.out_of_bound_latents = h.out_of_bound_latents;
         slot.dropped_latents = h.dropped_latents;
     }
     if let (Some(sel), Some((policy, critics, targets, po, co))) =

@@ -184,7 +184,7 @@ pub struct ActorSlot {
     pub shared_latents: u64,
     /// Of those, the latents that fell outside the bound (clipped only with
     /// `clip_shared_latents`).
-    pub clipped_latents: u64,
+    pub out_of_bound_latents: u64,
     /// Latents from `T~(a; s)` that were non-finite and were not stored.
     pub dropped_latents: u64,
 }
@@ -198,7 +198,7 @@ impl ActorSlot {
         } else if self.shared_latents == 0 {
             f64::NAN
         } else {
-            self.clipped_latents as f64 / self.shared_latents as f64
+            self.out_of_bound_latents as f64 / self.shared_latents as f64
         }
     }
 }
@@ -319,7 +319,7 @@ impl Agent {
                 store,
                 bound: bound as f32,
                 shared_latents: 0,
-                clipped_latents: 0,
+                out_of_bound_latents: 0,
                 dropped_latents: 0,
             });
         };
@@ -527,7 +527,7 @@ impl Agent {
             } else {
                 actor.shared_latents += 1;
                 if z.iter().any(|x| x.abs() > b) {
-                    actor.clipped_latents += 1;
+                    actor.out_of_bound_latents += 1;
                     if self.config.clip_shared_latents {
                         z.iter().map(|x| x.clamp(-b, b)).collect()
                     } else {

@@ -184,7 +184,7 @@ fn shared_latents_are_stored_as_the_inverse_gives_them_and_counted() {
     let agent = out_of_bound_steps(false);
     let prior_actor = &agent.actors[1];
     assert_eq!(
-        (prior_actor.shared_latents, prior_actor.clipped_latents),
+        (prior_actor.shared_latents, prior_actor.out_of_bound_latents),
         (10, 10)
     );
     assert_eq!(prior_actor.out_of_bound_fraction(), 1.0);
@@ -204,7 +204,7 @@ fn shared_latents_are_stored_as_the_inverse_gives_them_and_counted() {
 fn with_clip_shared_latents_they_are_clipped_and_counted_never_nan() {
     let agent = out_of_bound_steps(true);
     let prior_actor = &agent.actors[1];
-    assert_eq!(prior_actor.clipped_latents, 10);
+    assert_eq!(prior_actor.out_of_bound_latents, 10);
     let z = prior_actor.store.latent(9).unwrap();
     assert!(z.iter().all(|x| x.is_finite() && x.abs() <= 0.01), "{z:?}");
 }
