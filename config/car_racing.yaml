@@ -37,7 +37,7 @@ flow:
   lr: 0.0001
   batch_size: 1024
   epochs: 100
-  min_steps: 20000       # at least this many optimiser steps (small bags get more epochs)
+  min_steps: 1250        # batches of 1024: as many pairs seen as 20,000 steps of 64 (small bags get more epochs)
   weight_decay: 0.0
   grad_clip: 1.0
   lambda_ic: 0.001
