@@ -3,7 +3,7 @@ folders: OUT/success.png (running success rate over the last 50 episodes of all 
 against environment steps, one line per run, with the paper's reported figures marked),
 OUT/return.png (the same for the mean return), OUT/apc_selection.png (APC runs: the prior
 actor's share of the post-warm-up decisions per window, and the share of its reward-shared
-latents outside the latent bound, from episodes.csv). Prints a per-window table.
+latents outside the latent bound since the start, warm-up included, from episodes.csv). Prints a per-window table.
 Usage: python paper_budget.py OUT_FOLDER TITLE "PAPER_MARKS" RUN_FOLDER [RUN_FOLDER ...]
 PAPER_MARKS: semicolon-separated "plot:method:steps:value:label" with plot success or return,
 e.g. "success:apc:500000:100:APC 100 % at ~0.5M"."""
@@ -84,8 +84,8 @@ if apc:
     top.set_ylabel("prior actor's share of\ndecisions (%), per 25k")
     top.set_ylim(-5, 105)
     top.grid(alpha=0.3)
-    top.set_title(f"{title}: APC's arbitrator and reward sharing", fontsize=9)
-    bottom.set_ylabel("prior actor's shared latents\noutside the bound (%)")
+    top.set_title("APC: the arbitrator's choice and reward sharing's latents", fontsize=9)
+    bottom.set_ylabel("prior actor's shared latents\noutside the bound (%, cumulative)")
     bottom.set_ylim(-5, 105)
     bottom.set_xlabel("environment steps (decisions, all environments)")
     bottom.grid(alpha=0.3)
