@@ -187,6 +187,12 @@ fn late_improvement(scores: &[f64]) -> f64 {
     best(&scores[..cut]) - best(&scores[cut..])
 }
 
+/// Pairs a fit of `pairs` demonstrations holds out (`holdout_fraction` of them, at least one
+/// left to train on).
+pub fn heldout_len(config: &FlowConfig, pairs: usize) -> usize {
+    (((pairs as f64) * config.holdout_fraction).floor() as usize).min(pairs.saturating_sub(1))
+}
+
 /// Epochs a fit runs: `epochs`, or more when that many passes over `train_len` pairs would
 /// take fewer than `min_steps` optimiser steps.
 pub fn planned_epochs(config: &FlowConfig, train_len: usize) -> usize {
@@ -225,8 +231,7 @@ pub fn fit<R: Rng + ?Sized>(
 
     let mut idx: Vec<usize> = (0..demos.len()).collect();
     idx.shuffle(rng);
-    let heldout_len = ((demos.len() as f64) * config.holdout_fraction).floor() as usize;
-    let heldout_len = heldout_len.min(demos.len() - 1);
+    let heldout_len = heldout_len(config, demos.len());
     let (heldout, train) = idx.split_at(heldout_len);
     let mut train = train.to_vec();
 

@@ -9,7 +9,9 @@ mod fit;
 mod realnvp;
 pub mod store;
 
-pub use fit::{CONVERGED_NATS, DemoSet, EpochStats, FitError, FitReport, fit, planned_epochs};
+pub use fit::{
+    CONVERGED_NATS, DemoSet, EpochStats, FitError, FitReport, fit, heldout_len, planned_epochs,
+};
 pub use realnvp::{Coupling, RealNvp};
 
 /// How a coupling computes its log-scale and shift from `(x[:d], s)`.

@@ -58,31 +58,35 @@ mod tests {
     use super::*;
 
     #[test]
-    fn rows_after_the_checkpoint_step_are_cut_and_the_rest_kept_in_order() {
-        let dir = tempfile::tempdir().unwrap();
+    fn rows_after_the_checkpoint_step_are_cut_and_the_rest_kept_in_order() -> std::io::Result<()> {
+        let dir = tempfile::tempdir()?;
         std::fs::write(
             dir.path().join("episodes.csv"),
             "env,episode,end_step,length\n/env0,0,400,400\n/env1,0,405,400\n/env0,1,800,400\n",
-        )
-        .unwrap();
+        )?;
         let sel: String = (0..10)
             .map(|i| format!("/env0,0,{i},0,1,0.5;0.5\n"))
             .collect();
         std::fs::write(
             dir.path().join("selection.csv"),
             format!("env,episode,step,chosen,warmup,probabilities\n{sel}"),
-        )
-        .unwrap();
-        assert_eq!(trim_to_step(dir.path(), 405).unwrap(), (1, 0));
-        assert_eq!(trim_to_step(dir.path(), 6).unwrap(), (2, 4));
-        let episodes = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
+        )?;
+        assert_eq!(trim_to_step(dir.path(), 405)?, (1, 0));
+        assert_eq!(trim_to_step(dir.path(), 6)?, (2, 4));
+        let episodes = std::fs::read_to_string(dir.path().join("episodes.csv"))?;
         assert_eq!(episodes, "env,episode,end_step,length\n");
-        let selection = std::fs::read_to_string(dir.path().join("selection.csv")).unwrap();
+        let selection = std::fs::read_to_string(dir.path().join("selection.csv"))?;
         assert_eq!(selection.lines().count(), 7);
-        assert!(selection.lines().last().unwrap().starts_with("/env0,0,5,"));
+        assert!(
+            selection
+                .lines()
+                .last()
+                .is_some_and(|l| l.starts_with("/env0,0,5,"))
+        );
         // Nothing to cut, or no logs at all: nothing changes.
-        assert_eq!(trim_to_step(dir.path(), 6).unwrap(), (0, 0));
-        let empty = tempfile::tempdir().unwrap();
-        assert_eq!(trim_to_step(empty.path(), 0).unwrap(), (0, 0));
+        assert_eq!(trim_to_step(dir.path(), 6)?, (0, 0));
+        let empty = tempfile::tempdir()?;
+        assert_eq!(trim_to_step(empty.path(), 0)?, (0, 0));
+        Ok(())
     }
 }

@@ -65,9 +65,7 @@ pub fn fit_one(
         .backend
         .device()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let train_len = demos.len()
-        - ((demos.len() as f64 * config.flow.holdout_fraction).floor() as usize)
-            .min(demos.len().saturating_sub(1));
+    let train_len = demos.len() - apc_rl::flow::heldout_len(&config.flow, demos.len());
     let pb = ProgressBar::new(apc_rl::flow::planned_epochs(&config.flow, train_len) as u64);
     pb.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} epochs {elapsed} {msg}")
