@@ -6,26 +6,32 @@
   <description>
     Adaptive Policy Composition (APC) for ROS 2 robots: flow priors pre-trained from rosbag2
     demonstrations, SAC actors in each prior's latent space, a learning-free arbitrator, online
-    learning. The node (apc run) speaks DDS itself through ros2-client; the messages in msg/ are
-    its diagnostics (ActorSelection, TrainingStatus) and the simulator's step feedback.
+    learning. The package generates apc_rl's interfaces (msg/: StepFeedback, ActorSelection,
+    TrainingStatus) and builds the Rust node `apc` with cargo (CMakeLists.txt says how).
   </description>
   <maintainer email="apc_rl@users.noreply.github.com">apc_rl maintainers</maintainer>
   <license>MIT OR Apache-2.0</license>
 
+  <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
-  <exec_depend>rosidl_default_runtime</exec_depend>
-  <member_of_group>rosidl_interface_packages</member_of_group>
 
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
-  <depend>sensor_msgs</depend>
-  <depend>geometry_msgs</depend>
-  <depend>nav_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <!-- the node's other message types, which it speaks itself through ros2-client -->
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
   <export>
-    <build_type>ament_cargo</build_type>
-    <!-- interfaces: msg/StepFeedback.msg msg/ActorSelection.msg msg/TrainingStatus.msg -->
+    <build_type>ament_cmake</build_type>
   </export>
 </package>

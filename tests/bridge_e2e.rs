@@ -1,14 +1,16 @@
 //! `apc run` against the real simulator bridge, each in its own process, over DDS on loopback:
 //! PointMaze (odometry in, TwistStamped out) and CarRacing (odometry + the latched track in,
-//! steering / throttle out). Needs the bridge's virtual environment (`make venv`, which
-//! `make test` runs first).
+//! steering / throttle out), with the bridge on Cyclone DDS; and PointMaze with the bridge on
+//! real rclpy (PyPI's ROS 2 Jazzy, rmw_fastrtps_cpp: Fast DDS against the node's RustDDS), its
+//! StepFeedback from apc_rl's interfaces as rosidl generated them. Needs the bridge's virtual
+//! environment with those interfaces (`make venv`, which `make test` runs first).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 mod common;
-use common::{Guard, bridge_sim, root, wait};
+use common::{Guard, bridge_sim_on, root, wait};
 
 fn small_config(shipped: &str, dir: &Path) -> PathBuf {
     common::small_config(
@@ -19,12 +21,23 @@ fn small_config(shipped: &str, dir: &Path) -> PathBuf {
 }
 
 fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, domain: u16) {
+    run_pair_on(task, shipped, episodes, episode_steps, domain, "cyclonedds");
+}
+
+fn run_pair_on(
+    task: &str,
+    shipped: &str,
+    episodes: usize,
+    episode_steps: usize,
+    domain: u16,
+    transport: &str,
+) {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(shipped, dir.path());
     let csv = dir.path().join("episodes.csv");
     let bridge_log = dir.path().join("bridge.log");
     let mut bridge = Guard(
-        bridge_sim(task, domain)
+        bridge_sim_on(task, domain, transport)
             .args(["--episodes", &episodes.to_string()])
             .args([
                 "--max-steps",
@@ -55,6 +68,10 @@ fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, do
     let node_status = wait(&mut node, Duration::from_secs(60), "apc run");
     let log = std::fs::read_to_string(&bridge_log).unwrap();
     assert!(bridge_status.success(), "bridge failed:\n{log}");
+    assert!(
+        log.contains(&format!("transport: {}", transport_label(transport))),
+        "the bridge did not run on {transport}:\n{log}"
+    );
     assert!(node_status.success(), "apc run failed");
     // Every step was answered in time, with a command the bridge accepted.
     let summary = log
@@ -89,4 +106,16 @@ fn pointmaze_bridge_and_node_train_in_lock_step_across_processes() {
 #[test]
 fn car_racing_node_reads_the_latched_track_and_drives_in_lock_step() {
     run_pair("car_racing", "config/car_racing.yaml", 2, 30, domain(1));
+}
+
+fn transport_label(transport: &str) -> &'static str {
+    match transport {
+        "rclpy" => "rclpy, rmw_fastrtps_cpp",
+        _ => "Cyclone DDS",
+    }
+}
+
+#[test]
+fn pointmaze_bridge_on_real_rclpy_and_fast_dds_trains_the_node_in_lock_step() {
+    run_pair_on("pointmaze", "config/pointmaze.yaml", 2, 40, domain(2), "rclpy");
 }

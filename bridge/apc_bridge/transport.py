@@ -3,10 +3,13 @@
 - `CycloneTransport` (the default without a ROS install): Cyclone DDS from PyPI, which bundles
   its C library. ROS 2 names are applied here: topic `/odom` becomes the DDS topic `rt/odom`,
   and the type names come from the IDL mirrors in `msgs`.
-- `RclpyTransport` (chosen automatically when ROS 2 Jazzy is sourced and rclpy imports): rclpy
-  publishers and subscriptions; the bridge's mirror objects are converted field by field to the
-  rclpy classes. apc_rl's own messages then need the apc_rl package built in the sourced
-  workspace (its package.xml declares msg/).
+- `RclpyTransport` (`--transport rclpy`, or `auto` where a ROS 2 install is sourced, i.e.
+  ROS_DISTRO is set, and rclpy imports): rclpy publishers and subscriptions, on Fast DDS with
+  Jazzy's default RMW; the bridge's mirror objects are converted field by field to the rclpy
+  classes. apc_rl's own messages then need the apc_rl package built: in the sourced workspace
+  (colcon), or into the project's venv with rclpy from PyPI (`make ros`, docs/ROS.md). `auto`
+  does not pick rclpy merely because the venv holds PyPI's rclpy, so Cyclone DDS stays the
+  default without a ROS install.
 
 QoS is built in one place (`Qos`): ROS 2's default is reliable, volatile, keep-last 10; latched
 topics such as /track are transient-local. ros2-client and rclcpp agree with both.
@@ -170,8 +173,9 @@ class RclpyTransport:
             module = importlib.import_module(f"{pkg}.msg")
         except ImportError as err:
             raise RuntimeError(
-                f"rclpy cannot import {pkg}.msg: build and source the workspace that holds "
-                f"the {pkg} package, or run with --transport cyclonedds"
+                f"rclpy cannot import {pkg}.msg: build the {pkg} package (make ros builds "
+                f"apc_rl's into the venv; colcon in a ROS workspace) or run with --transport "
+                f"cyclonedds"
             ) from err
         return getattr(module, name.rstrip("_"))
 
@@ -200,9 +204,16 @@ class RclpyTransport:
             ros_cls, name, lambda m: callback(from_ros(m, cls)), self._profile(qos)
         )
 
+    def rmw_implementation(self) -> str:
+        return self._rclpy.get_rmw_implementation_identifier()
+
     def close(self) -> None:
-        self._executor.shutdown()
+        # Stop the executor, join its spin thread, then tear down the node and the context: a
+        # spin thread still running at interpreter exit aborts inside rcl ("terminate called").
+        self._executor.shutdown(timeout_sec=2.0)
+        self._thread.join(timeout=2.0)
         self._node.destroy_node()
+        self._rclpy.try_shutdown()
 
 
 def to_ros(mirror: Any, ros_msg: Any) -> Any:
@@ -258,16 +269,21 @@ def _mirror_item_class(cls: type, field_name: str):
 
 
 def make_transport(kind: str = "auto"):
-    """`auto`: rclpy when it imports (ROS 2 sourced), Cyclone DDS otherwise."""
+    """`auto`: rclpy where ROS 2 is sourced (ROS_DISTRO set) and rclpy imports, else Cyclone DDS."""
     if kind not in ("auto", "rclpy", "cyclonedds"):
         raise ValueError(f"transport {kind!r}: expected auto, rclpy or cyclonedds")
-    if kind in ("auto", "rclpy"):
+    domain = domain_id()  # the strict ROS_DOMAIN_ID rule, for both transports
+    if kind == "rclpy" or (kind == "auto" and os.environ.get("ROS_DISTRO")):
         try:
             transport = RclpyTransport()
-            log.info("transport: rclpy (ROS 2 found)")
+            log.info("transport: rclpy, %s (domain %d)",
+                     transport.rmw_implementation(), domain)
             return transport
-        except ImportError:
+        except ImportError as err:
             if kind == "rclpy":
-                raise RuntimeError("--transport rclpy: rclpy does not import; source ROS 2 first")
-    log.info("transport: Cyclone DDS (domain %d)", domain_id())
+                raise RuntimeError(
+                    f"--transport rclpy: rclpy does not import ({err}); source ROS 2, or install "
+                    "rclpy from PyPI into this venv (make ros)"
+                ) from err
+    log.info("transport: Cyclone DDS (domain %d)", domain)
     return CycloneTransport()

@@ -164,16 +164,20 @@ fn time_converts_to_and_from_nanoseconds() {
 }
 
 #[test]
-fn package_xml_is_format_3_ament_cargo_and_declares_every_msg_file() {
+fn the_package_is_ament_cmake_and_generates_every_msg_file() {
     let root = env!("CARGO_MANIFEST_DIR");
     let xml = std::fs::read_to_string(format!("{root}/package.xml")).unwrap();
     assert!(xml.contains(r#"<package format="3">"#));
-    assert!(xml.contains("<build_type>ament_cargo</build_type>"));
+    assert!(xml.contains("<build_type>ament_cmake</build_type>"));
     assert!(xml.contains("<member_of_group>rosidl_interface_packages</member_of_group>"));
+    let cmake = std::fs::read_to_string(format!("{root}/CMakeLists.txt")).unwrap();
+    assert!(cmake.contains("project(apc_rl)"));
+    let generate = &cmake[cmake.find("rosidl_generate_interfaces(").unwrap()..];
+    let generate = &generate[..generate.find(')').unwrap()];
     for entry in std::fs::read_dir(format!("{root}/msg")).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         if name.ends_with(".msg") {
-            assert!(xml.contains(&format!("msg/{name}")), "{name} not declared");
+            assert!(generate.contains(&format!("msg/{name}")), "{name} not generated");
         }
     }
 }

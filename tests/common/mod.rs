@@ -38,6 +38,13 @@ pub fn apc() -> Command {
 /// `python -m apc_bridge --transport cyclonedds sim --task TASK` on DDS domain `domain`, from the
 /// repository root, in lock-step; the caller adds the rest.
 pub fn bridge_sim(task: &str, domain: u16) -> Command {
+    bridge_sim_on(task, domain, "cyclonedds")
+}
+
+/// The bridge on the given transport: `cyclonedds`, or `rclpy` (PyPI's rclpy on Fast DDS in the
+/// venv, with apc_rl's interfaces built into it by `make ros`).
+#[allow(dead_code)] // not every test binary that includes `common` uses it
+pub fn bridge_sim_on(task: &str, domain: u16, transport: &str) -> Command {
     let mut c = Command::new(python());
     c.current_dir(root())
         .env("ROS_DOMAIN_ID", domain.to_string())
@@ -45,7 +52,7 @@ pub fn bridge_sim(task: &str, domain: u16) -> Command {
             "-m",
             "apc_bridge",
             "--transport",
-            "cyclonedds",
+            transport,
             "sim",
             "--task",
             task,
