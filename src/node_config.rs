@@ -5,6 +5,7 @@
 use crate::config::TaskConfig;
 use crate::features::command::{CommandType, PlanarLayout};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// How the node paces itself.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -146,14 +147,14 @@ pub struct Topics {
 impl Default for Topics {
     fn default() -> Self {
         Self {
-            odom: TopicConfig::named("/odom"),
-            joint_states: TopicConfig::named("/joint_states"),
-            object_states: TopicConfig::named("/object_states"),
-            kettle_odom: TopicConfig::named("/kettle/odom"),
-            track: TopicConfig::latched("/track"),
-            step: TopicConfig::named("/apc/step"),
-            selection: TopicConfig::named("/apc/selection"),
-            status: TopicConfig::named("/apc/status"),
+            odom: TopicConfig::named("odom"),
+            joint_states: TopicConfig::named("joint_states"),
+            object_states: TopicConfig::named("object_states"),
+            kettle_odom: TopicConfig::named("kettle/odom"),
+            track: TopicConfig::latched("track"),
+            step: TopicConfig::named("apc/step"),
+            selection: TopicConfig::named("apc/selection"),
+            status: TopicConfig::named("apc/status"),
         }
     }
 }
@@ -251,7 +252,7 @@ impl Default for CommandConfig {
     fn default() -> Self {
         Self {
             kind: CommandType::TwistStamped,
-            topic: TopicConfig::named("/cmd_vel"),
+            topic: TopicConfig::named("cmd_vel"),
             layout: Some(PlanarLayout::Holonomic),
             urdf: None,
             scale: 1.0,
@@ -287,8 +288,15 @@ impl Default for CheckpointConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NodeConfig {
-    /// ROS node name.
+    /// ROS node name (`--ros-args -r __node:=NAME`).
     pub name: String,
+    /// The node's namespace, `""` for the root (`--ros-args -r __ns:=/robot1`): relative
+    /// environment namespaces and relative topic names resolve under it.
+    pub namespace: String,
+    /// Topic remappings `from: to` (`--ros-args -r from:=to`), applied to fully resolved names;
+    /// both sides resolve as ROS 2 resolves them (relative under the node's namespace, `~/` under
+    /// the node's name).
+    pub remap: BTreeMap<String, String>,
     /// Lock-step (simulation) or free-running (hardware).
     pub mode: ControlMode,
     /// Free-running control rate.
@@ -323,6 +331,8 @@ impl Default for NodeConfig {
     fn default() -> Self {
         Self {
             name: "apc".into(),
+            namespace: String::new(),
+            remap: BTreeMap::new(),
             mode: ControlMode::Lockstep,
             rate_hz: 20.0,
             environments: vec![String::new()],
@@ -371,10 +381,28 @@ impl NodeConfig {
             "namespaces must be unique",
         );
         check(
-            "node.environments",
-            self.environments.iter().all(|n| valid_namespace(n)),
-            "each must be empty or like /env0 (letters, digits, underscores, / between parts)",
+            "node.namespace",
+            self.namespace.is_empty() || valid_absolute(&self.namespace),
+            &format!(
+                "`{}` is not a ROS namespace: empty (the root) or absolute like /robot1",
+                self.namespace
+            ),
         );
+        check(
+            "node.environments",
+            self.environments
+                .iter()
+                .all(|n| n.is_empty() || valid_absolute(n) || valid_relative(n)),
+            "each must be empty, relative like env0 (under node.namespace) or absolute like /env0 \
+             (letters, digits, underscores, / between parts)",
+        );
+        for (from, to) in &self.remap {
+            check(
+                "node.remap",
+                valid_name(from) && valid_name(to),
+                &format!("`{from}: {to}`: both sides must be ROS names like odom, /odom or ~/odom"),
+            );
+        }
         check(
             "node.watchdog_timeout_ms",
             self.watchdog_timeout_ms >= 1,
@@ -475,11 +503,26 @@ impl NodeConfig {
             ("node.topics.selection", &self.topics.selection),
             ("node.topics.status", &self.topics.status),
         ];
+        let namespaced = self.environments.iter().any(|e| !e.is_empty());
         for (key, t) in topics {
             check(
                 key,
-                valid_topic(&t.name),
-                &format!("`{}` is not a ROS topic name like /odom", t.name),
+                valid_name(&t.name),
+                &format!(
+                    "`{}` is not a ROS topic name like odom (relative), /odom or ~/odom",
+                    t.name
+                ),
+            );
+            check(
+                key,
+                key == "node.topics.status" || !namespaced || !t.name.starts_with('/'),
+                &format!(
+                    "`{}` is absolute, so the environment namespaces {:?} do not apply to it \
+                     (every environment would share it): write it relative, `{}`",
+                    t.name,
+                    self.environments,
+                    t.name.trim_start_matches('/')
+                ),
             );
             check(
                 &format!("{key}.qos.depth"),
@@ -496,22 +539,88 @@ fn valid_part(p: &str) -> bool {
         && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-fn valid_namespace(ns: &str) -> bool {
-    ns.is_empty() || (ns.starts_with('/') && ns[1..].split('/').all(valid_part))
+fn valid_absolute(name: &str) -> bool {
+    name.strip_prefix('/')
+        .is_some_and(|rest| rest.split('/').all(valid_part))
 }
 
-fn valid_topic(name: &str) -> bool {
-    let rest = name.strip_prefix('/').unwrap_or(name);
-    !rest.is_empty() && rest.split('/').all(valid_part)
+fn valid_relative(name: &str) -> bool {
+    !name.starts_with('/') && name.split('/').all(valid_part)
 }
 
-/// `namespace` + `topic`: `("/env0", "/odom")` is `/env0/odom`, `("", "/odom")` is `/odom`.
-pub fn resolve(namespace: &str, topic: &str) -> String {
-    let topic = topic.trim_start_matches('/');
-    if namespace.is_empty() {
-        format!("/{topic}")
+/// A ROS 2 topic name: absolute (`/odom`), relative (`odom`, `kettle/odom`) or private
+/// (`~`, `~/odom`).
+fn valid_name(name: &str) -> bool {
+    match name.strip_prefix('~') {
+        Some("") => true,
+        Some(rest) => rest.strip_prefix('/').is_some_and(valid_relative),
+        None => valid_absolute(name) || valid_relative(name),
+    }
+}
+
+/// ROS 2 name resolution of `name` in `namespace` (`""` or absolute): an absolute name is
+/// itself, a relative one joins the namespace. (`~` names are the node's business:
+/// [`NodeConfig::topic_name`].) `("/env0", "odom")` is `/env0/odom`, `("", "odom")` is
+/// `/odom`, `("/env0", "/odom")` is `/odom`.
+pub fn resolve(namespace: &str, name: &str) -> String {
+    if name.starts_with('/') {
+        name.to_string()
+    } else if namespace.is_empty() || namespace == "/" {
+        format!("/{name}")
     } else {
-        format!("{}/{topic}", namespace.trim_end_matches('/'))
+        format!("{}/{name}", namespace.trim_end_matches('/'))
+    }
+}
+
+impl NodeConfig {
+    /// The node's fully qualified name, e.g. `/apc` or `/robot1/apc`.
+    pub fn fully_qualified_name(&self) -> String {
+        resolve(&self.namespace, &self.name)
+    }
+
+    /// An environment's namespace, resolved: `""` is the node's namespace, a relative one is
+    /// under it, an absolute one is itself. `""` stands for the root.
+    pub fn environment_namespace(&self, environment: &str) -> String {
+        let ns = if environment.is_empty() {
+            self.namespace.clone()
+        } else {
+            resolve(&self.namespace, environment)
+        };
+        if ns == "/" { String::new() } else { ns }
+    }
+
+    /// Expands a name as ROS 2 does for this node: `~` and `~/x` under the node's fully
+    /// qualified name, relative names under `namespace`, absolute names unchanged.
+    fn expand(&self, namespace: &str, name: &str) -> String {
+        match name.strip_prefix('~') {
+            Some(rest) => format!("{}{rest}", self.fully_qualified_name()),
+            None => resolve(namespace, name),
+        }
+    }
+
+    /// The topic `name` of the environment whose resolved namespace is `env_ns`, fully
+    /// resolved, then remapped by `node.remap` (whose names expand under the node's namespace).
+    pub fn topic_name(&self, env_ns: &str, name: &str) -> String {
+        let resolved = self.expand(env_ns, name);
+        for (from, to) in &self.remap {
+            if self.expand(&self.namespace, from) == resolved {
+                return self.expand(&self.namespace, to);
+            }
+        }
+        resolved
+    }
+
+    /// `topic` of the environment `env_ns` with its name fully resolved ([`Self::topic_name`]).
+    pub fn topic(&self, env_ns: &str, topic: &TopicConfig) -> TopicConfig {
+        TopicConfig {
+            name: self.topic_name(env_ns, &topic.name),
+            qos: topic.qos.clone(),
+        }
+    }
+
+    /// The node-level topic `topic` (TrainingStatus), resolved under the node's namespace.
+    pub fn node_topic(&self, topic: &TopicConfig) -> TopicConfig {
+        self.topic(&self.namespace, topic)
     }
 }
 
@@ -520,11 +629,49 @@ mod tests {
     use super::*;
 
     #[test]
-    fn names_resolve_under_namespaces() {
-        assert_eq!(resolve("", "/odom"), "/odom");
-        assert_eq!(resolve("/env1", "/kettle/odom"), "/env1/kettle/odom");
-        assert!(valid_namespace("/env0") && valid_namespace(""));
-        assert!(!valid_namespace("env0") && !valid_namespace("/0env") && !valid_namespace("/a b"));
-        assert!(valid_topic("/apc/step") && !valid_topic("/apc//step") && !valid_topic("/"));
+    fn names_resolve_as_ros_2_resolves_them() {
+        assert_eq!(resolve("", "odom"), "/odom");
+        assert_eq!(resolve("/env1", "kettle/odom"), "/env1/kettle/odom");
+        assert_eq!(resolve("/env1", "/odom"), "/odom");
+        assert!(valid_absolute("/env0") && valid_relative("env0") && valid_relative("a/b"));
+        assert!(!valid_absolute("/0env") && !valid_relative("a b") && !valid_absolute("/"));
+        assert!(valid_name("/apc/step") && valid_name("apc/step") && valid_name("~/enable"));
+        assert!(!valid_name("/apc//step") && !valid_name("/") && !valid_name("~enable"));
+        assert!(!valid_name("odom/") && !valid_name("9odom"));
+    }
+
+    #[test]
+    fn a_namespaced_node_resolves_environments_private_names_and_remaps() {
+        let mut nc = NodeConfig {
+            namespace: "/robot1".into(),
+            environments: vec!["".into(), "env0".into(), "/sim/env1".into()],
+            ..NodeConfig::default()
+        };
+        assert_eq!(nc.fully_qualified_name(), "/robot1/apc");
+        let envs: Vec<String> = nc
+            .environments
+            .iter()
+            .map(|e| nc.environment_namespace(e))
+            .collect();
+        assert_eq!(envs, ["/robot1", "/robot1/env0", "/sim/env1"]);
+        assert_eq!(nc.topic_name(&envs[1], "odom"), "/robot1/env0/odom");
+        assert_eq!(nc.topic_name(&envs[2], "cmd_vel"), "/sim/env1/cmd_vel");
+        assert_eq!(nc.topic_name(&envs[1], "~/enable"), "/robot1/apc/enable");
+        assert_eq!(nc.topic_name(&envs[0], "/clock"), "/clock");
+        assert_eq!(
+            nc.node_topic(&Topics::default().status).name,
+            "/robot1/apc/status"
+        );
+        // remaps match fully resolved names; their relative sides expand under the node's namespace
+        nc.remap.insert("cmd_vel".into(), "/base/cmd_vel".into());
+        nc.remap
+            .insert("/robot1/env0/odom".into(), "wheel/odom".into());
+        assert_eq!(nc.topic_name(&envs[0], "cmd_vel"), "/base/cmd_vel");
+        assert_eq!(nc.topic_name(&envs[1], "cmd_vel"), "/robot1/env0/cmd_vel");
+        assert_eq!(nc.topic_name(&envs[1], "odom"), "/robot1/wheel/odom");
+        let root = NodeConfig::default();
+        assert_eq!(root.environment_namespace(""), "");
+        assert_eq!(root.topic_name("", "odom"), "/odom");
+        assert_eq!(root.fully_qualified_name(), "/apc");
     }
 }

@@ -117,5 +117,12 @@ fn transport_label(transport: &str) -> &'static str {
 
 #[test]
 fn pointmaze_bridge_on_real_rclpy_and_fast_dds_trains_the_node_in_lock_step() {
-    run_pair_on("pointmaze", "config/pointmaze.yaml", 2, 40, domain(2), "rclpy");
+    run_pair_on(
+        "pointmaze",
+        "config/pointmaze.yaml",
+        2,
+        40,
+        domain(2),
+        "rclpy",
+    );
 }

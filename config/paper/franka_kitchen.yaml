@@ -84,20 +84,20 @@ node:                    # apc run: the ROS 2 node
     object_joints: []    # [] = FrankaKitchen's 14 object joints
   command:
     type: joint_state    # joint_state (lock-step, stamped) | float64_multi_array (free-running)
-    topic: {name: /joint_command}
+    topic: {name: joint_command}
     layout: null
     urdf: robots/franka_kitchen.urdf  # joint order and velocity limits (relative to the working directory)
     scale: 2.0           # joint velocity per unit action (FrankaKitchen: its action is velocity / 2)
     frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
-  topics:                # names (relative to each environment namespace) and QoS
-    odom: {name: /odom}
-    joint_states: {name: /joint_states}
-    object_states: {name: /object_states}
-    kettle_odom: {name: /kettle/odom}
-    track: {name: /track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
-    step: {name: /apc/step}
-    selection: {name: /apc/selection}
-    status: {name: /apc/status}
+  topics:                # names (relative ones resolve under each environment namespace) and QoS
+    odom: {name: odom}
+    joint_states: {name: joint_states}
+    object_states: {name: object_states}
+    kettle_odom: {name: kettle/odom}
+    track: {name: track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
+    step: {name: apc/step}
+    selection: {name: apc/selection}
+    status: {name: apc/status}
   checkpoint:
     dir: null            # directory for agent.ckpt; null = none
     every_steps: 10000   # and on shutdown (0 = only on shutdown)

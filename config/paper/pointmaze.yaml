@@ -83,20 +83,20 @@ node:                    # apc run: the ROS 2 node
     kind: pointmaze      # (x, y, vx, vy) from topics.odom
   command:
     type: twist_stamped  # twist_stamped | joint_state (lock-step); twist | twist_stamped | float64_multi_array (free-running)
-    topic: {name: /cmd_vel}
+    topic: {name: cmd_vel}
     layout: holonomic    # holonomic: action = (linear.x, linear.y) | steer_throttle: (angular.z, linear.x)
     urdf: null           # joint commands only: robot description (joint order, velocity limits)
     scale: 1.0           # joint commands only: velocity = scale * action
     frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
-  topics:                # names (relative to each environment namespace) and QoS
-    odom: {name: /odom}
-    joint_states: {name: /joint_states}
-    object_states: {name: /object_states}
-    kettle_odom: {name: /kettle/odom}
-    track: {name: /track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
-    step: {name: /apc/step}
-    selection: {name: /apc/selection}
-    status: {name: /apc/status}
+  topics:                # names (relative ones resolve under each environment namespace) and QoS
+    odom: {name: odom}
+    joint_states: {name: joint_states}
+    object_states: {name: object_states}
+    kettle_odom: {name: kettle/odom}
+    track: {name: track, qos: {reliability: reliable, durability: transient_local, depth: 1}}
+    step: {name: apc/step}
+    selection: {name: apc/selection}
+    status: {name: apc/status}
   checkpoint:
     dir: null            # directory for agent.ckpt; null = none
     every_steps: 10000   # and on shutdown (0 = only on shutdown)

@@ -88,25 +88,29 @@ pub struct Topics {
     pub step: String,
 }
 
-/// The topics `config` needs from a bag.
+/// The topics `config` needs from a bag: the configured names resolved under the node's
+/// namespace (a demonstration bag holds one robot, whatever environments the node serves), so
+/// `odom` is `/odom` for a node at the root.
 pub fn topics(config: &Config) -> Topics {
-    let t = &config.node.topics;
-    let observations = match &config.node.features {
-        FeaturesConfig::Pointmaze => vec![("odom", t.odom.name.clone())],
+    let nc = &config.node;
+    let ns = nc.environment_namespace("");
+    let name = |t: &crate::node_config::TopicConfig| nc.topic_name(&ns, &t.name);
+    let t = &nc.topics;
+    let observations = match &nc.features {
+        FeaturesConfig::Pointmaze => vec![("odom", name(&t.odom))],
         FeaturesConfig::FrankaKitchen { .. } => vec![
-            ("joint_states", t.joint_states.name.clone()),
-            ("object_states", t.object_states.name.clone()),
-            ("kettle_odom", t.kettle_odom.name.clone()),
+            ("joint_states", name(&t.joint_states)),
+            ("object_states", name(&t.object_states)),
+            ("kettle_odom", name(&t.kettle_odom)),
         ],
-        FeaturesConfig::CarRacing { .. } => vec![
-            ("odom", t.odom.name.clone()),
-            ("track", t.track.name.clone()),
-        ],
+        FeaturesConfig::CarRacing { .. } => {
+            vec![("odom", name(&t.odom)), ("track", name(&t.track))]
+        }
     };
     Topics {
         observations,
-        command: config.node.command.topic.name.clone(),
-        step: t.step.name.clone(),
+        command: name(&nc.command.topic),
+        step: name(&t.step),
     }
 }
 

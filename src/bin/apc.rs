@@ -157,6 +157,11 @@ enum Command {
     /// Topics, features, command type, control mode (lockstep for simulation, free_running for
     /// hardware) and safety limits come from the config's `node:` section. Logs go to stderr
     /// (RUST_LOG=debug for more); the DDS domain is ROS_DOMAIN_ID (default 0).
+    ///
+    /// ROS 2 arguments follow the others, as launch_ros passes them: `--ros-args -r __ns:=/robot1
+    /// -r __node:=apc -r cmd_vel:=/base/cmd_vel -p apc.eta:=0.5 --params-file params.yaml
+    /// --log-level debug [--]`. A parameter is a config value under its dotted key; the result
+    /// is validated like the config file (docs/ROS.md).
     Run {
         /// Task config with a `node:` section.
         #[arg(long)]
@@ -253,6 +258,7 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("cannot start the async runtime")
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_node(
     config_path: PathBuf,
     resume: Option<PathBuf>,
@@ -260,9 +266,21 @@ fn run_node(
     steps: Option<u64>,
     episodes_csv: Option<PathBuf>,
     progress: bool,
+    ros_args: &apc_rl::ros::args::RosArgs,
 ) -> Result<()> {
-    init_logging();
-    let config = Config::load(&config_path)?;
+    let mut config = Config::load(&config_path)?;
+    // The ROS arguments apply before anything starts; a bad one is an error naming it.
+    let applied = ros_args.apply(&mut config)?;
+    match (ros_args.stdout_logs, ros_args.log_filter(&config.node.name)) {
+        (Some(false), _) => logging("off"),
+        (_, Some(level)) => logging(&format!(
+            "{level},rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error"
+        )),
+        _ => init_logging(),
+    }
+    for line in &applied {
+        tracing::info!("--ros-args: {line}");
+    }
     let mut options = apc_rl::ros::RunOptions::new(config);
     options.domain_id = apc_rl::ros::domain_from_env()?.unwrap_or(0);
     options.resume = resume;
@@ -299,13 +317,25 @@ fn run_node(
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    // ROS 2's own arguments (`--ros-args ... [--]`, e.g. from launch_ros) are taken out before
+    // clap sees the rest; only `apc run` accepts them.
+    let (args, ros) = apc_rl::ros::args::split(std::env::args().collect());
+    let cli = Cli::parse_from(args);
+    let result = apc_rl::ros::args::RosArgs::parse(&ros)
+        .map_err(anyhow::Error::from)
+        .and_then(|ros_args| {
+            if !ros.is_empty() && !matches!(cli.command, Command::Run { .. }) {
+                bail!("--ros-args: only `apc run` (the ROS 2 node) takes ROS arguments");
+            }
+            run(cli, &ros_args)
+        });
+    if let Err(e) = result {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
     match cli.command {
         Command::Demo(options) => {
             init_logging_quiet();
@@ -396,6 +426,7 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             episodes_csv,
             progress,
+            ros_args,
         ),
         Command::Check { files, show } => {
             let mut failed = 0;

@@ -177,7 +177,10 @@ fn the_package_is_ament_cmake_and_generates_every_msg_file() {
     for entry in std::fs::read_dir(format!("{root}/msg")).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         if name.ends_with(".msg") {
-            assert!(generate.contains(&format!("msg/{name}")), "{name} not generated");
+            assert!(
+                generate.contains(&format!("msg/{name}")),
+                "{name} not generated"
+            );
         }
     }
 }

@@ -2,7 +2,7 @@
 //! subscriptions forwarded into the node's one event channel.
 
 use crate::msgs::{JointState, Odometry, Path, RosMessage, StepFeedback};
-use crate::node_config::{Durability, QosConfig, Reliability, TopicConfig, resolve};
+use crate::node_config::{Durability, QosConfig, Reliability, TopicConfig};
 use anyhow::{Context, Result};
 use futures::StreamExt;
 use ros2_client::qos::{self, History, WhenFull};
@@ -33,26 +33,24 @@ pub fn qos_profile(c: &QosConfig) -> QosProfile {
     .history(History::KeepLast { depth: c.depth })
 }
 
-/// A ros2-client [`Name`] for `topic` under `namespace`.
-pub fn topic_name(namespace: &str, topic: &str) -> Result<Name> {
-    let full = resolve(namespace, topic);
-    let (ns, base) = full.rsplit_once('/').unwrap_or(("", &full));
+/// A ros2-client [`Name`] for a fully resolved topic name (`NodeConfig::topic`).
+pub fn topic_name(full: &str) -> Result<Name> {
+    let (ns, base) = full.rsplit_once('/').unwrap_or(("", full));
     let ns = if ns.is_empty() { "/" } else { ns };
     Name::new(ns, base).with_context(|| format!("`{full}` is not a valid ROS 2 topic name"))
 }
 
 fn create_topic<M: RosMessage>(
     node: &mut Node,
-    namespace: &str,
     topic: &TopicConfig,
 ) -> Result<ros2_client::dds::rustdds::Topic> {
-    let name = topic_name(namespace, &topic.name)?;
+    let name = topic_name(&topic.name)?;
     node.create_topic(
         &name,
         MessageTypeName::new(M::PACKAGE, M::NAME),
         &qos_profile(&topic.qos),
     )
-    .with_context(|| format!("cannot create topic {}", resolve(namespace, &topic.name)))
+    .with_context(|| format!("cannot create topic {}", topic.name))
 }
 
 /// DDS on `domain` and a ROS 2 node `name` on it, its spinner running on the current tokio
@@ -76,27 +74,25 @@ pub fn start_node(domain: u16, name: &str) -> Result<(ros2_client::Context, Node
     Ok((context, node))
 }
 
-/// A publisher of `M` on `topic` under `namespace`.
+/// A publisher of `M` on `topic` (its name fully resolved: `NodeConfig::topic`).
 pub fn publisher<M: RosMessage + Serialize>(
     node: &mut Node,
-    namespace: &str,
     topic: &TopicConfig,
 ) -> Result<Publisher<M>> {
-    let t = create_topic::<M>(node, namespace, topic)?;
+    let t = create_topic::<M>(node, topic)?;
     node.create_publisher(&t, Some(qos_profile(&topic.qos)))
-        .with_context(|| format!("cannot publish on {}", resolve(namespace, &topic.name)))
+        .with_context(|| format!("cannot publish on {}", topic.name))
 }
 
-/// A plain subscription to `M` on `topic` under `namespace` (for the latency probe; the node's
-/// own inputs go through [`subscribe`]).
+/// A plain subscription to `M` on `topic` (its name fully resolved; for the latency probe: the
+/// node's own inputs go through [`subscribe`]).
 pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
     node: &mut Node,
-    namespace: &str,
     topic: &TopicConfig,
 ) -> Result<ros2_client::Subscription<M>> {
-    let t = create_topic::<M>(node, namespace, topic)?;
+    let t = create_topic::<M>(node, topic)?;
     node.create_subscription::<M>(&t, Some(qos_profile(&topic.qos)))
-        .with_context(|| format!("cannot subscribe to {}", resolve(namespace, &topic.name)))
+        .with_context(|| format!("cannot subscribe to {}", topic.name))
 }
 
 /// Which input a message is.
@@ -167,11 +163,10 @@ pub enum Incoming {
     },
 }
 
-/// Subscribes to `topic` under `namespace` and forwards every message as an [`Incoming`].
+/// Subscribes to `topic` (its name fully resolved) and forwards every message as an [`Incoming`].
 #[allow(clippy::too_many_arguments)]
 pub fn subscribe<M, F, E>(
     node: &mut Node,
-    namespace: &str,
     topic: &TopicConfig,
     env: usize,
     role: Role,
@@ -184,8 +179,8 @@ where
     F: Fn(Incoming) -> E + Send + 'static,
     E: Send + 'static,
 {
-    let t = create_topic::<M>(node, namespace, topic)?;
-    let full = resolve(namespace, &topic.name);
+    let t = create_topic::<M>(node, topic)?;
+    let full = topic.name.clone();
     let sub = node
         .create_subscription::<M>(&t, Some(qos_profile(&topic.qos)))
         .with_context(|| format!("cannot subscribe to {full}"))?;

@@ -18,6 +18,7 @@
 //! not stored. A watchdog publishes the zero command when the newest observation is older than
 //! `watchdog_timeout_ms`. A non-finite action is never published.
 
+pub mod args;
 pub mod domain;
 pub mod io;
 pub mod latency;
@@ -35,7 +36,7 @@ use crate::msgs::{
     ActorSelection, Float64MultiArray, Header, JointState, Odometry, StepFeedback, Time,
     TrainingStatus, Twist, TwistStamped,
 };
-use crate::node_config::{ControlMode, resolve};
+use crate::node_config::ControlMode;
 use crate::replay::Transition;
 use crate::robot::Robot;
 use anyhow::{Context as _, Result, bail};
@@ -205,7 +206,15 @@ async fn control_loop(
         .context("cannot start DDS")?;
     let mut node = context
         .new_node(
-            NodeName::new("/", &nc.name).context("node.name")?,
+            NodeName::new(
+                if nc.namespace.is_empty() {
+                    "/"
+                } else {
+                    &nc.namespace
+                },
+                &nc.name,
+            )
+            .with_context(|| format!("node {}", nc.fully_qualified_name()))?,
             NodeOptions::new().enable_rosout(true),
         )
         .context("cannot create the ROS 2 node")?;
@@ -217,20 +226,29 @@ async fn control_loop(
     });
 
     let mut envs = Vec::new();
-    for (i, ns) in nc.environments.iter().enumerate() {
+    let env_namespaces: Vec<String> = nc
+        .environments
+        .iter()
+        .map(|e| nc.environment_namespace(e))
+        .collect();
+    for (i, ns) in env_namespaces.iter().enumerate() {
         envs.push(EnvState::new(i, ns, &mut node, &config, &features, &tx)?);
     }
-    let status_pub: Publisher<TrainingStatus> = io::publisher(&mut node, "", &nc.topics.status)?;
+    let status_pub: Publisher<TrainingStatus> =
+        io::publisher(&mut node, &nc.node_topic(&nc.topics.status))?;
     tracing::info!(
-        "node /{} on domain {}: {} environment(s) {:?}, {:?} mode, actors {:?}, command {:?} on {}",
-        nc.name,
+        "node {} on domain {}: {} environment(s) {:?}, {:?} mode, actors {:?}, command {:?} on {}",
+        nc.fully_qualified_name(),
         options.domain_id,
         envs.len(),
-        nc.environments,
+        env_namespaces,
         nc.mode,
         actor_names,
         nc.command.kind,
-        nc.command.topic.name
+        envs.iter()
+            .map(|e| e.command_topic.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if learner.resumed_steps > 0 {
         tracing::info!("resumed at step {}", learner.resumed_steps);
@@ -478,6 +496,8 @@ struct Pending {
 struct EnvState {
     namespace: String,
     command: CommandPublisher,
+    /// The command's topic, fully resolved.
+    command_topic: String,
     selection: Publisher<ActorSelection>,
     topics: HashMap<Role, String>,
     /// Lock-step: partial observations by stamp.
@@ -514,18 +534,20 @@ impl EnvState {
         let t = &nc.topics;
         let c = &nc.command;
         let command = match c.kind {
-            CommandType::Twist => CommandPublisher::Twist(io::publisher(node, ns, &c.topic)?),
+            CommandType::Twist => {
+                CommandPublisher::Twist(io::publisher(node, &nc.topic(ns, &c.topic))?)
+            }
             CommandType::TwistStamped => {
-                CommandPublisher::TwistStamped(io::publisher(node, ns, &c.topic)?)
+                CommandPublisher::TwistStamped(io::publisher(node, &nc.topic(ns, &c.topic))?)
             }
             CommandType::Float64MultiArray => {
-                CommandPublisher::Float64MultiArray(io::publisher(node, ns, &c.topic)?)
+                CommandPublisher::Float64MultiArray(io::publisher(node, &nc.topic(ns, &c.topic))?)
             }
             CommandType::JointState => {
-                CommandPublisher::JointState(io::publisher(node, ns, &c.topic)?)
+                CommandPublisher::JointState(io::publisher(node, &nc.topic(ns, &c.topic))?)
             }
         };
-        let selection = io::publisher(node, ns, &t.selection)?;
+        let selection = io::publisher(node, &nc.topic(ns, &t.selection))?;
         let mut topics = HashMap::new();
         let wrap = |i: Incoming| Event::In(i);
         let mut roles: Vec<Role> = roles(features).to_vec();
@@ -542,11 +564,11 @@ impl EnvState {
                 Role::Track => (&t.track, 2),
                 Role::Step => (&t.step, 3),
             };
-            topics.insert(role, resolve(ns, &topic.name));
+            let topic = &nc.topic(ns, topic);
+            topics.insert(role, topic.name.clone());
             match sub {
                 0 => io::subscribe::<Odometry, _, _>(
                     node,
-                    ns,
                     topic,
                     index,
                     role,
@@ -556,7 +578,6 @@ impl EnvState {
                 )?,
                 1 => io::subscribe::<JointState, _, _>(
                     node,
-                    ns,
                     topic,
                     index,
                     role,
@@ -566,7 +587,6 @@ impl EnvState {
                 )?,
                 2 => io::subscribe::<crate::msgs::Path, _, _>(
                     node,
-                    ns,
                     topic,
                     index,
                     role,
@@ -576,7 +596,6 @@ impl EnvState {
                 )?,
                 _ => io::subscribe::<StepFeedback, _, _>(
                     node,
-                    ns,
                     topic,
                     index,
                     role,
@@ -589,6 +608,7 @@ impl EnvState {
         Ok(Self {
             namespace: if ns.is_empty() { "/".into() } else { ns.into() },
             command,
+            command_topic: nc.topic_name(ns, &c.topic.name),
             selection,
             topics,
             partial: BTreeMap::new(),

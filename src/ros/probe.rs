@@ -73,14 +73,14 @@ pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
     let nc = &config.node;
     let features = Features::from_config(config).map_err(anyhow::Error::msg)?;
     let (_context, mut node) = io::start_node(options.domain_id, "apc_latency_probe")?;
-    let ns = nc.environments.first().map_or("", String::as_str);
+    let ns = &nc.environment_namespace(nc.environments.first().map_or("", String::as_str));
     let t = &nc.topics;
     let obs = match features {
-        Features::Pointmaze => Obs::Pointmaze(io::publisher(&mut node, ns, &t.odom)?),
+        Features::Pointmaze => Obs::Pointmaze(io::publisher(&mut node, &nc.topic(ns, &t.odom))?),
         Features::Kitchen(k) => Obs::Kitchen {
-            joints: io::publisher(&mut node, ns, &t.joint_states)?,
-            objects: io::publisher(&mut node, ns, &t.object_states)?,
-            kettle: io::publisher(&mut node, ns, &t.kettle_odom)?,
+            joints: io::publisher(&mut node, &nc.topic(ns, &t.joint_states))?,
+            objects: io::publisher(&mut node, &nc.topic(ns, &t.object_states))?,
+            kettle: io::publisher(&mut node, &nc.topic(ns, &t.kettle_odom))?,
             robot_joints: k.robot_joints,
             object_joints: k.object_joints,
         },
@@ -88,12 +88,16 @@ pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
             bail!("the latency probe speaks PointMaze and FrankaKitchen, not CarRacing's track")
         }
     };
-    let step: Publisher<StepFeedback> = io::publisher(&mut node, ns, &t.step)?;
+    let step: Publisher<StepFeedback> = io::publisher(&mut node, &nc.topic(ns, &t.step))?;
     let cmd = match nc.command.kind {
-        CommandType::TwistStamped => {
-            Cmd::Twist(io::subscription(&mut node, ns, &nc.command.topic)?)
-        }
-        CommandType::JointState => Cmd::Joint(io::subscription(&mut node, ns, &nc.command.topic)?),
+        CommandType::TwistStamped => Cmd::Twist(io::subscription(
+            &mut node,
+            &nc.topic(ns, &nc.command.topic),
+        )?),
+        CommandType::JointState => Cmd::Joint(io::subscription(
+            &mut node,
+            &nc.topic(ns, &nc.command.topic),
+        )?),
         other => bail!(
             "node.command.type {other:?} carries no stamp: lock-step latency needs twist_stamped or joint_state"
         ),

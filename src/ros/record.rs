@@ -11,7 +11,7 @@ use crate::msgs::{
     ActorSelection, Float64MultiArray, JointState, Odometry, Path, RosMessage, StepFeedback,
     TrainingStatus, Twist, TwistStamped,
 };
-use crate::node_config::{Durability, FeaturesConfig, Reliability, TopicConfig, resolve};
+use crate::node_config::{Durability, FeaturesConfig, Reliability, TopicConfig};
 use anyhow::{Context as _, Result};
 use futures::StreamExt;
 use ros2_client::Node;
@@ -35,18 +35,13 @@ struct Sample {
     data: Vec<u8>,
 }
 
-fn spawn<M>(
-    node: &mut Node,
-    ns: &str,
-    topic: &TopicConfig,
-    tx: UnboundedSender<Sample>,
-) -> Result<()>
+fn spawn<M>(node: &mut Node, topic: &TopicConfig, tx: UnboundedSender<Sample>) -> Result<()>
 where
     M: RosMessage + DeserializeOwned + Serialize + Send + Sync + 'static,
 {
     let t = node
         .create_topic(
-            &io::topic_name(ns, &topic.name)?,
+            &io::topic_name(&topic.name)?,
             ros2_client::MessageTypeName::new(M::PACKAGE, M::NAME),
             &io::qos_profile(&topic.qos),
         )
@@ -54,7 +49,7 @@ where
     let sub = node
         .create_subscription::<M>(&t, Some(io::qos_profile(&topic.qos)))
         .context("cannot subscribe")?;
-    let name = resolve(ns, &topic.name);
+    let name = topic.name.clone();
     tokio::spawn(async move {
         let stream = sub.async_stream();
         futures::pin_mut!(stream);
@@ -84,8 +79,26 @@ where
     Ok(())
 }
 
-/// `(topic config, ros type)` of everything `config` makes the node read and write.
+/// `(topic config, ros type)` of everything `config` makes the node read and write, every name
+/// fully resolved: each environment's topics, then the node's TrainingStatus once.
 pub fn recorded_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
+    let nc = &config.node;
+    let mut v = Vec::new();
+    for env in &nc.environments {
+        let ns = nc.environment_namespace(env);
+        for (topic, ty) in environment_topics(config) {
+            v.push((nc.topic(&ns, &topic), ty));
+        }
+    }
+    v.push((
+        nc.node_topic(&nc.topics.status),
+        "apc_rl/msg/TrainingStatus",
+    ));
+    v
+}
+
+/// `(topic config, ros type)` of one environment's topics, as configured (not resolved).
+fn environment_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
     let t = &config.node.topics;
     let mut v: Vec<(TopicConfig, &'static str)> = match &config.node.features {
         FeaturesConfig::Pointmaze => vec![(t.odom.clone(), "nav_msgs/msg/Odometry")],
@@ -108,7 +121,6 @@ pub fn recorded_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
     v.push((config.node.command.topic.clone(), command));
     v.push((t.step.clone(), "apc_rl/msg/StepFeedback"));
     v.push((t.selection.clone(), "apc_rl/msg/ActorSelection"));
-    v.push((t.status.clone(), "apc_rl/msg/TrainingStatus"));
     v
 }
 
@@ -123,36 +135,30 @@ pub async fn record(
     let mut writer = BagWriter::create(out)?;
     let (_context, mut node) = io::start_node(domain_id, "apc_record")?;
     let (tx, mut rx) = unbounded_channel::<Sample>();
-    for ns in &config.node.environments {
-        for (topic, ty) in recorded_topics(config) {
-            let q = topic.qos;
-            writer.add_topic(
-                &resolve(ns, &topic.name),
-                ty,
-                &offered_qos_v8(
-                    q.reliability == Reliability::Reliable,
-                    q.durability == Durability::TransientLocal,
-                    q.depth,
-                ),
-            )?;
-            let tx = tx.clone();
-            match ty {
-                "nav_msgs/msg/Odometry" => spawn::<Odometry>(&mut node, ns, &topic, tx)?,
-                "nav_msgs/msg/Path" => spawn::<Path>(&mut node, ns, &topic, tx)?,
-                "sensor_msgs/msg/JointState" => spawn::<JointState>(&mut node, ns, &topic, tx)?,
-                "geometry_msgs/msg/Twist" => spawn::<Twist>(&mut node, ns, &topic, tx)?,
-                "geometry_msgs/msg/TwistStamped" => {
-                    spawn::<TwistStamped>(&mut node, ns, &topic, tx)?
-                }
-                "std_msgs/msg/Float64MultiArray" => {
-                    spawn::<Float64MultiArray>(&mut node, ns, &topic, tx)?
-                }
-                "apc_rl/msg/StepFeedback" => spawn::<StepFeedback>(&mut node, ns, &topic, tx)?,
-                "apc_rl/msg/ActorSelection" => spawn::<ActorSelection>(&mut node, ns, &topic, tx)?,
-                _ => spawn::<TrainingStatus>(&mut node, ns, &topic, tx)?,
-            }
-            tracing::info!("recording {} ({ty})", resolve(ns, &topic.name));
+    for (topic, ty) in recorded_topics(config) {
+        let q = &topic.qos;
+        writer.add_topic(
+            &topic.name,
+            ty,
+            &offered_qos_v8(
+                q.reliability == Reliability::Reliable,
+                q.durability == Durability::TransientLocal,
+                q.depth,
+            ),
+        )?;
+        let tx = tx.clone();
+        match ty {
+            "nav_msgs/msg/Odometry" => spawn::<Odometry>(&mut node, &topic, tx)?,
+            "nav_msgs/msg/Path" => spawn::<Path>(&mut node, &topic, tx)?,
+            "sensor_msgs/msg/JointState" => spawn::<JointState>(&mut node, &topic, tx)?,
+            "geometry_msgs/msg/Twist" => spawn::<Twist>(&mut node, &topic, tx)?,
+            "geometry_msgs/msg/TwistStamped" => spawn::<TwistStamped>(&mut node, &topic, tx)?,
+            "std_msgs/msg/Float64MultiArray" => spawn::<Float64MultiArray>(&mut node, &topic, tx)?,
+            "apc_rl/msg/StepFeedback" => spawn::<StepFeedback>(&mut node, &topic, tx)?,
+            "apc_rl/msg/ActorSelection" => spawn::<ActorSelection>(&mut node, &topic, tx)?,
+            _ => spawn::<TrainingStatus>(&mut node, &topic, tx)?,
         }
+        tracing::info!("recording {} ({ty})", topic.name);
     }
     drop(tx);
     let mut summary = RecordSummary::default();

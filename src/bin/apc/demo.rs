@@ -328,9 +328,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     let instances = config.node.environments.len();
     if instances > 1 {
-        // The bridge names its instances env0..env{N-1}; the config must list the same.
+        // The bridge names its instances /env0../env{N-1}; the config must resolve to the same.
         let expected: Vec<String> = (0..instances).map(|i| format!("/env{i}")).collect();
-        if config.node.environments != expected {
+        let resolved: Vec<String> = (config.node.environments.iter())
+            .map(|e| config.node.environment_namespace(e))
+            .collect();
+        if resolved != expected {
             bail!(
                 "{config_file}: node.environments must be {expected:?} to run {instances} simulators"
             );

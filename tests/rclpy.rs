@@ -1,0 +1,125 @@
+//! `apc run` as real rclpy (PyPI's ROS 2 Jazzy on Fast DDS, in the bridge's venv) sees it:
+//! started with `--ros-args` the way launch_ros starts a node, it appears under its remapped
+//! name and namespace with its topics resolved by ROS 2's rules, and its parameters are applied.
+//! Needs the venv with rclpy (`make venv`, which `make test` runs first).
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+mod common;
+use common::{Guard, python, root, wait};
+
+fn domain() -> u16 {
+    // 210-229: beside bridge_e2e's 150-209 and below the long runs' 230-232
+    210 + (std::process::id() % 20) as u16
+}
+
+#[test]
+fn ros_args_rename_and_namespace_the_node_remap_its_topics_and_set_parameters() {
+    let domain = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("apc.log");
+    let mut node = Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["run", "--config", "config/pointmaze.yaml"])
+            .args(["--ros-args", "-r", "__ns:=/robot1", "-r", "__node:=learner"])
+            .args(["-r", "cmd_vel:=/base/cmd_vel", "-p", "apc.eta:=0.5"])
+            .args(["--log-level", "info", "--"])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let out = Command::new(python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["tests/rclpy/graph.py", "--node", "/robot1/learner"])
+        .args(["--topic", "/base/cmd_vel", "--topic", "/robot1/apc/status"])
+        .output()
+        .unwrap();
+    let _ = node.0.kill();
+    let _ = wait(&mut node.0, Duration::from_secs(10), "apc run");
+    let stderr = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let graph: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let nodes: Vec<&str> = graph["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    assert!(nodes.contains(&"/robot1/learner"), "{graph}\n{stderr}");
+    let topics = &graph["topics"];
+    // relative names under the namespace, the remapped command where the remap sends it
+    assert_eq!(
+        topics["/robot1/odom"][0], "nav_msgs/msg/Odometry",
+        "{graph}"
+    );
+    assert_eq!(
+        topics["/robot1/apc/step"][0], "apc_rl/msg/StepFeedback",
+        "{graph}"
+    );
+    assert_eq!(
+        topics["/robot1/apc/status"][0], "apc_rl/msg/TrainingStatus",
+        "{graph}"
+    );
+    assert_eq!(
+        topics["/base/cmd_vel"][0], "geometry_msgs/msg/TwistStamped",
+        "{graph}"
+    );
+    assert!(topics.get("/cmd_vel").is_none() && topics.get("/robot1/cmd_vel").is_none());
+    assert!(
+        stderr.contains("--ros-args: parameter apc.eta = 0.5 (-p)"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("node /robot1/learner on domain"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_bad_ros_argument_or_parameter_stops_apc_run_before_it_starts() {
+    for (args, needle) in [
+        (vec!["--frobnicate"], "unknown ROS argument `--frobnicate`"),
+        (vec!["-p", "apc.etaa:=1"], "parameter `apc.etaa`"),
+        (
+            vec!["-p", "node.watchdog_timeout_ms:=0"],
+            "node.watchdog_timeout_ms",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain().to_string())
+            .args(["run", "--config", "config/pointmaze.yaml", "--ros-args"])
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} was accepted");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_apc"))
+        .args([
+            "check",
+            "config/pointmaze.yaml",
+            "--ros-args",
+            "-p",
+            "apc.eta:=1",
+        ])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("only `apc run`"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -1,0 +1,34 @@
+"""What a real rclpy node (PyPI's ROS 2 Jazzy, Fast DDS) sees of the ROS graph: the nodes with
+their namespaces and the topics with their types, once `--node` has appeared (or after
+`--timeout` seconds). Prints one JSON object. Used by tests/rclpy.rs."""
+
+import argparse
+import json
+import time
+
+import rclpy
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--node", required=True, help="fully qualified name to wait for, e.g. /robot1/apc")
+    p.add_argument("--topic", action="append", default=[], help="topics to wait for as well")
+    p.add_argument("--timeout", type=float, default=30.0)
+    args = p.parse_args()
+    rclpy.init()
+    node = rclpy.create_node("apc_test_graph")
+    deadline = time.monotonic() + args.timeout
+    nodes, topics = [], {}
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.1)
+        nodes = [ns.rstrip("/") + "/" + name for name, ns in node.get_node_names_and_namespaces()]
+        topics = dict(node.get_topic_names_and_types())
+        if args.node in nodes and all(t in topics for t in args.topic):
+            break
+    print(json.dumps({"nodes": sorted(nodes), "topics": {k: v for k, v in sorted(topics.items())}}))
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
