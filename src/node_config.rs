@@ -614,7 +614,7 @@ impl NodeConfig {
     pub fn topic(&self, env_ns: &str, topic: &TopicConfig) -> TopicConfig {
         TopicConfig {
             name: self.topic_name(env_ns, &topic.name),
-            qos: topic.qos.clone(),
+            qos: topic.qos,
         }
     }
 

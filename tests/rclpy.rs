@@ -10,8 +10,8 @@ mod common;
 use common::{Guard, python, root, wait};
 
 fn domain() -> u16 {
-    // 210-229: beside bridge_e2e's 150-209 and below the long runs' 230-232
-    210 + (std::process::id() % 20) as u16
+    // 210-227 (this and this + 1): beside bridge_e2e's 150-209, below the long runs' 230-232
+    210 + (std::process::id() % 9) as u16 * 2
 }
 
 #[test]
@@ -122,4 +122,79 @@ fn a_bad_ros_argument_or_parameter_stops_apc_run_before_it_starts() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+#[test]
+fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
+    let domain = domain() + 1;
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("apc.log");
+    let mut node = Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["run", "--config", "config/pointmaze.yaml"])
+            .args(["--ros-args", "-r", "__ns:=/robot1", "-r", "__node:=learner"])
+            .args(["-p", "apc.eta:=0.5"])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let out = Command::new(python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["tests/rclpy/params.py", "--node", "/robot1/learner"])
+        .output()
+        .unwrap();
+    // the node logs the changes it applied before it is stopped
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = node.0.kill();
+    let _ = wait(&mut node.0, Duration::from_secs(10), "apc run");
+    let stderr = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        out.status.success(),
+        "{}\n{stderr}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        r["names"],
+        serde_json::json!([
+            "node.checkpoint.dir",
+            "node.checkpoint.every_steps",
+            "node.checkpoint.replay"
+        ])
+    );
+    // the config's values, with --ros-args applied
+    assert_eq!(r["before"]["apc.eta"], 0.5);
+    assert_eq!(r["before"]["node.watchdog_timeout_ms"], 100);
+    assert_eq!(r["before"]["node.name"], "learner");
+    assert!(r["before"]["sac.actor_hidden"].is_array(), "{r}");
+    // eta 0.25: set; eta -1: refused by the config's rule; sac.gamma: read-only; watchdog: set
+    let set = r["set"].as_array().unwrap();
+    assert_eq!(set[0]["ok"], true, "{r}");
+    assert_eq!(set[1]["ok"], false);
+    assert!(
+        set[1]["reason"].as_str().unwrap().contains("apc.eta"),
+        "{r}"
+    );
+    assert_eq!(set[2]["ok"], false);
+    assert!(
+        set[2]["reason"].as_str().unwrap().contains("read-only"),
+        "{r}"
+    );
+    assert_eq!(set[3]["ok"], true, "{r}");
+    assert_eq!(r["after"]["apc.eta"], 0.25);
+    assert_eq!(r["after"]["node.watchdog_timeout_ms"], 250);
+    // and the node applied them, saying so
+    assert!(
+        stderr.contains("parameter apc.eta: 0.5 -> 0.25"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("parameter node.watchdog_timeout_ms: 100 -> 250"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("no run-time effect"), "{stderr}");
 }

@@ -421,6 +421,23 @@ impl Agent {
         self.selector_store = selector;
     }
 
+    /// The arbitrator's temperature eta.
+    pub fn eta(&self) -> f64 {
+        self.config.eta
+    }
+
+    /// Sets the arbitrator's temperature (a run-time change: `softmax(Q / eta)` from the next
+    /// decision on). `eta` must be finite and positive, as in a config.
+    pub fn set_eta(&mut self, eta: f64) -> Result<(), AgentError> {
+        if !(eta.is_finite() && eta > 0.0) {
+            return Err(AgentError::Setup(format!(
+                "apc.eta must be a finite number > 0, got {eta}"
+            )));
+        }
+        self.config.eta = eta;
+        Ok(())
+    }
+
     /// Whether the warm-up is over.
     pub fn learning(&self) -> bool {
         self.counters.steps >= self.config.learning_starts
@@ -462,6 +479,7 @@ impl Agent {
     /// rounds, and every actor's networks and prior unchanged.
     fn is_current(&self, policy: &Policy) -> bool {
         policy.learning == self.learning()
+            && policy.eta == self.config.eta
             && policy.update_rounds == self.counters.update_rounds
             && policy.actors.len() == self.actors.len()
             && policy

@@ -85,6 +85,28 @@ fn act_reports_probabilities_matching_its_q_values() {
     assert_eq!(a, action);
 }
 
+#[test]
+fn a_run_time_eta_change_applies_from_the_next_decision_and_a_bad_one_is_refused() {
+    let config = ApcConfig {
+        learning_starts: 0,
+        eta: 1.0,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(1))]);
+    let obs = [0.1, 0.2, 0.0, 0.0];
+    let (_, before) = agent.act(&obs, ActMode::Explore).unwrap();
+    assert_eq!(before.probabilities, softmax(&before.q_values, 1.0));
+    agent.set_eta(0.05).unwrap();
+    assert_eq!(agent.eta(), 0.05);
+    let (_, after) = agent.act(&obs, ActMode::Explore).unwrap();
+    assert_eq!(after.probabilities, softmax(&after.q_values, 0.05));
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let err = agent.set_eta(bad).unwrap_err().to_string();
+        assert!(err.contains("apc.eta"), "{err}");
+        assert_eq!(agent.eta(), 0.05);
+    }
+}
+
 fn transition(obs: &[f32], action: &[f32]) -> Transition {
     Transition {
         obs: obs.to_vec(),

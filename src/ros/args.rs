@@ -258,7 +258,7 @@ impl RosArgs {
                         .into(),
                 });
             }
-            set(&mut value, &key, v.clone())?;
+            set_value(&mut value, &key, v.clone())?;
             // Type-check each value on its own, so that an error names its key.
             if let Err(e) = serde_yaml::from_value::<Config>(value.clone()) {
                 return Err(RosArgsError::Parameter {
@@ -322,8 +322,9 @@ impl RosArgs {
     }
 }
 
-/// Sets the config value at dotted `key`; the key must exist (a parameter is a config value).
-fn set(root: &mut Value, key: &str, v: Value) -> Result<(), RosArgsError> {
+/// Sets the config value at dotted `key` in the config's YAML form; the key must exist (a
+/// parameter is a config value).
+pub(crate) fn set_value(root: &mut Value, key: &str, v: Value) -> Result<(), RosArgsError> {
     let mut at = root;
     let parts: Vec<&str> = key.split('.').collect();
     for (i, part) in parts.iter().enumerate() {

@@ -57,6 +57,8 @@ pub enum Request {
     },
     /// Write a checkpoint to this file.
     Checkpoint(PathBuf),
+    /// Set the arbitrator's temperature (the `apc.eta` parameter, already validated).
+    SetEta(f64),
     /// Finish: write a last checkpoint to this file if given, then stop.
     Stop(Option<PathBuf>),
 }
@@ -385,6 +387,11 @@ impl Worker {
                     let result = self.checkpoint(&path);
                     reply(Reply::Checkpointed { path, result });
                 }
+                Request::SetEta(eta) => match self.agent.set_eta(eta) {
+                    // the acting snapshot follows, so free-running acts with it too
+                    Ok(()) => self.refresh_policy(),
+                    Err(e) => tracing::error!("{e}"),
+                },
                 Request::Stop(path) => {
                     // Owed rounds are run, so both update timings do the same rounds per step.
                     while self.owed_rounds > 0 {

@@ -23,6 +23,7 @@ pub mod domain;
 pub mod io;
 pub mod latency;
 pub mod learner;
+pub mod params;
 pub mod probe;
 pub mod record;
 pub mod run_logs;
@@ -134,6 +135,8 @@ pub fn checkpoint_file(dir: &std::path::Path) -> PathBuf {
 enum Event {
     In(Incoming),
     Learner(Reply),
+    /// A parameter client set a settable parameter (validated: [`params::check`]).
+    Parameter(String, ros2_client::ParameterValue),
 }
 
 /// Runs the node until `shutdown` resolves or `max_steps` is reached; writes a last
@@ -204,6 +207,31 @@ async fn control_loop(
 
     let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
         .context("cannot start DDS")?;
+    // Every config value a ROS parameter; the settable ones validated as the config file is,
+    // against the config as it stands (earlier changes included), then sent to the control loop.
+    let live = std::sync::Arc::new(std::sync::Mutex::new(config.clone()));
+    let mut node_options = NodeOptions::new().enable_rosout(true);
+    for (name, value) in params::declared(&config) {
+        node_options = node_options.declare_parameter(&name, value);
+    }
+    let validating = live.clone();
+    let setting = live.clone();
+    let param_tx = tx.clone();
+    let node_options = node_options
+        .parameter_validator(Box::new(move |name, value| {
+            params::check(&learner::lock(&validating), name, value).map(|_| ())
+        }))
+        .parameter_set_action(Box::new(move |name, value| {
+            let mut current = learner::lock(&setting);
+            let updated = params::check(&current, name, value)?;
+            if updated == *current {
+                return Ok(()); // a declaration, or a value set to what it is
+            }
+            *current = updated;
+            param_tx
+                .send(Event::Parameter(name.to_string(), value.clone()))
+                .map_err(|_| "the node is shutting down".to_string())
+        }));
     let mut node = context
         .new_node(
             NodeName::new(
@@ -215,7 +243,7 @@ async fn control_loop(
                 &nc.name,
             )
             .with_context(|| format!("node {}", nc.fully_qualified_name()))?,
-            NodeOptions::new().enable_rosout(true),
+            node_options,
         )
         .context("cannot create the ROS 2 node")?;
     let spinner = node.spinner().context("cannot start the node's spinner")?;
@@ -288,9 +316,8 @@ async fn control_loop(
         step_offset: learner.resumed_steps,
     };
 
-    let timeout = Duration::from_millis(nc.watchdog_timeout_ms);
-    let mut watchdog = tokio::time::interval((timeout / 4).max(Duration::from_millis(1)));
-    watchdog.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut timeout = Duration::from_millis(nc.watchdog_timeout_ms);
+    let mut watchdog = watchdog_interval(timeout);
     // The learner's health: a dead learner thread is found within one tick.
     let mut health = tokio::time::interval(Duration::from_millis(50));
     health.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -320,6 +347,13 @@ async fn control_loop(
                 break Ok(());
             }
             Some(event) = rx.recv() => {
+                if let Event::Parameter(name, value) = &event {
+                    if let Some(t) = ctl.set_parameter(name, value, &learner) {
+                        timeout = t;
+                        watchdog = watchdog_interval(timeout);
+                    }
+                    continue;
+                }
                 match ctl.handle(event, &learner) {
                     Ok(true) => break Ok(()),
                     Ok(false) => {}
@@ -358,6 +392,13 @@ async fn control_loop(
     drop(status_pub);
     drop(node);
     outcome.map(|()| summary)
+}
+
+/// The watchdog checks four times per timeout.
+fn watchdog_interval(timeout: Duration) -> tokio::time::Interval {
+    let mut w = tokio::time::interval((timeout / 4).max(Duration::from_millis(1)));
+    w.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    w
 }
 
 fn drain(rx: &mut UnboundedReceiver<Event>, ctl: &mut Controller) {
@@ -732,6 +773,53 @@ struct Controller {
 
 impl Controller {
     /// Handles one event; `Ok(true)` when the run is done.
+    /// Applies a settable parameter (validated by [`params::check`]) and logs it; returns the
+    /// new watchdog timeout when that changed.
+    fn set_parameter(
+        &mut self,
+        name: &str,
+        value: &ros2_client::ParameterValue,
+        learner: &Learner,
+    ) -> Option<Duration> {
+        let updated = match params::check(&self.config, name, value) {
+            Ok(c) => c,
+            Err(e) => {
+                tracing::error!("parameter {name}: {e}");
+                return None;
+            }
+        };
+        let (old, new) = (&self.config, &updated);
+        let mut timeout = None;
+        match name {
+            "apc.eta" => {
+                tracing::info!("parameter apc.eta: {} -> {}", old.apc.eta, new.apc.eta);
+                let _ = learner.requests.send(Request::SetEta(new.apc.eta));
+                if let Some(p) = &mut self.policy {
+                    p.eta = new.apc.eta;
+                }
+            }
+            "node.watchdog_timeout_ms" => {
+                tracing::info!(
+                    "parameter node.watchdog_timeout_ms: {} -> {}",
+                    old.node.watchdog_timeout_ms,
+                    new.node.watchdog_timeout_ms
+                );
+                timeout = Some(Duration::from_millis(new.node.watchdog_timeout_ms));
+            }
+            "node.warn_period_s" => {
+                tracing::info!(
+                    "parameter node.warn_period_s: {} -> {}",
+                    old.node.warn_period_s,
+                    new.node.warn_period_s
+                );
+                self.warn.period = Duration::from_secs_f64(new.node.warn_period_s);
+            }
+            other => tracing::error!("parameter {other}: no run-time effect defined"),
+        }
+        self.config = updated;
+        timeout
+    }
+
     fn handle(&mut self, event: Event, learner: &Learner) -> Result<bool> {
         match event {
             Event::In(Incoming::Historical { env, topic }) => {
@@ -865,6 +953,8 @@ impl Controller {
                 }
             }
             Event::Learner(Reply::Checkpointed { path, result }) => self.checkpointed(path, result),
+            // applied by the control loop, which owns the watchdog (`set_parameter`)
+            Event::Parameter(..) => {}
         }
         Ok(false)
     }
