@@ -9,14 +9,15 @@ use std::time::Duration;
 mod common;
 use common::{Guard, python, root, wait};
 
-fn domain() -> u16 {
-    // 210-227 (this and this + 1): beside bridge_e2e's 150-209, below the long runs' 230-232
-    210 + (std::process::id() % 9) as u16 * 2
+/// A DDS domain per test (they run in parallel): 210-225, beside bridge_e2e's 150-209 and below
+/// the long runs' 230-232.
+fn domain(test: u16) -> u16 {
+    210 + (std::process::id() % 4) as u16 * 4 + test
 }
 
 #[test]
 fn ros_args_rename_and_namespace_the_node_remap_its_topics_and_set_parameters() {
-    let domain = domain();
+    let domain = domain(0);
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("apc.log");
     let mut node = Guard(
@@ -96,7 +97,7 @@ fn a_bad_ros_argument_or_parameter_stops_apc_run_before_it_starts() {
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_apc"))
             .current_dir(root())
-            .env("ROS_DOMAIN_ID", domain().to_string())
+            .env("ROS_DOMAIN_ID", domain(0).to_string())
             .args(["run", "--config", "config/pointmaze.yaml", "--ros-args"])
             .args(&args)
             .output()
@@ -126,36 +127,21 @@ fn a_bad_ros_argument_or_parameter_stops_apc_run_before_it_starts() {
 
 #[test]
 fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
-    let domain = domain() + 1;
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("apc.log");
-    let mut node = Guard(
-        Command::new(env!("CARGO_BIN_EXE_apc"))
-            .current_dir(root())
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .args(["run", "--config", "config/pointmaze.yaml"])
-            .args(["--ros-args", "-r", "__ns:=/robot1", "-r", "__node:=learner"])
-            .args(["-p", "apc.eta:=0.5"])
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&log).unwrap())
-            .spawn()
-            .unwrap(),
-    );
-    let out = Command::new(python())
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args(["tests/rclpy/params.py", "--node", "/robot1/learner"])
-        .output()
-        .unwrap();
-    // the node logs the changes it applied before it is stopped
-    std::thread::sleep(Duration::from_millis(300));
-    let _ = node.0.kill();
-    let _ = wait(&mut node.0, Duration::from_secs(10), "apc run");
-    let stderr = std::fs::read_to_string(&log).unwrap();
-    assert!(
-        out.status.success(),
-        "{}\n{stderr}",
-        String::from_utf8_lossy(&out.stderr)
+    let (out, stderr) = against_rclpy(
+        domain(1),
+        &[
+            "--ros-args",
+            "-r",
+            "__ns:=/robot1",
+            "-r",
+            "__node:=learner",
+            "-p",
+            "apc.eta:=0.5",
+        ],
+        &dir.path().join("apc.log"),
+        "tests/rclpy/params.py",
+        "/robot1/learner",
     );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(
@@ -197,4 +183,100 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
         "{stderr}"
     );
     assert!(!stderr.contains("no run-time effect"), "{stderr}");
+}
+
+/// Starts `apc run` (lock-step PointMaze, no simulator) on `domain`, with `extra` arguments,
+/// its stderr into `log`, and runs the rclpy helper `script` against `node`.
+fn against_rclpy(
+    domain: u16,
+    extra: &[&str],
+    log: &std::path::Path,
+    script: &str,
+    node_name: &str,
+) -> (std::process::Output, String) {
+    let mut node = Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["run", "--config", "config/pointmaze.yaml"])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let out = Command::new(python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([script, "--node", node_name])
+        .output()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = node.0.kill();
+    let _ = wait(&mut node.0, Duration::from_secs(10), "apc run");
+    let stderr = std::fs::read_to_string(log).unwrap();
+    assert!(
+        out.status.success(),
+        "{}\n{stderr}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out, stderr)
+}
+
+#[test]
+fn an_rclpy_client_saves_a_checkpoint_pauses_learning_and_stops_exploring() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("ckpt");
+    let (out, stderr) = against_rclpy(
+        domain(2),
+        &["--checkpoint-dir", ckpt.to_str().unwrap()],
+        &dir.path().join("apc.log"),
+        "tests/rclpy/services.py",
+        "/apc",
+    );
+    let answers: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let a = answers.as_array().unwrap();
+    assert_eq!(a[0]["service"], "/apc/save_checkpoint");
+    assert_eq!(a[0]["success"], true, "{answers}");
+    assert!(
+        a[0]["message"].as_str().unwrap().contains("at step 0"),
+        "{answers}"
+    );
+    assert!(
+        ckpt.join("agent.ckpt").exists(),
+        "answered before the file was written"
+    );
+    assert_eq!(a[1]["success"], true);
+    assert_eq!(a[1]["message"], "learning paused");
+    assert_eq!(a[2]["success"], true);
+    assert!(
+        a[2]["message"]
+            .as_str()
+            .unwrap()
+            .contains("deterministically")
+    );
+    assert_eq!(a[3]["message"], "learning resumed");
+    // the learner itself says it changed
+    assert!(stderr.contains("learning paused") && stderr.contains("acting deterministically"));
+}
+
+#[test]
+fn save_checkpoint_without_a_checkpoint_directory_says_why_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, _) = against_rclpy(
+        domain(3),
+        &[],
+        &dir.path().join("apc.log"),
+        "tests/rclpy/services.py",
+        "/apc",
+    );
+    let answers: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(answers[0]["success"], false, "{answers}");
+    assert!(
+        answers[0]["message"]
+            .as_str()
+            .unwrap()
+            .contains("no checkpoint directory"),
+        "{answers}"
+    );
 }

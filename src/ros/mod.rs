@@ -27,6 +27,7 @@ pub mod params;
 pub mod probe;
 pub mod record;
 pub mod run_logs;
+pub mod services;
 
 use crate::apc::{ActMode, Decision, Policy};
 use crate::config::Config;
@@ -137,6 +138,8 @@ enum Event {
     Learner(Reply),
     /// A parameter client set a settable parameter (validated: [`params::check`]).
     Parameter(String, ros2_client::ParameterValue),
+    /// A call of one of the node's services ([`services`]).
+    Service(services::Pending),
 }
 
 /// Runs the node until `shutdown` resolves or `max_steps` is reached; writes a last
@@ -246,6 +249,10 @@ async fn control_loop(
             node_options,
         )
         .context("cannot create the ROS 2 node")?;
+    let svc_tx = tx.clone();
+    services::start(&mut node, &nc.fully_qualified_name(), move |call| {
+        svc_tx.send(Event::Service(call)).is_ok()
+    })?;
     let spinner = node.spinner().context("cannot start the node's spinner")?;
     tokio::spawn(async move {
         if let Err(e) = spinner.spin().await {
@@ -312,6 +319,8 @@ async fn control_loop(
         policy: None,
         policy_rounds: u64::MAX,
         max_steps: options.max_steps,
+        act_mode: ActMode::Explore,
+        pending_saves: Vec::new(),
         progress: options.progress.then(|| progress_bar(options.max_steps)),
         step_offset: learner.resumed_steps,
     };
@@ -763,6 +772,10 @@ struct Controller {
     rng: crate::rng::ChaCha8Rng,
     policy: Option<Policy>,
     policy_rounds: u64,
+    /// Free-running acting: explore or deterministic (`~/set_explore`).
+    act_mode: ActMode,
+    /// `~/save_checkpoint` calls waiting for their checkpoint.
+    pending_saves: Vec<(PathBuf, tokio::sync::oneshot::Sender<(bool, String)>)>,
     max_steps: Option<u64>,
     progress: Option<indicatif::ProgressBar>,
     /// Steps the agent had before this run (a resumed checkpoint's).
@@ -955,18 +968,92 @@ impl Controller {
             Event::Learner(Reply::Checkpointed { path, result }) => self.checkpointed(path, result),
             // applied by the control loop, which owns the watchdog (`set_parameter`)
             Event::Parameter(..) => {}
+            Event::Service((call, reply)) => self.service(call, reply, learner),
         }
         Ok(false)
     }
 
     fn checkpointed(&mut self, path: PathBuf, result: Result<u64, String>) {
+        let answer = match &result {
+            Ok(steps) => (
+                true,
+                format!("checkpoint {} at step {steps}", path.display()),
+            ),
+            Err(e) => (false, format!("checkpoint {} failed: {e}", path.display())),
+        };
+        if let Some(i) = self.pending_saves.iter().position(|(p, _)| *p == path) {
+            let (_, reply) = self.pending_saves.remove(i);
+            let _ = reply.send(answer.clone());
+        }
         match result {
-            Ok(steps) => {
-                tracing::info!("checkpoint {} at step {steps}", path.display());
+            Ok(_) => {
+                tracing::info!("{}", answer.1);
                 self.summary.checkpoint = Some(path);
             }
-            Err(e) => tracing::error!("checkpoint {} failed: {e}", path.display()),
+            Err(_) => tracing::error!("{}", answer.1),
         }
+    }
+
+    /// Answers a service call ([`services`]); a checkpoint is answered once it is written.
+    fn service(
+        &mut self,
+        call: services::Call,
+        reply: tokio::sync::oneshot::Sender<(bool, String)>,
+        learner: &Learner,
+    ) {
+        use services::Call;
+        let sent = |r: Request| learner.requests.send(r).is_ok();
+        let answer = match call {
+            Call::SaveCheckpoint => match &self.checkpoint_dir {
+                None => (
+                    false,
+                    "no checkpoint directory: start apc run with --checkpoint-dir DIR or set \
+                     node.checkpoint.dir"
+                        .to_string(),
+                ),
+                Some(dir) => {
+                    let file = checkpoint_file(dir);
+                    if sent(Request::Checkpoint(file.clone())) {
+                        tracing::info!("~/save_checkpoint: writing {}", file.display());
+                        self.pending_saves.push((file, reply));
+                        return;
+                    }
+                    (false, "the learner has stopped".to_string())
+                }
+            },
+            Call::SetLearning(on) => {
+                if sent(Request::SetLearning(on)) {
+                    let what = if on {
+                        "learning resumed"
+                    } else {
+                        "learning paused"
+                    };
+                    tracing::info!("~/set_learning: {what}");
+                    (true, what.to_string())
+                } else {
+                    (false, "the learner has stopped".to_string())
+                }
+            }
+            Call::SetExplore(on) => {
+                if sent(Request::SetExplore(on)) {
+                    self.act_mode = if on {
+                        ActMode::Explore
+                    } else {
+                        ActMode::Deterministic
+                    };
+                    let what = if on {
+                        "exploring (sampled latents and actor)"
+                    } else {
+                        "acting deterministically (mean latents, most probable actor)"
+                    };
+                    tracing::info!("~/set_explore: {what}");
+                    (true, what.to_string())
+                } else {
+                    (false, "the learner has stopped".to_string())
+                }
+            }
+        };
+        let _ = reply.send(answer);
     }
 
     /// One complete lock-step observation; `true` when the step budget is spent.
@@ -1500,7 +1587,7 @@ impl Controller {
                 continue;
             };
             let result = policy
-                .act(&obs, ActMode::Explore, &mut self.rng)
+                .act(&obs, self.act_mode, &mut self.rng)
                 .map_err(|e| e.to_string());
             self.answer(env, &header, obs, result);
         }
