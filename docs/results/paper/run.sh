@@ -14,7 +14,8 @@ suite=${1:?misaligned, suboptimal or kitchen}
 mkdir -p runs/paper/bin
 if [ ! -x runs/paper/bin/apc ] || [ target/release/apc -nt runs/paper/bin/apc ]; then
   cargo build --release --bin apc
-  cp target/release/apc runs/paper/bin/apc
+  # a new file renamed over the old one: runs still going keep the binary they started with
+  cp target/release/apc runs/paper/bin/apc.new && mv -f runs/paper/bin/apc.new runs/paper/bin/apc
 fi
 make venv >/dev/null
 B=runs/paper/bin/apc
