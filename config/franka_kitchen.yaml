@@ -97,6 +97,9 @@ node:                    # apc run: the ROS 2 node
     step: {name: apc/step}
     selection: {name: apc/selection}
     status: {name: apc/status}
+  enable:                # the software stop (not a hardware e-stop): std_msgs/Bool, latched
+    required: false      # true on hardware: zero commands until it says true, and when its publisher is lost
+    topic: {name: "~/enable", qos: {reliability: reliable, durability: transient_local, depth: 1}}
   checkpoint:
     dir: null            # directory for agent.ckpt; null = none
     every_steps: 10000   # and on shutdown (0 = only on shutdown)

@@ -261,6 +261,28 @@ impl Default for CommandConfig {
     }
 }
 
+/// The software stop: a latched std_msgs/Bool the node obeys (not a replacement for a hardware
+/// emergency stop).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnableConfig {
+    /// Hardware: hold the zero command until `true` arrives, and whenever the enable publisher
+    /// is lost. Otherwise (simulation) the node starts enabled and only a `false` stops it.
+    pub required: bool,
+    /// The topic, by default the node's private `~/enable`, reliable and transient-local so a
+    /// late-starting node still reads the latest value.
+    pub topic: TopicConfig,
+}
+
+impl Default for EnableConfig {
+    fn default() -> Self {
+        Self {
+            required: false,
+            topic: TopicConfig::latched("~/enable"),
+        }
+    }
+}
+
 /// Checkpointing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -325,6 +347,8 @@ pub struct NodeConfig {
     pub topics: Topics,
     /// Checkpoints.
     pub checkpoint: CheckpointConfig,
+    /// The software stop.
+    pub enable: EnableConfig,
 }
 
 impl Default for NodeConfig {
@@ -347,6 +371,7 @@ impl Default for NodeConfig {
             command: CommandConfig::default(),
             topics: Topics::default(),
             checkpoint: CheckpointConfig::default(),
+            enable: EnableConfig::default(),
         }
     }
 }
@@ -502,6 +527,7 @@ impl NodeConfig {
             ("node.topics.step", &self.topics.step),
             ("node.topics.selection", &self.topics.selection),
             ("node.topics.status", &self.topics.status),
+            ("node.enable.topic", &self.enable.topic),
         ];
         let namespaced = self.environments.iter().any(|e| !e.is_empty());
         for (key, t) in topics {
@@ -515,7 +541,9 @@ impl NodeConfig {
             );
             check(
                 key,
-                key == "node.topics.status" || !namespaced || !t.name.starts_with('/'),
+                matches!(key, "node.topics.status" | "node.enable.topic")
+                    || !namespaced
+                    || !t.name.starts_with('/'),
                 &format!(
                     "`{}` is absolute, so the environment namespaces {:?} do not apply to it \
                      (every environment would share it): write it relative, `{}`",

@@ -966,3 +966,65 @@ async fn free_running_sends_twist_stamped_in_the_configured_frame() {
     );
     node.finish().await;
 }
+
+/// A latched (reliable, transient-local) std_msgs/Bool publisher, as the node's `~/enable`
+/// wants it.
+fn latched_bool(mock: &mut Mock, ns: &str, name: &str) -> Publisher<apc_rl::msgs::Bool> {
+    let q = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 });
+    let t = mock
+        .node
+        .create_topic(
+            &Name::new(ns, name).unwrap(),
+            MessageTypeName::new("std_msgs", "Bool"),
+            &q,
+        )
+        .unwrap();
+    mock.node.create_publisher(&t, Some(q)).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_software_stop_holds_the_zero_command_until_enabled_and_when_stopped_or_lost() {
+    let d = domain();
+    let cfg = pointmaze("  mode: lockstep\n  enable: {required: true}");
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    let mut step = 0u32;
+    let mut exchange = async |n: u32| {
+        let mut zero = 0;
+        for _ in 0..n {
+            let c = maze.exchange(i64::from(step + 1) * 50_000_000, step).await;
+            zero += usize::from(is_zero(&c.twist));
+            step += 1;
+        }
+        zero
+    };
+    // required: nothing enables it yet
+    assert_eq!(exchange(5).await, 5, "acted before it was enabled");
+    let enable = latched_bool(&mut mock, "/apc", "enable");
+    mock.matched(&enable).await;
+    enable.publish(apc_rl::msgs::Bool { data: true }).unwrap();
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    assert_eq!(exchange(8).await, 0, "enabled, yet zero commands");
+    enable.publish(apc_rl::msgs::Bool { data: false }).unwrap();
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    assert_eq!(exchange(5).await, 5, "stopped, yet it acted");
+    enable.publish(apc_rl::msgs::Bool { data: true }).unwrap();
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    assert_eq!(exchange(4).await, 0);
+    // the enable publisher goes away: on hardware that is a stop
+    drop(enable);
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    assert_eq!(
+        exchange(4).await,
+        4,
+        "acted after its enable publisher was lost"
+    );
+    let summary = node.finish().await;
+    assert_eq!(summary.disabled, 14);
+    // only steps between two enabled observations become transitions (8 - 1 and 4 - 1)
+    assert_eq!(summary.transitions, 10, "{summary:?}");
+}

@@ -293,7 +293,7 @@ fn run_node(
         let _ = tokio::signal::ctrl_c().await;
     }))?;
     println!(
-        "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}{}",
+        "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}, stopped (~/enable) {}{}",
         summary.agent_steps,
         summary.transitions,
         summary.episodes,
@@ -301,6 +301,7 @@ fn run_node(
         summary.zero_commands,
         summary.rejected,
         summary.stale,
+        summary.disabled,
         summary
             .checkpoint
             .map(|p| format!(", checkpoint {}", p.display()))

@@ -82,6 +82,12 @@ ros_message! {
 }
 
 ros_message! {
+    /// std_msgs/msg/Bool.msg (the node's `~/enable`)
+    #[derive(Default, Copy, Eq)]
+    "std_msgs" / Bool { data: bool }
+}
+
+ros_message! {
     /// std_msgs/msg/MultiArrayDimension.msg
     #[derive(Default)]
     "std_msgs" / MultiArrayDimension { label: String, size: u32, stride: u32 }

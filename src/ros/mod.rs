@@ -35,7 +35,7 @@ use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
 use crate::features::{FeatureError, Features};
 use crate::msgs::{
-    ActorSelection, Float64MultiArray, Header, JointState, Odometry, StepFeedback, Time,
+    ActorSelection, Bool, Float64MultiArray, Header, JointState, Odometry, StepFeedback, Time,
     TrainingStatus, Twist, TwistStamped,
 };
 use crate::node_config::ControlMode;
@@ -121,6 +121,8 @@ pub struct RunSummary {
     pub rejected: BTreeMap<String, u64>,
     /// Times an environment's inputs went stale.
     pub stale: u64,
+    /// Zero commands held by the software stop (`~/enable` false, or not yet true).
+    pub disabled: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,
     /// Lock-step: the node's observation -> command latency.
@@ -271,6 +273,9 @@ async fn control_loop(
     }
     let status_pub: Publisher<TrainingStatus> =
         io::publisher(&mut node, &nc.node_topic(&nc.topics.status))?;
+    let enable_topic = nc.node_topic(&nc.enable.topic);
+    let enable_sub = io::subscription::<Bool>(&mut node, &enable_topic)?;
+    let mut enable = Enable::new(nc.enable.required, enable_topic.name.clone());
     tracing::info!(
         "node {} on domain {}: {} environment(s) {:?}, {:?} mode, actors {:?}, command {:?} on {}",
         nc.fully_qualified_name(),
@@ -320,6 +325,7 @@ async fn control_loop(
         policy_rounds: u64::MAX,
         max_steps: options.max_steps,
         act_mode: ActMode::Explore,
+        enabled: !nc.enable.required,
         pending_saves: Vec::new(),
         progress: options.progress.then(|| progress_bar(options.max_steps)),
         step_offset: learner.resumed_steps,
@@ -379,6 +385,11 @@ async fn control_loop(
                 if let Some(why) = learner.failure() {
                     break Err(ctl.learner_failed(&why));
                 }
+                let mut latest = None;
+                while let Ok(Some((m, _))) = enable_sub.take() {
+                    latest = Some(m.data);
+                }
+                ctl.enabled = enable.update(latest, enable_sub.get_publisher_count(&node));
             }
             _ = status.tick() => ctl.publish_status(&learner, &status_pub),
         }
@@ -401,6 +412,59 @@ async fn control_loop(
     drop(status_pub);
     drop(node);
     outcome.map(|()| summary)
+}
+
+/// The software stop's state (`node.enable`): what the node obeys, and the log when it changes.
+struct Enable {
+    required: bool,
+    topic: String,
+    /// The newest value received.
+    value: Option<bool>,
+    enabled: bool,
+}
+
+impl Enable {
+    fn new(required: bool, topic: String) -> Self {
+        if required {
+            tracing::warn!(
+                "{topic}: holding the zero command until it says true (node.enable.required)"
+            );
+        }
+        Self {
+            required,
+            topic,
+            value: None,
+            enabled: !required,
+        }
+    }
+
+    /// The state after `latest` (a value received since the last call) with `publishers`
+    /// matched: `required`, only `true` from a publisher still there enables; otherwise only
+    /// `false` disables.
+    fn update(&mut self, latest: Option<bool>, publishers: usize) -> bool {
+        if latest.is_some() {
+            self.value = latest;
+        }
+        let enabled = if self.required {
+            self.value == Some(true) && publishers > 0
+        } else {
+            self.value != Some(false)
+        };
+        if enabled != self.enabled {
+            if enabled {
+                tracing::warn!("{}: true: enabled, acting again", self.topic);
+            } else if self.required && publishers == 0 && self.value == Some(true) {
+                tracing::error!(
+                    "{}: its publisher is gone: disabled, zero command on every tick",
+                    self.topic
+                );
+            } else {
+                tracing::error!("{}: false: stopped, zero command on every tick", self.topic);
+            }
+        }
+        self.enabled = enabled;
+        enabled
+    }
 }
 
 /// The watchdog checks four times per timeout.
@@ -774,6 +838,8 @@ struct Controller {
     policy_rounds: u64,
     /// Free-running acting: explore or deterministic (`~/set_explore`).
     act_mode: ActMode,
+    /// The software stop allows acting (`node.enable`); false: zero commands, nothing stored.
+    enabled: bool,
     /// `~/save_checkpoint` calls waiting for their checkpoint.
     pending_saves: Vec<(PathBuf, tokio::sync::oneshot::Sender<(bool, String)>)>,
     max_steps: Option<u64>,
@@ -1074,6 +1140,17 @@ impl Controller {
             e.chosen = vec![0; self.actor_names.len()];
         }
         let ended = fb.terminated || fb.truncated;
+        if !self.enabled {
+            // Software stop: the zero command, nothing stored or learnt across it.
+            self.envs[env].pending = None;
+            self.summary.disabled += 1;
+            if ended {
+                self.end_episode(env, &fb, learner);
+            } else {
+                self.publish_zero(env, &header);
+            }
+            return false;
+        }
         if !fb.reward.is_finite() {
             let topic = self.envs[env].topic(Role::Step).to_string();
             self.reject(env, "non_finite", &format!("{topic}: reward is not finite"));
@@ -1499,6 +1576,14 @@ impl Controller {
         };
         let mut done = false;
         for env in 0..self.envs.len() {
+            if !self.enabled {
+                // Software stop: the zero command on every tick, nothing stored across it.
+                self.envs[env].pending = None;
+                self.envs[env].feedback.clear();
+                self.summary.disabled += 1;
+                self.publish_zero(env, &header);
+                continue;
+            }
             let roles = roles(&self.features);
             let e = &self.envs[env];
             let fresh = roles.iter().all(|r| {

@@ -12,9 +12,10 @@ set -euo pipefail
 cd "$(dirname "$0")/../../.."
 suite=${1:?misaligned, suboptimal or kitchen}
 mkdir -p runs/paper/bin
-if [ ! -x runs/paper/bin/apc ] || [ target/release/apc -nt runs/paper/bin/apc ]; then
-  cargo build --release --bin apc
-  # a new file renamed over the old one: runs still going keep the binary they started with
+# Always built from this checkout (a binary older than the configs may not read them); a new
+# file is renamed over the old one, so runs still going keep the binary they started with.
+cargo build --release --bin apc
+if ! cmp -s target/release/apc runs/paper/bin/apc; then
   cp target/release/apc runs/paper/bin/apc.new && mv -f runs/paper/bin/apc.new runs/paper/bin/apc
 fi
 make venv >/dev/null
