@@ -9,10 +9,10 @@ use std::time::Duration;
 mod common;
 use common::{Guard, python, root, wait};
 
-/// A DDS domain per test (they run in parallel): 210-225, beside bridge_e2e's 150-209 and below
-/// the long runs' 230-232.
+/// A DDS domain per test (they run in parallel; `test` 0-4): 210-224, beside bridge_e2e's
+/// 150-209 and below the long runs' 230-232.
 fn domain(test: u16) -> u16 {
-    210 + (std::process::id() % 4) as u16 * 4 + test
+    210 + (std::process::id() % 3) as u16 * 5 + test
 }
 
 #[test]
@@ -130,6 +130,7 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
     let dir = tempfile::tempdir().unwrap();
     let (out, stderr) = against_rclpy(
         domain(1),
+        "config/pointmaze.yaml",
         &[
             "--ros-args",
             "-r",
@@ -185,10 +186,11 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
     assert!(!stderr.contains("no run-time effect"), "{stderr}");
 }
 
-/// Starts `apc run` (lock-step PointMaze, no simulator) on `domain`, with `extra` arguments,
+/// Starts `apc run --config CONFIG` (lock-step, no simulator) on `domain`, with `extra` arguments,
 /// its stderr into `log`, and runs the rclpy helper `script` against `node`.
 fn against_rclpy(
     domain: u16,
+    config: &str,
     extra: &[&str],
     log: &std::path::Path,
     script: &str,
@@ -198,7 +200,7 @@ fn against_rclpy(
         Command::new(env!("CARGO_BIN_EXE_apc"))
             .current_dir(root())
             .env("ROS_DOMAIN_ID", domain.to_string())
-            .args(["run", "--config", "config/pointmaze.yaml"])
+            .args(["run", "--config", config])
             .args(extra)
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(log).unwrap())
@@ -229,6 +231,7 @@ fn an_rclpy_client_saves_a_checkpoint_pauses_learning_and_stops_exploring() {
     let ckpt = dir.path().join("ckpt");
     let (out, stderr) = against_rclpy(
         domain(2),
+        "config/pointmaze.yaml",
         &["--checkpoint-dir", ckpt.to_str().unwrap()],
         &dir.path().join("apc.log"),
         "tests/rclpy/services.py",
@@ -265,6 +268,7 @@ fn save_checkpoint_without_a_checkpoint_directory_says_why_not() {
     let dir = tempfile::tempdir().unwrap();
     let (out, _) = against_rclpy(
         domain(3),
+        "config/pointmaze.yaml",
         &[],
         &dir.path().join("apc.log"),
         "tests/rclpy/services.py",
@@ -279,4 +283,34 @@ fn save_checkpoint_without_a_checkpoint_directory_says_why_not() {
             .contains("no checkpoint directory"),
         "{answers}"
     );
+}
+
+#[test]
+fn diagnostics_reach_rclpy_with_the_levels_of_the_node_s_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("hardware.yaml");
+    let text = std::fs::read_to_string(root().join("config/pointmaze.yaml")).unwrap();
+    // a robot that needs enabling: the software stop holds the zero command
+    std::fs::write(
+        &cfg,
+        text.replace("    required: false", "    required: true"),
+    )
+    .unwrap();
+    let (out, _) = against_rclpy(
+        domain(4),
+        cfg.to_str().unwrap(),
+        &[],
+        &dir.path().join("apc.log"),
+        "tests/rclpy/diagnostics.py",
+        "/apc",
+    );
+    let statuses: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = statuses.as_array().unwrap();
+    assert_eq!(s[0]["name"], "apc: software stop");
+    assert_eq!(s[0]["level"], 1, "WARN while stopped: {statuses}");
+    assert_eq!(s[1]["name"], "apc: inputs");
+    assert_eq!(s[1]["level"], 0, "{statuses}");
+    assert_eq!(s[1]["values"]["rejected"], "0");
+    assert_eq!(s[2]["name"], "apc: learner");
+    assert_eq!(s[2]["message"], "warm-up");
 }

@@ -88,6 +88,30 @@ ros_message! {
 }
 
 ros_message! {
+    /// diagnostic_msgs/msg/KeyValue.msg
+    #[derive(Default)]
+    "diagnostic_msgs" / KeyValue { key: String, value: String }
+}
+
+ros_message! {
+    /// diagnostic_msgs/msg/DiagnosticStatus.msg (`level`: OK 0, WARN 1, ERROR 2, STALE 3)
+    #[derive(Default)]
+    "diagnostic_msgs" / DiagnosticStatus {
+        level: u8,
+        name: String,
+        message: String,
+        hardware_id: String,
+        values: Vec<KeyValue>,
+    }
+}
+
+ros_message! {
+    /// diagnostic_msgs/msg/DiagnosticArray.msg, on /diagnostics
+    #[derive(Default)]
+    "diagnostic_msgs" / DiagnosticArray { header: Header, status: Vec<DiagnosticStatus> }
+}
+
+ros_message! {
     /// std_msgs/msg/MultiArrayDimension.msg
     #[derive(Default)]
     "std_msgs" / MultiArrayDimension { label: String, size: u32, stride: u32 }

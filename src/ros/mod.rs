@@ -19,6 +19,7 @@
 //! `watchdog_timeout_ms`. A non-finite action is never published.
 
 pub mod args;
+pub mod diagnostics;
 pub mod domain;
 pub mod io;
 pub mod latency;
@@ -35,8 +36,8 @@ use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
 use crate::features::{FeatureError, Features};
 use crate::msgs::{
-    ActorSelection, Bool, Float64MultiArray, Header, JointState, Odometry, StepFeedback, Time,
-    TrainingStatus, Twist, TwistStamped,
+    ActorSelection, Bool, DiagnosticArray, Float64MultiArray, Header, JointState, Odometry,
+    StepFeedback, Time, TrainingStatus, Twist, TwistStamped,
 };
 use crate::node_config::ControlMode;
 use crate::replay::Transition;
@@ -273,6 +274,13 @@ async fn control_loop(
     }
     let status_pub: Publisher<TrainingStatus> =
         io::publisher(&mut node, &nc.node_topic(&nc.topics.status))?;
+    let diagnostics_pub: Publisher<DiagnosticArray> = io::publisher(
+        &mut node,
+        &crate::node_config::TopicConfig {
+            name: nc.topic_name("", "/diagnostics"),
+            qos: Default::default(),
+        },
+    )?;
     let enable_topic = nc.node_topic(&nc.enable.topic);
     let enable_sub = io::subscription::<Bool>(&mut node, &enable_topic)?;
     let mut enable = Enable::new(nc.enable.required, enable_topic.name.clone());
@@ -326,6 +334,8 @@ async fn control_loop(
         max_steps: options.max_steps,
         act_mode: ActMode::Explore,
         enabled: !nc.enable.required,
+        learning_paused: false,
+        reported: (0, 0),
         pending_saves: Vec::new(),
         progress: options.progress.then(|| progress_bar(options.max_steps)),
         step_offset: learner.resumed_steps,
@@ -383,6 +393,7 @@ async fn control_loop(
             _ = watchdog.tick(), if !free_running => ctl.watchdog(timeout),
             _ = health.tick() => {
                 if let Some(why) = learner.failure() {
+                    ctl.publish_diagnostics(&learner, &diagnostics_pub, Some(&why));
                     break Err(ctl.learner_failed(&why));
                 }
                 let mut latest = None;
@@ -391,7 +402,10 @@ async fn control_loop(
                 }
                 ctl.enabled = enable.update(latest, enable_sub.get_publisher_count(&node));
             }
-            _ = status.tick() => ctl.publish_status(&learner, &status_pub),
+            _ = status.tick() => {
+                ctl.publish_status(&learner, &status_pub);
+                ctl.publish_diagnostics(&learner, &diagnostics_pub, None);
+            }
         }
     };
 
@@ -840,6 +854,10 @@ struct Controller {
     act_mode: ActMode,
     /// The software stop allows acting (`node.enable`); false: zero commands, nothing stored.
     enabled: bool,
+    /// `~/set_learning false` was called (and not undone).
+    learning_paused: bool,
+    /// Rejected and stale counts at the last /diagnostics report.
+    reported: (u64, u64),
     /// `~/save_checkpoint` calls waiting for their checkpoint.
     pending_saves: Vec<(PathBuf, tokio::sync::oneshot::Sender<(bool, String)>)>,
     max_steps: Option<u64>,
@@ -1089,6 +1107,7 @@ impl Controller {
             },
             Call::SetLearning(on) => {
                 if sent(Request::SetLearning(on)) {
+                    self.learning_paused = !on;
                     let what = if on {
                         "learning resumed"
                     } else {
@@ -1677,6 +1696,41 @@ impl Controller {
             self.answer(env, &header, obs, result);
         }
         done
+    }
+
+    /// The node's health on /diagnostics ([`diagnostics`]); `failure`: the learner has died.
+    fn publish_diagnostics(
+        &mut self,
+        learner: &Learner,
+        publisher: &Publisher<DiagnosticArray>,
+        failure: Option<&str>,
+    ) {
+        let s = learner::lock(&learner.stats).clone();
+        let rejected: u64 = self.summary.rejected.values().sum();
+        let stale = self.summary.stale;
+        let health = diagnostics::Health {
+            enabled: self.enabled,
+            rejected: (rejected, rejected - self.reported.0.min(rejected)),
+            stale: (stale, stale - self.reported.1.min(stale)),
+            zero_commands: self.summary.zero_commands,
+            steps: s.steps,
+            update_rounds: s.update_rounds,
+            learning: s.steps >= s.learning_starts,
+            paused: self.learning_paused,
+            learner_failure: failure.map(String::from),
+        };
+        self.reported = (rejected, stale);
+        let header = Header {
+            stamp: Time::from_nanos(io::wall_clock_ns()),
+            frame_id: String::new(),
+        };
+        let report = diagnostics::report(&self.config.node.fully_qualified_name(), header, &health);
+        if let Err(err) = publisher.publish(report) {
+            self.warn.warn(
+                "publish_diagnostics",
+                &format!("cannot publish /diagnostics: {err:?}"),
+            );
+        }
     }
 
     fn publish_status(&mut self, learner: &Learner, publisher: &Publisher<TrainingStatus>) {
