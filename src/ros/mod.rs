@@ -400,7 +400,14 @@ async fn control_loop(
                 while let Ok(Some((m, _))) = enable_sub.take() {
                     latest = Some(m.data);
                 }
-                ctl.enabled = enable.update(latest, enable_sub.get_publisher_count(&node));
+                // Asked only once a value has come (ros2-client logs an error for a reader that
+                // no writer has matched yet), and only where a lost publisher matters.
+                let publishers = if enable.required && (latest.is_some() || enable.value.is_some()) {
+                    enable_sub.get_publisher_count(&node)
+                } else {
+                    0
+                };
+                ctl.enabled = enable.update(latest, publishers);
             }
             _ = status.tick() => {
                 ctl.publish_status(&learner, &status_pub);
