@@ -9,10 +9,10 @@ use std::time::Duration;
 mod common;
 use common::{Guard, python, root, wait};
 
-/// A DDS domain per test (they run in parallel; `test` 0-4): 210-224, beside bridge_e2e's
+/// A DDS domain per test (they run in parallel; `test` 0-5): 210-221, beside bridge_e2e's
 /// 150-209 and below the long runs' 230-232.
 fn domain(test: u16) -> u16 {
-    210 + (std::process::id() % 3) as u16 * 5 + test
+    210 + (std::process::id() % 2) as u16 * 6 + test
 }
 
 #[test]
@@ -141,8 +141,7 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
             "apc.eta:=0.5",
         ],
         &dir.path().join("apc.log"),
-        "tests/rclpy/params.py",
-        "/robot1/learner",
+        &["tests/rclpy/params.py", "--node", "/robot1/learner"],
     );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(
@@ -187,14 +186,13 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
 }
 
 /// Starts `apc run --config CONFIG` (lock-step, no simulator) on `domain`, with `extra` arguments,
-/// its stderr into `log`, and runs the rclpy helper `script` against `node`.
+/// its stderr into `log`, and runs the rclpy helper `script` (its path and arguments).
 fn against_rclpy(
     domain: u16,
     config: &str,
     extra: &[&str],
     log: &std::path::Path,
-    script: &str,
-    node_name: &str,
+    script: &[&str],
 ) -> (std::process::Output, String) {
     let mut node = Guard(
         Command::new(env!("CARGO_BIN_EXE_apc"))
@@ -210,7 +208,7 @@ fn against_rclpy(
     let out = Command::new(python())
         .current_dir(root())
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .args([script, "--node", node_name])
+        .args(script)
         .output()
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
@@ -234,8 +232,7 @@ fn an_rclpy_client_saves_a_checkpoint_pauses_learning_and_stops_exploring() {
         "config/pointmaze.yaml",
         &["--checkpoint-dir", ckpt.to_str().unwrap()],
         &dir.path().join("apc.log"),
-        "tests/rclpy/services.py",
-        "/apc",
+        &["tests/rclpy/services.py", "--node", "/apc"],
     );
     let answers: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let a = answers.as_array().unwrap();
@@ -271,8 +268,7 @@ fn save_checkpoint_without_a_checkpoint_directory_says_why_not() {
         "config/pointmaze.yaml",
         &[],
         &dir.path().join("apc.log"),
-        "tests/rclpy/services.py",
-        "/apc",
+        &["tests/rclpy/services.py", "--node", "/apc"],
     );
     let answers: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(answers[0]["success"], false, "{answers}");
@@ -301,8 +297,7 @@ fn diagnostics_reach_rclpy_with_the_levels_of_the_node_s_state() {
         cfg.to_str().unwrap(),
         &[],
         &dir.path().join("apc.log"),
-        "tests/rclpy/diagnostics.py",
-        "/apc",
+        &["tests/rclpy/diagnostics.py", "--node", "/apc"],
     );
     let statuses: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let s = statuses.as_array().unwrap();
@@ -313,4 +308,30 @@ fn diagnostics_reach_rclpy_with_the_levels_of_the_node_s_state() {
     assert_eq!(s[1]["values"]["rejected"], "0");
     assert_eq!(s[2]["name"], "apc: learner");
     assert_eq!(s[2]["message"], "warm-up");
+}
+
+#[test]
+fn the_node_s_logs_reach_rosout_under_its_logger_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, stderr) = against_rclpy(
+        domain(5),
+        "config/pointmaze.yaml",
+        &["--ros-args", "-r", "__ns:=/robot1", "-r", "__node:=learner"],
+        &dir.path().join("apc.log"),
+        &[
+            "tests/rclpy/rosout.py",
+            "--name",
+            "robot1.learner",
+            "--text",
+            "node /robot1/learner on domain",
+        ],
+    );
+    let log: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(log["level"], 20, "INFO: {log}");
+    assert_eq!(log["function"], "apc_rl::ros", "{log}");
+    // and stderr still has it
+    assert!(
+        stderr.contains("node /robot1/learner on domain"),
+        "{stderr}"
+    );
 }

@@ -229,11 +229,20 @@ enum Command {
 
 /// Logs to stderr: `RUST_LOG` when set, else `default`.
 fn logging(default: &str) {
+    logging_to(default, true);
+}
+
+/// Logs through `tracing`: to stderr when `stderr`, and to /rosout once `apc run`'s node is up
+/// (`apc_rl::ros::rosout`).
+fn logging_to(default: &str, stderr: bool) {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(stderr.then(|| tracing_subscriber::fmt::layer().with_writer(std::io::stderr)))
+        .with(apc_rl::ros::rosout::layer())
         .try_init();
 }
 
@@ -271,12 +280,18 @@ fn run_node(
     let mut config = Config::load(&config_path)?;
     // The ROS arguments apply before anything starts; a bad one is an error naming it.
     let applied = ros_args.apply(&mut config)?;
-    match (ros_args.stdout_logs, ros_args.log_filter(&config.node.name)) {
-        (Some(false), _) => logging("off"),
-        (_, Some(level)) => logging(&format!(
-            "{level},rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error"
-        )),
-        _ => init_logging(),
+    let stderr = ros_args.stdout_logs != Some(false); // --disable-stdout-logs: /rosout only
+    match ros_args.log_filter(&config.node.name) {
+        Some(level) => logging_to(
+            &format!(
+                "{level},rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error"
+            ),
+            stderr,
+        ),
+        None => logging_to(
+            "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
+            stderr,
+        ),
     }
     for line in &applied {
         tracing::info!("--ros-args: {line}");

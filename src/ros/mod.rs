@@ -27,6 +27,7 @@ pub mod learner;
 pub mod params;
 pub mod probe;
 pub mod record;
+pub mod rosout;
 pub mod run_logs;
 pub mod services;
 
@@ -252,6 +253,11 @@ async fn control_loop(
             node_options,
         )
         .context("cannot create the ROS 2 node")?;
+    // tracing mirrored to /rosout from here on
+    rosout::attach(
+        ros2_client::RosoutRaw::rosout_writer(&node.logging_handle()),
+        rosout::logger_name(&nc.fully_qualified_name()),
+    );
     let svc_tx = tx.clone();
     services::start(&mut node, &nc.fully_qualified_name(), move |call| {
         svc_tx.send(Event::Service(call)).is_ok()
@@ -431,6 +437,7 @@ async fn control_loop(
     let summary = std::mem::take(&mut ctl.summary);
     drop(ctl);
     drop(status_pub);
+    rosout::detach();
     drop(node);
     outcome.map(|()| summary)
 }
