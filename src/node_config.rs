@@ -234,6 +234,10 @@ pub struct CommandConfig {
     /// Joint commands: joint velocity = `scale * action` (rad/s or m/s per unit action).
     #[serde(default = "unit")]
     pub scale: f64,
+    /// Joint commands: the order of the command's entries, as the controller's `joints:` list
+    /// gives it (ros2_control forward_command_controller); empty: the URDF's order.
+    #[serde(default)]
+    pub joints: Vec<String>,
     /// `header.frame_id` of TwistStamped commands: the frame the velocity is expressed in
     /// (REP 105: the robot's base frame).
     #[serde(default = "base_link")]
@@ -256,6 +260,7 @@ impl Default for CommandConfig {
             layout: Some(PlanarLayout::Holonomic),
             urdf: None,
             scale: 1.0,
+            joints: Vec::new(),
             frame_id: base_link(),
         }
     }

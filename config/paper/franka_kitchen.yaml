@@ -88,6 +88,7 @@ node:                    # apc run: the ROS 2 node
     layout: null
     urdf: robots/franka_kitchen.urdf  # joint order and velocity limits (relative to the working directory)
     scale: 2.0           # joint velocity per unit action (FrankaKitchen: its action is velocity / 2)
+    joints: []           # the command's joint order, as the controller's joints: list gives it; [] = the URDF's
     frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
   topics:                # names (relative ones resolve under each environment namespace) and QoS
     odom: {name: odom}

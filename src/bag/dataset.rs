@@ -160,10 +160,12 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
                 .layout
                 .unwrap_or(PlanarLayout::Holonomic),
         },
-        _ => CommandMapping::Joints {
-            robot: robot(config)?,
-            scale: config.node.command.scale,
-        },
+        _ => CommandMapping::joints(
+            robot(config)?,
+            config.node.command.scale,
+            &config.node.command.joints,
+        )
+        .map_err(DatasetError::Config)?,
     };
     let features = Features::from_config(config).map_err(DatasetError::Config)?;
     let obs_topic = |role: &str| -> &str {

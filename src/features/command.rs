@@ -57,8 +57,15 @@ pub enum Command {
 /// What the action-to-command mapping needs to know.
 #[derive(Debug, Clone)]
 pub enum CommandMapping {
-    Planar { layout: PlanarLayout },
-    Joints { robot: Robot, scale: f64 },
+    Planar {
+        layout: PlanarLayout,
+    },
+    /// Joint velocities; `order[k]` is the robot (URDF) joint of the command's k-th entry.
+    Joints {
+        robot: Robot,
+        scale: f64,
+        order: Vec<usize>,
+    },
 }
 
 /// The outcome of mapping one action.
@@ -70,6 +77,42 @@ pub struct MappedCommand {
 }
 
 impl CommandMapping {
+    /// Joint commands for `robot` with the command's entries in the order of `joints` (a
+    /// ros2_control forward_command_controller's `joints:` list), or the URDF's order when it is
+    /// empty. Every URDF joint must be listed once, and nothing else.
+    pub fn joints(robot: Robot, scale: f64, joints: &[String]) -> Result<Self, String> {
+        let names = robot.joint_names();
+        let order = if joints.is_empty() {
+            (0..names.len()).collect()
+        } else {
+            let mut order = Vec::with_capacity(joints.len());
+            for j in joints {
+                let Some(i) = names.iter().position(|n| n == j) else {
+                    return Err(format!(
+                        "node.command.joints: `{j}` is not a joint of the robot (its joints: {})",
+                        names.join(", ")
+                    ));
+                };
+                if order.contains(&i) {
+                    return Err(format!("node.command.joints: `{j}` is listed twice"));
+                }
+                order.push(i);
+            }
+            if let Some(missing) = (0..names.len()).find(|i| !order.contains(i)) {
+                return Err(format!(
+                    "node.command.joints: `{}` is missing (list every joint of the robot once)",
+                    names[missing]
+                ));
+            }
+            order
+        };
+        Ok(Self::Joints {
+            robot,
+            scale,
+            order,
+        })
+    }
+
     pub fn action_dim(&self) -> usize {
         match self {
             Self::Planar { .. } => 2,
@@ -125,9 +168,15 @@ impl CommandMapping {
                     clamped: false,
                 })
             }
-            Self::Joints { robot, scale } => {
-                let mut velocity: Vec<f64> = action.iter().map(|a| a * scale).collect();
-                let clamped = robot.clamp_velocities(&mut velocity);
+            Self::Joints {
+                robot,
+                scale,
+                order,
+            } => {
+                let mut by_joint: Vec<f64> = action.iter().map(|a| a * scale).collect();
+                let clamped = robot.clamp_velocities(&mut by_joint);
+                let velocity: Vec<f64> = order.iter().map(|&i| by_joint[i]).collect();
+                let names = robot.joint_names();
                 let command = match kind {
                     CommandType::Float64MultiArray => {
                         Command::Float64MultiArray(Float64MultiArray {
@@ -144,7 +193,7 @@ impl CommandMapping {
                     }
                     CommandType::JointState => Command::JointState(JointState {
                         header: header.clone(),
-                        name: robot.joint_names(),
+                        name: order.iter().map(|&i| names[i].clone()).collect(),
                         velocity,
                         ..Default::default()
                     }),
@@ -177,7 +226,14 @@ impl CommandMapping {
                 PlanarLayout::Holonomic => vec![t.linear.x, t.linear.y],
                 PlanarLayout::SteerThrottle => vec![t.angular.z, t.linear.x],
             },
-            (Self::Joints { robot, scale }, Command::Float64MultiArray(m)) => {
+            (
+                Self::Joints {
+                    robot,
+                    scale,
+                    order,
+                },
+                Command::Float64MultiArray(m),
+            ) => {
                 if m.data.len() != robot.joints.len() {
                     return Err(FeatureError::WrongLength {
                         topic: topic.into(),
@@ -186,9 +242,13 @@ impl CommandMapping {
                         expected: robot.joints.len(),
                     });
                 }
-                m.data.iter().map(|v| v / scale).collect()
+                let mut action = vec![0.0; m.data.len()];
+                for (k, &i) in order.iter().enumerate() {
+                    action[i] = m.data[k] / scale;
+                }
+                action
             }
-            (Self::Joints { robot, scale }, Command::JointState(js)) => {
+            (Self::Joints { robot, scale, .. }, Command::JointState(js)) => {
                 let msg = JointState {
                     position: js.velocity.clone(),
                     ..js.clone()
@@ -264,10 +324,7 @@ mod tests {
 
     #[test]
     fn joint_commands_are_scaled_ordered_and_clamped_to_the_urdf() {
-        let mapping = CommandMapping::Joints {
-            robot: robot(),
-            scale: 2.0,
-        };
+        let mapping = CommandMapping::joints(robot(), 2.0, &[]).unwrap();
         let action = [1.0, 0.5, -1.0, 0.0, 1.0, 0.1, -0.2, 0.3, -0.05];
         let mapped = mapping
             .command(CommandType::Float64MultiArray, &action, &header())
@@ -291,6 +348,48 @@ mod tests {
         assert!(js.position.is_empty() && js.header.stamp == header().stamp && !mapped.clamped);
         let back = mapping.action("/joint_command", &mapped.command).unwrap();
         assert!(back.iter().all(|a| (a - 0.1).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_joints_list_orders_the_command_as_the_controller_expects_and_maps_back() {
+        let names = robot().joint_names();
+        let mut listed = names.clone();
+        listed.reverse();
+        let mapping = CommandMapping::joints(robot(), 1.0, &listed).unwrap();
+        let action: Vec<f64> = (0..9).map(|i| 0.01 * f64::from(i)).collect();
+        let mapped = mapping
+            .command(CommandType::Float64MultiArray, &action, &header())
+            .unwrap();
+        let Command::Float64MultiArray(m) = &mapped.command else {
+            panic!("array")
+        };
+        let mut reversed = action.clone();
+        reversed.reverse();
+        assert_eq!(m.data, reversed, "entries in the listed order");
+        let back = mapping.action("/cmd", &mapped.command).unwrap();
+        assert_eq!(
+            back, action,
+            "a recorded command maps back to the URDF order"
+        );
+        let mapped = mapping
+            .command(CommandType::JointState, &action, &header())
+            .unwrap();
+        let Command::JointState(js) = &mapped.command else {
+            panic!("joint state")
+        };
+        assert_eq!(js.name, listed);
+        assert_eq!(js.velocity, reversed);
+        // a list that is not a permutation of the URDF's joints is refused by name
+        let mut unknown = names.clone();
+        unknown[0] = "elbow".into();
+        let err = CommandMapping::joints(robot(), 1.0, &unknown).unwrap_err();
+        assert!(err.contains("`elbow` is not a joint"), "{err}");
+        let mut twice = names.clone();
+        twice[1] = names[0].clone();
+        let err = CommandMapping::joints(robot(), 1.0, &twice).unwrap_err();
+        assert!(err.contains("listed twice"), "{err}");
+        let err = CommandMapping::joints(robot(), 1.0, &names[..8]).unwrap_err();
+        assert!(err.contains("is missing"), "{err}");
     }
 
     #[test]

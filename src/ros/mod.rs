@@ -543,10 +543,10 @@ fn command_mapping(config: &Config) -> Result<CommandMapping> {
         CommandType::Twist | CommandType::TwistStamped => CommandMapping::Planar {
             layout: c.layout.unwrap_or(PlanarLayout::Holonomic),
         },
-        CommandType::Float64MultiArray | CommandType::JointState => CommandMapping::Joints {
-            robot: load_robot(config)?,
-            scale: c.scale,
-        },
+        CommandType::Float64MultiArray | CommandType::JointState => {
+            CommandMapping::joints(load_robot(config)?, c.scale, &c.joints)
+                .map_err(anyhow::Error::msg)?
+        }
     })
 }
 
