@@ -51,6 +51,8 @@ pub struct ProbeReport {
     pub stray: u64,
 }
 
+// One value per probe, built once: its size does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Obs {
     Pointmaze(Publisher<Odometry>),
     Kitchen {
