@@ -87,6 +87,7 @@ node:                    # apc run: the ROS 2 node
     urdf: null           # joint commands only: robot description (joint order, velocity limits)
     scale: 1.0           # joint commands only: velocity = scale * action
     frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
+    limits: {linear: null, angular: null, linear_accel: null, angular_accel: null}  # planar: m/s, rad/s, m/s^2, rad/s^2 per control period 1/rate_hz; null = none
   topics:                # names (relative ones resolve under each environment namespace) and QoS
     odom: {name: odom}
     joint_states: {name: joint_states}

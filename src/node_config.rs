@@ -238,6 +238,9 @@ pub struct CommandConfig {
     /// gives it (ros2_control forward_command_controller); empty: the URDF's order.
     #[serde(default)]
     pub joints: Vec<String>,
+    /// Planar commands: speed and acceleration limits (each `null` for none).
+    #[serde(default)]
+    pub limits: crate::features::limits::PlanarLimits,
     /// `header.frame_id` of TwistStamped commands: the frame the velocity is expressed in
     /// (REP 105: the robot's base frame).
     #[serde(default = "base_link")]
@@ -261,6 +264,7 @@ impl Default for CommandConfig {
             urdf: None,
             scale: 1.0,
             joints: Vec::new(),
+            limits: Default::default(),
             frame_id: base_link(),
         }
     }
@@ -466,6 +470,18 @@ impl NodeConfig {
         let planar = matches!(
             self.command.kind,
             CommandType::Twist | CommandType::TwistStamped
+        );
+        for (key, v) in self.command.limits.values() {
+            check(
+                key,
+                v.is_none_or(|x| x.is_finite() && x > 0.0),
+                "must be null (no limit) or a finite number > 0",
+            );
+        }
+        check(
+            "node.command.limits",
+            planar || !self.command.limits.any(),
+            "limits apply to planar (Twist) commands; joint limits come from the URDF",
         );
         if planar {
             check(

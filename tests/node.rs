@@ -1028,3 +1028,31 @@ async fn the_software_stop_holds_the_zero_command_until_enabled_and_when_stopped
     // only steps between two enabled observations become transitions (8 - 1 and 4 - 1)
     assert_eq!(summary.transitions, 10, "{summary:?}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn planar_commands_stay_within_the_speed_and_acceleration_limits() {
+    let d = domain();
+    // 0.3 m/s at most, 1 m/s^2 at 20 Hz: at most 0.05 m/s more per step; the warm-up's random
+    // actions (uniform in [-1, 1]^2) would jump far beyond both
+    let cfg = pointmaze(
+        "  mode: lockstep\n  rate_hz: 20\n  command: {type: twist_stamped, topic: {name: cmd_vel}, layout: holonomic, limits: {linear: 0.3, linear_accel: 1.0}}",
+    );
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    let mut last = (0.0f64, 0.0f64);
+    for step in 0..30u32 {
+        let c = maze.exchange(i64::from(step + 1) * 50_000_000, step).await;
+        let (x, y) = (c.twist.linear.x, c.twist.linear.y);
+        assert!(
+            x.hypot(y) <= 0.3 + 1e-6,
+            "step {step}: speed {}",
+            x.hypot(y)
+        );
+        let change = (x - last.0).hypot(y - last.1);
+        assert!(change <= 0.05 + 1e-6, "step {step}: change {change}");
+        last = (x, y);
+    }
+    let summary = node.finish().await;
+    assert!(summary.limited >= 20, "{summary:?}");
+}

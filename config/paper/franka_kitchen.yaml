@@ -90,6 +90,7 @@ node:                    # apc run: the ROS 2 node
     scale: 2.0           # joint velocity per unit action (FrankaKitchen: its action is velocity / 2)
     joints: []           # the command's joint order, as the controller's joints: list gives it; [] = the URDF's
     frame_id: base_link  # header.frame_id of TwistStamped commands (REP 105)
+    limits: {linear: null, angular: null, linear_accel: null, angular_accel: null}  # planar: m/s, rad/s, m/s^2, rad/s^2 per control period 1/rate_hz; null = none
   topics:                # names (relative ones resolve under each environment namespace) and QoS
     odom: {name: odom}
     joint_states: {name: joint_states}

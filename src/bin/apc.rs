@@ -308,7 +308,7 @@ fn run_node(
         let _ = tokio::signal::ctrl_c().await;
     }))?;
     println!(
-        "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}, stopped (~/enable) {}{}",
+        "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}, stopped (~/enable) {}, limited {}{}",
         summary.agent_steps,
         summary.transitions,
         summary.episodes,
@@ -317,6 +317,7 @@ fn run_node(
         summary.rejected,
         summary.stale,
         summary.disabled,
+        summary.limited,
         summary
             .checkpoint
             .map(|p| format!(", checkpoint {}", p.display()))

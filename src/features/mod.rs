@@ -16,6 +16,7 @@
 pub mod car;
 pub mod command;
 pub mod kitchen;
+pub mod limits;
 pub mod pointmaze;
 
 use thiserror::Error;

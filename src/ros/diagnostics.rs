@@ -2,7 +2,8 @@
 //! tools read (rqt_robot_monitor, diagnostic_aggregator): three statuses, each at the level a
 //! ROS user expects (OK, WARN, ERROR), with the counts as key / values.
 //! - `<node>: software stop`: OK while enabled, WARN while the zero command is held.
-//! - `<node>: inputs`: WARN when inputs were rejected or went stale since the last report.
+//! - `<node>: inputs`: WARN when inputs were rejected or went stale since the last report (with
+//!   the zero and limited command counts).
 //! - `<node>: learner`: OK (warm-up / learning / paused), ERROR once the learner has died.
 
 use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue};
@@ -25,6 +26,8 @@ pub struct Health {
     pub stale: (u64, u64),
     /// Zero commands published.
     pub zero_commands: u64,
+    /// Commands cut by `node.command.limits`.
+    pub limited: u64,
     /// Environment steps and update rounds.
     pub steps: u64,
     /// Update rounds.
@@ -78,6 +81,7 @@ pub fn report(fqn: &str, header: Header, h: &Health) -> DiagnosticArray {
             kv("rejected", rejected.to_string()),
             kv("stale", stale.to_string()),
             kv("zero_commands", h.zero_commands.to_string()),
+            kv("limited_commands", h.limited.to_string()),
         ],
     );
     let learner = match &h.learner_failure {

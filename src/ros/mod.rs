@@ -125,6 +125,8 @@ pub struct RunSummary {
     pub stale: u64,
     /// Zero commands held by the software stop (`~/enable` false, or not yet true).
     pub disabled: u64,
+    /// Commands cut by `node.command.limits` (speed or acceleration).
+    pub limited: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,
     /// Lock-step: the node's observation -> command latency.
@@ -640,6 +642,8 @@ struct EnvState {
     command: CommandPublisher,
     /// The command's topic, fully resolved.
     command_topic: String,
+    /// Planar commands with `node.command.limits`: the limiter.
+    limiter: Option<crate::features::limits::Limiter>,
     selection: Publisher<ActorSelection>,
     topics: HashMap<Role, String>,
     /// Lock-step: partial observations by stamp.
@@ -751,6 +755,15 @@ impl EnvState {
             namespace: if ns.is_empty() { "/".into() } else { ns.into() },
             command,
             command_topic: nc.topic_name(ns, &c.topic.name),
+            limiter: (c.limits.any()
+                && matches!(c.kind, CommandType::Twist | CommandType::TwistStamped))
+            .then(|| {
+                crate::features::limits::Limiter::new(
+                    c.limits,
+                    c.layout.unwrap_or(PlanarLayout::Holonomic),
+                    1.0 / nc.rate_hz,
+                )
+            }),
             selection,
             topics,
             partial: BTreeMap::new(),
@@ -1413,7 +1426,17 @@ impl Controller {
         result: Result<(Vec<f32>, Decision), String>,
     ) {
         match result {
-            Ok((action, decision)) => {
+            Ok((mut action, mut decision)) => {
+                // node.command.limits: the command and the stored step are the limited action
+                if let Some(l) = &mut self.envs[env].limiter {
+                    let mut a: Vec<f64> = action.iter().map(|&x| f64::from(x)).collect();
+                    let hits = l.apply(&mut a);
+                    if hits.speed || hits.accel {
+                        self.summary.limited += 1;
+                        decision.action_clamped = true;
+                        action = a.iter().map(|&x| x as f32).collect();
+                    }
+                }
                 if self.publish_action(env, header, &action, &decision) {
                     self.envs[env].pending = Some(Pending {
                         obs,
@@ -1538,7 +1561,10 @@ impl Controller {
         let header = &self.command_header(header);
         match self.mapping.zero(kind, header) {
             Ok(zero) => {
-                let e = &self.envs[env];
+                let e = &mut self.envs[env];
+                if let Some(l) = &mut e.limiter {
+                    l.stopped();
+                }
                 if let Err(err) = e.command.publish(zero) {
                     tracing::error!("{}: cannot publish the zero command: {err}", e.namespace);
                 }
@@ -1727,6 +1753,7 @@ impl Controller {
             rejected: (rejected, rejected - self.reported.0.min(rejected)),
             stale: (stale, stale - self.reported.1.min(stale)),
             zero_commands: self.summary.zero_commands,
+            limited: self.summary.limited,
             steps: s.steps,
             update_rounds: s.update_rounds,
             learning: s.steps >= s.learning_starts,

@@ -319,9 +319,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let mut bridge_args = bridge_args;
     let episode_steps = o.episode_steps.or_else(|| {
         // The bridge's own limits are the shipped configs'; a paper config may differ.
-        o.training
-            .paper
-            .then_some(config.task.max_episode_steps)
+        o.training.paper.then_some(config.task.max_episode_steps)
     });
     if let Some(n) = episode_steps {
         bridge_args.extend(["--max-steps".to_string(), n.to_string()]);
