@@ -333,11 +333,11 @@ pub(crate) fn set_value(root: &mut Value, key: &str, v: Value) -> Result<(), Ros
             reason: format!("`{}` is not a section", parts[..i].join(".")),
         })?;
         let k = Value::String((*part).to_string());
-        if !map.contains_key(&k) {
-            let known: Vec<String> = map
-                .keys()
-                .filter_map(|k| k.as_str().map(String::from))
-                .collect();
+        let known: Vec<String> = map
+            .keys()
+            .filter_map(|k| k.as_str().map(String::from))
+            .collect();
+        let Some(slot) = map.get_mut(&k) else {
             return Err(RosArgsError::Parameter {
                 name: key.into(),
                 reason: format!(
@@ -345,8 +345,7 @@ pub(crate) fn set_value(root: &mut Value, key: &str, v: Value) -> Result<(), Ros
                     known.join(", ")
                 ),
             });
-        }
-        let slot = map.get_mut(&k).expect("checked above");
+        };
         if i + 1 == parts.len() {
             if slot.is_mapping() && !v.is_mapping() {
                 return Err(RosArgsError::Parameter {

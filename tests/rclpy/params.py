@@ -9,18 +9,7 @@ import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 
-
-def call(node, client, request, timeout):
-    if not client.wait_for_service(timeout_sec=timeout):
-        raise SystemExit(f"no service {client.srv_name}")
-    for attempt in range(5):
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout / 5)
-        if future.result() is not None:
-            return future.result()
-        import sys
-        print(f"{client.srv_name}: no answer on attempt {attempt}", file=sys.stderr)
-    raise SystemExit(f"{client.srv_name}: no answer")
+from client import call  # tests/rclpy/client.py
 
 
 def value(v: ParameterValue):

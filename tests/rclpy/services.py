@@ -4,23 +4,16 @@
 
 import argparse
 import json
-import sys
 
 import rclpy
 from std_srvs.srv import SetBool, Trigger
 
+from client import call  # tests/rclpy/client.py
 
-def call(node, client, request, timeout):
-    if not client.wait_for_service(timeout_sec=timeout):
-        raise SystemExit(f"no service {client.srv_name}")
-    for attempt in range(5):
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout / 5)
-        if future.result() is not None:
-            r = future.result()
-            return {"service": client.srv_name, "success": r.success, "message": r.message}
-        print(f"{client.srv_name}: no answer on attempt {attempt}", file=sys.stderr)
-    raise SystemExit(f"{client.srv_name}: no answer")
+
+def answer(node, client, request, timeout):
+    r = call(node, client, request, timeout)
+    return {"service": client.srv_name, "success": r.success, "message": r.message}
 
 
 def main() -> None:
@@ -34,10 +27,10 @@ def main() -> None:
     learning = node.create_client(SetBool, f"{args.node}/set_learning")
     explore = node.create_client(SetBool, f"{args.node}/set_explore")
     answers = [
-        call(node, save, Trigger.Request(), args.timeout),
-        call(node, learning, SetBool.Request(data=False), args.timeout),
-        call(node, explore, SetBool.Request(data=False), args.timeout),
-        call(node, learning, SetBool.Request(data=True), args.timeout),
+        answer(node, save, Trigger.Request(), args.timeout),
+        answer(node, learning, SetBool.Request(data=False), args.timeout),
+        answer(node, explore, SetBool.Request(data=False), args.timeout),
+        answer(node, learning, SetBool.Request(data=True), args.timeout),
     ]
     print(json.dumps(answers))
     node.destroy_node()
