@@ -78,6 +78,7 @@ node:                    # apc run: the ROS 2 node
   snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
   status_period_s: 1.0   # TrainingStatus period
   warn_period_s: 5.0     # at most one warning per kind of rejected input per period
+  use_sim_time: false    # stamp what the node publishes in ROS time from /clock (ROS 2's use_sim_time; the bridge publishes /clock in lock-step)
   features:
     kind: pointmaze      # (x, y, vx, vy) from topics.odom
   command:

@@ -358,6 +358,10 @@ pub struct NodeConfig {
     pub checkpoint: CheckpointConfig,
     /// The software stop.
     pub enable: EnableConfig,
+    /// Stamp what the node publishes in ROS time from `/clock` (rosgraph_msgs/Clock), as ROS 2's
+    /// `use_sim_time` parameter asks (`--ros-args -p use_sim_time:=true` sets this); 0 until the
+    /// first `/clock` arrives. Otherwise the wall clock.
+    pub use_sim_time: bool,
 }
 
 impl Default for NodeConfig {
@@ -381,6 +385,7 @@ impl Default for NodeConfig {
             topics: Topics::default(),
             checkpoint: CheckpointConfig::default(),
             enable: EnableConfig::default(),
+            use_sim_time: false,
         }
     }
 }

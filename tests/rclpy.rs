@@ -9,10 +9,10 @@ use std::time::Duration;
 mod common;
 use common::{Guard, python, root, wait};
 
-/// A DDS domain per test (they run in parallel; `test` 0-5): 210-221, beside bridge_e2e's
+/// A DDS domain per test (they run in parallel; `test` 0-6): 210-223, beside bridge_e2e's
 /// 150-209 and below the long runs' 230-232.
 fn domain(test: u16) -> u16 {
-    210 + (std::process::id() % 2) as u16 * 6 + test
+    210 + (std::process::id() % 2) as u16 * 7 + test
 }
 
 #[test]
@@ -299,7 +299,8 @@ fn diagnostics_reach_rclpy_with_the_levels_of_the_node_s_state() {
         &dir.path().join("apc.log"),
         &["tests/rclpy/diagnostics.py", "--node", "/apc"],
     );
-    let statuses: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let statuses = &report["status"];
     let s = statuses.as_array().unwrap();
     assert_eq!(s[0]["name"], "apc: software stop");
     assert_eq!(s[0]["level"], 1, "WARN while stopped: {statuses}");
@@ -334,4 +335,29 @@ fn the_node_s_logs_reach_rosout_under_its_logger_name() {
         stderr.contains("node /robot1/learner on domain"),
         "{stderr}"
     );
+}
+
+#[test]
+fn with_use_sim_time_the_node_stamps_in_the_simulated_time_on_clock() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, stderr) = against_rclpy(
+        domain(6),
+        "config/pointmaze.yaml",
+        &["--ros-args", "-p", "use_sim_time:=true"],
+        &dir.path().join("apc.log"),
+        &[
+            "tests/rclpy/diagnostics.py",
+            "--node",
+            "/apc",
+            "--clock",
+            "1234.5",
+        ],
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stamp = report["stamp"].as_f64().unwrap();
+    assert!(
+        (stamp - 1234.5).abs() < 1e-6,
+        "stamped {stamp}, not /clock's 1234.5"
+    );
+    assert!(stderr.contains("use_sim_time"), "{stderr}");
 }

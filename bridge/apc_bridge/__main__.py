@@ -72,6 +72,7 @@ def cmd_sim(args) -> int:
                 command_timeout=args.command_timeout,
                 rate_hz=args.rate,
                 episodes=args.episodes,
+                publish_clock=i == 0,
             )
         )
 

@@ -179,6 +179,13 @@ class Path(IdlStruct, typename="nav_msgs::msg::dds_::Path_"):
     poses: sequence[PoseStamped] = field(default_factory=list)
 
 
+@dataclass
+class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    """rosgraph_msgs/msg/Clock.msg: simulated time on /clock."""
+
+    clock: Time = field(default_factory=Time)
+
+
 # --- apc_rl's own (msg/*.msg in the repository root) ------------------------------------------
 
 

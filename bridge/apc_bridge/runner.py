@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 
 from .envs import CommandError, SimRobot
-from .msgs import Header, StepFeedback, Time
+from .msgs import Clock, Header, StepFeedback, Time
 from .transport import LATCHED, RELIABLE, resolve
 
 log = logging.getLogger(__name__)
@@ -83,6 +83,7 @@ class RobotBridge:
         command_timeout: float = 1.0,
         rate_hz: float | None = None,
         episodes: int | None = None,
+        publish_clock: bool = False,
     ):
         self.robot = robot
         self.transport = transport  # owns the readers: they live as long as this bridge
@@ -108,6 +109,11 @@ class RobotBridge:
             for topic in robot.observation_topics()
         }
         self._publish_feedback = transport.publisher(resolve(namespace, "/apc/step"), StepFeedback)
+        # lock-step: simulated time on /clock (one bridge of several publishes it), so a node with
+        # use_sim_time stamps its own messages in it
+        self._publish_clock = (
+            transport.publisher("/clock", Clock) if publish_clock and lockstep else None
+        )
         command = robot.command_topic(lockstep)
         self.command_name = resolve(namespace, command.name)
         transport.subscribe(self.command_name, command.cls, self._on_command)
@@ -134,6 +140,8 @@ class RobotBridge:
     def _publish_observation(self, outcome=None) -> int:
         stamp_ns = self.stamp_ns(self._tick)
         header = Header(stamp=Time.from_ns(stamp_ns))
+        if self._publish_clock is not None:
+            self._publish_clock.publish(Clock(clock=Time.from_ns(stamp_ns)))
         for name, msg in self.robot.observation_messages(header).items():
             if name in self._publish:
                 self._publish[name].publish(msg)

@@ -236,3 +236,29 @@ def test_lockstep_with_a_rate_publishes_no_faster_than_it(domain):
         assert bridge.counters.timeouts == 0
     finally:
         stop(bridge, thread)
+
+
+def test_lockstep_publishes_simulated_time_on_clock_with_each_observation(domain):
+    robot = make_robot("pointmaze", goal="top_left", seed=0)
+    node = Node(domain, "clk", robot)
+    clock: queue.Queue = queue.Queue()
+    node.transport.subscribe("/clock", msgs.Clock, clock.put)
+    bridge = RobotBridge(robot, CycloneTransport(domain=domain), namespace="clk",
+                         command_timeout=5.0, publish_clock=True)
+    thread = start(bridge)
+    try:
+        stamps = []
+        fb = node.next_feedback()
+        for _ in range(3):
+            stamps.append(fb.header.stamp.to_ns())
+            node.twist(fb.header.stamp, 0.1)
+            fb = node.next_feedback()
+        ticks = []
+        while stamps[-1] not in ticks:
+            ticks.append(clock.get(timeout=WAIT).clock.to_ns())
+        # /clock carries each observation's simulated time (the first may have gone out before
+        # discovery completed), one robot.dt apart
+        assert ticks[-2:] == stamps[-2:]
+        assert stamps[2] - stamps[1] == round(robot.dt * 1e9)
+    finally:
+        stop(bridge, thread)

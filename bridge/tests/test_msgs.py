@@ -12,7 +12,8 @@ MIRRORS = [
     msgs.Time, msgs.Header, msgs.MultiArrayDimension, msgs.MultiArrayLayout,
     msgs.Float64MultiArray, msgs.Point, msgs.Quaternion, msgs.Vector3, msgs.Pose,
     msgs.PoseWithCovariance, msgs.PoseStamped, msgs.Twist, msgs.TwistStamped,
-    msgs.TwistWithCovariance, msgs.JointState, msgs.Odometry, msgs.Path, msgs.StepFeedback,
+    msgs.TwistWithCovariance, msgs.JointState, msgs.Odometry, msgs.Path, msgs.Clock,
+    msgs.StepFeedback,
 ]
 
 

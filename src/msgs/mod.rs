@@ -88,6 +88,12 @@ ros_message! {
 }
 
 ros_message! {
+    /// rosgraph_msgs/msg/Clock.msg (simulated time on /clock)
+    #[derive(Default, Copy, Eq)]
+    "rosgraph_msgs" / Clock { clock: Time }
+}
+
+ros_message! {
     /// diagnostic_msgs/msg/KeyValue.msg
     #[derive(Default)]
     "diagnostic_msgs" / KeyValue { key: String, value: String }

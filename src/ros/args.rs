@@ -8,8 +8,9 @@
 //! - `-p` / `--param` `name:=value` (the value is YAML, as rcl reads it) and
 //!   `--params-file FILE` (the standard `/**: ros__parameters:` file; node keys `/**`, `NAME`,
 //!   `/NAME`, `/NS/NAME`, `/**/NAME` apply): a parameter is a config value under its dotted
-//!   key (`apc.eta`, `node.watchdog_timeout_ms`), files first, then `-p` in order, and the
-//!   result is validated like a config file;
+//!   key (`apc.eta`, `node.watchdog_timeout_ms`; ROS 2's `use_sim_time` is
+//!   `node.use_sim_time`), files first, then `-p` in order, and the result is validated like a
+//!   config file;
 //! - `--log-level LEVEL` or `--log-level NAME:=LEVEL` (debug, info, warn, error, fatal);
 //! - `--enable-stdout-logs` / `--disable-stdout-logs`.
 //!
@@ -250,14 +251,12 @@ impl RosArgs {
             params.push((k.clone(), v.clone(), ParamSource::CommandLine));
         }
         for (key, v, source) in params {
-            if key == "use_sim_time" {
-                return Err(RosArgsError::Parameter {
-                    name: key,
-                    reason: "sim time (/clock) is not supported by apc run yet: its stamps are \
-                             the wall clock"
-                        .into(),
-                });
-            }
+            // ROS 2's global parameter is the config's node.use_sim_time
+            let key = if key == "use_sim_time" {
+                "node.use_sim_time".to_string()
+            } else {
+                key
+            };
             set_value(&mut value, &key, v.clone())?;
             // Type-check each value on its own, so that an error names its key.
             if let Err(e) = serde_yaml::from_value::<Config>(value.clone()) {
@@ -473,6 +472,12 @@ mod tests {
             "{log:?}"
         );
         assert_eq!(ros.log_filter("learner").as_deref(), Some("debug"));
+        let mut c = maze();
+        RosArgs::parse(&args("-p use_sim_time:=true"))
+            .unwrap()
+            .apply(&mut c)
+            .unwrap();
+        assert!(c.node.use_sim_time);
     }
 
     #[test]
@@ -526,7 +531,7 @@ mod tests {
             ("-p apc.eta:=-1", "apc.eta"),
             ("-p apc.eta:=fast", "apc.eta"),
             ("-p node:=1", "is a section"),
-            ("-p use_sim_time:=true", "sim time"),
+            ("-p use_sim_time:=maybe", "node.use_sim_time"),
             ("-r __ns:=/9robot", "node.namespace"),
             ("-r odom:=/a//b", "node.remap"),
         ] {

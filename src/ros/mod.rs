@@ -37,7 +37,7 @@ use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
 use crate::features::{FeatureError, Features};
 use crate::msgs::{
-    ActorSelection, Bool, DiagnosticArray, Float64MultiArray, Header, JointState, Odometry,
+    ActorSelection, Bool, Clock, DiagnosticArray, Float64MultiArray, Header, JointState, Odometry,
     StepFeedback, Time, TrainingStatus, Twist, TwistStamped,
 };
 use crate::node_config::ControlMode;
@@ -289,6 +289,35 @@ async fn control_loop(
             qos: Default::default(),
         },
     )?;
+    // use_sim_time: ROS time from /clock (sensor-data QoS, as rclcpp's clock subscribes)
+    let sim_time = if nc.use_sim_time {
+        let clock = io::subscription::<Clock>(
+            &mut node,
+            &crate::node_config::TopicConfig {
+                name: nc.topic_name("", "/clock"),
+                qos: crate::node_config::QosConfig {
+                    reliability: crate::node_config::Reliability::BestEffort,
+                    durability: crate::node_config::Durability::Volatile,
+                    depth: 1,
+                },
+            },
+        )?;
+        let now = std::sync::Arc::new(std::sync::atomic::AtomicI64::new(0));
+        let writer = now.clone();
+        tokio::spawn(async move {
+            let stream = clock.async_stream();
+            futures::pin_mut!(stream);
+            while let Some(r) = futures::StreamExt::next(&mut stream).await {
+                if let Ok((c, _)) = r {
+                    writer.store(c.clock.as_nanos(), std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        });
+        tracing::info!("use_sim_time: stamps in ROS time from /clock (0 until it arrives)");
+        Some(now)
+    } else {
+        None
+    };
     let enable_topic = nc.node_topic(&nc.enable.topic);
     let enable_sub = io::subscription::<Bool>(&mut node, &enable_topic)?;
     let mut enable = Enable::new(nc.enable.required, enable_topic.name.clone());
@@ -342,6 +371,7 @@ async fn control_loop(
         max_steps: options.max_steps,
         act_mode: ActMode::Explore,
         enabled: !nc.enable.required,
+        sim_time,
         learning_paused: false,
         reported: (0, 0),
         pending_saves: Vec::new(),
@@ -883,6 +913,8 @@ struct Controller {
     enabled: bool,
     /// `~/set_learning false` was called (and not undone).
     learning_paused: bool,
+    /// use_sim_time: the newest /clock, in nanoseconds.
+    sim_time: Option<std::sync::Arc<std::sync::atomic::AtomicI64>>,
     /// Rejected and stale counts at the last /diagnostics report.
     reported: (u64, u64),
     /// `~/save_checkpoint` calls waiting for their checkpoint.
@@ -1630,7 +1662,7 @@ impl Controller {
         }
         let now = Instant::now();
         let header = Header {
-            stamp: Time::from_nanos(io::wall_clock_ns()),
+            stamp: Time::from_nanos(self.now_ns()),
             frame_id: String::new(),
         };
         let mut done = false;
@@ -1738,6 +1770,14 @@ impl Controller {
         done
     }
 
+    /// ROS time: the newest /clock with use_sim_time, the wall clock otherwise.
+    fn now_ns(&self) -> i64 {
+        match &self.sim_time {
+            Some(t) => t.load(std::sync::atomic::Ordering::Relaxed),
+            None => io::wall_clock_ns(),
+        }
+    }
+
     /// The node's health on /diagnostics ([`diagnostics`]); `failure`: the learner has died.
     fn publish_diagnostics(
         &mut self,
@@ -1762,7 +1802,7 @@ impl Controller {
         };
         self.reported = (rejected, stale);
         let header = Header {
-            stamp: Time::from_nanos(io::wall_clock_ns()),
+            stamp: Time::from_nanos(self.now_ns()),
             frame_id: String::new(),
         };
         let report = diagnostics::report(&self.config.node.fully_qualified_name(), header, &health);
@@ -1779,7 +1819,7 @@ impl Controller {
         let after_warmup = s.steps.saturating_sub(s.learning_starts);
         let status = TrainingStatus {
             header: Header {
-                stamp: Time::from_nanos(io::wall_clock_ns()),
+                stamp: Time::from_nanos(self.now_ns()),
                 frame_id: String::new(),
             },
             steps: s.steps,
