@@ -16,7 +16,8 @@ venv=$(cd "${1:?usage: scripts/build_interfaces.sh VENV}" && pwd)
 py=$venv/bin/python
 inc=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
 npinc=$("$py" -c 'import numpy; print(numpy.get_include())')
-grep -rlF /opt/python/cp311-cp311 "$venv/share" --include='*.cmake' 2>/dev/null | while read -r f; do
+# (none left on a second run: grep then finds nothing, which is not an error)
+{ grep -rlF /opt/python/cp311-cp311 "$venv/share" --include='*.cmake' 2>/dev/null || true; } | while read -r f; do
   sed -i -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$npinc#g" \
          -e "s#/opt/python/cp311-cp311/include/python3.11#$inc#g" "$f"
 done
