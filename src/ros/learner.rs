@@ -399,24 +399,14 @@ impl Worker {
                     let result = self.checkpoint(&path);
                     reply(Reply::Checkpointed { path, result });
                 }
-                Request::SetLearning(on) => {
-                    self.paused = !on;
-                    tracing::info!("learning {}", if on { "resumed" } else { "paused" });
-                }
+                // the control loop logs both switches when it sends them
+                Request::SetLearning(on) => self.paused = !on,
                 Request::SetExplore(on) => {
                     self.act_mode = if on {
                         ActMode::Explore
                     } else {
                         ActMode::Deterministic
                     };
-                    tracing::info!(
-                        "acting {}",
-                        if on {
-                            "explores (sampled latents and actor)"
-                        } else {
-                            "deterministically (mean latents, most probable actor)"
-                        }
-                    );
                 }
                 Request::SetEta(eta) => match self.agent.set_eta(eta) {
                     // the acting snapshot follows, so free-running acts with it too

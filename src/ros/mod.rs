@@ -1146,6 +1146,15 @@ impl Controller {
     ) {
         use services::Call;
         let sent = |r: Request| learner.requests.send(r).is_ok();
+        // a SetBool's answer: what it switched to, logged, or why it could not
+        let switched = |ok: bool, service: &str, what: &str| {
+            if ok {
+                tracing::info!("{service}: {what}");
+                (true, what.to_string())
+            } else {
+                (false, "the learner has stopped".to_string())
+            }
+        };
         let answer = match call {
             Call::SaveCheckpoint => match &self.checkpoint_dir {
                 None => (
@@ -1165,36 +1174,32 @@ impl Controller {
                 }
             },
             Call::SetLearning(on) => {
-                if sent(Request::SetLearning(on)) {
-                    self.learning_paused = !on;
-                    let what = if on {
-                        "learning resumed"
-                    } else {
-                        "learning paused"
-                    };
-                    tracing::info!("~/set_learning: {what}");
-                    (true, what.to_string())
+                let what = if on {
+                    "learning resumed"
                 } else {
-                    (false, "the learner has stopped".to_string())
+                    "learning paused"
+                };
+                let ok = sent(Request::SetLearning(on));
+                if ok {
+                    self.learning_paused = !on;
                 }
+                switched(ok, "~/set_learning", what)
             }
             Call::SetExplore(on) => {
-                if sent(Request::SetExplore(on)) {
+                let what = if on {
+                    "exploring (sampled latents and actor)"
+                } else {
+                    "acting deterministically (mean latents, most probable actor)"
+                };
+                let ok = sent(Request::SetExplore(on));
+                if ok {
                     self.act_mode = if on {
                         ActMode::Explore
                     } else {
                         ActMode::Deterministic
                     };
-                    let what = if on {
-                        "exploring (sampled latents and actor)"
-                    } else {
-                        "acting deterministically (mean latents, most probable actor)"
-                    };
-                    tracing::info!("~/set_explore: {what}");
-                    (true, what.to_string())
-                } else {
-                    (false, "the learner has stopped".to_string())
                 }
+                switched(ok, "~/set_explore", what)
             }
         };
         let _ = reply.send(answer);
