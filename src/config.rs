@@ -111,6 +111,18 @@ impl Config {
         Ok(config)
     }
 
+    /// Whether the agent of this config has a prior actor (APC or PARROT with a prior).
+    pub fn has_prior_actors(&self) -> bool {
+        matches!(self.apc.method, Method::Apc | Method::Parrot) && !self.apc.priors.is_empty()
+    }
+
+    /// The warm-up acting the node uses (`node.acting.warmup` resolved for the control mode).
+    pub fn warmup(&self) -> crate::apc::Warmup {
+        self.node
+            .acting
+            .warmup(self.node.mode, self.has_prior_actors())
+    }
+
     /// The config as YAML (what a run folder stores as its resolved config).
     pub fn to_yaml(&self) -> String {
         serde_yaml::to_string(self).unwrap_or_default()
@@ -242,6 +254,12 @@ impl Config {
         }
         self.node
             .validate(&self.task, &mut |key, ok, reason| v.check(key, ok, reason));
+        v.check(
+            "node.acting.warmup",
+            self.node.acting.warmup != crate::node_config::WarmupChoice::Priors
+                || self.has_prior_actors(),
+            "`priors` needs a prior actor: list one in apc.priors with method apc or parrot",
+        );
         match v.error {
             Some(e) => Err(e),
             None => Ok(()),
@@ -438,6 +456,44 @@ mod tests {
                 && err.to_string().contains("joint_state"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn on_a_robot_the_warm_up_never_acts_at_random() {
+        use crate::apc::Warmup;
+        let free = base().replace("mode: lockstep", "mode: free_running");
+        // auto: random in simulation, the priors on a robot, zero without a prior.
+        assert_eq!(
+            Config::from_yaml(&base(), "x").unwrap().warmup(),
+            Warmup::Random
+        );
+        let with_prior = free.replace("priors: []", "priors: [{name: p, path: p.flow}]");
+        let c = Config::from_yaml(&with_prior, "x").unwrap();
+        assert_eq!(c.warmup(), Warmup::Priors);
+        let c = Config::from_yaml(&free, "x").unwrap();
+        assert!(!c.has_prior_actors());
+        assert_eq!(c.warmup(), Warmup::Zero);
+        let random = free.replace("node:   ", "node:\n  acting: {warmup: random}\n");
+        let err = Config::from_yaml(&random, "x.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("node.acting.warmup") && err.contains("random"),
+            "{err}"
+        );
+        let priors = base().replace("node:   ", "node:\n  acting: {warmup: priors}\n");
+        let err = Config::from_yaml(&priors, "x.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("needs a prior"), "{err}");
+        let eval = base().replace(
+            "node:   ",
+            "node:\n  acting: {mode: deterministic, learn: false, warmup: zero}\n",
+        );
+        let c = Config::from_yaml(&eval, "x").unwrap();
+        assert_eq!(c.node.acting.mode, crate::apc::ActMode::Deterministic);
+        assert!(!c.node.acting.learn);
+        assert_eq!(c.warmup(), Warmup::Zero);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! turns messages into observations and actions into commands, its control mode and its safety
 //! limits. Plain data (no ROS types), so it is checked by `apc check` like every other section.
 
+use crate::apc::{ActMode, Warmup};
 use crate::config::TaskConfig;
 use crate::features::command::{CommandType, PlanarLayout};
 use serde::{Deserialize, Serialize};
@@ -292,6 +293,69 @@ impl Default for EnableConfig {
     }
 }
 
+/// How the node acts: training or evaluation, and what it does during the warm-up.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActingConfig {
+    /// `explore` (training: sampled latents and a sampled actor) or `deterministic`
+    /// (evaluation: each actor's mean latent and the arbitrator's most probable actor; no
+    /// warm-up acting). `~/set_explore` switches at run time.
+    pub mode: ActMode,
+    /// Run update rounds (`false`: evaluate only; steps are still stored). `~/set_learning`
+    /// switches at run time.
+    pub learn: bool,
+    /// What acting does before learning starts: `auto` (free-running, i.e. on a robot:
+    /// `priors` when the agent has one, else `zero`; lock-step: `random`), `random` (a random
+    /// actor's base-distribution latent: the prior-free actor acts uniformly at random; refused
+    /// in free-running mode), `priors` (a random prior's flow: actions as the demonstrations),
+    /// `zero` (hold still) or `policy` (the untrained actors through the arbitrator).
+    pub warmup: WarmupChoice,
+}
+
+impl Default for ActingConfig {
+    fn default() -> Self {
+        Self {
+            mode: ActMode::Explore,
+            learn: true,
+            warmup: WarmupChoice::Auto,
+        }
+    }
+}
+
+impl ActingConfig {
+    /// The warm-up acting for a node in `mode` whose agent has a prior actor or not.
+    pub fn warmup(&self, mode: ControlMode, has_priors: bool) -> Warmup {
+        match self.warmup {
+            WarmupChoice::Auto => match mode {
+                ControlMode::Lockstep => Warmup::Random,
+                ControlMode::FreeRunning if has_priors => Warmup::Priors,
+                ControlMode::FreeRunning => Warmup::Zero,
+            },
+            WarmupChoice::Random => Warmup::Random,
+            WarmupChoice::Priors => Warmup::Priors,
+            WarmupChoice::Zero => Warmup::Zero,
+            WarmupChoice::Policy => Warmup::Policy,
+        }
+    }
+}
+
+/// `node.acting.warmup` as written: [`Warmup`] or `auto`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum WarmupChoice {
+    /// By the control mode (see [`ActingConfig::warmup`]).
+    #[default]
+    Auto,
+    /// [`Warmup::Random`].
+    Random,
+    /// [`Warmup::Priors`].
+    Priors,
+    /// [`Warmup::Zero`].
+    Zero,
+    /// [`Warmup::Policy`].
+    Policy,
+}
+
 /// Checkpointing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -358,6 +422,8 @@ pub struct NodeConfig {
     pub checkpoint: CheckpointConfig,
     /// The software stop.
     pub enable: EnableConfig,
+    /// Training or evaluation, and the warm-up's acting.
+    pub acting: ActingConfig,
     /// Stamp what the node publishes in ROS time from `/clock` (rosgraph_msgs/Clock), as ROS 2's
     /// `use_sim_time` parameter asks (`--ros-args -p use_sim_time:=true` sets this); 0 until the
     /// first `/clock` arrives. Otherwise the wall clock.
@@ -385,6 +451,7 @@ impl Default for NodeConfig {
             topics: Topics::default(),
             checkpoint: CheckpointConfig::default(),
             enable: EnableConfig::default(),
+            acting: ActingConfig::default(),
             use_sim_time: false,
         }
     }
@@ -458,6 +525,12 @@ impl NodeConfig {
         ] {
             check(key, v.is_finite() && v > 0.0, "must be a finite number > 0");
         }
+        check(
+            "node.acting.warmup",
+            !(self.mode == ControlMode::FreeRunning && self.acting.warmup == WarmupChoice::Random),
+            "`random` would act uniformly at random on the robot (free_running is the hardware \
+             mode); use auto, priors, zero or policy",
+        );
         let stamped = self.command.kind.is_stamped();
         match self.mode {
             ControlMode::Lockstep => check(

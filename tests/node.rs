@@ -1056,3 +1056,78 @@ async fn planar_commands_stay_within_the_speed_and_acceleration_limits() {
     let summary = node.finish().await;
     assert!(summary.limited >= 20, "{summary:?}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn evaluate_mode_acts_deterministically_and_runs_no_update() {
+    let d = domain();
+    let node = Running::start(options(
+        pointmaze("  acting: {mode: deterministic, learn: false}"),
+        d,
+    ));
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    // The same observation every step: the same command every step (exploring, the warm-up's
+    // random actions and then sampled latents would differ).
+    let mut commands = Vec::new();
+    for step in 0..12u32 {
+        let stamp = i64::from(step + 1) * 50_000_000;
+        maze.send(stamp, 0.3, step, -0.5, false);
+        let c = recv(&maze.cmd, WAIT)
+            .await
+            .unwrap_or_else(|| panic!("no command for step {step}"));
+        commands.push((c.twist.linear.x, c.twist.linear.y));
+    }
+    let summary = node.finish().await;
+    assert!(commands.windows(2).all(|w| w[0] == w[1]), "{commands:?}");
+    assert_ne!(commands[0], (0.0, 0.0));
+    assert_eq!(summary.update_rounds, 0, "{summary:?}");
+    assert!(
+        summary.transitions >= 10,
+        "steps are still stored: {summary:?}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn on_a_robot_without_a_prior_the_warm_up_holds_still() {
+    let d = domain();
+    let cfg = config(
+        POINTMAZE,
+        "  learning_starts: 100000",
+        "  mode: free_running\n  rate_hz: 50\n  command: {type: twist, topic: {name: /cmd_vel}, layout: holonomic}",
+    );
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
+    let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<Twist> = mock.subscription("/", "cmd_vel");
+    mock.matched(&odom_pub).await;
+    mock.matched(&step_pub).await;
+    mock.matched_sub(&cmd).await;
+    let start = Instant::now();
+    let (mut got, mut moving) = (0, 0);
+    let mut k = 0u32;
+    while start.elapsed() < Duration::from_secs(1) {
+        odom_pub
+            .publish(odom(i64::from(k), 0.1 * f64::from(k % 7), 0.0))
+            .unwrap();
+        step_pub
+            .publish(feedback(i64::from(k), k, -1.0, false))
+            .unwrap();
+        k += 1;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        while let Ok(Some((c, _))) = cmd.take() {
+            got += 1;
+            moving += usize::from(!is_zero(&c));
+        }
+    }
+    let summary = node.finish().await;
+    assert!(got >= 20, "{got} commands");
+    assert_eq!(
+        moving, 0,
+        "{moving} of {got} warm-up commands moved the robot"
+    );
+    assert!(
+        summary.transitions >= 10,
+        "the still steps are stored: {summary:?}"
+    );
+}

@@ -142,12 +142,46 @@ pub enum AgentError {
 }
 
 /// How [`Agent::act`] draws.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ActMode {
-    /// Training: random during the warm-up, then sampled latents and a sampled actor.
+    /// Training: the warm-up's acting ([`Warmup`]) until learning starts, then sampled latents
+    /// and a sampled actor.
+    #[default]
     Explore,
     /// Evaluation: mean latents and the most probable actor.
     Deterministic,
+}
+
+/// How the agent acts while its warm-up lasts (the first `apc.learning_starts` steps, before
+/// any update). Deterministic acting ([`ActMode::Deterministic`]) is never a warm-up.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Warmup {
+    /// A uniformly random actor, its latent drawn from its base distribution: the prior-free
+    /// actor then acts uniformly at random in the action box (the paper's and SAC's warm-up;
+    /// for simulation).
+    #[default]
+    Random,
+    /// A uniformly random *prior* actor, its latent drawn from the flow's base distribution:
+    /// actions distributed as the demonstrations were. Needs at least one prior.
+    Priors,
+    /// The zero action every step: the robot holds still while the first states are stored.
+    Zero,
+    /// No special warm-up acting: the untrained actors through the arbitrator, as after it.
+    Policy,
+}
+
+impl Warmup {
+    /// The name used in configs and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Warmup::Random => "random",
+            Warmup::Priors => "priors",
+            Warmup::Zero => "zero",
+            Warmup::Policy => "policy",
+        }
+    }
 }
 
 /// What the selector decided in one step (for diagnostics and for [`Agent::observe`]).
@@ -235,6 +269,8 @@ pub struct Agent {
     /// clones every actor's modules, about 0.1 ms that the control path need not pay each
     /// step); made anew at the end of each update round, on the updating thread.
     pub(crate) acting: Option<Policy>,
+    /// How acting draws during the warm-up.
+    warmup: Warmup,
 }
 
 impl Agent {
@@ -358,6 +394,7 @@ impl Agent {
             update_rng: stream(seed, "update"),
             counters: Counters::default(),
             acting: None,
+            warmup: Warmup::Random,
         })
     }
 
@@ -379,6 +416,24 @@ impl Agent {
             device,
             config.seed,
         )
+    }
+
+    /// Sets how the agent acts during its warm-up; [`Warmup::Priors`] needs a prior actor.
+    pub fn set_warmup(&mut self, warmup: Warmup) -> Result<(), AgentError> {
+        if warmup == Warmup::Priors && self.actors.iter().all(|a| a.prior.is_identity()) {
+            return Err(AgentError::Setup(
+                "the `priors` warm-up needs a prior (apc.priors lists none, or the method uses none)"
+                    .into(),
+            ));
+        }
+        self.warmup = warmup;
+        self.acting = None;
+        Ok(())
+    }
+
+    /// How the agent acts during its warm-up.
+    pub fn warmup(&self) -> Warmup {
+        self.warmup
     }
 
     /// The agent's settings.
@@ -471,6 +526,7 @@ impl Agent {
             action_bound: self.action_bound,
             obs_dim: self.obs_dim,
             learning: self.learning(),
+            warmup: self.warmup,
             update_rounds: self.counters.update_rounds,
         }
     }
@@ -479,6 +535,7 @@ impl Agent {
     /// rounds, and every actor's networks and prior unchanged.
     fn is_current(&self, policy: &Policy) -> bool {
         policy.learning == self.learning()
+            && policy.warmup == self.warmup
             && policy.eta == self.config.eta
             && policy.update_rounds == self.counters.update_rounds
             && policy.actors.len() == self.actors.len()

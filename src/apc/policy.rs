@@ -6,7 +6,9 @@
 //! [`Policy`] that the learner replaces from time to time, so acting never waits for a gradient
 //! step. Both run this one code path.
 
-use super::{ActMode, AgentError, Decision, SelectorPolicy, argmax, sample_categorical, softmax};
+use super::{
+    ActMode, AgentError, Decision, SelectorPolicy, Warmup, argmax, sample_categorical, softmax,
+};
 use crate::flow::Prior;
 use crate::replay::ReplayError;
 use crate::sac::SacPolicy;
@@ -38,8 +40,10 @@ pub struct Policy {
     pub action_bound: f32,
     /// Observation width.
     pub obs_dim: usize,
-    /// Whether the warm-up was over when the snapshot was taken (before it, actions are random).
+    /// Whether the warm-up was over when the snapshot was taken.
     pub learning: bool,
+    /// How acting draws while the warm-up lasts.
+    pub warmup: Warmup,
     /// Update rounds the learner had done when the snapshot was taken.
     pub update_rounds: u64,
 }
@@ -65,34 +69,59 @@ impl Policy {
         }
         let k = self.actors.len();
         let warmup = mode == ActMode::Explore && !self.learning;
-        let deterministic = mode == ActMode::Deterministic;
-        let (chosen, latent, probabilities, q_values) = if warmup {
-            let chosen = rng.random_range(0..k);
-            let actor = &self.actors[chosen];
-            let latent = actor.prior.sample_base(actor.bound, rng);
-            (chosen, latent, vec![1.0 / k as f64; k], vec![0.0; k])
-        } else {
-            let mut latents = Vec::with_capacity(k);
-            let mut q_values = Vec::with_capacity(k);
-            for actor in &self.actors {
-                let z = actor.sac.act(obs, deterministic, rng);
-                q_values.push(f64::from(actor.sac.q_value(obs, &z)));
-                latents.push(z);
+        let uniform = vec![1.0 / k as f64; k];
+        let (chosen, latent, probabilities, q_values) = match (warmup, self.warmup) {
+            (true, Warmup::Random) => {
+                let chosen = rng.random_range(0..k);
+                let actor = &self.actors[chosen];
+                (
+                    chosen,
+                    actor.prior.sample_base(actor.bound, rng),
+                    uniform,
+                    vec![0.0; k],
+                )
             }
-            let probabilities = match &self.selector {
-                Some(sel) => sel.probabilities(obs),
-                None => softmax(&q_values, self.eta),
-            };
-            let chosen = if deterministic {
-                argmax(&probabilities)
-            } else {
-                sample_categorical(&probabilities, rng)
-            };
-            let latent = latents.swap_remove(chosen);
-            (chosen, latent, probabilities, q_values)
+            (true, Warmup::Priors) => {
+                let priors: Vec<usize> = (0..k)
+                    .filter(|&i| !self.actors[i].prior.is_identity())
+                    .collect();
+                if priors.is_empty() {
+                    return Err(AgentError::Setup(
+                        "the `priors` warm-up needs a prior actor".into(),
+                    ));
+                }
+                let chosen = priors[rng.random_range(0..priors.len())];
+                let actor = &self.actors[chosen];
+                let mut p = vec![0.0; k];
+                priors
+                    .iter()
+                    .for_each(|&i| p[i] = 1.0 / priors.len() as f64);
+                (
+                    chosen,
+                    actor.prior.sample_base(actor.bound, rng),
+                    p,
+                    vec![0.0; k],
+                )
+            }
+            (true, Warmup::Zero) => {
+                // The prior-free actor's latent of the zero action is zero; without one, the
+                // first actor's latent of it (clipped to its bound; the action is zeroed below).
+                let chosen = (0..k)
+                    .find(|&i| self.actors[i].prior.is_identity())
+                    .unwrap_or(0);
+                let actor = &self.actors[chosen];
+                let (mut z, _) = actor.prior.inverse(&vec![0.0; actor.prior.dim()], obs);
+                z.iter_mut()
+                    .for_each(|x| *x = x.clamp(-actor.bound, actor.bound));
+                (chosen, z, uniform, vec![0.0; k])
+            }
+            _ => self.arbitrate(obs, mode == ActMode::Deterministic, rng),
         };
         let actor = &self.actors[chosen];
         let (mut action, _) = actor.prior.forward(&latent, obs);
+        if warmup && self.warmup == Warmup::Zero {
+            action.iter_mut().for_each(|x| *x = 0.0);
+        }
         if action.iter().any(|x| !x.is_finite()) {
             return Err(AgentError::NonFiniteAction {
                 actor: actor.name.clone(),
@@ -114,5 +143,33 @@ impl Policy {
                 action_clamped,
             },
         ))
+    }
+
+    /// Every actor's latent and Q estimate, the selection probabilities and the chosen actor.
+    fn arbitrate<R: Rng + ?Sized>(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut R,
+    ) -> (usize, Vec<f32>, Vec<f64>, Vec<f64>) {
+        let k = self.actors.len();
+        let mut latents = Vec::with_capacity(k);
+        let mut q_values = Vec::with_capacity(k);
+        for actor in &self.actors {
+            let z = actor.sac.act(obs, deterministic, rng);
+            q_values.push(f64::from(actor.sac.q_value(obs, &z)));
+            latents.push(z);
+        }
+        let probabilities = match &self.selector {
+            Some(sel) => sel.probabilities(obs),
+            None => softmax(&q_values, self.eta),
+        };
+        let chosen = if deterministic {
+            argmax(&probabilities)
+        } else {
+            sample_categorical(&probabilities, rng)
+        };
+        let latent = latents.swap_remove(chosen);
+        (chosen, latent, probabilities, q_values)
     }
 }

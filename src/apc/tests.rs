@@ -580,3 +580,73 @@ fn background_priority_applies_to_the_thread_and_the_threads_it_starts() {
         "other threads keep their priority"
     );
 }
+
+/// The warm-up's acting over 200 states: the chosen actors and the actions.
+fn warmup_acts(warmup: Warmup, priors: Vec<(String, RealNvp)>) -> Vec<(usize, Vec<f32>, bool)> {
+    let mut agent = agent_with(ApcConfig::default(), priors);
+    agent.set_warmup(warmup).unwrap();
+    let mut rng = stream(9, "states");
+    (0..200)
+        .map(|_| {
+            let obs: Vec<f32> = (0..4).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+            let (a, d) = agent.act(&obs, ActMode::Explore).unwrap();
+            assert!(d.warmup, "the default learning_starts is a warm-up");
+            // What the agent will store is what acting did: T(latent; s), clamped to the action
+            // bound, is the action.
+            let (t, _) = agent.actors[d.chosen].prior.forward(&d.latent, &obs);
+            let max = t
+                .iter()
+                .zip(&a)
+                .map(|(x, y)| (x.clamp(-1.0, 1.0) - y).abs())
+                .fold(0.0, f32::max);
+            (d.chosen, a, max < 1e-4 || warmup == Warmup::Zero)
+        })
+        .collect()
+}
+
+#[test]
+fn the_warm_up_acts_as_configured_random_priors_zero_or_policy() {
+    let priors = || {
+        vec![
+            ("p1".to_string(), random_prior(1)),
+            ("p2".to_string(), random_prior(2)),
+        ]
+    };
+    // random: every actor, the prior-free one uniform over the action box.
+    let random = warmup_acts(Warmup::Random, priors());
+    let free: Vec<&Vec<f32>> = random.iter().filter(|r| r.0 == 0).map(|r| &r.1).collect();
+    assert!(free.len() > 30, "{} prior-free picks of 200", free.len());
+    assert!(free.iter().any(|a| a[0] > 0.8) && free.iter().any(|a| a[0] < -0.8));
+    assert!(random.iter().all(|r| r.2));
+    // priors: never the prior-free actor, both priors, each action its flow's.
+    let from_priors = warmup_acts(Warmup::Priors, priors());
+    assert!(from_priors.iter().all(|r| r.0 != 0 && r.2));
+    assert!(from_priors.iter().any(|r| r.0 == 1) && from_priors.iter().any(|r| r.0 == 2));
+    // zero: the zero action, by the prior-free actor with the zero latent.
+    let zero = warmup_acts(Warmup::Zero, priors());
+    assert!(zero.iter().all(|r| r.0 == 0 && r.1 == vec![0.0, 0.0]));
+    // policy: the arbitrator's choice, as after the warm-up.
+    let mut agent = agent_with(ApcConfig::default(), priors());
+    agent.set_warmup(Warmup::Policy).unwrap();
+    let (_, d) = agent.act(&[0.1, 0.2, 0.3, 0.4], ActMode::Explore).unwrap();
+    assert_eq!(d.probabilities, softmax(&d.q_values, 1.0));
+    assert!(d.q_values.iter().any(|q| *q != 0.0));
+}
+
+#[test]
+fn the_priors_warm_up_needs_a_prior_and_zero_works_without_a_prior_free_actor() {
+    let mut sac = agent_with(ApcConfig::default(), vec![]);
+    let err = sac.set_warmup(Warmup::Priors).unwrap_err().to_string();
+    assert!(err.contains("needs a prior"), "{err}");
+    assert_eq!(sac.warmup(), Warmup::Random);
+    let parrot = ApcConfig {
+        method: Method::Parrot,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(parrot, vec![("p".into(), random_prior(4))]);
+    agent.set_warmup(Warmup::Zero).unwrap();
+    for x in [-0.5f32, 0.0, 0.7] {
+        let (a, d) = agent.act(&[x, 0.1, 0.2, 0.3], ActMode::Explore).unwrap();
+        assert_eq!((a, d.chosen), (vec![0.0, 0.0], 0));
+    }
+}

@@ -163,6 +163,7 @@ impl Learner {
                 };
                 let stats = Arc::new(Mutex::new(LearnerStats::default()));
                 let policy = Arc::new(Mutex::new(agent.policy()));
+                let (learn, act_mode) = (config.node.acting.learn, config.node.acting.mode);
                 let mut worker = Worker {
                     mode: config.node.mode,
                     updates_per_step: config.node.updates_per_step,
@@ -177,8 +178,8 @@ impl Learner {
                     config,
                     last: Vec::new(),
                     fault,
-                    paused: false,
-                    act_mode: ActMode::Explore,
+                    paused: !learn,
+                    act_mode,
                 };
                 worker.publish_stats();
                 let _ = ready_tx.send(Ok((stats, policy, worker.agent.counters().steps)));
@@ -252,6 +253,7 @@ fn build_agent(
         priors.push((spec.name.clone(), flow));
     }
     let mut agent = Agent::from_config(config, priors, demos, &device)?;
+    agent.set_warmup(config.warmup())?;
     if let Some(path) = resume {
         checkpoint::load(&mut agent, config, path)?;
         let replay = checkpoint::replay_file(path);

@@ -338,6 +338,7 @@ async fn control_loop(
     if learner.resumed_steps > 0 {
         tracing::info!("resumed at step {}", learner.resumed_steps);
     }
+    tracing::info!("{}", acting_summary(&config, learner.resumed_steps));
 
     let mut ctl = Controller {
         config: config.clone(),
@@ -369,10 +370,10 @@ async fn control_loop(
         policy: None,
         policy_rounds: u64::MAX,
         max_steps: options.max_steps,
-        act_mode: ActMode::Explore,
+        act_mode: config.node.acting.mode,
         enabled: !nc.enable.required,
         sim_time,
-        learning_paused: false,
+        learning_paused: !config.node.acting.learn,
         reported: (0, 0),
         pending_saves: Vec::new(),
         progress: options.progress.then(|| progress_bar(options.max_steps)),
@@ -1861,6 +1862,30 @@ impl Controller {
             );
         }
     }
+}
+
+/// One log line: how the node acts (training or evaluation) and, while the warm-up lasts, what
+/// its commands are.
+fn acting_summary(config: &Config, resumed_steps: u64) -> String {
+    let a = &config.node.acting;
+    let mode = match a.mode {
+        ActMode::Explore => "explore (sampled latents, sampled actor)",
+        ActMode::Deterministic => "deterministic (mean latents, the most probable actor)",
+    };
+    let learning = if a.learn { "on" } else { "off (evaluation)" };
+    let starts = config.apc.learning_starts;
+    let warmup = if resumed_steps >= starts || a.mode == ActMode::Deterministic {
+        "none".to_string()
+    } else {
+        let what = match config.warmup() {
+            crate::apc::Warmup::Random => "random (a random actor's base latent: uniform actions)",
+            crate::apc::Warmup::Priors => "priors (a random prior's flow: actions as demonstrated)",
+            crate::apc::Warmup::Zero => "zero (holds still)",
+            crate::apc::Warmup::Policy => "policy (the untrained actors)",
+        };
+        format!("{what} for the first {} steps", starts - resumed_steps)
+    };
+    format!("acting: {mode}; learning {learning}; warm-up: {warmup}")
 }
 
 #[cfg(test)]
