@@ -242,6 +242,18 @@ pub struct CommandConfig {
     /// Planar commands: speed and acceleration limits (each `null` for none).
     #[serde(default)]
     pub limits: crate::features::limits::PlanarLimits,
+    /// Joint commands: cut each command to the joints' position range (a joint never passes a
+    /// limit within the next control period `1 / rate_hz`), velocity and acceleration limits,
+    /// from the URDF and `joint_limits`, before it is published and stored. `null`: on in
+    /// free-running mode (a robot), off in lock-step (the simulator enforces its joint ranges,
+    /// and the paper's runs store the policy's action; velocities are still clamped to the
+    /// URDF's on the wire).
+    #[serde(default)]
+    pub limit_joints: Option<bool>,
+    /// Joint commands: a ros2_control-style `joint_limits` YAML whose limits, where stricter,
+    /// replace the URDF's (position, velocity, acceleration, deceleration).
+    #[serde(default)]
+    pub joint_limits: Option<String>,
     /// `header.frame_id` of TwistStamped commands: the frame the velocity is expressed in
     /// (REP 105: the robot's base frame).
     #[serde(default = "base_link")]
@@ -256,6 +268,14 @@ fn unit() -> f64 {
     1.0
 }
 
+impl CommandConfig {
+    /// Whether joint commands go through the joint limiter in `mode` (see `limit_joints`).
+    pub fn limits_joints(&self, mode: ControlMode) -> bool {
+        self.limit_joints
+            .unwrap_or(mode == ControlMode::FreeRunning)
+    }
+}
+
 impl Default for CommandConfig {
     fn default() -> Self {
         Self {
@@ -264,6 +284,8 @@ impl Default for CommandConfig {
             layout: Some(PlanarLayout::Holonomic),
             urdf: None,
             scale: 1.0,
+            limit_joints: None,
+            joint_limits: None,
             joints: Vec::new(),
             limits: Default::default(),
             frame_id: base_link(),
@@ -559,7 +581,13 @@ impl NodeConfig {
         check(
             "node.command.limits",
             planar || !self.command.limits.any(),
-            "limits apply to planar (Twist) commands; joint limits come from the URDF",
+            "limits apply to planar (Twist) commands; joint limits come from the URDF and \
+             node.command.joint_limits",
+        );
+        check(
+            "node.command.joint_limits",
+            !planar || (self.command.joint_limits.is_none() && self.command.limit_joints.is_none()),
+            "joint limits apply to joint commands; planar commands take node.command.limits",
         );
         if planar {
             check(

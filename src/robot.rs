@@ -34,6 +34,9 @@ pub struct Joint {
     pub velocity_limit: f64,
     pub lower: f64,
     pub upper: f64,
+    /// Whether `[lower, upper]` bounds the joint (revolute and prismatic joints with a range;
+    /// not continuous ones).
+    pub has_position_limits: bool,
 }
 
 /// The movable joints of a robot, in the description's order.
@@ -72,11 +75,16 @@ impl Robot {
                     velocity,
                 });
             }
+            let (lower, upper) = (joint.limit.lower, joint.limit.upper);
             joints.push(Joint {
                 name: joint.name.clone(),
                 velocity_limit: velocity,
-                lower: joint.limit.lower,
-                upper: joint.limit.upper,
+                lower,
+                upper,
+                has_position_limits: joint.joint_type != Continuous
+                    && lower.is_finite()
+                    && upper.is_finite()
+                    && lower < upper,
             });
         }
         Ok(Self {

@@ -1131,3 +1131,80 @@ async fn on_a_robot_without_a_prior_the_warm_up_holds_still() {
         "the still steps are stored: {summary:?}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn joint_commands_stop_at_position_limits_and_ramp_within_the_acceleration_limit() {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let limits = dir.path().join("joint_limits.yaml");
+    // joint1 may reach 0.012 rad (the URDF allows far more); joint2 may change its velocity by
+    // 1 rad/s^2 (0.05 rad/s per 20-Hz tick); joint3 has the URDF's limits only.
+    std::fs::write(
+        &limits,
+        "joint_limits:\n  robot:panda0_joint1: {has_position_limits: true, min_position: -0.5, max_position: 0.012}\n  robot:panda0_joint2: {has_acceleration_limits: true, max_acceleration: 1.0}\n",
+    )
+    .unwrap();
+    let node_yaml = format!(
+        "
+  rate_hz: 20
+  features: {{kind: franka_kitchen}}
+  command: {{type: joint_state, topic: {{name: /joint_command}}, urdf: robots/franka_kitchen.urdf, scale: 10.0, limit_joints: true, joint_limits: {}}}",
+        limits.display()
+    );
+    let cfg = config(KITCHEN, "  learning_starts: 1000", &node_yaml);
+    let robot = Robot::from_urdf_file("robots/franka_kitchen.urdf").unwrap();
+    let names = robot.joint_names();
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let k = Kitchen::new(&mut mock).await;
+    let mut q1 = 0.0f64;
+    let mut last2 = 0.0f64;
+    let mut at_the_limit = 0;
+    for step in 0..25u32 {
+        let stamp = i64::from(step + 1) * 50_000_000;
+        let mut position = vec![0.0; names.len()];
+        position[0] = q1;
+        k.joints
+            .publish(JointState {
+                header: header(stamp),
+                name: names.clone(),
+                position,
+                velocity: vec![0.0; names.len()],
+                effort: vec![],
+            })
+            .unwrap();
+        k.objects
+            .publish(JointState {
+                header: header(stamp),
+                name: OBJECT_JOINTS.iter().map(|s| s.to_string()).collect(),
+                position: vec![0.0; OBJECT_JOINTS.len()],
+                velocity: vec![0.0; OBJECT_JOINTS.len()],
+                effort: vec![],
+            })
+            .unwrap();
+        k.kettle.publish(odom(stamp, 0.2, 0.7)).unwrap();
+        k.step.publish(feedback(stamp, step, 0.0, false)).unwrap();
+        let c = recv(&k.cmd, WAIT).await.expect("no joint command");
+        let v = &c.velocity;
+        // joint1 never passes 0.012 within the tick (it is moved as commanded).
+        let next = q1 + v[0] * 0.05;
+        assert!(next <= 0.012 + 1e-6, "step {step}: joint1 to {next}");
+        at_the_limit += usize::from((next - 0.012).abs() < 1e-6);
+        q1 = next;
+        assert!(
+            (v[1] - last2).abs() <= 0.05 + 1e-6,
+            "step {step}: joint2 {last2} -> {}",
+            v[1]
+        );
+        last2 = v[1];
+        for (x, j) in v.iter().zip(&robot.joints) {
+            assert!(x.abs() <= j.velocity_limit + 1e-6, "{} at {x}", j.name);
+        }
+    }
+    let summary = node.finish().await;
+    assert!(
+        at_the_limit >= 1,
+        "joint1 never reached its limit in 25 random steps"
+    );
+    assert!(summary.limited >= 20, "{summary:?}");
+}

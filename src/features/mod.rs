@@ -15,6 +15,7 @@
 
 pub mod car;
 pub mod command;
+pub mod joint_limits;
 pub mod kitchen;
 pub mod limits;
 pub mod pointmaze;

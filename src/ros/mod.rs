@@ -570,6 +570,59 @@ fn load_robot(config: &Config) -> Result<Robot> {
     crate::features::robot_of(config).map_err(anyhow::Error::msg)
 }
 
+/// The joint limiter of `node.command.limit_joints` (none for planar commands or when off);
+/// `log`: say which limits apply (once per node, not per environment).
+fn joint_limiter(
+    config: &Config,
+    log: bool,
+) -> Result<Option<crate::features::joint_limits::JointLimiter>> {
+    let c = &config.node.command;
+    if matches!(c.kind, CommandType::Twist | CommandType::TwistStamped)
+        || !c.limits_joints(config.node.mode)
+    {
+        return Ok(None);
+    }
+    let robot = load_robot(config)?;
+    let text = match &c.joint_limits {
+        Some(path) => Some((
+            path.as_str(),
+            std::fs::read_to_string(path)
+                .with_context(|| format!("node.command.joint_limits: cannot read {path}"))?,
+        )),
+        None => None,
+    };
+    let (limits, ignored) = crate::features::joint_limits::joint_limits(
+        &robot,
+        text.as_ref().map(|(f, t)| (*f, t.as_str())),
+    )
+    .map_err(|e| anyhow::anyhow!("node.command.joint_limits: {e}"))?;
+    if log {
+        let with_range = limits.iter().filter(|l| l.position.is_some()).count();
+        let with_accel = limits.iter().filter(|l| l.acceleration.is_some()).count();
+        tracing::info!(
+            "joint limits: {} joints, {with_range} with a position range, {with_accel} with an \
+             acceleration limit, every command cut to them every {:.3} s",
+            limits.len(),
+            1.0 / config.node.rate_hz
+        );
+        if !ignored.is_empty() {
+            tracing::warn!("joint limits not enforced: {}", ignored.join(", "));
+        }
+        if !roles(&Features::from_config(config).map_err(anyhow::Error::msg)?)
+            .contains(&Role::JointStates)
+        {
+            tracing::warn!(
+                "joint position limits need the joint states, which these features do not read: \
+                 only velocity and acceleration limits apply"
+            );
+        }
+    }
+    Ok(Some(crate::features::joint_limits::JointLimiter::new(
+        limits,
+        1.0 / config.node.rate_hz,
+    )))
+}
+
 fn command_mapping(config: &Config) -> Result<CommandMapping> {
     let c = &config.node.command;
     Ok(match c.kind {
@@ -675,6 +728,10 @@ struct EnvState {
     command_topic: String,
     /// Planar commands with `node.command.limits`: the limiter.
     limiter: Option<crate::features::limits::Limiter>,
+    /// Joint commands with `node.command.limit_joints`: the limiter, and the joints' positions
+    /// (the robot's order) of the observation being answered.
+    joint_limiter: Option<crate::features::joint_limits::JointLimiter>,
+    joint_positions: Option<Vec<f64>>,
     selection: Publisher<ActorSelection>,
     topics: HashMap<Role, String>,
     /// Lock-step: partial observations by stamp.
@@ -795,6 +852,8 @@ impl EnvState {
                     1.0 / nc.rate_hz,
                 )
             }),
+            joint_limiter: joint_limiter(config, index == 0)?,
+            joint_positions: None,
             selection,
             topics,
             partial: BTreeMap::new(),
@@ -1250,7 +1309,10 @@ impl Controller {
             e.episode_len += 1;
         }
         let obs = match self.observation(env, &parts) {
-            Ok(obs) => obs,
+            Ok(obs) => {
+                self.note_positions(env, &parts);
+                obs
+            }
             Err(err) => {
                 self.reject_feature(env, &err);
                 self.envs[env].pending = None;
@@ -1415,6 +1477,28 @@ impl Controller {
         self.recent.iter().filter(|s| **s).count() as f64 / self.recent.len() as f64
     }
 
+    /// With the joint limiter: remembers the joints' positions of the observation in `parts`
+    /// (the robot's order; none when a joint is missing or not finite) for its command.
+    fn note_positions(&mut self, env: usize, parts: &Parts) {
+        let CommandMapping::Joints { robot, .. } = &self.mapping else {
+            return;
+        };
+        let e = &mut self.envs[env];
+        if e.joint_limiter.is_none() {
+            return;
+        }
+        e.joint_positions = parts.joints.as_ref().and_then(|(js, _)| {
+            robot
+                .joints
+                .iter()
+                .map(|j| {
+                    let i = js.name.iter().position(|n| *n == j.name)?;
+                    js.position.get(i).copied().filter(|p| p.is_finite())
+                })
+                .collect()
+        });
+    }
+
     fn observation(&self, env: usize, parts: &Parts) -> Result<Vec<f32>, FeatureError> {
         let e = &self.envs[env];
         let missing = |role: Role| FeatureError::Invalid {
@@ -1473,6 +1557,17 @@ impl Controller {
                         self.summary.limited += 1;
                         decision.action_clamped = true;
                         action = a.iter().map(|&x| x as f32).collect();
+                    }
+                }
+                // node.command.limit_joints: likewise, in joint velocities
+                let e = &mut self.envs[env];
+                if let Some(l) = &mut e.joint_limiter {
+                    let scale = self.config.node.command.scale;
+                    let mut v: Vec<f64> = action.iter().map(|&x| f64::from(x) * scale).collect();
+                    if l.apply(&mut v, e.joint_positions.as_deref()).any() {
+                        self.summary.limited += 1;
+                        decision.action_clamped = true;
+                        action = v.iter().map(|&x| (x / scale) as f32).collect();
                     }
                 }
                 if self.publish_action(env, header, &action, &decision) {
@@ -1603,6 +1698,9 @@ impl Controller {
                 if let Some(l) = &mut e.limiter {
                     l.stopped();
                 }
+                if let Some(l) = &mut e.joint_limiter {
+                    l.stopped();
+                }
                 if let Err(err) = e.command.publish(zero) {
                     tracing::error!("{}: cannot publish the zero command: {err}", e.namespace);
                 }
@@ -1707,7 +1805,10 @@ impl Controller {
             let parts = self.envs[env].latest.clone();
             let feedback = std::mem::take(&mut self.envs[env].feedback);
             let obs = match self.observation(env, &parts) {
-                Ok(obs) => obs,
+                Ok(obs) => {
+                    self.note_positions(env, &parts);
+                    obs
+                }
                 Err(err) => {
                     self.reject_feature(env, &err);
                     self.envs[env].pending = None;
