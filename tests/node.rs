@@ -1208,3 +1208,60 @@ async fn joint_commands_stop_at_position_limits_and_ramp_within_the_acceleration
     );
     assert!(summary.limited >= 20, "{summary:?}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_checkpoint_that_cannot_be_written_stops_the_node_with_the_last_good_one_intact() {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = options(
+        pointmaze("  checkpoint: {every_steps: 4, replay: false}\n  watchdog_timeout_ms: 5000"),
+        d,
+    );
+    o.checkpoint_dir = Some(dir.path().to_path_buf());
+    let node = Running::start(o);
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    let ckpt = dir.path().join("agent.ckpt");
+    let t0 = 1_000_000_000;
+    let mut step = 0u32;
+    while !ckpt.exists() {
+        assert!(step < 20, "no checkpoint after {step} steps");
+        maze.exchange(t0 + i64::from(step) * 10_000_000, step).await;
+        step += 1;
+    }
+    let good = apc_rl::checkpoint::saved_steps(&ckpt).unwrap();
+    // The disk "fills": the next write of the checkpoint cannot create its temporary file.
+    std::fs::create_dir(
+        dir.path()
+            .join(format!(".agent.ckpt.tmp-{}", std::process::id())),
+    )
+    .unwrap();
+    let mut zero = false;
+    for k in 0..12u32 {
+        let stamp = t0 + i64::from(step + k) * 10_000_000;
+        maze.send(stamp, 0.0, step + k, -0.5, false);
+        match recv(&maze.cmd, Duration::from_secs(3)).await {
+            Some(c) if is_zero(&c.twist) && k >= 1 => {
+                zero = true;
+                break;
+            }
+            Some(_) => {}
+            None => break,
+        }
+    }
+    let ended = timeout(Duration::from_secs(20), node.handle)
+        .await
+        .expect("the node learned on with no checkpoint")
+        .unwrap();
+    let text = format!(
+        "{:#}",
+        ended.expect_err("a failed checkpoint must end the run")
+    );
+    assert!(
+        text.contains("agent.ckpt failed") && text.contains("zero command"),
+        "{text}"
+    );
+    assert!(text.contains("last good checkpoint"), "{text}");
+    assert!(zero, "no zero command after the failed checkpoint");
+    assert_eq!(apc_rl::checkpoint::saved_steps(&ckpt).unwrap(), good);
+}

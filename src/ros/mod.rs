@@ -433,7 +433,7 @@ async fn control_loop(
             _ = health.tick() => {
                 if let Some(why) = learner.failure() {
                     ctl.publish_diagnostics(&learner, &diagnostics_pub, Some(&why));
-                    break Err(ctl.learner_failed(&why));
+                    break Err(ctl.fail_safe(&why));
                 }
                 let mut latest = None;
                 while let Ok(Some((m, _))) = enable_sub.take() {
@@ -458,7 +458,7 @@ async fn control_loop(
     // Last checkpoint, then stop the learner; its reply (if any) is drained below.
     let last = ctl.checkpoint_dir.as_ref().map(|d| checkpoint_file(d));
     learner.stop(last);
-    drain(&mut rx, &mut ctl);
+    let last_checkpoint = drain(&mut rx, &mut ctl);
     ctl.publish_status(&learner, &status_pub);
     ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
     ctl.summary.update_rounds = learner::lock(&learner.stats).update_rounds;
@@ -472,7 +472,11 @@ async fn control_loop(
     drop(status_pub);
     rosout::detach();
     drop(node);
-    outcome.map(|()| summary)
+    outcome?;
+    last_checkpoint.map_err(|why| {
+        anyhow::anyhow!("{why}; the checkpoint on disk, if any, is the one before it")
+    })?;
+    Ok(summary)
 }
 
 /// The software stop's state (`node.enable`): what the node obeys, and the log when it changes.
@@ -535,12 +539,17 @@ fn watchdog_interval(timeout: Duration) -> tokio::time::Interval {
     w
 }
 
-fn drain(rx: &mut UnboundedReceiver<Event>, ctl: &mut Controller) {
+/// The events left after the learner stopped; a failed last checkpoint is returned.
+fn drain(rx: &mut UnboundedReceiver<Event>, ctl: &mut Controller) -> Result<(), String> {
+    let mut outcome = Ok(());
     while let Ok(event) = rx.try_recv() {
-        if let Event::Learner(Reply::Checkpointed { path, result }) = event {
-            ctl.checkpointed(path, result);
+        if let Event::Learner(Reply::Checkpointed { path, result }) = event
+            && let Err(why) = ctl.checkpointed(path, result)
+        {
+            outcome = Err(why);
         }
     }
+    outcome
 }
 
 fn progress_bar(max_steps: Option<u64>) -> indicatif::ProgressBar {
@@ -1168,7 +1177,13 @@ impl Controller {
                     self.latencies.act.record(acting);
                 }
             }
-            Event::Learner(Reply::Checkpointed { path, result }) => self.checkpointed(path, result),
+            Event::Learner(Reply::Checkpointed { path, result }) => {
+                // A checkpoint that cannot be written (a full disk): the safe state and a
+                // non-zero exit rather than learning on with nothing saved.
+                if let Err(why) = self.checkpointed(path, result) {
+                    return Err(self.fail_safe(&why));
+                }
+            }
             // applied by the control loop, which owns the watchdog (`set_parameter`)
             Event::Parameter(..) => {}
             Event::Service((call, reply)) => self.service(call, reply, learner),
@@ -1176,7 +1191,9 @@ impl Controller {
         Ok(false)
     }
 
-    fn checkpointed(&mut self, path: PathBuf, result: Result<u64, String>) {
+    /// A checkpoint's outcome: logged, answered to a waiting `~/save_checkpoint`; a failure is
+    /// returned as the message naming the file and the cause.
+    fn checkpointed(&mut self, path: PathBuf, result: Result<u64, String>) -> Result<(), String> {
         let answer = match &result {
             Ok(steps) => (
                 true,
@@ -1192,8 +1209,12 @@ impl Controller {
             Ok(_) => {
                 tracing::info!("{}", answer.1);
                 self.summary.checkpoint = Some(path);
+                Ok(())
             }
-            Err(_) => tracing::error!("{}", answer.1),
+            Err(_) => {
+                tracing::error!("{}", answer.1);
+                Err(answer.1)
+            }
         }
     }
 
@@ -1649,10 +1670,10 @@ impl Controller {
         }
     }
 
-    /// The learner thread is gone: every environment gets the zero command, nothing more is
-    /// stored or learned, and the run ends with an error naming the cause and the last good
-    /// checkpoint (the learner wrote it; nothing newer can be written).
-    fn learner_failed(&mut self, why: &str) -> anyhow::Error {
+    /// A fault the node cannot recover from (the learner thread is gone, a checkpoint cannot be
+    /// written): every environment gets the zero command, nothing more is stored or learned,
+    /// and the run ends with an error naming the cause and the last good checkpoint.
+    fn fail_safe(&mut self, why: &str) -> anyhow::Error {
         tracing::error!("{why}: zero command on every environment, learning stopped");
         for env in 0..self.envs.len() {
             let header = Header {
