@@ -194,15 +194,26 @@ fn read_mcap(
             ),
         });
     }
-    let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
-    let stream =
-        mcap::MessageStream::new_with_options(&bytes, options).map_err(|e| BagError::Storage {
-            path: path.to_path_buf(),
-            reason: format!("not a readable MCAP file: {e}"),
-        })?;
-    for item in stream {
-        match item {
-            Ok(m) => {
+    // The sans-io reader with a record length limit: mcap's MessageStream has none inside
+    // chunks, so a corrupt length there made it allocate whatever the length said (found by
+    // tests/fuzz.rs). A record or decompressed chunk may be larger than the file, but not by
+    // more than any compressor achieves on CDR.
+    let limit = bytes.len().saturating_mul(64).max(64 << 20);
+    let mut reader = mcap::sans_io::MessageReader::new_with_options(
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(limit)
+            .with_skip_end_magic(true),
+    );
+    let mut rest: &[u8] = &bytes;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(mcap::sans_io::MessageReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+            }
+            Ok(mcap::sans_io::MessageReadEvent::Message(m)) => {
                 if !wanted(&m.channel.topic) {
                     continue;
                 }
