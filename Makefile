@@ -7,7 +7,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: test build check-configs fmt lint venv ros bags demo
+.PHONY: test build check-configs fmt lint venv ros bags demo keystore
 
 build:
 	$(CARGO) build --all-targets
@@ -46,6 +46,13 @@ $(VENV)/.ros-interfaces: $(VENV)/.installed msg/StepFeedback.msg msg/ActorSelect
 # Record the shipped demonstration bags again (seeded) and bags/bags.yaml.
 bags: venv
 	$(PY) -m apc_bridge ship --out bags
+
+# A DDS Security keystore in SROS2's layout (openssl), with the node's and a robot's enclaves:
+# docs/ROS.md, "DDS Security". KEYSTORE=dir ENCLAVES="/apc /robot" to choose.
+KEYSTORE ?= keystore
+ENCLAVES ?= /apc /robot
+keystore:
+	scripts/make_keystore.sh $(KEYSTORE) $(ENCLAVES)
 
 check-configs:
 	$(CARGO) run --quiet --bin apc -- check config/*.yaml config/paper/*.yaml

@@ -298,6 +298,9 @@ fn run_node(
     }
     let mut options = apc_rl::ros::RunOptions::new(config);
     options.domain_id = apc_rl::ros::domain_from_env()?.unwrap_or(0);
+    options.enclave = apc_rl::ros::security::SecuritySettings::from_env()
+        .resolve(ros_args.enclave.as_deref())
+        .map_err(anyhow::Error::msg)?;
     options.resume = resume;
     options.checkpoint_dir = checkpoint_dir;
     options.max_steps = steps;

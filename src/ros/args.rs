@@ -14,7 +14,9 @@
 //! - `--log-level LEVEL` or `--log-level NAME:=LEVEL` (debug, info, warn, error, fatal);
 //! - `--enable-stdout-logs` / `--disable-stdout-logs`.
 //!
-//! Everything else rcl knows but apc_rl does not do (an enclave, a log config file, rosout and
+//! - `-e` / `--enclave /NAME`: the DDS Security enclave ([`super::security`]).
+//!
+//! Everything else rcl knows but apc_rl does not do (a log config file, rosout and
 //! external-library switches) and anything rcl does not know is an error that names it.
 
 use crate::config::{Config, ConfigError};
@@ -85,6 +87,8 @@ pub struct RosArgs {
     pub log_levels: Vec<(Option<String>, String)>,
     /// `--disable-stdout-logs` (false) / `--enable-stdout-logs` (true); last one wins.
     pub stdout_logs: Option<bool>,
+    /// `-e` / `--enclave /NAME`: the DDS Security enclave (`ROS_SECURITY_ENCLAVE_OVERRIDE` wins).
+    pub enclave: Option<String>,
 }
 
 /// Splits a command line into its non-ROS arguments and its ROS arguments: everything between a
@@ -154,9 +158,13 @@ impl RosArgs {
                 "--enable-stdout-logs" => out.stdout_logs = Some(true),
                 "--disable-stdout-logs" => out.stdout_logs = Some(false),
                 "-e" | "--enclave" => {
-                    return Err(RosArgsError::Syntax(format!(
-                        "{flag}: DDS Security enclaves are not supported by apc run yet"
-                    )));
+                    let name = value("an enclave, like /apc")?;
+                    if !name.starts_with('/') {
+                        return Err(RosArgsError::Syntax(format!(
+                            "{flag} {name}: an enclave is absolute, like /apc"
+                        )));
+                    }
+                    out.enclave = Some(name);
                 }
                 "--log-config-file" | "--log-file-name" => {
                     return Err(RosArgsError::Syntax(format!(
@@ -517,7 +525,8 @@ mod tests {
             ("-p apc.eta", "expected name:=value"),
             ("-p", "-p needs name:=value"),
             ("--log-level loud", "--log-level loud"),
-            ("--enclave /e", "DDS Security"),
+            ("--enclave", "needs an enclave"),
+            ("--enclave apc", "absolute"),
         ] {
             let err = RosArgs::parse(&args(line)).unwrap_err().to_string();
             assert!(err.contains(needle), "{line}: {err}");

@@ -29,6 +29,7 @@ pub mod probe;
 pub mod record;
 pub mod rosout;
 pub mod run_logs;
+pub mod security;
 pub mod services;
 
 use crate::apc::{ActMode, Decision, Policy};
@@ -46,7 +47,7 @@ use crate::robot::Robot;
 use anyhow::{Context as _, Result, bail};
 use io::{Incoming, Input, Role};
 use learner::{Learner, Reply, Request};
-use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions, Publisher};
+use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::future::Future;
 use std::io::Write as _;
@@ -77,6 +78,9 @@ pub struct RunOptions {
     pub domain_id: u16,
     /// Show a progress bar on the terminal.
     pub progress: bool,
+    /// DDS Security: the enclave the node's participant is secured with
+    /// ([`security::SecuritySettings::resolve`]); `None`: unsecured.
+    pub enclave: Option<security::Enclave>,
     /// Fault injection for tests: the learner thread panics once this many steps are stored.
     #[doc(hidden)]
     pub inject_learner_panic_at: Option<u64>,
@@ -97,6 +101,7 @@ impl RunOptions {
             demos: None,
             domain_id: 0,
             progress: false,
+            enclave: None,
             inject_learner_panic_at: None,
         }
     }
@@ -214,8 +219,19 @@ async fn control_loop(
     )?;
     let actor_names = learner::lock(&learner.stats).actor_names.clone();
 
-    let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
-        .context("cannot start DDS")?;
+    if let Some(e) = &options.enclave {
+        tracing::info!(
+            "DDS Security: enclave {} ({}): peers must authenticate with the keystore's CA; \
+             discovery and data are encrypted as its governance says",
+            e.name,
+            e.dir.display()
+        );
+    }
+    let context = Context::with_options(security::context_options(
+        options.domain_id,
+        options.enclave.as_ref(),
+    ))
+    .context("cannot start DDS")?;
     // Every config value a ROS parameter; the settable ones validated as the config file is,
     // against the config as it stands (earlier changes included), then sent to the control loop.
     let live = std::sync::Arc::new(std::sync::Mutex::new(config.clone()));

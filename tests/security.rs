@@ -1,0 +1,240 @@
+//! DDS Security over real DDS traffic: a keystore made by scripts/make_keystore.sh (openssl, in
+//! SROS2's layout), the node secured with one enclave, and three robots: one with an enclave of
+//! the same keystore (it drives the node), one unsecured and one from a foreign CA (the node
+//! takes nothing from them and they read none of its commands). And `apc run` under
+//! `ROS_SECURITY_STRATEGY=Enforce` without a usable keystore refuses to start.
+
+mod common;
+
+use apc_rl::config::Config;
+use apc_rl::msgs::{Header, Odometry, StepFeedback, Time, TwistStamped};
+use apc_rl::ros::security::{Enclave, SecuritySettings, context_options};
+use apc_rl::ros::{RunOptions, RunSummary, run};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use std::path::Path;
+use std::time::Duration;
+use tokio::time::timeout;
+
+fn domain() -> u16 {
+    // 224-229: apart from the other suites' domains and from the long runs' (230-232).
+    224 + (std::process::id() % 6) as u16
+}
+
+fn keystore(dir: &Path, enclaves: &[&str]) {
+    let out = std::process::Command::new("bash")
+        .arg(common::root().join("scripts/make_keystore.sh"))
+        .arg(dir)
+        .args(enclaves)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "make_keystore.sh: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn enclave(keystore: &Path, name: &str) -> Enclave {
+    let settings = SecuritySettings {
+        enable: true,
+        keystore: Some(keystore.to_path_buf()),
+        enclave_override: None,
+        enforce: true,
+    };
+    settings.resolve(Some(name)).unwrap().unwrap()
+}
+
+fn qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// A PointMaze robot: /odom and /apc/step out, /cmd_vel in; secured with `enclave` or not.
+struct Robot {
+    node: Node,
+    odom: Publisher<Odometry>,
+    step: Publisher<StepFeedback>,
+    cmd: Subscription<TwistStamped>,
+    _context: Context,
+}
+
+impl Robot {
+    fn new(domain: u16, enclave: Option<&Enclave>, name: &str) -> Self {
+        let context = Context::with_options(context_options(domain, enclave)).unwrap();
+        let mut node = context
+            .new_node(NodeName::new("/", name).unwrap(), NodeOptions::new())
+            .unwrap();
+        let spinner = node.spinner().unwrap();
+        tokio::spawn(async move {
+            let _ = spinner.spin().await;
+        });
+        let topic = |node: &mut Node, ns: &str, n: &str, pkg: &str, ty: &str| {
+            node.create_topic(
+                &Name::new(ns, n).unwrap(),
+                MessageTypeName::new(pkg, ty),
+                &qos(),
+            )
+            .unwrap()
+        };
+        let t = topic(&mut node, "/", "odom", "nav_msgs", "Odometry");
+        let odom = node.create_publisher(&t, Some(qos())).unwrap();
+        let t = topic(&mut node, "/apc", "step", "apc_rl", "StepFeedback");
+        let step = node.create_publisher(&t, Some(qos())).unwrap();
+        let t = topic(&mut node, "/", "cmd_vel", "geometry_msgs", "TwistStamped");
+        let cmd = node.create_subscription(&t, Some(qos())).unwrap();
+        Self {
+            node,
+            odom,
+            step,
+            cmd,
+            _context: context,
+        }
+    }
+
+    fn send(&self, stamp: i64, step: u32) {
+        let header = Header {
+            stamp: Time::from_nanos(stamp),
+            frame_id: "odom".into(),
+        };
+        let mut odom = Odometry {
+            header: header.clone(),
+            ..Odometry::default()
+        };
+        odom.pose.pose.position.x = 0.01 * f64::from(step);
+        self.odom.publish(odom).unwrap();
+        self.step
+            .publish(StepFeedback {
+                header,
+                reward: -0.5,
+                terminated: false,
+                truncated: false,
+                success: false,
+                episode: 0,
+                step,
+            })
+            .unwrap();
+    }
+
+    async fn command(&self, within: Duration) -> Option<TwistStamped> {
+        match timeout(within, self.cmd.async_take()).await {
+            Ok(Ok((m, _))) => Some(m),
+            _ => None,
+        }
+    }
+}
+
+fn node_config() -> Config {
+    let yaml = "task: {name: pointmaze, obs_dim: 4, action_dim: 2, max_episode_steps: 200}
+seed: 1
+sac: {actor_hidden: [16, 16], critic_hidden: [16, 16], batch_size: 4}
+apc: {learning_starts: 3}
+node: {watchdog_timeout_ms: 5000}
+";
+    Config::from_yaml(yaml, "security test").unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_secured_node_serves_its_keystore_s_robot_and_shuts_strangers_out() {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let (ours, foreign) = (dir.path().join("keystore"), dir.path().join("foreign"));
+    keystore(&ours, &["/apc", "/robot"]);
+    keystore(&foreign, &["/robot"]);
+
+    let mut options = RunOptions::new(node_config());
+    options.domain_id = d;
+    options.enclave = Some(enclave(&ours, "/apc"));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let node = tokio::spawn(run(options, async move {
+        let _ = stopped.await;
+    }));
+
+    // Our robot: authenticated, it drives the node in lock-step.
+    let robot = Robot::new(d, Some(&enclave(&ours, "/robot")), "robot");
+    timeout(
+        Duration::from_secs(30),
+        robot.odom.wait_for_subscription(&robot.node),
+    )
+    .await
+    .expect("the secured node never matched its keystore's robot");
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let t0 = 1_000_000_000i64;
+    let mut answered = 0;
+    for k in 0..5u32 {
+        let stamp = t0 + i64::from(k) * 10_000_000;
+        // A reliable sample sent before the node's reader matched our writer may be missed:
+        // send again until the answer comes.
+        let mut got = None;
+        for _ in 0..10 {
+            robot.send(stamp, k);
+            got = robot.command(Duration::from_secs(2)).await;
+            if got.is_some() {
+                break;
+            }
+        }
+        let c = got.unwrap_or_else(|| panic!("no command for step {k}"));
+        assert_eq!(c.header.stamp.as_nanos(), stamp);
+        answered += 1;
+    }
+
+    // Strangers: unsecured, and a foreign CA's enclave named like ours. They publish the
+    // observations of new steps; the node must neither take them nor let them read commands.
+    let unsecured = Robot::new(d, None, "intruder");
+    let impostor = Robot::new(d, Some(&enclave(&foreign, "/robot")), "impostor");
+    for (k, stranger) in [(100u32, &unsecured), (200, &impostor)] {
+        for j in 0..20 {
+            stranger.send(t0 + i64::from(k + j) * 10_000_000, k + j);
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        assert!(
+            stranger.command(Duration::from_millis(500)).await.is_none(),
+            "a stranger read a command"
+        );
+    }
+    // Only the watchdog's zero command may have come meanwhile (the robot fell silent for
+    // longer than its 5 s), stamped with the newest observation the node took: ours.
+    while let Some(c) = robot.command(Duration::from_millis(500)).await {
+        assert!(
+            c.header.stamp.as_nanos() <= t0 + 40_000_000,
+            "the node answered a stranger's observation stamped {}",
+            c.header.stamp.as_nanos()
+        );
+    }
+    let _ = stop.send(());
+    let summary: RunSummary = timeout(Duration::from_secs(30), node)
+        .await
+        .expect("the node did not stop")
+        .unwrap()
+        .unwrap();
+    assert_eq!(summary.commands, answered, "{summary:?}");
+    assert!(summary.rejected.is_empty(), "{summary:?}");
+}
+
+#[test]
+fn enforce_without_a_usable_keystore_refuses_to_start_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no_such_keystore");
+    let out = common::apc()
+        .args(["run", "--config", "config/pointmaze.yaml", "--steps", "1"])
+        .args(["--ros-args", "--enclave", "/apc"])
+        .env("ROS_DOMAIN_ID", domain().to_string())
+        .env("ROS_SECURITY_ENABLE", "true")
+        .env("ROS_SECURITY_STRATEGY", "Enforce")
+        .env("ROS_SECURITY_KEYSTORE", &missing)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "started without its keystore");
+    assert!(
+        stderr.contains("enclave /apc")
+            && stderr.contains("no_such_keystore")
+            && stderr.contains("Enforce"),
+        "{stderr}"
+    );
+}
