@@ -503,6 +503,58 @@ mod tests {
         assert!(err.contains("batch_size"), "{err}");
     }
 
+    /// Every leaf key path of `v` (arrays and maps of names are leaves).
+    fn leaves(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Object(m) if !m.is_empty() && prefix != "node.remap" => {
+                for (k, x) in m {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    leaves(x, &key, out);
+                }
+            }
+            _ => out.push(prefix.to_string()),
+        }
+    }
+
+    #[test]
+    fn docs_config_md_describes_every_key_of_every_shipped_config() {
+        let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/CONFIG.md"))
+            .unwrap();
+        let documented = |key: &str| {
+            // the key itself, or a prefix of two or more parts whose row covers it, written
+            // plainly or in a group (`a.b.{c, d}`)
+            let parts: Vec<&str> = key.split('.').collect();
+            (2.min(parts.len())..=parts.len()).any(|n| {
+                let head = parts[..n - 1].join(".");
+                let last = parts[n - 1];
+                doc.contains(&format!("`{}`", parts[..n].join(".")))
+                    || doc.lines().any(|l| {
+                        l.split('`').any(|code| {
+                            code.strip_prefix(&format!("{head}.{{"))
+                                .and_then(|g| g.strip_suffix('}'))
+                                .is_some_and(|g| g.split(',').any(|x| x.trim() == last))
+                        })
+                    })
+            })
+        };
+        let mut names: Vec<String> = SHIPPED.iter().map(|s| s.to_string()).collect();
+        names.extend(SHIPPED.iter().map(|s| format!("paper/{s}")));
+        for name in names {
+            let c = Config::load(shipped(&name)).unwrap();
+            let mut keys = Vec::new();
+            leaves(&serde_json::to_value(&c).unwrap(), "", &mut keys);
+            let missing: Vec<&String> = keys.iter().filter(|k| !documented(k)).collect();
+            assert!(
+                missing.is_empty(),
+                "docs/CONFIG.md lacks {missing:?} ({name})"
+            );
+        }
+    }
+
     #[test]
     fn the_resolved_config_round_trips_through_yaml() {
         let c = Config::load(shipped("franka_kitchen.yaml")).unwrap();

@@ -12,7 +12,7 @@ from .envs.kitchen import TASKS as KITCHEN_TASKS
 
 DESCRIPTION = """\
 apc_bridge runs a MuJoCo / Box2D simulator as a robot on ROS 2 topics (see the topic table in
-the README). Without ROS 2 it speaks DDS itself through Cyclone DDS with ROS 2's names; with
+docs/NODE.md). Without ROS 2 it speaks DDS itself through Cyclone DDS with ROS 2's names; with
 ROS 2 Jazzy sourced it uses rclpy. ROS_DOMAIN_ID is honoured.
 """
 
