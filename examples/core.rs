@@ -47,7 +47,12 @@ fn main() -> anyhow::Result<()> {
     );
 
     // The agent: the prior-free actor and one actor behind the prior.
-    let mut agent = Agent::from_config(&config, vec![("push_x".into(), flow)], None, &device)?;
+    let mut agent = Agent::from_spec(
+        &config.agent_spec(),
+        vec![("push_x".into(), flow)],
+        None,
+        &device,
+    )?;
     let mut env = PointMass::new(PointMassConfig::default(), stream(config.seed, "env"));
     let mut obs = env.reset()?;
     for _ in 0..300 {
@@ -71,6 +76,6 @@ fn main() -> anyhow::Result<()> {
     }
     println!("{:?}", agent.counters());
     let dir = tempfile::tempdir()?;
-    apc_rl::checkpoint::save(&agent, &config, dir.path().join("agent.ckpt"))?; // atomic
+    apc_rl::checkpoint::save(&agent, &config.agent_spec(), dir.path().join("agent.ckpt"))?; // atomic
     Ok(())
 }

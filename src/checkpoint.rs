@@ -1,5 +1,5 @@
 //! Whole-agent checkpoints: every actor's networks, target critics, optimiser states, alpha,
-//! counters, the random generators' states and the resolved config, in one file written
+//! counters, the random generators' states and the agent's spec, in one file written
 //! atomically (write a temporary file beside it, fsync, rename, fsync the folder), so a crash
 //! mid-save leaves the previous checkpoint as it was.
 //!
@@ -13,8 +13,8 @@
 //! The container is hand-written because burn's burnpack stores one module or one optimiser
 //! per file, and an agent is many of both that must be replaced together or not at all.
 
+use crate::apc::AgentSpec;
 use crate::apc::{Agent, Counters};
-use crate::config::Config;
 use crate::flow::Prior;
 use crate::nn::adam;
 use crate::rng::ChaCha8Rng;
@@ -163,8 +163,12 @@ fn optim_bytes(o: &ModuleOptimizer) -> Result<Vec<u8>, String> {
         .map_err(|e| format!("{e:?}"))
 }
 
-/// Writes `agent` (trained under `config`) to `path` atomically.
-pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+/// Writes `agent` (built from `spec`) to `path` atomically.
+pub fn save(
+    agent: &Agent,
+    spec: &AgentSpec,
+    path: impl AsRef<Path>,
+) -> Result<(), CheckpointError> {
     let path = path.as_ref();
     let corrupt = |reason: String| CheckpointError::Corrupt {
         path: path.to_path_buf(),
@@ -229,7 +233,7 @@ pub fn save(agent: &Agent, config: &Config, path: impl AsRef<Path>) -> Result<()
     }
     let header = Header {
         format: FORMAT,
-        config: serde_json::to_value(config).map_err(|e| corrupt(e.to_string()))?,
+        config: serde_json::to_value(spec).map_err(|e| corrupt(e.to_string()))?,
         counters: agent.counters.clone(),
         act_rng: agent.act_rng.clone(),
         update_rng: agent.update_rng.clone(),
@@ -323,10 +327,10 @@ impl Sections<'_> {
 }
 
 /// The first key (dotted path) where two JSON values differ.
-/// The part of a run config the agent's weights depend on: the task, the seed, the SAC and
-/// agent settings. The node's section (mode, topics, watchdog, ...), the backend and the flow
-/// fitting settings (the priors are fingerprinted themselves) may change between a checkpoint
-/// and its resume: a policy trained in simulation resumes on a hardware config.
+/// The [`AgentSpec`] part of a stored config: checkpoints store only the spec, but older ones
+/// stored the whole run config (the node's section, the backend, the flow fitting), which may
+/// change between a checkpoint and its resume: a policy trained in simulation resumes on a
+/// hardware config.
 fn agent_part(config: &serde_json::Value) -> serde_json::Value {
     let mut part = serde_json::Map::new();
     for key in ["task", "seed", "sac", "apc"] {
@@ -397,11 +401,11 @@ pub fn saved_steps(path: impl AsRef<Path>) -> Result<u64, CheckpointError> {
     Ok(header.counters.steps)
 }
 
-/// Restores `agent` (built from `config` and the same priors) from `path`. On any error the
+/// Restores `agent` (built from `spec` and the same priors) from `path`. On any error the
 /// agent is left exactly as it was.
 pub fn load(
     agent: &mut Agent,
-    config: &Config,
+    spec: &AgentSpec,
     path: impl AsRef<Path>,
 ) -> Result<(), CheckpointError> {
     let path = path.as_ref();
@@ -460,7 +464,7 @@ pub fn load(
             header.format
         )));
     }
-    let current = serde_json::to_value(config).map_err(|e| corrupt(e.to_string()))?;
+    let current = serde_json::to_value(spec).map_err(|e| corrupt(e.to_string()))?;
     let defaults = serde_json::json!({
         "sac": crate::sac::SacConfig::default(),
         "apc": crate::apc::ApcConfig::default(),

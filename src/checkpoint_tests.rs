@@ -1,9 +1,19 @@
 use super::*;
 use crate::apc::{ActMode, Agent, SelectorConfig, SelectorKind};
 use crate::backend::test_device;
+use crate::config::Config;
 use crate::env::{PointMass, PointMassConfig};
 use crate::flow::{FlowConfig, RealNvp};
 use crate::rng::stream;
+
+/// The checkpoint calls as the node makes them: with a whole run config's agent spec.
+fn save(a: &Agent, c: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+    super::save(a, &c.agent_spec(), path)
+}
+
+fn load(a: &mut Agent, c: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
+    super::load(a, &c.agent_spec(), path)
+}
 
 fn config() -> Config {
     let mut c = Config::load(format!(
@@ -29,7 +39,13 @@ fn prior() -> RealNvp {
 
 fn agent(c: &Config, seed: u64) -> Agent {
     let c = Config { seed, ..c.clone() };
-    Agent::from_config(&c, vec![("p".into(), prior())], None, &test_device()).unwrap()
+    Agent::from_spec(
+        &c.agent_spec(),
+        vec![("p".into(), prior())],
+        None,
+        &test_device(),
+    )
+    .unwrap()
 }
 
 fn trained(c: &Config) -> Agent {

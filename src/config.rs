@@ -3,7 +3,7 @@
 //! Unknown keys are rejected (a typo must not silently fall back to a default) and every value
 //! is range-checked; errors name the file, the key and the reason.
 
-use crate::apc::{ApcConfig, Method, SelectorKind};
+use crate::apc::{AgentSpec, ApcConfig, Method, SelectorKind};
 use crate::backend::BackendKind;
 use crate::flow::FlowConfig;
 use crate::node_config::NodeConfig;
@@ -11,26 +11,7 @@ use crate::sac::SacConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The task's interface as the learner sees it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TaskConfig {
-    /// Task name (`pointmaze`, `franka_kitchen`, `car_racing`, ...), used in run folders.
-    pub name: String,
-    /// Width of the observation vector.
-    pub obs_dim: usize,
-    /// Width of the action vector.
-    pub action_dim: usize,
-    /// Actions lie in `[-action_bound, action_bound]`.
-    #[serde(default = "one")]
-    pub action_bound: f64,
-    /// Episode length limit (truncation).
-    pub max_episode_steps: usize,
-}
-
-fn one() -> f64 {
-    1.0
-}
+pub use crate::task::TaskConfig;
 
 /// Everything a run needs, as loaded from YAML.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -109,6 +90,16 @@ impl Config {
         })?;
         config.validate(origin)?;
         Ok(config)
+    }
+
+    /// What the agent is built from and its weights depend on (the checkpoint compares this).
+    pub fn agent_spec(&self) -> AgentSpec {
+        AgentSpec {
+            task: self.task.clone(),
+            seed: self.seed,
+            sac: self.sac.clone(),
+            apc: self.apc.clone(),
+        }
     }
 
     /// Whether the agent of this config has a prior actor (APC or PARROT with a prior).

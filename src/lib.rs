@@ -19,8 +19,10 @@
 //!   through every prior's inverse), `update` (one SAC update per actor) — and the baselines
 //!   as configurations of the same parts.
 //! - [`env`]: the [`env::Env`] trait, the core's only view of the world, and a point-mass task.
-//! - [`config`], [`checkpoint`], [`backend`], [`rng`]: YAML configs, atomic whole-agent
-//!   checkpoints, the one place the compute backend is chosen, seeded random streams.
+//! - [`task`], [`apc::AgentSpec`], [`checkpoint`], [`backend`], [`rng`]: the task's interface,
+//!   what an agent is built from, atomic whole-agent checkpoints, the one place the compute
+//!   backend is chosen, seeded random streams. [`config`] (the run file: the agent's spec, the
+//!   backend and the node's section) sits above the core.
 //!
 //! The core knows no ROS, DDS or Python; adapters depend on it, never the reverse.
 //!
@@ -33,10 +35,10 @@
 //! # fn main() -> anyhow::Result<()> {
 //! let config = Config::load("config/pointmaze.yaml")?;
 //! let device = config.backend.device()?;
-//! let mut agent = Agent::from_config(&config, vec![], None, &device)?;
+//! let mut agent = Agent::from_spec(&config.agent_spec(), vec![], None, &device)?;
 //! let mut env = PointMass::new(PointMassConfig::default(), stream(config.seed, "env"));
 //! let episodes = train(&mut agent, &mut env, 10_000, |e| println!("{} {:.1}", e.episode, e.episode_return))?;
-//! apc_rl::checkpoint::save(&agent, &config, "runs/agent.ckpt")?;
+//! apc_rl::checkpoint::save(&agent, &config.agent_spec(), "runs/agent.ckpt")?;
 //! # Ok(()) }
 //! ```
 
@@ -49,7 +51,6 @@ pub mod config;
 pub mod env;
 pub mod features;
 pub mod flow;
-pub mod infer;
 pub mod launch;
 pub mod msgs;
 pub mod nn;
@@ -59,3 +60,4 @@ pub mod rng;
 pub mod robot;
 pub mod ros;
 pub mod sac;
+pub mod task;

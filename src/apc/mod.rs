@@ -153,6 +153,22 @@ pub enum ActMode {
     Deterministic,
 }
 
+/// What an agent is built from, and all its weights depend on: the task's interface, the seed,
+/// the SAC and agent settings. A checkpoint stores it and is resumed only under an equal one,
+/// so the rest of a run config (the node's section, the backend) may change between the two.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentSpec {
+    /// The task's interface.
+    pub task: crate::task::TaskConfig,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// The SAC learners' settings.
+    pub sac: SacConfig,
+    /// The agent's settings.
+    pub apc: ApcConfig,
+}
+
 /// How the agent acts while its warm-up lasts (the first `apc.learning_starts` steps, before
 /// any update). Deterministic acting ([`ActMode::Deterministic`]) is never a warm-up.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -398,23 +414,23 @@ impl Agent {
         })
     }
 
-    /// [`Agent::new`] with the task, SAC, agent settings and seed of a whole run config.
-    pub fn from_config(
-        config: &crate::config::Config,
+    /// [`Agent::new`] from a spec (what a run config's `agent_spec()` gives).
+    pub fn from_spec(
+        spec: &AgentSpec,
         priors: Vec<(String, RealNvp)>,
         demos: Option<DemoSet>,
         device: &Device,
     ) -> Result<Self, AgentError> {
         Self::new(
-            config.apc.clone(),
-            config.sac.clone(),
-            config.task.obs_dim,
-            config.task.action_dim,
-            config.task.action_bound,
+            spec.apc.clone(),
+            spec.sac.clone(),
+            spec.task.obs_dim,
+            spec.task.action_dim,
+            spec.task.action_bound,
             priors,
             demos,
             device,
-            config.seed,
+            spec.seed,
         )
     }
 

@@ -644,7 +644,7 @@ fn sim(
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("episodes.csv"), csv)?;
         std::fs::write(dir.join("config.yaml"), config.to_yaml())?;
-        apc_rl::checkpoint::save(&agent, &config, dir.join("agent.ckpt"))?;
+        apc_rl::checkpoint::save(&agent, &config.agent_spec(), dir.join("agent.ckpt"))?;
         println!(
             "wrote {}/{{episodes.csv,config.yaml,agent.ckpt}}",
             dir.display()

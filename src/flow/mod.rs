@@ -6,6 +6,7 @@
 //! with the inverse `T~(a; s)`.
 
 mod fit;
+pub mod infer;
 mod realnvp;
 pub mod store;
 
@@ -109,15 +110,15 @@ pub enum Prior {
         dim: usize,
     },
     /// A fitted conditional RealNVP (held without autodiff: priors are frozen online) and its
-    /// acting copy (one state at a time, [`crate::infer`]).
-    Flow(Box<RealNvp>, std::sync::Arc<crate::infer::FlowNets>),
+    /// acting copy (one state at a time, [`infer`]).
+    Flow(Box<RealNvp>, std::sync::Arc<infer::FlowNets>),
 }
 
 impl Prior {
     /// A frozen prior from a fitted flow.
     pub fn from_flow(flow: RealNvp) -> Self {
         let flow = flow.valid();
-        let nets = std::sync::Arc::new(crate::infer::FlowNets::new(&flow));
+        let nets = std::sync::Arc::new(infer::FlowNets::new(&flow));
         Prior::Flow(Box::new(flow), nets)
     }
 

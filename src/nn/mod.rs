@@ -6,6 +6,7 @@
 //! otherwise draw from each other's stream and no run would be repeatable.
 
 pub mod fast_tanh;
+pub mod infer;
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::nn::Linear;

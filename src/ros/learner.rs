@@ -252,10 +252,10 @@ fn build_agent(
             .with_context(|| format!("prior `{}`", spec.name))?;
         priors.push((spec.name.clone(), flow));
     }
-    let mut agent = Agent::from_config(config, priors, demos, &device)?;
+    let mut agent = Agent::from_spec(&config.agent_spec(), priors, demos, &device)?;
     agent.set_warmup(config.warmup())?;
     if let Some(path) = resume {
-        checkpoint::load(&mut agent, config, path)?;
+        checkpoint::load(&mut agent, &config.agent_spec(), path)?;
         let replay = checkpoint::replay_file(path);
         if !config.node.checkpoint.replay {
             tracing::warn!(
@@ -439,7 +439,7 @@ impl Worker {
             checkpoint::save_replay(&self.agent, checkpoint::replay_file(path))
                 .map_err(|e| e.to_string())?;
         }
-        checkpoint::save(&self.agent, &self.config, path)
+        checkpoint::save(&self.agent, &self.config.agent_spec(), path)
             .map(|()| self.agent.counters().steps)
             .map_err(|e| e.to_string())
     }

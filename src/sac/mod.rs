@@ -7,16 +7,17 @@
 //! actions (for the prior-free actor, the real actions). Bootstrapping stops on termination
 //! only: a truncated episode still bootstraps from its last observation.
 
+pub mod infer;
 mod networks;
 
 pub use networks::{Actor, TwinCritic};
 
-use crate::infer::SacNets;
 use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
 use crate::replay::Batch;
 use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
+use infer::SacNets;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -182,7 +183,7 @@ impl SacPolicy {
     }
 
     /// Samples an action for one observation (the mean action when `deterministic`), through
-    /// the acting copy of the networks ([`crate::infer`]).
+    /// the acting copy of the networks ([`infer`]).
     pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
         if deterministic {
             self.nets.action(obs, None)
@@ -223,7 +224,7 @@ pub struct Sac {
     pub(crate) alpha_optim: ScalarAdam,
     pub(crate) updates: u64,
     /// The acting networks copied out of `actor` and `critic`, made when first needed after
-    /// they changed (see [`crate::infer`]).
+    /// they changed (see [`infer`]).
     nets: std::sync::OnceLock<std::sync::Arc<SacNets>>,
 }
 

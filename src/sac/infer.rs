@@ -1,0 +1,106 @@
+//! The SAC learner's acting copy ([`SacNets`]: policy and twin critics for one observation,
+//! plain loops, see `nn::infer`), beside the networks it copies and checked against them.
+
+use super::{Actor, TwinCritic};
+use crate::nn::infer::Net;
+
+/// A SAC learner's acting networks: policy and twin critics.
+#[derive(Clone, Debug)]
+pub struct SacNets {
+    actor: Net,
+    q1: Net,
+    q2: Net,
+    act_dim: usize,
+    bound: f32,
+    log_std_min: f32,
+    log_std_max: f32,
+}
+
+impl SacNets {
+    /// Copies the weights of `actor` and `critic`.
+    pub fn new(actor: &Actor, critic: &TwinCritic) -> Self {
+        Self {
+            actor: Net::from_mlp(&actor.net),
+            q1: Net::from_mlp(&critic.q1),
+            q2: Net::from_mlp(&critic.q2),
+            act_dim: actor.act_dim,
+            bound: actor.bound as f32,
+            log_std_min: actor.log_std_min as f32,
+            log_std_max: actor.log_std_max as f32,
+        }
+    }
+
+    /// `bound * tanh(mu(s) + sigma(s) * eps)`, or `bound * tanh(mu(s))` without `eps`
+    /// ([`Actor::sample`] / [`Actor::mean_action`] for one row).
+    pub fn action(&self, obs: &[f32], eps: Option<&[f32]>) -> Vec<f32> {
+        let out = self.actor.forward(obs);
+        let (mean, raw) = out.split_at(self.act_dim);
+        let half_range = 0.5 * (self.log_std_max - self.log_std_min);
+        (0..self.act_dim)
+            .map(|j| {
+                let u = match eps {
+                    Some(eps) => {
+                        let log_std = (raw[j].tanh() + 1.0) * half_range + self.log_std_min;
+                        mean[j] + log_std.exp() * eps[j]
+                    }
+                    None => mean[j],
+                };
+                u.tanh() * self.bound
+            })
+            .collect()
+    }
+
+    /// `min(Q1, Q2)(s, a)`.
+    pub fn min_q(&self, obs: &[f32], action: &[f32]) -> f32 {
+        let mut x = Vec::with_capacity(obs.len() + action.len());
+        x.extend_from_slice(obs);
+        x.extend_from_slice(action);
+        self.q1.forward(&x)[0].min(self.q2.forward(&x)[0])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::test_device;
+    use crate::nn::infer::assert_close as close;
+    use crate::nn::{from_rows, to_vec};
+    use crate::rng::{normal_vec, stream};
+    use crate::sac::{Sac, SacConfig};
+
+    #[test]
+    fn sac_nets_give_the_burn_networks_outputs() {
+        let device = test_device();
+        let config = SacConfig {
+            actor_hidden: vec![64, 32],
+            critic_hidden: vec![64, 32],
+            ..SacConfig::default()
+        };
+        let (obs, act) = (11, 4);
+        let sac = Sac::new(config, obs, act, 0.8, &device, &mut stream(1, "t"));
+        let policy = sac.policy();
+        let nets = SacNets::new(policy.actor(), policy.critic());
+        let mut rng = stream(2, "t");
+        for _ in 0..20 {
+            let s: Vec<f32> = normal_vec(&mut rng, obs).iter().map(|x| 3.0 * x).collect();
+            let eps = normal_vec(&mut rng, act);
+            let burn_s = from_rows(s.clone(), 1, obs, &device);
+            let burn_mean = to_vec(policy.actor().mean_action(burn_s.clone()));
+            let burn_sample = to_vec(
+                policy
+                    .actor()
+                    .sample(burn_s.clone(), from_rows(eps.clone(), 1, act, &device))
+                    .0,
+            );
+            close(&nets.action(&s, None), &burn_mean, 1e-5, "mean action");
+            close(&nets.action(&s, Some(&eps)), &burn_sample, 1e-5, "sample");
+            let a = nets.action(&s, Some(&eps));
+            let burn_q = to_vec(
+                policy
+                    .critic()
+                    .min_q(burn_s, from_rows(a.clone(), 1, act, &device)),
+            );
+            close(&[nets.min_q(&s, &a)], &burn_q, 1e-5, "min Q");
+        }
+    }
+}
