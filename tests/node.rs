@@ -746,7 +746,7 @@ async fn apc_record_writes_a_bag_that_rosbags_reads_whole() {
     let rec = {
         let (cfg, out) = (cfg.clone(), out.clone());
         tokio::spawn(async move {
-            apc_rl::ros::record::record(&cfg, &out, None, d, async move {
+            apc_rl::ros::record::record(&cfg, &out, None, d, None, async move {
                 let _ = rx.await;
             })
             .await

@@ -415,12 +415,18 @@ fn run(cli: Cli, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
         } => {
             init_logging();
             let config = Config::load(&config)?;
+            // DDS Security as `apc run` takes it (the enclave from ROS_SECURITY_ENCLAVE_OVERRIDE,
+            // else `/`), so a secured robot's topics can be recorded.
+            let enclave = apc_rl::ros::security::SecuritySettings::from_env()
+                .resolve(None)
+                .map_err(anyhow::Error::msg)?;
             let runtime = runtime()?;
             let summary = runtime.block_on(apc_rl::ros::record::record(
                 &config,
                 &out,
                 duration.map(std::time::Duration::from_secs_f64),
                 apc_rl::ros::domain_from_env()?.unwrap_or(0),
+                enclave.as_ref(),
                 async {
                     let _ = tokio::signal::ctrl_c().await;
                 },

@@ -53,11 +53,16 @@ fn create_topic<M: RosMessage>(
     .with_context(|| format!("cannot create topic {}", topic.name))
 }
 
-/// DDS on `domain` and a ROS 2 node `name` on it, its spinner running on the current tokio
-/// runtime (discovery, graph events). Keep the context alive as long as the node.
-pub fn start_node(domain: u16, name: &str) -> Result<(ros2_client::Context, Node)> {
+/// DDS on `domain` (secured with `enclave` when given) and a ROS 2 node `name` on it, its
+/// spinner running on the current tokio runtime (discovery, graph events). Keep the context
+/// alive as long as the node.
+pub fn start_node(
+    domain: u16,
+    name: &str,
+    enclave: Option<&super::security::Enclave>,
+) -> Result<(ros2_client::Context, Node)> {
     let context =
-        ros2_client::Context::with_options(ros2_client::ContextOptions::new().domain_id(domain))
+        ros2_client::Context::with_options(super::security::context_options(domain, enclave))
             .context("cannot start DDS")?;
     let mut node = context
         .new_node(

@@ -74,7 +74,7 @@ pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
     let config = &options.config;
     let nc = &config.node;
     let features = Features::from_config(config).map_err(anyhow::Error::msg)?;
-    let (_context, mut node) = io::start_node(options.domain_id, "apc_latency_probe")?;
+    let (_context, mut node) = io::start_node(options.domain_id, "apc_latency_probe", None)?;
     let ns = &nc.environment_namespace(nc.environments.first().map_or("", String::as_str));
     let t = &nc.topics;
     let obs = match features {

@@ -124,16 +124,17 @@ fn environment_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
     v
 }
 
-/// Records until `duration` passes or `shutdown` resolves.
+/// Records until `duration` passes or `shutdown` resolves; on a secured domain with `enclave`.
 pub async fn record(
     config: &Config,
     out: &FsPath,
     duration: Option<Duration>,
     domain_id: u16,
+    enclave: Option<&super::security::Enclave>,
     shutdown: impl Future<Output = ()>,
 ) -> Result<RecordSummary> {
     let mut writer = BagWriter::create(out)?;
-    let (_context, mut node) = io::start_node(domain_id, "apc_record")?;
+    let (_context, mut node) = io::start_node(domain_id, "apc_record", enclave)?;
     let (tx, mut rx) = unbounded_channel::<Sample>();
     for (topic, ty) in recorded_topics(config) {
         let q = &topic.qos;
