@@ -15,3 +15,4 @@ float64 episode_return     # of the last finished episode
 uint64 rejected_inputs     # messages rejected (non-finite, wrong length, unknown / missing joint)
 uint64 zero_commands       # zero commands published by the watchdog or after a rejection
 uint64 stale_inputs        # times the newest observation was older than the watchdog timeout
+uint64 limited_commands    # commands cut to node.command limits (planar speed / acceleration, joint position / velocity / acceleration)

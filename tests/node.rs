@@ -1039,7 +1039,9 @@ async fn planar_commands_stay_within_the_speed_and_acceleration_limits() {
     );
     let node = Running::start(options(cfg, d));
     let mut mock = Mock::new(d);
+    let status: Subscription<TrainingStatus> = mock.subscription("/apc", "status");
     let maze = Maze::new(&mut mock, "").await;
+    mock.matched_sub(&status).await;
     let mut last = (0.0f64, 0.0f64);
     for step in 0..30u32 {
         let c = maze.exchange(i64::from(step + 1) * 50_000_000, step).await;
@@ -1053,8 +1055,20 @@ async fn planar_commands_stay_within_the_speed_and_acceleration_limits() {
         assert!(change <= 0.05 + 1e-6, "step {step}: change {change}");
         last = (x, y);
     }
+    // TrainingStatus (once a second) counts the cut commands.
+    let deadline = Instant::now() + Duration::from_secs(4);
+    let mut counted = 0;
+    while Instant::now() < deadline && counted < 20 {
+        if let Some(st) = recv(&status, Duration::from_millis(1500)).await {
+            counted = st.limited_commands;
+        }
+    }
     let summary = node.finish().await;
     assert!(summary.limited >= 20, "{summary:?}");
+    assert!(
+        counted >= 20,
+        "TrainingStatus counted {counted} limited commands"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -307,6 +307,7 @@ ros_message! {
         rejected_inputs: u64,
         zero_commands: u64,
         stale_inputs: u64,
+        limited_commands: u64,
     }
 }
 

@@ -1984,6 +1984,7 @@ impl Controller {
             rejected_inputs: self.summary.rejected.values().sum(),
             zero_commands: self.summary.zero_commands,
             stale_inputs: self.summary.stale,
+            limited_commands: self.summary.limited,
         };
         tracing::debug!(
             "status: steps {} episodes {} success {:.2} rejected {} zero {}",
