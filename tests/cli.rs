@@ -48,23 +48,27 @@ fn sim_trains_and_writes_a_loadable_run_folder() {
     succeeded(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("trained 400 steps"), "{stdout}");
+    // The node's episodes.csv format, read by its header.
     let csv = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
-    let mut lines = csv.lines();
     assert_eq!(
-        lines.next().unwrap(),
-        "episode,end_step,length,return,success,chosen_prior_free,chosen_aligned"
+        csv.lines().next().unwrap(),
+        apc_rl::ros::run_logs::EPISODES_HEADER
     );
-    let rows: Vec<&str> = lines.collect();
+    let rows = apc_rl::ros::run_logs::read_episodes(&dir.path().join("episodes.csv")).unwrap();
     assert!(!rows.is_empty());
-    let last_step: u64 = rows
-        .last()
-        .unwrap()
-        .split(',')
-        .nth(1)
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert_eq!(last_step, 400);
+    assert!(rows.iter().all(|r| r.env == "sim"));
+    let last = rows.last().unwrap();
+    assert_eq!(last.end_step, 400);
+    let chosen: u64 = rows
+        .iter()
+        .flat_map(|r| r.chosen_per_actor.split(';'))
+        .map(|c| c.parse::<u64>().unwrap())
+        .sum();
+    assert!(
+        rows.iter()
+            .all(|r| r.chosen_per_actor.split(';').count() == 2)
+    );
+    assert_eq!(chosen, rows.iter().map(|r| r.length).sum::<u64>());
 
     // The resolved config reproduces the run's settings and its checkpoint is whole.
     let config = apc_rl::config::Config::load(dir.path().join("config.yaml")).unwrap();

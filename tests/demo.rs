@@ -99,16 +99,15 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
             p.display()
         );
     }
-    let episodes = rows(&run.join("episodes.csv"));
+    let episodes = apc_rl::ros::run_logs::read_episodes(&run.join("episodes.csv")).unwrap();
     assert!(!episodes.is_empty());
     // The first episode (200 steps) ended after learning began at 50: each actor's latest mean Q
     // and log-probability are in its row.
-    let fields: Vec<&str> = episodes[0].split(',').collect();
-    for col in [7, 8] {
-        let v = numbers(fields[col]);
+    for column in [&episodes[0].mean_q, &episodes[0].mean_log_pi] {
+        let v = numbers(column);
         assert!(
             v.len() == 2 && v.iter().all(|x| x.is_finite()),
-            "{}",
+            "{:?}",
             episodes[0]
         );
     }

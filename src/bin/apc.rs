@@ -600,11 +600,8 @@ fn sim(
     )?);
     let start = Instant::now();
     let mut recent: std::collections::VecDeque<bool> = Default::default();
-    let mut csv = String::from("episode,end_step,length,return,success");
-    for n in &names {
-        csv.push_str(&format!(",chosen_{n}"));
-    }
-    csv.push('\n');
+    // The node's episodes.csv format (one format, one name), env `sim`.
+    let mut csv = format!("{}\n", apc_rl::ros::run_logs::EPISODES_HEADER);
     let episodes = train(&mut agent, &mut env, steps, |e: &EpisodeRecord| {
         recent.push_back(e.success);
         if recent.len() > 20 {
@@ -619,18 +616,22 @@ fn sim(
             e.episode_return,
             100.0 * rate
         ));
-        csv.push_str(&format!(
-            "{},{},{},{:.4},{}",
-            e.episode,
-            e.end_step,
-            e.length,
-            e.episode_return,
-            u8::from(e.success)
-        ));
-        for c in &e.chosen {
-            csv.push_str(&format!(",{c}"));
-        }
-        csv.push('\n');
+        let chosen: Vec<String> = e.chosen.iter().map(u64::to_string).collect();
+        csv.push_str(
+            &apc_rl::ros::run_logs::EpisodeRow {
+                env: "sim".into(),
+                episode: e.episode as u64,
+                end_step: e.end_step,
+                length: e.length as u64,
+                episode_return: e.episode_return,
+                success: u8::from(e.success),
+                chosen_per_actor: chosen.join(";"),
+                mean_q: String::new(),
+                mean_log_pi: String::new(),
+                latents_out_of_bound: String::new(),
+            }
+            .to_line(),
+        );
     })?;
     bar.finish();
     let secs = start.elapsed().as_secs_f64();

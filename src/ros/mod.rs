@@ -367,10 +367,7 @@ async fn control_loop(
         warn: Warner::new(Duration::from_secs_f64(nc.warn_period_s)),
         checkpoint_dir,
         csv: match &options.episodes_csv {
-            Some(p) => Some(EpisodeCsv::open(
-                p,
-                "env,episode,end_step,length,return,success,chosen_per_actor,mean_q,mean_log_pi,latents_out_of_bound",
-            )?),
+            Some(p) => Some(EpisodeCsv::open(p, run_logs::EPISODES_HEADER)?),
             None => None,
         },
         selection_csv: match &options.selection_csv {
@@ -1471,17 +1468,19 @@ impl Controller {
                     joined(&s.latents_out_of_bound, 4),
                 )
             };
-            // One write per row: a process killed mid-row leaves no torn line.
-            let row = format!(
-                "{},{},{},{},{:.6},{},{},{mean_q},{mean_log_pi},{out_of_bound}\n",
-                e.namespace,
-                fb.episode,
-                self.step_offset + self.summary.transitions,
-                len,
-                ret,
-                u8::from(fb.success),
-                chosen.join(";")
-            );
+            let row = run_logs::EpisodeRow {
+                env: e.namespace.clone(),
+                episode: u64::from(fb.episode),
+                end_step: self.step_offset + self.summary.transitions,
+                length: len as u64,
+                episode_return: ret,
+                success: u8::from(fb.success),
+                chosen_per_actor: chosen.join(";"),
+                mean_q,
+                mean_log_pi,
+                latents_out_of_bound: out_of_bound,
+            }
+            .to_line();
             if let Err(m) = csv.append(&row) {
                 self.warn.warn("episodes_csv", &m);
             }

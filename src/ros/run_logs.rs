@@ -1,19 +1,77 @@
-//! The run folder's logs when a run resumes from a checkpoint: rows written after the
-//! checkpoint's step describe steps the resumed agent never saw (it continues from the
-//! checkpoint), so they are cut before the resumed run appends its own, and the logs then
-//! read as one run.
+//! The run folder's logs: `episodes.csv`'s row type ([`EpisodeRow`], one format for `apc run`
+//! and `apc sim`, written and read by its header names with the csv crate), and cutting the
+//! logs when a run resumes from a checkpoint: rows written after the checkpoint's step describe
+//! steps the resumed agent never saw (it continues from the checkpoint), so they are cut before
+//! the resumed run appends its own, and the logs then read as one run.
 
+use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 
-/// Keeps the header and the rows of `episodes.csv` whose `end_step` (third column) is at most
-/// `steps`, and the header and first `steps` rows (decisions) of `selection.csv`, in `dir`.
+/// One finished episode: a row of `episodes.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRow {
+    /// The environment's namespace (`/` for the root); `sim` for `apc sim`.
+    pub env: String,
+    /// The episode's number in its environment.
+    pub episode: u64,
+    /// Environment steps of the run (all environments together) when it ended.
+    pub end_step: u64,
+    /// Its steps.
+    pub length: u64,
+    /// Its return.
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    /// 1 when it succeeded, else 0.
+    pub success: u8,
+    /// Steps each actor acted, `;`-separated in actor order.
+    pub chosen_per_actor: String,
+    /// Each actor's latest mean `min(Q1, Q2)`, `;`-separated (NaN before its first update;
+    /// empty where not measured).
+    pub mean_q: String,
+    /// Each actor's latest mean `log pi`, likewise.
+    pub mean_log_pi: String,
+    /// Each actor's share of reward-shared latents outside its bound, likewise.
+    pub latents_out_of_bound: String,
+}
+
+/// `episodes.csv`'s header line (without the newline).
+pub const EPISODES_HEADER: &str = "env,episode,end_step,length,return,success,chosen_per_actor,mean_q,mean_log_pi,latents_out_of_bound";
+
+impl EpisodeRow {
+    /// The row as one CSV line with its newline (one write: a process killed mid-row leaves no
+    /// torn line).
+    pub fn to_line(&self) -> String {
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(Vec::new());
+        // A struct of plain fields always serializes.
+        let _ = w.serialize(self);
+        String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+    }
+}
+
+/// Every row of an `episodes.csv`, read by its header; a bad row is an error naming the file
+/// and the line.
+pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRow>, String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    r.deserialize()
+        .map(|row| row.map_err(|e| format!("{}: {e}", path.display())))
+        .collect()
+}
+
+/// Keeps the header and the rows of `episodes.csv` whose `end_step` is at most `steps`, and the header and first `steps` rows (decisions) of `selection.csv`, in `dir`.
 /// Each file is rewritten atomically (a temporary file renamed over it); a missing file is
 /// left missing. Returns the number of rows removed from each.
 pub fn trim_to_step(dir: &Path, steps: u64) -> std::io::Result<(usize, usize)> {
-    let episodes = trim(&dir.join("episodes.csv"), |_, row| {
-        row.split(',')
-            .nth(2)
+    // `end_step` found by its header name (the fields before it hold no commas).
+    let path = dir.join("episodes.csv");
+    let column = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| t.lines().next()?.split(',').position(|h| h == "end_step"));
+    let episodes = trim(&path, |_, row| {
+        column
+            .and_then(|c| row.split(',').nth(c))
             .and_then(|s| s.parse::<u64>().ok())
             .is_some_and(|end| end <= steps)
     })?;
@@ -56,6 +114,41 @@ fn trim(path: &Path, keep: impl Fn(usize, &str) -> bool) -> std::io::Result<usiz
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_episode_row_is_written_and_read_back_by_its_header() {
+        let row = EpisodeRow {
+            env: "/env0".into(),
+            episode: 3,
+            end_step: 1200,
+            length: 400,
+            episode_return: -12.5,
+            success: 1,
+            chosen_per_actor: "300;100".into(),
+            mean_q: "1.250;-0.500".into(),
+            mean_log_pi: "NaN;0.1000".into(),
+            latents_out_of_bound: "0.0000;0.0100".into(),
+        };
+        let line = row.to_line();
+        assert!(
+            line.ends_with('\n') && line.lines().count() == 1,
+            "{line:?}"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("episodes.csv");
+        std::fs::write(&path, format!("{EPISODES_HEADER}\n{line}{line}")).unwrap();
+        assert_eq!(read_episodes(&path).unwrap(), vec![row.clone(), row]);
+        // The header is the row type's field names, in order.
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(read_episodes(&path).unwrap()[0].clone())
+            .unwrap();
+        let written = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(written.lines().next(), Some(EPISODES_HEADER));
+        // A damaged row is an error naming the file.
+        std::fs::write(&path, format!("{EPISODES_HEADER}\n/env0,x,1,1,0,0,,,,\n")).unwrap();
+        let err = read_episodes(&path).unwrap_err();
+        assert!(err.contains("episodes.csv"), "{err}");
+    }
 
     #[test]
     fn rows_after_the_checkpoint_step_are_cut_and_the_rest_kept_in_order() -> std::io::Result<()> {

@@ -182,17 +182,14 @@ struct Episode {
 }
 
 fn episodes(run: &Path) -> Vec<Episode> {
-    std::fs::read_to_string(run.join("episodes.csv"))
+    // A run that wrote no episodes yet has no file; a damaged one is read as far as it goes.
+    apc_rl::ros::run_logs::read_episodes(&run.join("episodes.csv"))
         .unwrap_or_default()
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            Some(Episode {
-                end_step: f.get(2)?.parse().ok()?,
-                ret: f.get(4)?.parse().ok()?,
-                success: f.get(5)? == &"1",
-            })
+        .into_iter()
+        .map(|r| Episode {
+            end_step: r.end_step,
+            ret: r.episode_return,
+            success: r.success == 1,
         })
         .collect()
 }
