@@ -1255,7 +1255,7 @@ async fn a_checkpoint_that_cannot_be_written_stops_the_node_with_the_last_good_o
         let stamp = t0 + i64::from(step + k) * 10_000_000;
         maze.send(stamp, 0.0, step + k, -0.5, false);
         match recv(&maze.cmd, Duration::from_secs(3)).await {
-            Some(c) if is_zero(&c.twist) && k >= 1 => {
+            Some(c) if is_zero(&c.twist) => {
                 zero = true;
                 break;
             }

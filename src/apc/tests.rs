@@ -650,3 +650,34 @@ fn the_priors_warm_up_needs_a_prior_and_zero_works_without_a_prior_free_actor() 
         assert_eq!((a, d.chosen), (vec![0.0, 0.0], 0));
     }
 }
+
+#[test]
+fn a_non_finite_action_is_refused_by_name_and_never_returned() {
+    // PARROT acts through its prior alone; an observation near f32's limit (finite, so it
+    // passes the input check) overflows the flow's shift network: T(z; s) is not finite.
+    let parrot = ApcConfig {
+        method: Method::Parrot,
+        learning_starts: 0,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(parrot, vec![("p".into(), random_prior(7))]);
+    let huge = [3.0e38f32, -3.0e38, 3.0e38, -3.0e38];
+    let mut refused = 0;
+    for mode in [ActMode::Explore, ActMode::Deterministic] {
+        match agent.act(&huge, mode) {
+            Err(AgentError::NonFiniteAction { actor }) => {
+                assert_eq!(actor, "p");
+                refused += 1;
+            }
+            Err(other) => panic!("another error: {other}"),
+            Ok((a, _)) => assert!(a.iter().all(|x| x.is_finite()), "returned {a:?}"),
+        }
+    }
+    assert!(
+        refused >= 1,
+        "the overflowing flow gave finite actions both times"
+    );
+    // The agent goes on acting on ordinary observations.
+    let (a, _) = agent.act(&[0.1, 0.2, 0.3, 0.4], ActMode::Explore).unwrap();
+    assert!(a.iter().all(|x| x.is_finite()));
+}

@@ -479,6 +479,11 @@ async fn control_loop(
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
+    // A fault ended the run after the zero commands went out: give DDS a moment to deliver
+    // them (and resend what was lost) before their writers are destroyed.
+    if outcome.is_err() {
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
     // Publishers before the node, the node before its DDS context.
     let summary = std::mem::take(&mut ctl.summary);
     drop(ctl);
