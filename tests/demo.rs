@@ -84,6 +84,7 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
     );
     for f in [
         "config.yaml",
+        "summary.json",
         "agent.ckpt",
         "episodes.csv",
         "selection.csv",
@@ -101,6 +102,17 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
     }
     let episodes = apc_rl::ros::run_logs::read_episodes(&run.join("episodes.csv")).unwrap();
     assert!(!episodes.is_empty());
+    // The run's summary, as JSON, agrees with its logs.
+    let summary = apc_rl::ros::RunSummary::read(&run.join("summary.json")).unwrap();
+    assert_eq!(summary.episodes, episodes.len() as u64, "{summary:?}");
+    assert!(
+        summary.transitions >= 200 && summary.commands >= 200,
+        "{summary:?}"
+    );
+    assert_eq!(
+        summary.agent_steps, summary.transitions,
+        "a fresh run: {summary:?}"
+    );
     // The first episode (200 steps) ended after learning began at 50: each actor's latest mean Q
     // and log-probability are in its row.
     for column in [&episodes[0].mean_q, &episodes[0].mean_log_pi] {

@@ -162,27 +162,7 @@ enum Command {
     /// -r __node:=apc -r cmd_vel:=/base/cmd_vel -p apc.eta:=0.5 --params-file params.yaml
     /// --log-level debug [--]`. A parameter is a config value under its dotted key; the result
     /// is validated like the config file (docs/ROS.md).
-    Run {
-        /// Task config with a `node:` section.
-        #[arg(long)]
-        config: PathBuf,
-        /// Resume from the checkpoint in this directory (DIR/agent.ckpt) and keep
-        /// checkpointing there.
-        #[arg(long, value_name = "DIR")]
-        resume: Option<PathBuf>,
-        /// Write checkpoints to DIR/agent.ckpt (overrides node.checkpoint.dir).
-        #[arg(long, value_name = "DIR")]
-        checkpoint_dir: Option<PathBuf>,
-        /// Stop after this many environment steps (default: run until Ctrl-C).
-        #[arg(long)]
-        steps: Option<u64>,
-        /// Append one row per finished episode to this CSV file.
-        #[arg(long, value_name = "FILE")]
-        episodes_csv: Option<PathBuf>,
-        /// Show a progress bar.
-        #[arg(long)]
-        progress: bool,
-    },
+    Run(RunArgs),
     /// Check configuration files: parse, reject unknown keys, range-check every value.
     Check {
         /// YAML files to check.
@@ -267,16 +247,44 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("cannot start the async runtime")
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_node(
-    config_path: PathBuf,
+/// `apc run`'s options.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Task config with a `node:` section.
+    #[arg(long)]
+    config: PathBuf,
+    /// Resume from the checkpoint in this directory (DIR/agent.ckpt) and keep
+    /// checkpointing there.
+    #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
+    /// Write checkpoints to DIR/agent.ckpt (overrides node.checkpoint.dir).
+    #[arg(long, value_name = "DIR")]
     checkpoint_dir: Option<PathBuf>,
+    /// Stop after this many environment steps (default: run until Ctrl-C).
+    #[arg(long)]
     steps: Option<u64>,
+    /// Append one row per finished episode to this CSV file.
+    #[arg(long, value_name = "FILE")]
     episodes_csv: Option<PathBuf>,
+    /// Write what the run did (steps, episodes, rejections, zero commands, limits, the
+    /// checkpoint, latencies) to FILE as JSON when it ends.
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
+    /// Show a progress bar.
+    #[arg(long)]
     progress: bool,
-    ros_args: &apc_rl::ros::args::RosArgs,
-) -> Result<()> {
+}
+
+fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
+    let RunArgs {
+        config: config_path,
+        resume,
+        checkpoint_dir,
+        steps,
+        episodes_csv,
+        summary: summary_json,
+        progress,
+    } = args;
     let mut config = Config::load(&config_path)?;
     // The ROS arguments apply before anything starts; a bad one is an error naming it.
     let applied = ros_args.apply(&mut config)?;
@@ -310,6 +318,9 @@ fn run_node(
     let summary = runtime.block_on(apc_rl::ros::run(options, async {
         let _ = tokio::signal::ctrl_c().await;
     }))?;
+    if let Some(path) = &summary_json {
+        summary.write(path)?;
+    }
     println!(
         "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}, stopped (~/enable) {}, limited {}{}",
         summary.agent_steps,
@@ -344,7 +355,7 @@ fn main() {
     let result = apc_rl::ros::args::RosArgs::parse(&ros)
         .map_err(anyhow::Error::from)
         .and_then(|ros_args| {
-            if !ros.is_empty() && !matches!(cli.command, Command::Run { .. }) {
+            if !ros.is_empty() && !matches!(cli.command, Command::Run(_)) {
                 bail!("--ros-args: only `apc run` (the ROS 2 node) takes ROS arguments");
             }
             run(cli, &ros_args)
@@ -438,22 +449,7 @@ fn run(cli: Cli, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
             runtime.shutdown_timeout(std::time::Duration::from_secs(1));
             Ok(())
         }
-        Command::Run {
-            config,
-            resume,
-            checkpoint_dir,
-            steps,
-            episodes_csv,
-            progress,
-        } => run_node(
-            config,
-            resume,
-            checkpoint_dir,
-            steps,
-            episodes_csv,
-            progress,
-            ros_args,
-        ),
+        Command::Run(args) => run_node(args, ros_args),
         Command::Check { files, show } => {
             let mut failed = 0;
             for f in &files {

@@ -9,7 +9,7 @@ use hdrhistogram::Histogram;
 use std::time::Duration;
 
 /// Percentiles of one latency, microseconds.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LatencyReport {
     /// Samples recorded.
     pub count: u64,
@@ -65,7 +65,7 @@ impl Latency {
 
 /// The node's latencies in one run (lock-step only: in free-running mode commands follow the
 /// control clock, not observations).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LatencySummary {
     /// Observation complete (its last topic received) -> command published.
     pub total: Option<LatencyReport>,

@@ -109,8 +109,26 @@ impl RunOptions {
 
 pub use domain::{DomainError, domain_from_env};
 
-/// What a run did.
-#[derive(Clone, Debug, Default, PartialEq)]
+impl RunSummary {
+    /// Writes the summary as JSON to `path`, atomically.
+    pub fn write(&self, path: &std::path::Path) -> Result<()> {
+        let json = serde_json::to_vec_pretty(self)?;
+        crate::checkpoint::write_atomically(path, &json)
+            .with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    /// Reads a summary [`RunSummary::write`] wrote.
+    pub fn read(path: &std::path::Path) -> Result<Self> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_slice(&bytes)
+            .with_context(|| format!("{}: not a run summary", path.display()))
+    }
+}
+
+/// What a run did; `summary.json` in a run folder (`apc run --summary FILE`, the demo and the
+/// experiments), for tools and tests to read instead of log text.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunSummary {
     /// The agent's steps at the end (a resumed run counts on from its checkpoint).
     pub agent_steps: u64,
@@ -130,7 +148,7 @@ pub struct RunSummary {
     pub stale: u64,
     /// Zero commands held by the software stop (`~/enable` false, or not yet true).
     pub disabled: u64,
-    /// Commands cut by `node.command.limits` (speed or acceleration).
+    /// Commands cut by `node.command.limits` or the joint limiter.
     pub limited: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,

@@ -391,6 +391,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         let _ = bridge.wait();
     }
     let summary = result?;
+    summary.write(&run.join("summary.json"))?;
     let mut actors = Vec::new();
     if config.apc.method != Method::Parrot {
         actors.push("prior_free".to_string());
