@@ -123,21 +123,20 @@ fn the_demo_writes_a_run_folder_with_every_plot() {
             episodes[0]
         );
     }
-    let selection = rows(&run.join("selection.csv"));
+    let selection = apc_rl::ros::run_logs::read_selection(&run.join("selection.csv")).unwrap();
     assert!(selection.len() >= 200);
     // After the warm-up each decision's probabilities are the arbitrator's softmax(Q / eta) of
     // the Q values written beside them (eta = 1).
     let mut checked = 0;
     for row in &selection {
-        let f: Vec<&str> = row.split(',').collect();
-        if f[4] != "0" {
+        if row.warmup != 0 {
             continue;
         }
-        let (p, q) = (numbers(f[5]), numbers(f[6]));
-        assert_eq!((p.len(), q.len()), (2, 2), "{row}");
+        let (p, q) = (numbers(&row.probabilities), numbers(&row.q_values));
+        assert_eq!((p.len(), q.len()), (2, 2), "{row:?}");
         let z: f64 = q.iter().map(|x| x.exp()).sum();
         for (pi, qi) in p.iter().zip(&q) {
-            assert!((pi - qi.exp() / z).abs() < 1e-3, "{row}");
+            assert!((pi - qi.exp() / z).abs() < 1e-3, "{row:?}");
         }
         checked += 1;
     }

@@ -389,10 +389,7 @@ async fn control_loop(
             None => None,
         },
         selection_csv: match &options.selection_csv {
-            Some(p) => Some(EpisodeCsv::open(
-                p,
-                "env,episode,step,chosen,warmup,probabilities,q_values",
-            )?),
+            Some(p) => Some(EpisodeCsv::open(p, run_logs::SELECTION_HEADER)?),
             None => None,
         },
         recent: VecDeque::new(),
@@ -1678,16 +1675,16 @@ impl Controller {
                     action_clamped: decision.action_clamped || mapped.clamped,
                 };
                 if let Some(csv) = &mut self.selection_csv {
-                    let row = format!(
-                        "{},{},{},{},{},{},{}\n",
-                        e.namespace,
-                        e.episode,
-                        e.episode_len,
-                        sel.chosen,
-                        u8::from(sel.warmup),
-                        joined(&sel.probabilities, 4),
-                        joined(&sel.q_values, 3)
-                    );
+                    let row = run_logs::SelectionRow {
+                        env: e.namespace.clone(),
+                        episode: e.episode,
+                        step: e.episode_len as u64,
+                        chosen: sel.chosen,
+                        warmup: u8::from(sel.warmup),
+                        probabilities: joined(&sel.probabilities, 4),
+                        q_values: joined(&sel.q_values, 3),
+                    }
+                    .to_line();
                     if let Err(m) = csv.append(&row) {
                         self.warn.warn("selection_csv", &m);
                     }

@@ -1,5 +1,6 @@
-//! The run folder's logs: `episodes.csv`'s row type ([`EpisodeRow`], one format for `apc run`
-//! and `apc sim`, written and read by its header names with the csv crate), and cutting the
+//! The run folder's logs: the row types of `episodes.csv` ([`EpisodeRow`], one format for
+//! `apc run` and `apc sim`) and `selection.csv` ([`SelectionRow`]), written and read by their
+//! header names with the csv crate, and cutting the
 //! logs when a run resumes from a checkpoint: rows written after the checkpoint's step describe
 //! steps the resumed agent never saw (it continues from the checkpoint), so they are cut before
 //! the resumed run appends its own, and the logs then read as one run.
@@ -35,29 +36,72 @@ pub struct EpisodeRow {
     pub latents_out_of_bound: String,
 }
 
+/// One decision of the selector: a row of `selection.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SelectionRow {
+    /// The environment's namespace.
+    pub env: String,
+    /// The episode's number in its environment.
+    pub episode: u64,
+    /// The step within the episode.
+    pub step: u64,
+    /// The acting actor's index.
+    pub chosen: u32,
+    /// 1 during the warm-up, else 0.
+    pub warmup: u8,
+    /// Each actor's selection probability, `;`-separated in actor order.
+    pub probabilities: String,
+    /// Each actor's `min(Q1, Q2)` of its own latent, likewise.
+    pub q_values: String,
+}
+
+/// `selection.csv`'s header line (without the newline).
+pub const SELECTION_HEADER: &str = "env,episode,step,chosen,warmup,probabilities,q_values";
+
+/// Every row of a `selection.csv`, read by its header; a bad row is an error naming the file.
+pub fn read_selection(path: &Path) -> Result<Vec<SelectionRow>, String> {
+    read(path)
+}
+
 /// `episodes.csv`'s header line (without the newline).
 pub const EPISODES_HEADER: &str = "env,episode,end_step,length,return,success,chosen_per_actor,mean_q,mean_log_pi,latents_out_of_bound";
 
+/// `row` as one CSV line with its newline (one write: a process killed mid-row leaves no torn
+/// line).
+fn line<T: Serialize>(row: &T) -> String {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    // A struct of plain fields always serializes.
+    let _ = w.serialize(row);
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+}
+
+fn read<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    r.deserialize()
+        .map(|row| row.map_err(|e| format!("{}: {e}", path.display())))
+        .collect()
+}
+
 impl EpisodeRow {
-    /// The row as one CSV line with its newline (one write: a process killed mid-row leaves no
-    /// torn line).
+    /// The row as one CSV line with its newline.
     pub fn to_line(&self) -> String {
-        let mut w = csv::WriterBuilder::new()
-            .has_headers(false)
-            .from_writer(Vec::new());
-        // A struct of plain fields always serializes.
-        let _ = w.serialize(self);
-        String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+        line(self)
+    }
+}
+
+impl SelectionRow {
+    /// The row as one CSV line with its newline.
+    pub fn to_line(&self) -> String {
+        line(self)
     }
 }
 
 /// Every row of an `episodes.csv`, read by its header; a bad row is an error naming the file
 /// and the line.
 pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRow>, String> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    r.deserialize()
-        .map(|row| row.map_err(|e| format!("{}: {e}", path.display())))
-        .collect()
+    read(path)
 }
 
 /// Keeps the header and the rows of `episodes.csv` whose `end_step` is at most `steps`, and the header and first `steps` rows (decisions) of `selection.csv`, in `dir`.
@@ -144,6 +188,18 @@ mod tests {
             .unwrap();
         let written = String::from_utf8(w.into_inner().unwrap()).unwrap();
         assert_eq!(written.lines().next(), Some(EPISODES_HEADER));
+        let sel = SelectionRow {
+            env: "/".into(),
+            episode: 0,
+            step: 7,
+            chosen: 1,
+            warmup: 0,
+            probabilities: "0.2500;0.7500".into(),
+            q_values: "-1.000;0.099".into(),
+        };
+        let sel_path = dir.path().join("selection.csv");
+        std::fs::write(&sel_path, format!("{SELECTION_HEADER}\n{}", sel.to_line())).unwrap();
+        assert_eq!(read_selection(&sel_path).unwrap(), vec![sel]);
         // A damaged row is an error naming the file.
         std::fs::write(&path, format!("{EPISODES_HEADER}\n/env0,x,1,1,0,0,,,,\n")).unwrap();
         let err = read_episodes(&path).unwrap_err();
