@@ -1,12 +1,11 @@
 //! The learning core alone, without ROS: fit a prior on demonstrations, compose it with the
-//! prior-free actor, act, store, update and checkpoint (the README's "from Rust" way to run
+//! prior-free actor, train (act, store, update), decide once by hand and checkpoint (the README's "from Rust" way to run
 //! apc_rl). Built by `cargo test`; run with `cargo run --example core` (a few seconds).
 
-use apc_rl::apc::{ActMode, Agent};
+use apc_rl::apc::{ActMode, Agent, train};
 use apc_rl::config::Config;
 use apc_rl::env::{Env, PointMass, PointMassConfig};
 use apc_rl::flow::{DemoSet, fit};
-use apc_rl::replay::Transition;
 use apc_rl::rng::stream;
 
 fn main() -> anyhow::Result<()> {
@@ -54,26 +53,17 @@ fn main() -> anyhow::Result<()> {
         &device,
     )?;
     let mut env = PointMass::new(PointMassConfig::default(), stream(config.seed, "env"));
-    let mut obs = env.reset()?;
-    for _ in 0..300 {
-        let (action, decision) = agent.act(&obs, ActMode::Explore)?;
-        let step = env.step(&action)?;
-        let transition = Transition {
-            obs: obs.clone(),
-            action,
-            reward: step.reward,
-            next_obs: step.obs.clone(),
-            terminated: step.terminated,
-            truncated: step.truncated,
-        };
-        agent.observe(&transition, &decision)?;
-        agent.update(); // one SAC update per actor once the warm-up is over
-        obs = if step.terminated || step.truncated {
-            env.reset()?
-        } else {
-            step.obs
-        };
-    }
+    // The training loop (`apc::train`): act, step, observe (reward sharing), update.
+    let episodes = train(&mut agent, &mut env, 300, |e| {
+        println!("episode {}: return {:.1}", e.episode, e.episode_return)
+    })?;
+    println!("{} episodes", episodes.len());
+    // One decision by hand: every actor's latent, the arbitrator's choice, the action.
+    let (action, decision) = agent.act(&env.reset()?, ActMode::Deterministic)?;
+    println!(
+        "action {action:?} by actor {} (probabilities {:?})",
+        decision.chosen, decision.probabilities
+    );
     println!("{:?}", agent.counters());
     let dir = tempfile::tempdir()?;
     apc_rl::checkpoint::save(&agent, &config.agent_spec(), dir.path().join("agent.ckpt"))?; // atomic

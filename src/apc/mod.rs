@@ -188,18 +188,6 @@ pub enum Warmup {
     Policy,
 }
 
-impl Warmup {
-    /// The name used in configs and logs.
-    pub fn name(self) -> &'static str {
-        match self {
-            Warmup::Random => "random",
-            Warmup::Priors => "priors",
-            Warmup::Zero => "zero",
-            Warmup::Policy => "policy",
-        }
-    }
-}
-
 /// What the selector decided in one step (for diagnostics and for [`Agent::observe`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Decision {

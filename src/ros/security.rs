@@ -106,11 +106,6 @@ impl SecuritySettings {
             "ROS_SECURITY_ENABLE=true but ROS_SECURITY_KEYSTORE is not set: no keystore to read",
         )?;
         let dir = keystore.join("enclaves").join(name.trim_start_matches('/'));
-        let missing: Vec<&str> = ENCLAVE_FILES
-            .iter()
-            .copied()
-            .filter(|f| !dir.join(f).is_file())
-            .collect();
         if !dir.is_dir() {
             return Err(format!(
                 "enclave {name}: {} is not a directory of keystore {}",
@@ -118,6 +113,11 @@ impl SecuritySettings {
                 keystore.display()
             ));
         }
+        let missing: Vec<&str> = ENCLAVE_FILES
+            .iter()
+            .copied()
+            .filter(|f| !dir.join(f).is_file())
+            .collect();
         if !missing.is_empty() {
             return Err(format!(
                 "enclave {name} in {} lacks {}",
