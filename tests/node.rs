@@ -1279,3 +1279,102 @@ async fn a_checkpoint_that_cannot_be_written_stops_the_node_with_the_last_good_o
     assert!(zero, "no zero command after the failed checkpoint");
     assert_eq!(apc_rl::checkpoint::saved_steps(&ckpt).unwrap(), good);
 }
+
+/// A DDS writer whose samples carry source timestamps `skew` off this machine's clock, as a
+/// robot's do when its clock is wrong (ros2-client's publishers stamp with the local clock).
+struct SkewedWriter<M: Serialize> {
+    writer: ros2_client::dds::rustdds::no_key::DataWriter<
+        M,
+        ros2_client::dds::rustdds::CDRSerializerAdapter<M>,
+    >,
+    skew: ros2_client::dds::rustdds::Duration,
+}
+
+impl<M: RosMessage + Serialize> SkewedWriter<M> {
+    fn new(mock: &mut Mock, ns: &str, name: &str, skew_ms: i64) -> Self {
+        let topic = mock.topic::<M>(ns, name);
+        let q: ros2_client::dds::rustdds::QosPolicies = qos().into();
+        let publisher = mock
+            ._context
+            .domain_participant()
+            .create_publisher(&q)
+            .unwrap();
+        Self {
+            writer: publisher
+                .create_datawriter_no_key_cdr::<M>(&topic, Some(q))
+                .unwrap(),
+            skew: ros2_client::dds::rustdds::Duration::from_millis(skew_ms),
+        }
+    }
+
+    fn write(&self, m: M) {
+        let now = ros2_client::dds::rustdds::Timestamp::now();
+        self.writer
+            .write(m, Some(now + self.skew))
+            .unwrap_or_else(|_| panic!("cannot write"));
+    }
+}
+
+/// Lock-step against a robot whose clock is `skew_ms` off this one: the history its writers
+/// hold from before the node started is ignored but for the newest step (the one it waits on),
+/// and every live step is answered.
+async fn lockstep_with_a_robot_clock_off_by(skew_ms: i64) {
+    let d = domain();
+    let mut mock = Mock::new(d);
+    let odom_w = SkewedWriter::<Odometry>::new(&mut mock, "/", "odom", skew_ms);
+    let step_w = SkewedWriter::<StepFeedback>::new(&mut mock, "/apc", "step", skew_ms);
+    let robot_now = || apc_rl::ros::wall_clock_ns() + skew_ms * 1_000_000;
+    // What a previous run left in the writers' history, in the robot's clock.
+    let mut history = Vec::new();
+    for k in 0..5u32 {
+        let stamp = robot_now();
+        odom_w.write(odom(stamp, 0.0, 0.0));
+        step_w.write(feedback(stamp, k, -1.0, false));
+        history.push(stamp);
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let node = Running::start(options(pointmaze(""), d));
+    let cmd: Subscription<TwistStamped> = mock.subscription("/", "cmd_vel");
+    mock.matched_sub(&cmd).await;
+    let start = Instant::now();
+    while mock.node.subscription_count("/odom") == 0
+        || mock.node.subscription_count("/apc/step") == 0
+    {
+        assert!(start.elapsed() < WAIT, "the node never subscribed");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // Whatever the node answers of the history is the newest step only.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    while let Ok(Some((c, _))) = cmd.take() {
+        assert_eq!(
+            c.header.stamp.as_nanos(),
+            history[4],
+            "answered a step of the history other than the newest (skew {skew_ms} ms)"
+        );
+    }
+    for k in 0..12u32 {
+        let stamp = robot_now();
+        odom_w.write(odom(stamp, 0.01 * f64::from(k), 0.0));
+        step_w.write(feedback(stamp, k + 5, -0.5, false));
+        let c = recv(&cmd, WAIT)
+            .await
+            .unwrap_or_else(|| panic!("no command for live step {k} (skew {skew_ms} ms)"));
+        assert_eq!(
+            c.header.stamp.as_nanos(),
+            stamp,
+            "the command answers its step"
+        );
+    }
+    let summary = node.finish().await;
+    println!("skew {skew_ms} ms: {summary:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_clock_ten_seconds_behind_loses_no_input() {
+    lockstep_with_a_robot_clock_off_by(-10_000).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_clock_ten_seconds_ahead_still_has_its_history_ignored() {
+    lockstep_with_a_robot_clock_off_by(10_000).await;
+}

@@ -5,11 +5,13 @@ use crate::msgs::{JointState, Odometry, Path, RosMessage, StepFeedback};
 use crate::node_config::{Durability, QosConfig, Reliability, TopicConfig};
 use anyhow::{Context, Result};
 use futures::StreamExt;
+use ros2_client::Gid;
 use ros2_client::qos::{self, History, WhenFull};
 use ros2_client::{MessageTypeName, Name, Node, Publisher, QosProfile};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use std::time::Instant;
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
 use tokio::sync::mpsc::UnboundedSender;
 
 /// Nanoseconds since the Unix epoch, now.
@@ -149,6 +151,7 @@ pub enum Incoming {
     },
     /// A message written before the subscription existed (a volatile topic's writer history,
     /// which some DDS implementations resend to a reader that joins late): not live data.
+    /// See [`FirstDelivery`] for how it is told apart without comparing clocks.
     Historical {
         /// Environment index.
         env: usize,
@@ -166,6 +169,53 @@ pub enum Incoming {
         /// The decoder's error.
         error: String,
     },
+}
+
+/// The quiet gap that ends a writer's first delivery.
+const FIRST_DELIVERY_GAP: Duration = Duration::from_millis(15);
+/// The longest a writer's first delivery is collected (a writer that publishes faster than
+/// [`FIRST_DELIVERY_GAP`] never falls quiet).
+const FIRST_DELIVERY_MAX: Duration = Duration::from_millis(60);
+
+/// Tells a volatile topic's history from live data without comparing two machines' clocks.
+///
+/// A writer's history reaches a reader that joins late in one delivery, right after the two
+/// match, oldest first. So of the samples a writer delivers in its first burst (what arrives
+/// until [`FIRST_DELIVERY_GAP`] passes quietly), only the newest is kept: the rest were written
+/// before it, most of them before this node subscribed. The newest is kept because it is the
+/// robot's current state (in lock-step: the step the simulator is waiting on). Every later
+/// sample is live. Nothing here reads a source timestamp, so a robot whose clock is off by any
+/// amount loses no input (an earlier rule, "written before we subscribed by the sender's
+/// clock", dropped all of it while the sender's clock lagged behind ours).
+#[derive(Debug, Default)]
+pub struct FirstDelivery {
+    seen: HashSet<Gid>,
+}
+
+impl FirstDelivery {
+    /// Whether `writer` has not delivered anything yet.
+    pub fn is_new(&self, writer: Gid) -> bool {
+        !self.seen.contains(&writer)
+    }
+
+    /// For each sample of one delivery (writer and sequence number; `None`: not a sample, such
+    /// as a decoding error), whether it is history: a sample of a writer new in this delivery
+    /// other than that writer's newest. Marks the delivery's writers as seen.
+    pub fn history(&mut self, delivery: &[Option<(Gid, i64)>]) -> Vec<bool> {
+        let mut newest: std::collections::HashMap<Gid, i64> = Default::default();
+        for (w, seq) in delivery.iter().flatten() {
+            if self.is_new(*w) {
+                let n = newest.entry(*w).or_insert(*seq);
+                *n = (*n).max(*seq);
+            }
+        }
+        let old = delivery
+            .iter()
+            .map(|s| s.is_some_and(|(w, seq)| newest.get(&w).is_some_and(|n| seq < *n)))
+            .collect();
+        self.seen.extend(newest.into_keys());
+        old
+    }
 }
 
 /// Subscribes to `topic` (its name fully resolved) and forwards every message as an [`Incoming`].
@@ -189,41 +239,114 @@ where
     let sub = node
         .create_subscription::<M>(&t, Some(qos_profile(&topic.qos)))
         .with_context(|| format!("cannot subscribe to {full}"))?;
-    // Volatile topics carry live data only: a sample written before this subscription existed
-    // is history. (Transient-local topics such as /track are wanted from the past.)
-    let not_before = (topic.qos.durability == Durability::Volatile).then(wall_clock_ns);
+    // Volatile topics carry live data only; transient-local ones (such as /track) are wanted
+    // from the past.
+    let volatile = topic.qos.durability == Durability::Volatile;
     tokio::spawn(async move {
         let stream = sub.async_stream();
         futures::pin_mut!(stream);
-        while let Some(r) = stream.next().await {
-            let incoming = match r {
-                Ok((_, info))
-                    if not_before.is_some_and(|nb| {
-                        info.source_timestamp().is_some_and(|ts| ts.to_nanos() < nb)
-                    }) =>
-                {
-                    Incoming::Historical {
-                        env,
-                        topic: full.clone(),
+        let mut history = FirstDelivery::default();
+        while let Some(first) = stream.next().await {
+            let mut batch = vec![first];
+            // A writer seen for the first time: collect the rest of its first delivery.
+            if volatile
+                && batch[0]
+                    .as_ref()
+                    .is_ok_and(|(_, i)| history.is_new(i.publisher_gid()))
+            {
+                let deadline = tokio::time::Instant::now() + FIRST_DELIVERY_MAX;
+                loop {
+                    let wait = FIRST_DELIVERY_GAP
+                        .min(deadline.saturating_duration_since(tokio::time::Instant::now()));
+                    match tokio::time::timeout(wait, stream.next()).await {
+                        Ok(Some(r)) => batch.push(r),
+                        _ => break,
                     }
                 }
-                Ok((m, _info)) => Incoming::Message {
-                    env,
-                    role,
-                    input: wrap(m),
-                    at: Instant::now(),
-                },
-                Err(e) => Incoming::Undecodable {
-                    env,
-                    role,
-                    topic: full.clone(),
-                    error: format!("{e:?}"),
-                },
+            }
+            let ids: Vec<Option<(Gid, i64)>> = batch
+                .iter()
+                .map(|r| {
+                    r.as_ref()
+                        .ok()
+                        .map(|(_, i)| (i.publisher_gid(), i.sequence_number()))
+                })
+                .collect();
+            let old = if volatile {
+                history.history(&ids)
+            } else {
+                vec![false; ids.len()]
             };
-            if tx.send(event(incoming)).is_err() {
-                break;
+            for (r, old) in batch.into_iter().zip(old) {
+                let incoming = match r {
+                    Ok(_) if old => Incoming::Historical {
+                        env,
+                        topic: full.clone(),
+                    },
+                    Ok((m, _info)) => Incoming::Message {
+                        env,
+                        role,
+                        input: wrap(m),
+                        at: Instant::now(),
+                    },
+                    Err(e) => Incoming::Undecodable {
+                        env,
+                        role,
+                        topic: full.clone(),
+                        error: format!("{e:?}"),
+                    },
+                };
+                if tx.send(event(incoming)).is_err() {
+                    return;
+                }
             }
         }
     });
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn w(k: u8) -> Gid {
+        Gid::from([k; 16])
+    }
+
+    #[test]
+    fn of_a_new_writers_first_delivery_only_the_newest_sample_is_live() {
+        let mut f = FirstDelivery::default();
+        // Writer 1's history (sequence numbers 3..=6) arrives together with writer 2's first
+        // sample and a decoding error.
+        let first = [
+            Some((w(1), 3)),
+            Some((w(1), 4)),
+            Some((w(2), 9)),
+            None,
+            Some((w(1), 6)),
+            Some((w(1), 5)),
+        ];
+        assert_eq!(
+            f.history(&first),
+            vec![true, true, false, false, false, true]
+        );
+        assert!(!f.is_new(w(1)) && !f.is_new(w(2)) && f.is_new(w(3)));
+        // Afterwards every sample of a known writer is live, even one that arrives out of order.
+        assert_eq!(
+            f.history(&[Some((w(1), 7)), Some((w(1), 2)), Some((w(2), 10))]),
+            vec![false, false, false]
+        );
+        // A writer that appears later gets the same treatment as the first ones.
+        assert_eq!(
+            f.history(&[Some((w(3), 1)), Some((w(3), 2)), Some((w(1), 8))]),
+            vec![true, false, false]
+        );
+    }
+
+    #[test]
+    fn a_lone_first_sample_is_live() {
+        let mut f = FirstDelivery::default();
+        assert_eq!(f.history(&[Some((w(5), 40))]), vec![false]);
+        assert_eq!(f.history(&[Some((w(5), 41))]), vec![false]);
+    }
 }

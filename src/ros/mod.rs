@@ -108,6 +108,7 @@ impl RunOptions {
 }
 
 pub use domain::{DomainError, domain_from_env};
+pub use io::wall_clock_ns;
 
 impl RunSummary {
     /// Writes the summary as JSON to `path`, atomically.
