@@ -1,13 +1,14 @@
 //! The run folder's logs: the row types of `episodes.csv` ([`EpisodeRow`], one format for
 //! `apc run` and `apc sim`) and `selection.csv` ([`SelectionRow`]), written and read by their
-//! header names with the csv crate, and cutting the
-//! logs when a run resumes from a checkpoint: rows written after the checkpoint's step describe
+//! header names with the csv crate; the append-only [`CsvLog`] the node writes them with; and
+//! cutting the logs when a run resumes from a checkpoint: rows written after the checkpoint's step describe
 //! steps the resumed agent never saw (it continues from the checkpoint), so they are cut before
 //! the resumed run appends its own, and the logs then read as one run.
 
+use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One finished episode: a row of `episodes.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -155,6 +156,49 @@ fn trim(path: &Path, keep: impl Fn(usize, &str) -> bool) -> std::io::Result<usiz
     Ok(removed)
 }
 
+/// An append-only CSV log (`episodes.csv`, `selection.csv`): one whole row per write.
+pub struct CsvLog {
+    file: std::fs::File,
+    path: PathBuf,
+}
+
+impl CsvLog {
+    /// Opens `path` for appending, writing `header` first when it is new or empty.
+    pub fn open(path: &std::path::Path, header: &str) -> Result<Self> {
+        if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let new = !path.exists() || std::fs::metadata(path)?.len() == 0;
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        if new {
+            writeln!(file, "{header}")?;
+        }
+        Ok(Self {
+            file,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Appends one whole row (one write: a process killed mid-row leaves no torn line); a
+    /// failure (a full disk) is returned as a message naming the file, for a rate-limited
+    /// warning: the robot's control does not stop for a log.
+    pub fn append(&mut self, row: &str) -> Result<(), String> {
+        self.file
+            .write_all(row.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))
+    }
+}
+
+/// `xs` as one CSV field: `;`-separated, `digits` decimals.
+pub fn joined(xs: &[f64], digits: usize) -> String {
+    let v: Vec<String> = xs.iter().map(|x| format!("{x:.digits$}")).collect();
+    v.join(";")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -237,5 +281,22 @@ mod tests {
         let empty = tempfile::tempdir()?;
         assert_eq!(trim_to_step(empty.path(), 0)?, (0, 0));
         Ok(())
+    }
+
+    #[test]
+    fn a_csv_row_that_cannot_be_written_is_a_message_naming_the_file() {
+        let path = std::path::PathBuf::from("/dev/full");
+        let Ok(file) = std::fs::OpenOptions::new().append(true).open(&path) else {
+            return; // no /dev/full on this system
+        };
+        let mut csv = CsvLog { file, path };
+        let err = csv.append("a,b\n").unwrap_err();
+        assert!(
+            err.contains("/dev/full") && err.contains("cannot write"),
+            "{err}"
+        );
+        // And opening one there fails with the same naming, never a panic.
+        let err = CsvLog::open(std::path::Path::new("/dev/full"), "h").err();
+        assert!(err.is_some());
     }
 }

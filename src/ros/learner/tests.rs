@@ -1,0 +1,111 @@
+//! The learner thread's tests: its replies, update order, checkpoints and failures.
+
+use super::*;
+use crate::node_config::UpdatePriority;
+
+/// A small lock-step learner on PointMaze's shapes, and the channel its replies arrive on.
+fn learner() -> (Learner, std::sync::mpsc::Receiver<Reply>) {
+    let mut c = Config::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/pointmaze.yaml"
+    ))
+    .unwrap();
+    c.sac.actor_hidden = vec![16, 16];
+    c.sac.critic_hidden = vec![16, 16];
+    c.sac.batch_size = 8;
+    c.apc.learning_starts = 8;
+    c.node.update_priority = UpdatePriority::Normal;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let l = Learner::start(c, None, None, None, move |r| {
+        let _ = tx.send(r);
+    })
+    .unwrap();
+    (l, rx)
+}
+
+/// Acts and stores `n` steps; returns the update rounds run so far.
+fn steps(l: &Learner, rx: &std::sync::mpsc::Receiver<Reply>, n: usize) -> Vec<Decision> {
+    let mut decisions = Vec::new();
+    for i in 0..n {
+        let obs = vec![0.1 * i as f32, 0.2, 0.0, 0.0];
+        l.requests
+            .send(Request::Act {
+                env: 0,
+                stamp: i as i64,
+                obs: obs.clone(),
+                sent: std::time::Instant::now(),
+            })
+            .unwrap();
+        let Reply::Acted { result, .. } = rx.recv().unwrap() else {
+            panic!("expected an action");
+        };
+        let (action, decision) = result.unwrap();
+        l.requests
+            .send(Request::Observe {
+                transition: Transition {
+                    next_obs: obs.iter().map(|x| x + 0.01).collect(),
+                    obs,
+                    action,
+                    reward: -1.0,
+                    terminated: false,
+                    truncated: false,
+                },
+                decision: decision.clone(),
+            })
+            .unwrap();
+        decisions.push(decision);
+    }
+    decisions
+}
+
+fn rounds(l: &Learner, rx: &std::sync::mpsc::Receiver<Reply>) -> u64 {
+    // a checkpoint request is answered after everything sent before it
+    let dir = tempfile::tempdir().unwrap();
+    l.requests
+        .send(Request::Checkpoint(dir.path().join("a.ckpt")))
+        .unwrap();
+    let _ = rx.recv().unwrap();
+    lock(&l.stats).update_rounds
+}
+
+#[test]
+fn set_learning_pauses_and_resumes_the_update_rounds_and_steps_are_still_stored() {
+    let (l, rx) = learner();
+    steps(&l, &rx, 12);
+    let before = rounds(&l, &rx);
+    assert!(before > 0, "learning should have started");
+    l.requests.send(Request::SetLearning(false)).unwrap();
+    steps(&l, &rx, 10);
+    assert_eq!(rounds(&l, &rx), before, "an update ran while paused");
+    assert_eq!(lock(&l.stats).steps, 22, "paused steps are still stored");
+    l.requests.send(Request::SetLearning(true)).unwrap();
+    steps(&l, &rx, 5);
+    assert_eq!(rounds(&l, &rx), before + 5);
+}
+
+#[test]
+fn set_explore_false_acts_deterministically_and_true_explores_again() {
+    let (l, rx) = learner();
+    steps(&l, &rx, 10); // past the warm-up
+    l.requests.send(Request::SetExplore(false)).unwrap();
+    let d = steps(&l, &rx, 6);
+    for x in &d {
+        assert!(!x.warmup);
+        // the most probable actor is the chosen one
+        let best = (0..x.probabilities.len())
+            .max_by(|&a, &b| x.probabilities[a].total_cmp(&x.probabilities[b]))
+            .unwrap();
+        assert_eq!(x.chosen, best);
+    }
+    // deterministic: the same observation gives the same latent (learning paused, so the
+    // networks stay as they are)
+    l.requests.send(Request::SetLearning(false)).unwrap();
+    let same = |d: &[Decision]| d[0].latent.clone();
+    let a = steps(&l, &rx, 1);
+    let b = steps(&l, &rx, 1);
+    assert_eq!(same(&a), same(&b));
+    l.requests.send(Request::SetExplore(true)).unwrap();
+    let c = steps(&l, &rx, 1);
+    let e = steps(&l, &rx, 1);
+    assert_ne!(same(&c), same(&e), "exploring samples its latents");
+}

@@ -1,0 +1,269 @@
+//! One environment namespace of the node: its subscriptions (forwarded into the event channel),
+//! its command publisher with the command's limiters, and its lock-step assembler and step
+//! machine; and how the config's command becomes a mapping and limiters.
+
+use super::super::io::{self, Incoming, Input, Role};
+use super::steps::{Assembler, Parts, Steps};
+use super::{Event, roles};
+use crate::config::Config;
+use crate::features::Features;
+use crate::features::car::Track;
+use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
+use crate::msgs::{
+    ActorSelection, Float64MultiArray, JointState, Odometry, StepFeedback, Twist, TwistStamped,
+};
+use crate::robot::Robot;
+use anyhow::{Context as _, Result};
+use ros2_client::{Node, Publisher};
+use std::collections::HashMap;
+use std::time::Instant;
+use tokio::sync::mpsc::UnboundedSender;
+
+pub(super) fn load_robot(config: &Config) -> Result<Robot> {
+    crate::features::robot_of(config).map_err(anyhow::Error::msg)
+}
+
+/// The joint limiter of `node.command.limit_joints` (none for planar commands or when off);
+/// `log`: say which limits apply (once per node, not per environment).
+pub(super) fn joint_limiter(
+    config: &Config,
+    log: bool,
+) -> Result<Option<crate::features::joint_limits::JointLimiter>> {
+    let c = &config.node.command;
+    if matches!(c.kind, CommandType::Twist | CommandType::TwistStamped)
+        || !c.limits_joints(config.node.mode)
+    {
+        return Ok(None);
+    }
+    let robot = load_robot(config)?;
+    let text = match &c.joint_limits {
+        Some(path) => Some((
+            path.as_str(),
+            std::fs::read_to_string(path)
+                .with_context(|| format!("node.command.joint_limits: cannot read {path}"))?,
+        )),
+        None => None,
+    };
+    let (limits, ignored) = crate::features::joint_limits::joint_limits(
+        &robot,
+        text.as_ref().map(|(f, t)| (*f, t.as_str())),
+    )
+    .map_err(|e| anyhow::anyhow!("node.command.joint_limits: {e}"))?;
+    if log {
+        let with_range = limits.iter().filter(|l| l.position.is_some()).count();
+        let with_accel = limits.iter().filter(|l| l.acceleration.is_some()).count();
+        tracing::info!(
+            "joint limits: {} joints, {with_range} with a position range, {with_accel} with an \
+             acceleration limit, every command cut to them every {:.3} s",
+            limits.len(),
+            1.0 / config.node.rate_hz
+        );
+        if !ignored.is_empty() {
+            tracing::warn!("joint limits not enforced: {}", ignored.join(", "));
+        }
+        if !roles(&Features::from_config(config).map_err(anyhow::Error::msg)?)
+            .contains(&Role::JointStates)
+        {
+            tracing::warn!(
+                "joint position limits need the joint states, which these features do not read: \
+                 only velocity and acceleration limits apply"
+            );
+        }
+    }
+    Ok(Some(crate::features::joint_limits::JointLimiter::new(
+        limits,
+        1.0 / config.node.rate_hz,
+    )))
+}
+
+pub(super) fn command_mapping(config: &Config) -> Result<CommandMapping> {
+    let c = &config.node.command;
+    Ok(match c.kind {
+        CommandType::Twist | CommandType::TwistStamped => CommandMapping::Planar {
+            layout: c.layout.unwrap_or(PlanarLayout::Holonomic),
+        },
+        CommandType::Float64MultiArray | CommandType::JointState => {
+            CommandMapping::joints(load_robot(config)?, c.scale, &c.joints)
+                .map_err(anyhow::Error::msg)?
+        }
+    })
+}
+
+pub(super) enum CommandPublisher {
+    Twist(Publisher<Twist>),
+    TwistStamped(Publisher<TwistStamped>),
+    Float64MultiArray(Publisher<Float64MultiArray>),
+    JointState(Publisher<JointState>),
+}
+
+impl CommandPublisher {
+    pub(super) fn publish(&self, command: Command) -> Result<(), String> {
+        match (self, command) {
+            (Self::Twist(p), Command::Twist(m)) => p.publish(m).map_err(|e| format!("{e:?}")),
+            (Self::TwistStamped(p), Command::TwistStamped(m)) => {
+                p.publish(m).map_err(|e| format!("{e:?}"))
+            }
+            (Self::Float64MultiArray(p), Command::Float64MultiArray(m)) => {
+                p.publish(m).map_err(|e| format!("{e:?}"))
+            }
+            (Self::JointState(p), Command::JointState(m)) => {
+                p.publish(m).map_err(|e| format!("{e:?}"))
+            }
+            (_, other) => Err(format!("command {other:?} does not fit the publisher")),
+        }
+    }
+}
+
+/// One environment namespace.
+pub(super) struct EnvState {
+    pub(super) namespace: String,
+    pub(super) command: CommandPublisher,
+    /// The command's topic, fully resolved.
+    pub(super) command_topic: String,
+    /// Planar commands with `node.command.limits`: the limiter.
+    pub(super) limiter: Option<crate::features::limits::Limiter>,
+    /// Joint commands with `node.command.limit_joints`: the limiter, and the joints' positions
+    /// (the robot's order) of the observation being answered.
+    pub(super) joint_limiter: Option<crate::features::joint_limits::JointLimiter>,
+    pub(super) joint_positions: Option<Vec<f64>>,
+    pub(super) selection: Publisher<ActorSelection>,
+    pub(super) topics: HashMap<Role, String>,
+    /// Lock-step: the messages of each stamp until its observation is complete.
+    pub(super) assembler: Assembler,
+    /// Free-running: the newest of each input; feedback since the last tick.
+    pub(super) latest: Parts,
+    pub(super) feedback: Vec<StepFeedback>,
+    pub(super) track: Option<Track>,
+    /// Lock-step: a complete observation waiting for the track.
+    pub(super) deferred: Option<(i64, Parts)>,
+    /// The episode: the pending step, return, length, actor choices.
+    pub(super) steps: Steps,
+    pub(super) awaiting: Option<i64>,
+    /// When the observation of `awaiting` was complete (its last topic received).
+    pub(super) awaiting_since: Option<Instant>,
+    pub(super) last_activity: Option<Instant>,
+    pub(super) stale: bool,
+}
+
+impl EnvState {
+    /// Subscribes environment `index` (namespace `ns`) and creates its publishers, for an agent
+    /// of `actors` actors.
+    pub(super) fn new(
+        index: usize,
+        ns: &str,
+        actors: usize,
+        node: &mut Node,
+        config: &Config,
+        features: &Features,
+        tx: &UnboundedSender<Event>,
+    ) -> Result<Self> {
+        let nc = &config.node;
+        let t = &nc.topics;
+        let c = &nc.command;
+        let command = match c.kind {
+            CommandType::Twist => {
+                CommandPublisher::Twist(io::publisher(node, &nc.topic(ns, &c.topic))?)
+            }
+            CommandType::TwistStamped => {
+                CommandPublisher::TwistStamped(io::publisher(node, &nc.topic(ns, &c.topic))?)
+            }
+            CommandType::Float64MultiArray => {
+                CommandPublisher::Float64MultiArray(io::publisher(node, &nc.topic(ns, &c.topic))?)
+            }
+            CommandType::JointState => {
+                CommandPublisher::JointState(io::publisher(node, &nc.topic(ns, &c.topic))?)
+            }
+        };
+        let selection = io::publisher(node, &nc.topic(ns, &t.selection))?;
+        let mut topics = HashMap::new();
+        let wrap = |i: Incoming| Event::In(i);
+        let mut roles: Vec<Role> = roles(features).to_vec();
+        roles.push(Role::Step);
+        if matches!(features, Features::Car(_)) {
+            roles.push(Role::Track);
+        }
+        for role in roles {
+            let (topic, sub) = match role {
+                Role::Odom => (&t.odom, 0),
+                Role::JointStates => (&t.joint_states, 1),
+                Role::ObjectStates => (&t.object_states, 1),
+                Role::KettleOdom => (&t.kettle_odom, 0),
+                Role::Track => (&t.track, 2),
+                Role::Step => (&t.step, 3),
+            };
+            let topic = &nc.topic(ns, topic);
+            topics.insert(role, topic.name.clone());
+            match sub {
+                0 => io::subscribe::<Odometry, _, _>(
+                    node,
+                    topic,
+                    index,
+                    role,
+                    Input::Odometry,
+                    tx.clone(),
+                    wrap,
+                )?,
+                1 => io::subscribe::<JointState, _, _>(
+                    node,
+                    topic,
+                    index,
+                    role,
+                    Input::JointState,
+                    tx.clone(),
+                    wrap,
+                )?,
+                2 => io::subscribe::<crate::msgs::Path, _, _>(
+                    node,
+                    topic,
+                    index,
+                    role,
+                    Input::Path,
+                    tx.clone(),
+                    wrap,
+                )?,
+                _ => io::subscribe::<StepFeedback, _, _>(
+                    node,
+                    topic,
+                    index,
+                    role,
+                    Input::Step,
+                    tx.clone(),
+                    wrap,
+                )?,
+            }
+        }
+        Ok(Self {
+            namespace: if ns.is_empty() { "/".into() } else { ns.into() },
+            command,
+            command_topic: nc.topic_name(ns, &c.topic.name),
+            limiter: (c.limits.any()
+                && matches!(c.kind, CommandType::Twist | CommandType::TwistStamped))
+            .then(|| {
+                crate::features::limits::Limiter::new(
+                    c.limits,
+                    c.layout.unwrap_or(PlanarLayout::Holonomic),
+                    1.0 / nc.rate_hz,
+                )
+            }),
+            joint_limiter: joint_limiter(config, index == 0)?,
+            joint_positions: None,
+            selection,
+            topics,
+            assembler: Assembler::new(),
+            latest: Parts::default(),
+            feedback: Vec::new(),
+            track: None,
+            deferred: None,
+            steps: Steps::new(actors),
+            awaiting: None,
+            awaiting_since: None,
+            last_activity: None,
+            stale: false,
+        })
+    }
+
+    /// The topic of `role`, fully resolved.
+    pub(super) fn topic(&self, role: Role) -> &str {
+        self.topics.get(&role).map_or("?", String::as_str)
+    }
+}

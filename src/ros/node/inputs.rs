@@ -1,0 +1,380 @@
+//! The node's inputs: every event from the subscriptions and the learner, the lock-step
+//! assembly and step, the free-running control tick and the lock-step watchdog, each step put
+//! through the step machine ([`super::steps`]); and the observation built from a step's
+//! messages.
+
+use super::super::io::{self, Incoming, Input, Role};
+use super::super::learner::{self, Learner, Reply, Request};
+use super::steps::{Offer, Parts, stamp_of};
+use super::{Controller, Event, roles};
+use crate::features::car::Track;
+use crate::features::command::CommandMapping;
+use crate::features::{FeatureError, Features};
+use crate::msgs::{Header, Time};
+use crate::node_config::ControlMode;
+use anyhow::Result;
+use std::time::{Duration, Instant};
+
+impl Controller {
+    /// Handles one event; `Ok(true)` when the run is done.
+    pub(super) fn handle(&mut self, event: Event, learner: &Learner) -> Result<bool> {
+        match event {
+            Event::In(Incoming::Historical { env, topic }) => {
+                self.summary.stale += 1;
+                let ns = &self.envs[env].namespace;
+                self.warn.warn(
+                    "historical",
+                    &format!(
+                        "{ns}: {topic}: ignored a sample written before this node subscribed (DDS history)"
+                    ),
+                );
+            }
+            Event::In(Incoming::Undecodable {
+                env,
+                role: _,
+                topic,
+                error,
+            }) => {
+                self.reject(
+                    env,
+                    "undecodable",
+                    &format!("{topic}: cannot decode: {error}"),
+                );
+                if self.config.node.mode == ControlMode::Lockstep {
+                    self.envs[env].steps.forget();
+                }
+            }
+            Event::In(Incoming::Message {
+                env,
+                role,
+                input,
+                at,
+            }) => {
+                if let Input::Path(path) = &input {
+                    let topic = self.envs[env].topic(Role::Track).to_string();
+                    match Track::from_path(&topic, path) {
+                        Ok(track) => {
+                            tracing::info!("{topic}: track of {} points", path.poses.len());
+                            self.envs[env].track = Some(track);
+                            // An observation that came before its map waited for it.
+                            if let Some((stamp, parts)) = self.envs[env].deferred.take() {
+                                return Ok(self.lockstep_step(env, stamp, parts, learner));
+                            }
+                        }
+                        Err(e) => self.reject_feature(env, &e),
+                    }
+                    return Ok(false);
+                }
+                let e = &mut self.envs[env];
+                if e.stale {
+                    tracing::info!("{}: inputs resumed", e.namespace);
+                    e.stale = false;
+                }
+                e.last_activity = Some(at);
+                match self.config.node.mode {
+                    ControlMode::FreeRunning => {
+                        if let Input::Step(fb) = &input {
+                            e.feedback.push(fb.clone());
+                        }
+                        e.latest.put(input, role, at);
+                    }
+                    ControlMode::Lockstep => {
+                        let Some(stamp) = stamp_of(&input) else {
+                            return Ok(false);
+                        };
+                        let needs: Vec<Role> = roles(&self.features)
+                            .iter()
+                            .copied()
+                            .chain([Role::Step])
+                            .collect();
+                        match e.assembler.offer(stamp, role, input, at, &needs) {
+                            Offer::Old => {
+                                self.summary.stale += 1;
+                                let topic = e.topic(role).to_string();
+                                self.warn.warn(
+                                    "old_stamp",
+                                    &format!(
+                                        "{topic}: message stamped {stamp} ns is older than the step already answered; ignored"
+                                    ),
+                                );
+                            }
+                            Offer::Waiting => {}
+                            Offer::Complete(parts) => {
+                                // DDS does not order topics: the latched track may come after
+                                // the first observation. In lock-step the simulator waits, so
+                                // does this.
+                                if matches!(self.features, Features::Car(_)) && e.track.is_none() {
+                                    e.deferred = Some((stamp, parts));
+                                    return Ok(false);
+                                }
+                                return Ok(self.lockstep_step(env, stamp, parts, learner));
+                            }
+                        }
+                    }
+                }
+            }
+            Event::Learner(Reply::Acted {
+                env,
+                stamp,
+                obs,
+                result,
+                waited,
+                acting,
+            }) => {
+                let e = &mut self.envs[env];
+                if e.awaiting != Some(stamp) {
+                    return Ok(false);
+                }
+                e.awaiting = None;
+                let complete = e.awaiting_since.take();
+                e.last_activity = Some(Instant::now());
+                let header = Header {
+                    stamp: Time::from_nanos(stamp),
+                    frame_id: String::new(),
+                };
+                self.answer(env, &header, obs, result);
+                if let Some(t) = complete {
+                    self.latencies.total.record(t.elapsed());
+                    self.latencies.learner_wait.record(waited);
+                    self.latencies.act.record(acting);
+                }
+            }
+            Event::Learner(Reply::Checkpointed { path, result }) => {
+                // A checkpoint that cannot be written (a full disk): the safe state and a
+                // non-zero exit rather than learning on with nothing saved.
+                if let Err(why) = self.checkpointed(path, result) {
+                    return Err(self.fail_safe(&why));
+                }
+            }
+            // applied by the control loop, which owns the watchdog (`set_parameter`)
+            Event::Parameter(..) => {}
+            Event::Service((call, reply)) => self.service(call, reply, learner),
+        }
+        Ok(false)
+    }
+
+    /// One complete lock-step observation; `true` when the step budget is spent.
+    fn lockstep_step(&mut self, env: usize, stamp: i64, parts: Parts, learner: &Learner) -> bool {
+        let Some((fb, _)) = parts.step.clone() else {
+            return false;
+        };
+        let header = Header {
+            stamp: fb.header.stamp,
+            frame_id: String::new(),
+        };
+        let out = if self.enabled {
+            let obs = self.observation(env, &parts);
+            if obs.is_ok() {
+                self.note_positions(env, &parts);
+            }
+            let topic = self.envs[env].topic(Role::Step).to_string();
+            self.envs[env].steps.lockstep(&fb, obs, &topic)
+        } else {
+            // Software stop: the zero command, nothing stored or learnt across it.
+            self.summary.disabled += 1;
+            self.envs[env].steps.lockstep_stopped(&fb)
+        };
+        let (done, act) = self.carry_out(env, out, &header, learner);
+        let Some(obs) = act else {
+            return done;
+        };
+        if done {
+            // Budget spent: answer with zero so the simulator is not left waiting for nothing.
+            self.publish_zero(env, &header);
+            return true;
+        }
+        if learner
+            .requests
+            .send(Request::Act {
+                env,
+                stamp,
+                obs,
+                sent: Instant::now(),
+            })
+            .is_err()
+        {
+            // The learner is gone; the health check ends the run within one tick.
+            tracing::error!("the learner thread is gone: no action for step {stamp}");
+            self.publish_zero(env, &header);
+            return false;
+        }
+        let e = &mut self.envs[env];
+        e.awaiting = Some(stamp);
+        e.awaiting_since = roles(&self.features)
+            .iter()
+            .chain([&Role::Step])
+            .filter_map(|r| parts.arrived(*r))
+            .max();
+        false
+    }
+
+    /// With the joint limiter: remembers the joints' positions of the observation in `parts`
+    /// (the robot's order; none when a joint is missing or not finite) for its command.
+    fn note_positions(&mut self, env: usize, parts: &Parts) {
+        let CommandMapping::Joints { robot, .. } = &self.mapping else {
+            return;
+        };
+        let e = &mut self.envs[env];
+        if e.joint_limiter.is_none() {
+            return;
+        }
+        e.joint_positions = parts.joints.as_ref().and_then(|(js, _)| {
+            robot
+                .joints
+                .iter()
+                .map(|j| {
+                    let i = js.name.iter().position(|n| *n == j.name)?;
+                    js.position.get(i).copied().filter(|p| p.is_finite())
+                })
+                .collect()
+        });
+    }
+
+    fn observation(&self, env: usize, parts: &Parts) -> Result<Vec<f32>, FeatureError> {
+        let e = &self.envs[env];
+        let missing = |role: Role| FeatureError::Invalid {
+            topic: e.topic(role).to_string(),
+            reason: "no message yet".into(),
+        };
+        let obs: Vec<f64> = match &self.features {
+            Features::Pointmaze => {
+                let (odom, _) = parts.odom.as_ref().ok_or_else(|| missing(Role::Odom))?;
+                crate::features::pointmaze::observation(e.topic(Role::Odom), odom)?.to_vec()
+            }
+            Features::Kitchen(k) => {
+                let j = parts
+                    .joints
+                    .as_ref()
+                    .ok_or_else(|| missing(Role::JointStates))?;
+                let o = parts
+                    .objects
+                    .as_ref()
+                    .ok_or_else(|| missing(Role::ObjectStates))?;
+                let kt = parts
+                    .kettle
+                    .as_ref()
+                    .ok_or_else(|| missing(Role::KettleOdom))?;
+                k.observation(
+                    (e.topic(Role::JointStates), &j.0),
+                    (e.topic(Role::ObjectStates), &o.0),
+                    (e.topic(Role::KettleOdom), &kt.0),
+                )?
+            }
+            Features::Car(c) => {
+                let (odom, _) = parts.odom.as_ref().ok_or_else(|| missing(Role::Odom))?;
+                let track = e.track.as_ref().ok_or_else(|| missing(Role::Track))?;
+                c.observation(e.topic(Role::Odom), odom, track)?
+            }
+        };
+        Ok(obs.into_iter().map(|x| x as f32).collect())
+    }
+
+    /// Lock-step watchdog: zero when an environment that had been talking falls silent.
+    pub(super) fn watchdog(&mut self, timeout: Duration) {
+        let now = Instant::now();
+        for env in 0..self.envs.len() {
+            let e = &self.envs[env];
+            let Some(last) = e.last_activity else {
+                continue;
+            };
+            if e.stale || e.awaiting.is_some() || now.duration_since(last) < timeout {
+                continue;
+            }
+            let header = Header {
+                stamp: Time::from_nanos(e.assembler.newest().max(0)),
+                frame_id: String::new(),
+            };
+            tracing::warn!(
+                "{}: no observation for {:.0} ms (watchdog {} ms): zero command",
+                e.namespace,
+                now.duration_since(last).as_secs_f64() * 1e3,
+                timeout.as_millis()
+            );
+            // The pending transition stays: in lock-step a slow simulator step is not lost
+            // data, and the next observation (if it comes) still closes it. The stamp order
+            // restarts: a simulator started again counts its stamps from its own clock, which
+            // may be behind the simulated time of the one that stopped.
+            let e = &mut self.envs[env];
+            e.stale = true;
+            e.assembler.restart();
+            self.summary.stale += 1;
+            self.publish_zero(env, &header);
+        }
+    }
+
+    /// Free-running control tick: act on the newest observation of every environment.
+    pub(super) fn control_tick(&mut self, learner: &Learner, timeout: Duration) -> bool {
+        let rounds = learner::lock(&learner.stats).update_rounds;
+        if self.policy.is_none() || rounds != self.policy_rounds {
+            self.policy = Some(learner::lock(&learner.policy).clone());
+            self.policy_rounds = rounds;
+        }
+        let now = Instant::now();
+        let header = Header {
+            stamp: Time::from_nanos(self.now_ns()),
+            frame_id: String::new(),
+        };
+        let mut done = false;
+        for env in 0..self.envs.len() {
+            if !self.enabled {
+                // Software stop: the zero command on every tick, nothing stored across it.
+                self.envs[env].steps.forget();
+                self.envs[env].feedback.clear();
+                self.summary.disabled += 1;
+                self.publish_zero(env, &header);
+                continue;
+            }
+            let roles = roles(&self.features);
+            let e = &self.envs[env];
+            let fresh = roles.iter().all(|r| {
+                e.latest
+                    .arrived(*r)
+                    .is_some_and(|t| now.duration_since(t) < timeout)
+            });
+            if !fresh {
+                if e.last_activity.is_some() {
+                    if !e.stale {
+                        tracing::warn!(
+                            "{}: newest observation older than {} ms: zero command",
+                            e.namespace,
+                            timeout.as_millis()
+                        );
+                        self.summary.stale += 1;
+                        self.envs[env].stale = true;
+                    }
+                    self.envs[env].steps.forget();
+                    self.publish_zero(env, &header);
+                }
+                continue;
+            }
+            let parts = self.envs[env].latest.clone();
+            let feedback = std::mem::take(&mut self.envs[env].feedback);
+            let obs = self.observation(env, &parts);
+            if obs.is_ok() {
+                self.note_positions(env, &parts);
+            }
+            let out = self.envs[env].steps.tick(&feedback, obs);
+            let (spent, act) = self.carry_out(env, out, &header, learner);
+            done |= spent;
+            let Some(obs) = act else {
+                continue;
+            };
+            let Some(policy) = &self.policy else {
+                continue;
+            };
+            let result = policy
+                .act(&obs, self.act_mode, &mut self.rng)
+                .map_err(|e| e.to_string());
+            self.answer(env, &header, obs, result);
+        }
+        done
+    }
+
+    /// ROS time: the newest /clock with use_sim_time, the wall clock otherwise.
+    pub(super) fn now_ns(&self) -> i64 {
+        match &self.sim_time {
+            Some(t) => t.load(std::sync::atomic::Ordering::Relaxed),
+            None => io::wall_clock_ns(),
+        }
+    }
+}
