@@ -49,6 +49,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod env;
+pub mod feature_config;
 pub mod features;
 pub mod flow;
 pub mod launch;

@@ -103,6 +103,16 @@ pub struct TopicConfig {
     pub qos: QosConfig,
 }
 
+impl InputConfig {
+    /// The name and type, as the features resolve them.
+    pub fn info(&self) -> crate::features::spec::InputInfo {
+        crate::features::spec::InputInfo {
+            name: self.name.clone(),
+            kind: self.kind,
+        }
+    }
+}
+
 impl TopicConfig {
     fn named(name: &str) -> Self {
         Self {
@@ -185,6 +195,32 @@ pub enum FeaturesConfig {
         #[serde(default = "one")]
         stride: usize,
     },
+    /// Any robot: named inputs and the observation's terms over them (docs/ROBOTS.md). The
+    /// three presets above are shorthands of it (`feature_config::expand`).
+    Custom {
+        /// The topics the observation reads.
+        inputs: Vec<InputConfig>,
+        /// The observation's terms, in order.
+        observation: Vec<crate::features::spec::TermSpec>,
+    },
+}
+
+/// One named input of custom features: a topic and its message type.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputConfig {
+    /// The name terms refer to it by.
+    pub name: String,
+    /// The topic (relative names resolve under each environment namespace) and its QoS.
+    pub topic: TopicConfig,
+    /// `odometry`, `joint_state` or `path`.
+    #[serde(rename = "type")]
+    pub kind: crate::features::spec::InputType,
+    /// Latched: its newest message serves every later observation (a map, a track) and is not
+    /// part of each step; an observation waits until it has come. Give the topic
+    /// transient-local QoS.
+    #[serde(default)]
+    pub latched: bool,
 }
 
 fn half_width() -> f64 {
@@ -195,24 +231,6 @@ fn five() -> usize {
 }
 fn one() -> usize {
     1
-}
-
-impl FeaturesConfig {
-    /// Width of the observation vector these features make (`robot_joints` for the kitchen).
-    pub fn obs_dim(&self, robot_joints: usize) -> usize {
-        match self {
-            Self::Pointmaze => 4,
-            Self::FrankaKitchen { object_joints } => {
-                let objects = if object_joints.is_empty() {
-                    crate::features::kitchen::OBJECT_JOINTS.len()
-                } else {
-                    object_joints.len()
-                };
-                2 * robot_joints + 2 * objects + 13
-            }
-            Self::CarRacing { lookahead, .. } => 6 + 2 * lookahead,
-        }
-    }
 }
 
 /// Where the command goes and what it is.
@@ -615,34 +633,41 @@ impl NodeConfig {
                 "must be a finite number > 0",
             );
         }
-        if !matches!(self.features, FeaturesConfig::FrankaKitchen { .. }) {
-            let want = self.features.obs_dim(0);
-            check(
-                "task.obs_dim",
-                task.obs_dim == want,
-                &format!(
-                    "the {:?} features make {want} values, the task says {}",
-                    self.features, task.obs_dim
+        // The features' width; with joints from the URDF it is checked when the robot
+        // description is read (`feature_config::TaskFeatures::from_config`).
+        let (inputs, terms) = crate::feature_config::expand(&self.features, &self.topics);
+        let infos: Vec<_> = inputs.iter().map(InputConfig::info).collect();
+        let urdf = terms.iter().any(|t| {
+            matches!(
+                t,
+                crate::features::spec::TermSpec::Joints {
+                    names: crate::features::spec::JointNames::Keyword(_),
+                    ..
+                }
+            )
+        });
+        if !urdf {
+            match crate::features::spec::FeatureSpec::resolve(&infos, &terms, None) {
+                Ok(spec) => check(
+                    "task.obs_dim",
+                    task.obs_dim == spec.dim(),
+                    &format!(
+                        "node.features make {} values, the task says {}",
+                        spec.dim(),
+                        task.obs_dim
+                    ),
                 ),
-            );
+                Err(e) => check("node.features", false, &e),
+            }
         }
-        if let FeaturesConfig::CarRacing {
-            half_width,
-            lookahead,
-            stride,
-        } = &self.features
-        {
-            check(
-                "node.features.half_width",
-                half_width.is_finite() && *half_width > 0.0,
-                "must be a finite number > 0",
-            );
-            check(
-                "node.features.lookahead",
-                *lookahead >= 1,
-                "must be at least 1",
-            );
-            check("node.features.stride", *stride >= 1, "must be at least 1");
+        if let FeaturesConfig::Custom { inputs, .. } = &self.features {
+            for i in inputs {
+                check(
+                    &format!("node.features.inputs.{}.topic", i.name),
+                    !i.topic.name.is_empty(),
+                    "needs a name",
+                );
+            }
         }
         let topics = [
             ("node.command.topic", &self.command.topic),

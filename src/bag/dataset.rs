@@ -9,14 +9,14 @@
 
 use super::{Bag, BagError, RawMessage, cdr};
 use crate::config::Config;
-use crate::features::Features;
+use crate::feature_config::TaskFeatures;
 use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, PlanarLayout};
+use crate::features::spec::{InputRef, InputType, Value};
 use crate::flow::DemoSet;
 use crate::msgs::{
     Float64MultiArray, JointState, Odometry, Path, StepFeedback, Twist, TwistStamped,
 };
-use crate::node_config::FeaturesConfig;
 use std::collections::BTreeMap;
 
 /// The alignment's result.
@@ -80,8 +80,8 @@ pub enum DatasetError {
 
 /// The topics a config's features and command read, and the step topic.
 pub struct Topics {
-    /// Observation topics (role name, topic).
-    pub observations: Vec<(&'static str, String)>,
+    /// Observation topics (input name, topic), in the features' input order.
+    pub observations: Vec<(String, String)>,
     /// The command topic.
     pub command: String,
     /// StepFeedback.
@@ -96,17 +96,11 @@ pub fn topics(config: &Config) -> Topics {
     let ns = nc.environment_namespace("");
     let name = |t: &crate::node_config::TopicConfig| nc.topic_name(&ns, &t.name);
     let t = &nc.topics;
-    let observations = match &nc.features {
-        FeaturesConfig::Pointmaze => vec![("odom", name(&t.odom))],
-        FeaturesConfig::FrankaKitchen { .. } => vec![
-            ("joint_states", name(&t.joint_states)),
-            ("object_states", name(&t.object_states)),
-            ("kettle_odom", name(&t.kettle_odom)),
-        ],
-        FeaturesConfig::CarRacing { .. } => {
-            vec![("odom", name(&t.odom)), ("track", name(&t.track))]
-        }
-    };
+    let (inputs, _) = crate::feature_config::expand(&nc.features, &nc.topics);
+    let observations = inputs
+        .iter()
+        .map(|i| (i.name.clone(), name(&i.topic)))
+        .collect();
     Topics {
         observations,
         command: name(&nc.command.topic),
@@ -115,7 +109,7 @@ pub fn topics(config: &Config) -> Topics {
 }
 
 fn robot(config: &Config) -> Result<crate::robot::Robot, DatasetError> {
-    crate::features::robot_of(config).map_err(DatasetError::Config)
+    crate::feature_config::robot_of(config).map_err(DatasetError::Config)
 }
 
 /// Aligns the demonstrations in `bag` for `config`; `tolerance_ns` bounds an observation's age.
@@ -167,14 +161,12 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
         )
         .map_err(DatasetError::Config)?,
     };
-    let features = Features::from_config(config).map_err(DatasetError::Config)?;
-    let obs_topic = |role: &str| -> &str {
-        topics
-            .observations
-            .iter()
-            .find(|(r, _)| *r == role)
-            .map_or("", |(_, t)| t.as_str())
-    };
+    let features = TaskFeatures::from_config(config).map_err(DatasetError::Config)?;
+    let input_topics: Vec<&str> = topics
+        .observations
+        .iter()
+        .map(|(_, t)| t.as_str())
+        .collect();
 
     let mut out = Dataset {
         demos: DemoSet::new(config.task.obs_dim, config.task.action_dim),
@@ -186,11 +178,8 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
     };
     let dropped =
         |out: &mut Dataset, why: &str| *out.dropped.entry(why.to_string()).or_default() += 1;
-    let mut odom: Option<(Odometry, i64)> = None;
-    let mut joints: Option<(JointState, i64)> = None;
-    let mut objects: Option<(JointState, i64)> = None;
-    let mut kettle: Option<(Odometry, i64)> = None;
-    let mut track: Option<Track> = None;
+    // The newest message of each input, and when it was logged.
+    let mut latest: Vec<Option<(Value, i64)>> = vec![None; features.inputs.len()];
     let bound = config.task.action_bound;
 
     fn decode<T: serde::de::DeserializeOwned>(m: &RawMessage, bad: &mut Vec<String>) -> Option<T> {
@@ -230,35 +219,33 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
             let Some(command) = command else { continue };
             out.commands += 1;
             let fresh = |at: i64| t - at <= tolerance_ns && at <= t;
-            let obs: Result<Vec<f64>, String> = match &features {
-                Features::Pointmaze => match &odom {
-                    Some((o, at)) if fresh(*at) => {
-                        crate::features::pointmaze::observation(obs_topic("odom"), o)
-                            .map(|v| v.to_vec())
-                            .map_err(|e| e.kind().to_string())
-                    }
-                    _ => Err("no observation within the tolerance".into()),
-                },
-                Features::Kitchen(k) => match (&joints, &objects, &kettle) {
-                    (Some((j, a)), Some((o, b)), Some((kt, c)))
-                        if fresh(*a) && fresh(*b) && fresh(*c) =>
-                    {
-                        k.observation(
-                            (obs_topic("joint_states"), j),
-                            (obs_topic("object_states"), o),
-                            (obs_topic("kettle_odom"), kt),
-                        )
-                        .map_err(|e| e.kind().to_string())
-                    }
-                    _ => Err("no observation within the tolerance".into()),
-                },
-                Features::Car(c) => match (&odom, &track) {
-                    (Some((o, at)), Some(tr)) if fresh(*at) => c
-                        .observation(obs_topic("odom"), o, tr)
+            let obs: Result<Vec<f64>, String> = {
+                let (mut unlatched, mut stale) = (None, false);
+                let refs: Vec<Option<InputRef<'_>>> = features
+                    .inputs
+                    .iter()
+                    .zip(&latest)
+                    .map(|(input, l)| match l {
+                        // a latched input (the track) serves however old it is
+                        Some((v, at)) if input.latched || fresh(*at) => Some(v.as_ref()),
+                        _ => {
+                            if input.latched {
+                                unlatched.get_or_insert(input.name.as_str());
+                            } else {
+                                stale = true;
+                            }
+                            None
+                        }
+                    })
+                    .collect();
+                match (unlatched, stale) {
+                    (Some(name), _) => Err(format!("no {name} yet")),
+                    (None, true) => Err("no observation within the tolerance".into()),
+                    (None, false) => features
+                        .spec
+                        .observation(&input_topics, &refs)
                         .map_err(|e| e.kind().to_string()),
-                    (_, None) => Err("no track yet".into()),
-                    _ => Err("no observation within the tolerance".into()),
-                },
+                }
             };
             let obs = match obs {
                 Ok(o) => o,
@@ -288,28 +275,26 @@ pub fn align(bag: &Bag, config: &Config, tolerance_ns: i64) -> Result<Dataset, D
             out.episode_of.push(out.episodes.saturating_sub(1));
             continue;
         }
-        if m.topic == obs_topic("odom") {
-            if let Some(o) = decode::<Odometry>(m, &mut out.bad_messages) {
-                odom = Some((o, t));
-            }
-        } else if m.topic == obs_topic("joint_states") {
-            if let Some(j) = decode::<JointState>(m, &mut out.bad_messages) {
-                joints = Some((j, t));
-            }
-        } else if m.topic == obs_topic("object_states") {
-            if let Some(j) = decode::<JointState>(m, &mut out.bad_messages) {
-                objects = Some((j, t));
-            }
-        } else if m.topic == obs_topic("kettle_odom") {
-            if let Some(o) = decode::<Odometry>(m, &mut out.bad_messages) {
-                kettle = Some((o, t));
-            }
-        } else if m.topic == obs_topic("track")
-            && let Some(p) = decode::<Path>(m, &mut out.bad_messages)
-        {
-            match Track::from_path(&m.topic, &p) {
-                Ok(tr) => track = Some(tr),
-                Err(e) => out.bad_messages.push(e.to_string()),
+        if let Some(i) = input_topics.iter().position(|x| *x == m.topic) {
+            let value = match features.inputs[i].kind {
+                InputType::Odometry => {
+                    decode::<Odometry>(m, &mut out.bad_messages).map(Value::Odometry)
+                }
+                InputType::JointState => {
+                    decode::<JointState>(m, &mut out.bad_messages).map(Value::JointState)
+                }
+                InputType::Path => decode::<Path>(m, &mut out.bad_messages).and_then(|p| {
+                    match Track::from_path(&m.topic, &p) {
+                        Ok(tr) => Some(Value::Track(tr)),
+                        Err(e) => {
+                            out.bad_messages.push(e.to_string());
+                            None
+                        }
+                    }
+                }),
+            };
+            if let Some(v) = value {
+                latest[i] = Some((v, t));
             }
         }
     }

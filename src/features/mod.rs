@@ -3,6 +3,11 @@
 //! One place for both directions, used by the node (`ros/`) and by the bag tools (`bag/`), so a
 //! demonstration recorded from a bag and a live observation go through the same code.
 //!
+//! - [`spec`]: features as data (named inputs, terms, normalisation): what every config
+//!   computes its observation with; the task presets are written in it (`feature_config`).
+//! - [`pointmaze`], [`kitchen`], [`car`]: the three tasks' features written by hand, the
+//!   reference their presets are tested against (the track and the car frame are used by
+//!   `spec`'s `track_frame` term).
 //! - [`pointmaze`]: (x, y, vx, vy) from /odom.
 //! - [`kitchen`]: FrankaKitchen's 59 numbers from /joint_states, /object_states and
 //!   /kettle/odom, joints matched by name.
@@ -19,82 +24,9 @@ pub mod joint_limits;
 pub mod kitchen;
 pub mod limits;
 pub mod pointmaze;
+pub mod spec;
 
 use thiserror::Error;
-
-use crate::config::Config;
-use crate::node_config::FeaturesConfig;
-use crate::robot::Robot;
-
-/// The observation features a config's `node.features` asks for, ready to compute.
-#[derive(Debug, Clone)]
-pub enum Features {
-    /// (x, y, vx, vy) from odometry.
-    Pointmaze,
-    /// FrankaKitchen's joint, object and kettle states.
-    Kitchen(kitchen::KitchenFeatures),
-    /// CarRacing's symbolic state.
-    Car(car::CarFeatures),
-}
-
-/// The robot description `node.command.urdf` names.
-pub fn robot_of(config: &Config) -> Result<Robot, String> {
-    let path = config
-        .node
-        .command
-        .urdf
-        .as_ref()
-        .ok_or("node.command.urdf: joint features and commands need the robot description")?;
-    Robot::from_urdf_file(path).map_err(|e| e.to_string())
-}
-
-impl Features {
-    /// Builds the features of `config`, checking their width against `task.obs_dim`.
-    pub fn from_config(config: &Config) -> Result<Self, String> {
-        let f = match &config.node.features {
-            FeaturesConfig::Pointmaze => Self::Pointmaze,
-            FeaturesConfig::FrankaKitchen { object_joints } => {
-                Self::Kitchen(kitchen::KitchenFeatures {
-                    robot_joints: robot_of(config)?.joint_names(),
-                    object_joints: if object_joints.is_empty() {
-                        kitchen::OBJECT_JOINTS
-                            .iter()
-                            .map(|s| s.to_string())
-                            .collect()
-                    } else {
-                        object_joints.clone()
-                    },
-                })
-            }
-            FeaturesConfig::CarRacing {
-                half_width,
-                lookahead,
-                stride,
-            } => Self::Car(car::CarFeatures {
-                half_width: *half_width,
-                lookahead: *lookahead,
-                stride: *stride,
-            }),
-        };
-        if f.dim() != config.task.obs_dim {
-            return Err(format!(
-                "node.features make {} values but task.obs_dim is {}",
-                f.dim(),
-                config.task.obs_dim
-            ));
-        }
-        Ok(f)
-    }
-
-    /// Width of the observation vector.
-    pub fn dim(&self) -> usize {
-        match self {
-            Self::Pointmaze => 4,
-            Self::Kitchen(k) => k.dim(),
-            Self::Car(c) => c.dim(),
-        }
-    }
-}
 
 /// Why a message could not become (part of) an observation, or an action a command.
 #[derive(Debug, Error, Clone, PartialEq)]

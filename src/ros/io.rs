@@ -105,16 +105,8 @@ pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
 /// Which input a message is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Role {
-    /// nav_msgs/Odometry of the base.
-    Odom,
-    /// sensor_msgs/JointState of the arm.
-    JointStates,
-    /// sensor_msgs/JointState of the objects.
-    ObjectStates,
-    /// nav_msgs/Odometry of the kettle.
-    KettleOdom,
-    /// nav_msgs/Path of the track.
-    Track,
+    /// The features' input of this index (`feature_config::TaskFeatures::inputs`).
+    Input(usize),
     /// apc_rl/StepFeedback.
     Step,
 }

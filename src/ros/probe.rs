@@ -5,15 +5,16 @@
 //! process, so the figure is the node plus DDS on loopback, with no simulator or Python in it
 //! (the bridge's `--latency-csv` gives the end-to-end figure with MuJoCo and Cyclone DDS).
 //!
-//! The observations are finite pseudo-random states of the right shape (joint names from the
-//! robot description, the kitchen's object joints), the rewards small random numbers: the node
+//! The observations are finite pseudo-random states of the right shape (one message of each
+//! of the features' inputs, with the joints they read), the rewards small random numbers: the node
 //! learns on them exactly as on a simulator's, which is what is being timed.
 
 use super::io::{self, wall_clock_ns};
 use super::latency::{Latency, LatencyReport};
 use crate::config::Config;
-use crate::features::Features;
+use crate::feature_config::TaskFeatures;
 use crate::features::command::CommandType;
+use crate::features::spec::InputType;
 use crate::msgs::{Header, JointState, Odometry, StepFeedback, Time, TwistStamped};
 use anyhow::{Context as _, Result, bail};
 use futures::StreamExt;
@@ -51,17 +52,11 @@ pub struct ProbeReport {
     pub stray: u64,
 }
 
-// One value per probe, built once: its size does not matter.
-#[allow(clippy::large_enum_variant)]
+/// The probe's publisher of one observation input.
 enum Obs {
-    Pointmaze(Publisher<Odometry>),
-    Kitchen {
-        joints: Publisher<JointState>,
-        objects: Publisher<JointState>,
-        kettle: Publisher<Odometry>,
-        robot_joints: Vec<String>,
-        object_joints: Vec<String>,
-    },
+    Odometry(Publisher<Odometry>),
+    /// With the joints the features read from it.
+    JointState(Publisher<JointState>, Vec<String>),
 }
 
 enum Cmd {
@@ -73,23 +68,25 @@ enum Cmd {
 pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
     let config = &options.config;
     let nc = &config.node;
-    let features = Features::from_config(config).map_err(anyhow::Error::msg)?;
+    let features = TaskFeatures::from_config(config).map_err(anyhow::Error::msg)?;
     let (_context, mut node) = io::start_node(options.domain_id, "apc_latency_probe", None)?;
     let ns = &nc.environment_namespace(nc.environments.first().map_or("", String::as_str));
     let t = &nc.topics;
-    let obs = match features {
-        Features::Pointmaze => Obs::Pointmaze(io::publisher(&mut node, &nc.topic(ns, &t.odom))?),
-        Features::Kitchen(k) => Obs::Kitchen {
-            joints: io::publisher(&mut node, &nc.topic(ns, &t.joint_states))?,
-            objects: io::publisher(&mut node, &nc.topic(ns, &t.object_states))?,
-            kettle: io::publisher(&mut node, &nc.topic(ns, &t.kettle_odom))?,
-            robot_joints: k.robot_joints,
-            object_joints: k.object_joints,
-        },
-        Features::Car(_) => {
-            bail!("the latency probe speaks PointMaze and FrankaKitchen, not CarRacing's track")
-        }
-    };
+    let mut obs = Vec::new();
+    for (i, input) in features.inputs.iter().enumerate() {
+        let topic = nc.topic(ns, &input.topic);
+        obs.push(match input.kind {
+            InputType::Odometry => Obs::Odometry(io::publisher(&mut node, &topic)?),
+            InputType::JointState => Obs::JointState(
+                io::publisher(&mut node, &topic)?,
+                features.spec.joint_names(i),
+            ),
+            InputType::Path => bail!(
+                "the latency probe publishes odometry and joint states, not a path ({})",
+                input.name
+            ),
+        });
+    }
     let step: Publisher<StepFeedback> = io::publisher(&mut node, &nc.topic(ns, &t.step))?;
     let cmd = match nc.command.kind {
         CommandType::TwistStamped => Cmd::Twist(io::subscription(
@@ -198,7 +195,7 @@ pub async fn run(options: ProbeOptions) -> Result<ProbeReport> {
     })
 }
 
-fn publish_observation<R: Rng>(obs: &Obs, header: &Header, rng: &mut R) -> Result<()> {
+fn publish_observation<R: Rng>(obs: &[Obs], header: &Header, rng: &mut R) -> Result<()> {
     let mut uniform =
         |n: usize| -> Vec<f64> { (0..n).map(|_| rng.random_range(-0.5..0.5)).collect() };
     // Odometry at random position (x, y, z) moving at random (vx, vy).
@@ -213,33 +210,23 @@ fn publish_observation<R: Rng>(obs: &Obs, header: &Header, rng: &mut R) -> Resul
         (t.x, t.y) = (v[3], v[4]);
         m
     };
-    match obs {
-        Obs::Pointmaze(p) => p.publish(odometry(uniform(5))).map_err(publish_error),
-        Obs::Kitchen {
-            joints,
-            objects,
-            kettle,
-            robot_joints,
-            object_joints,
-        } => {
-            let states = |names: &[String], position: Vec<f64>, velocity: Vec<f64>| JointState {
-                header: header.clone(),
-                name: names.to_vec(),
-                position,
-                velocity,
-                effort: Vec::new(),
-            };
-            let n = robot_joints.len();
-            joints
-                .publish(states(robot_joints, uniform(n), uniform(n)))
-                .map_err(publish_error)?;
-            let n = object_joints.len();
-            objects
-                .publish(states(object_joints, uniform(n), uniform(n)))
-                .map_err(publish_error)?;
-            kettle.publish(odometry(uniform(5))).map_err(publish_error)
+    for o in obs {
+        match o {
+            Obs::Odometry(p) => p.publish(odometry(uniform(5))).map_err(publish_error)?,
+            Obs::JointState(p, names) => {
+                let n = names.len();
+                p.publish(JointState {
+                    header: header.clone(),
+                    name: names.clone(),
+                    position: uniform(n),
+                    velocity: uniform(n),
+                    effort: uniform(n),
+                })
+                .map_err(publish_error)?
+            }
         }
     }
+    Ok(())
 }
 
 fn publish_error<E: std::fmt::Debug>(e: E) -> anyhow::Error {

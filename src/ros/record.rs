@@ -11,7 +11,7 @@ use crate::msgs::{
     ActorSelection, Float64MultiArray, JointState, Odometry, Path, RosMessage, StepFeedback,
     TrainingStatus, Twist, TwistStamped,
 };
-use crate::node_config::{Durability, FeaturesConfig, Reliability, TopicConfig};
+use crate::node_config::{Durability, Reliability, TopicConfig};
 use anyhow::{Context as _, Result};
 use futures::StreamExt;
 use ros2_client::Node;
@@ -100,18 +100,11 @@ pub fn recorded_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
 /// `(topic config, ros type)` of one environment's topics, as configured (not resolved).
 fn environment_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
     let t = &config.node.topics;
-    let mut v: Vec<(TopicConfig, &'static str)> = match &config.node.features {
-        FeaturesConfig::Pointmaze => vec![(t.odom.clone(), "nav_msgs/msg/Odometry")],
-        FeaturesConfig::FrankaKitchen { .. } => vec![
-            (t.joint_states.clone(), "sensor_msgs/msg/JointState"),
-            (t.object_states.clone(), "sensor_msgs/msg/JointState"),
-            (t.kettle_odom.clone(), "nav_msgs/msg/Odometry"),
-        ],
-        FeaturesConfig::CarRacing { .. } => vec![
-            (t.odom.clone(), "nav_msgs/msg/Odometry"),
-            (t.track.clone(), "nav_msgs/msg/Path"),
-        ],
-    };
+    let (inputs, _) = crate::feature_config::expand(&config.node.features, t);
+    let mut v: Vec<(TopicConfig, &'static str)> = inputs
+        .into_iter()
+        .map(|i| (i.topic, i.kind.ros_name()))
+        .collect();
     let command = match config.node.command.kind {
         CommandType::Twist => "geometry_msgs/msg/Twist",
         CommandType::TwistStamped => "geometry_msgs/msg/TwistStamped",

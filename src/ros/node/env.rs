@@ -3,12 +3,12 @@
 //! machine; and how the config's command becomes a mapping and limiters.
 
 use super::super::io::{self, Incoming, Input, Role};
+use super::Event;
 use super::steps::{Assembler, Parts, Steps};
-use super::{Event, roles};
 use crate::config::Config;
-use crate::features::Features;
-use crate::features::car::Track;
+use crate::feature_config::TaskFeatures;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
+use crate::features::spec::{InputType, Value};
 use crate::msgs::{
     ActorSelection, Float64MultiArray, JointState, Odometry, StepFeedback, Twist, TwistStamped,
 };
@@ -20,7 +20,7 @@ use std::time::Instant;
 use tokio::sync::mpsc::UnboundedSender;
 
 pub(super) fn load_robot(config: &Config) -> Result<Robot> {
-    crate::features::robot_of(config).map_err(anyhow::Error::msg)
+    crate::feature_config::robot_of(config).map_err(anyhow::Error::msg)
 }
 
 /// The joint limiter of `node.command.limit_joints` (none for planar commands or when off);
@@ -61,8 +61,10 @@ pub(super) fn joint_limiter(
         if !ignored.is_empty() {
             tracing::warn!("joint limits not enforced: {}", ignored.join(", "));
         }
-        if !roles(&Features::from_config(config).map_err(anyhow::Error::msg)?)
-            .contains(&Role::JointStates)
+        if TaskFeatures::from_config(config)
+            .map_err(anyhow::Error::msg)?
+            .joint_state_input()
+            .is_none()
         {
             tracing::warn!(
                 "joint position limits need the joint states, which these features do not read: \
@@ -133,8 +135,9 @@ pub(super) struct EnvState {
     /// Free-running: the newest of each input; feedback since the last tick.
     pub(super) latest: Parts,
     pub(super) feedback: Vec<StepFeedback>,
-    pub(super) track: Option<Track>,
-    /// Lock-step: a complete observation waiting for the track.
+    /// The newest message of each latched input (a Path as its track), by input index.
+    pub(super) latched: Vec<Option<Value>>,
+    /// Lock-step: a complete observation waiting for a latched input (the track).
     pub(super) deferred: Option<(i64, Parts)>,
     /// The episode: the pending step, return, length, actor choices.
     pub(super) steps: Steps,
@@ -154,7 +157,7 @@ impl EnvState {
         actors: usize,
         node: &mut Node,
         config: &Config,
-        features: &Features,
+        features: &TaskFeatures,
         tx: &UnboundedSender<Event>,
     ) -> Result<Self> {
         let nc = &config.node;
@@ -177,57 +180,51 @@ impl EnvState {
         let selection = io::publisher(node, &nc.topic(ns, &t.selection))?;
         let mut topics = HashMap::new();
         let wrap = |i: Incoming| Event::In(i);
-        let mut roles: Vec<Role> = roles(features).to_vec();
-        roles.push(Role::Step);
-        if matches!(features, Features::Car(_)) {
-            roles.push(Role::Track);
-        }
-        for role in roles {
-            let (topic, sub) = match role {
-                Role::Odom => (&t.odom, 0),
-                Role::JointStates => (&t.joint_states, 1),
-                Role::ObjectStates => (&t.object_states, 1),
-                Role::KettleOdom => (&t.kettle_odom, 0),
-                Role::Track => (&t.track, 2),
-                Role::Step => (&t.step, 3),
-            };
+        let kinds = features
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(i, input)| (Role::Input(i), &input.topic, Some(input.kind)))
+            .chain([(Role::Step, &t.step, None)]);
+        for (role, topic, kind) in kinds {
             let topic = &nc.topic(ns, topic);
             topics.insert(role, topic.name.clone());
-            match sub {
-                0 => io::subscribe::<Odometry, _, _>(
+            let tx = tx.clone();
+            match kind {
+                Some(InputType::Odometry) => io::subscribe::<Odometry, _, _>(
                     node,
                     topic,
                     index,
                     role,
                     Input::Odometry,
-                    tx.clone(),
+                    tx,
                     wrap,
                 )?,
-                1 => io::subscribe::<JointState, _, _>(
+                Some(InputType::JointState) => io::subscribe::<JointState, _, _>(
                     node,
                     topic,
                     index,
                     role,
                     Input::JointState,
-                    tx.clone(),
+                    tx,
                     wrap,
                 )?,
-                2 => io::subscribe::<crate::msgs::Path, _, _>(
+                Some(InputType::Path) => io::subscribe::<crate::msgs::Path, _, _>(
                     node,
                     topic,
                     index,
                     role,
                     Input::Path,
-                    tx.clone(),
+                    tx,
                     wrap,
                 )?,
-                _ => io::subscribe::<StepFeedback, _, _>(
+                None => io::subscribe::<StepFeedback, _, _>(
                     node,
                     topic,
                     index,
                     role,
                     Input::Step,
-                    tx.clone(),
+                    tx,
                     wrap,
                 )?,
             }
@@ -252,7 +249,7 @@ impl EnvState {
             assembler: Assembler::new(),
             latest: Parts::default(),
             feedback: Vec::new(),
-            track: None,
+            latched: vec![None; features.inputs.len()],
             deferred: None,
             steps: Steps::new(actors),
             awaiting: None,

@@ -6,10 +6,11 @@
 use super::super::io::{self, Incoming, Input, Role};
 use super::super::learner::{self, Learner, Reply, Request};
 use super::steps::{Offer, Parts, stamp_of};
-use super::{Controller, Event, roles};
+use super::{Controller, Event};
+use crate::features::FeatureError;
 use crate::features::car::Track;
 use crate::features::command::CommandMapping;
-use crate::features::{FeatureError, Features};
+use crate::features::spec::{InputRef, Value};
 use crate::msgs::{Header, Time};
 use crate::node_config::ControlMode;
 use anyhow::Result;
@@ -50,20 +51,10 @@ impl Controller {
                 input,
                 at,
             }) => {
-                if let Input::Path(path) = &input {
-                    let topic = self.envs[env].topic(Role::Track).to_string();
-                    match Track::from_path(&topic, path) {
-                        Ok(track) => {
-                            tracing::info!("{topic}: track of {} points", path.poses.len());
-                            self.envs[env].track = Some(track);
-                            // An observation that came before its map waited for it.
-                            if let Some((stamp, parts)) = self.envs[env].deferred.take() {
-                                return Ok(self.lockstep_step(env, stamp, parts, learner));
-                            }
-                        }
-                        Err(e) => self.reject_feature(env, &e),
-                    }
-                    return Ok(false);
+                if let Role::Input(i) = role
+                    && self.features.inputs[i].latched
+                {
+                    return Ok(self.latched(env, i, input, learner));
                 }
                 let e = &mut self.envs[env];
                 if e.stale {
@@ -82,12 +73,7 @@ impl Controller {
                         let Some(stamp) = stamp_of(&input) else {
                             return Ok(false);
                         };
-                        let needs: Vec<Role> = roles(&self.features)
-                            .iter()
-                            .copied()
-                            .chain([Role::Step])
-                            .collect();
-                        match e.assembler.offer(stamp, role, input, at, &needs) {
+                        match e.assembler.offer(stamp, role, input, at, &self.needs) {
                             Offer::Old => {
                                 self.summary.stale += 1;
                                 let topic = e.topic(role).to_string();
@@ -100,10 +86,14 @@ impl Controller {
                             }
                             Offer::Waiting => {}
                             Offer::Complete(parts) => {
-                                // DDS does not order topics: the latched track may come after
-                                // the first observation. In lock-step the simulator waits, so
-                                // does this.
-                                if matches!(self.features, Features::Car(_)) && e.track.is_none() {
+                                // DDS does not order topics: a latched input (the track) may
+                                // come after the first observation. In lock-step the simulator
+                                // waits, so does this.
+                                if e.latched
+                                    .iter()
+                                    .zip(&self.features.inputs)
+                                    .any(|(held, input)| input.latched && held.is_none())
+                                {
                                     e.deferred = Some((stamp, parts));
                                     return Ok(false);
                                 }
@@ -200,11 +190,7 @@ impl Controller {
         }
         let e = &mut self.envs[env];
         e.awaiting = Some(stamp);
-        e.awaiting_since = roles(&self.features)
-            .iter()
-            .chain([&Role::Step])
-            .filter_map(|r| parts.arrived(*r))
-            .max();
+        e.awaiting_since = self.needs.iter().filter_map(|r| parts.arrived(*r)).max();
         false
     }
 
@@ -218,7 +204,14 @@ impl Controller {
         if e.joint_limiter.is_none() {
             return;
         }
-        e.joint_positions = parts.joints.as_ref().and_then(|(js, _)| {
+        let joints = self
+            .features
+            .joint_state_input()
+            .and_then(|i| match parts.input(i) {
+                Some(Input::JointState(js)) => Some(js),
+                _ => None,
+            });
+        e.joint_positions = joints.and_then(|js| {
             robot
                 .joints
                 .iter()
@@ -230,43 +223,59 @@ impl Controller {
         });
     }
 
+    /// The observation from `parts` and the latched inputs, in `f32`.
     fn observation(&self, env: usize, parts: &Parts) -> Result<Vec<f32>, FeatureError> {
         let e = &self.envs[env];
-        let missing = |role: Role| FeatureError::Invalid {
-            topic: e.topic(role).to_string(),
-            reason: "no message yet".into(),
-        };
-        let obs: Vec<f64> = match &self.features {
-            Features::Pointmaze => {
-                let (odom, _) = parts.odom.as_ref().ok_or_else(|| missing(Role::Odom))?;
-                crate::features::pointmaze::observation(e.topic(Role::Odom), odom)?.to_vec()
-            }
-            Features::Kitchen(k) => {
-                let j = parts
-                    .joints
-                    .as_ref()
-                    .ok_or_else(|| missing(Role::JointStates))?;
-                let o = parts
-                    .objects
-                    .as_ref()
-                    .ok_or_else(|| missing(Role::ObjectStates))?;
-                let kt = parts
-                    .kettle
-                    .as_ref()
-                    .ok_or_else(|| missing(Role::KettleOdom))?;
-                k.observation(
-                    (e.topic(Role::JointStates), &j.0),
-                    (e.topic(Role::ObjectStates), &o.0),
-                    (e.topic(Role::KettleOdom), &kt.0),
-                )?
-            }
-            Features::Car(c) => {
-                let (odom, _) = parts.odom.as_ref().ok_or_else(|| missing(Role::Odom))?;
-                let track = e.track.as_ref().ok_or_else(|| missing(Role::Track))?;
-                c.observation(e.topic(Role::Odom), odom, track)?
-            }
-        };
+        let topics: Vec<&str> = (0..self.features.inputs.len())
+            .map(|i| e.topic(Role::Input(i)))
+            .collect();
+        let messages: Vec<Option<InputRef<'_>>> = (0..self.features.inputs.len())
+            .map(|i| {
+                if self.features.inputs[i].latched {
+                    return e.latched[i].as_ref().map(Value::as_ref);
+                }
+                match parts.input(i) {
+                    Some(Input::Odometry(m)) => Some(InputRef::Odometry(m)),
+                    Some(Input::JointState(m)) => Some(InputRef::JointState(m)),
+                    _ => None,
+                }
+            })
+            .collect();
+        let obs = self.features.spec.observation(&topics, &messages)?;
         Ok(obs.into_iter().map(|x| x as f32).collect())
+    }
+
+    /// A latched input's message: held for every later observation (a Path as its track); an
+    /// observation that waited for it goes on. `true` when the step budget is spent.
+    fn latched(&mut self, env: usize, i: usize, input: Input, learner: &Learner) -> bool {
+        let topic = self.envs[env].topic(Role::Input(i)).to_string();
+        let value = match input {
+            Input::Path(path) => match Track::from_path(&topic, &path) {
+                Ok(track) => {
+                    tracing::info!("{topic}: track of {} points", path.poses.len());
+                    Value::Track(track)
+                }
+                Err(e) => {
+                    self.reject_feature(env, &e);
+                    return false;
+                }
+            },
+            Input::Odometry(m) => Value::Odometry(m),
+            Input::JointState(m) => Value::JointState(m),
+            Input::Step(_) => return false,
+        };
+        let e = &mut self.envs[env];
+        e.latched[i] = Some(value);
+        let all = e
+            .latched
+            .iter()
+            .zip(&self.features.inputs)
+            .all(|(held, input)| !input.latched || held.is_some());
+        // An observation that came before its map waited for it.
+        if all && let Some((stamp, parts)) = e.deferred.take() {
+            return self.lockstep_step(env, stamp, parts, learner);
+        }
+        false
     }
 
     /// Lock-step watchdog: zero when an environment that had been talking falls silent.
@@ -324,9 +333,8 @@ impl Controller {
                 self.publish_zero(env, &header);
                 continue;
             }
-            let roles = roles(&self.features);
             let e = &self.envs[env];
-            let fresh = roles.iter().all(|r| {
+            let fresh = self.step_roles.iter().all(|r| {
                 e.latest
                     .arrived(*r)
                     .is_some_and(|t| now.duration_since(t) < timeout)

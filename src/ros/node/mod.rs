@@ -41,7 +41,7 @@ use super::warn::Warner;
 use super::{RunOptions, RunSummary, latency, services};
 use crate::apc::{ActMode, Policy};
 use crate::config::Config;
-use crate::features::Features;
+use crate::feature_config::TaskFeatures;
 use crate::features::command::CommandMapping;
 use anyhow::Result;
 use env::EnvState;
@@ -79,7 +79,11 @@ pub async fn run(
 /// The node's state between events: every environment, the logs, the counts.
 struct Controller {
     config: Config,
-    features: Features,
+    features: TaskFeatures,
+    /// The per-step inputs ([`step_roles`]), and with the step's feedback: what a lock-step
+    /// observation needs.
+    step_roles: Vec<Role>,
+    needs: Vec<Role>,
     mapping: CommandMapping,
     envs: Vec<EnvState>,
     actor_names: Vec<String>,
@@ -113,12 +117,13 @@ struct Controller {
     latencies: latency::Latencies,
 }
 
-/// The per-step inputs an observation needs (besides the latched track).
-fn roles(features: &Features) -> &'static [Role] {
-    match features {
-        Features::Pointmaze | Features::Car(_) => &[Role::Odom],
-        Features::Kitchen(_) => &[Role::JointStates, Role::ObjectStates, Role::KettleOdom],
-    }
+/// The per-step inputs an observation needs (latched ones are held, not awaited each step).
+fn step_roles(features: &TaskFeatures) -> Vec<Role> {
+    features
+        .step_inputs()
+        .into_iter()
+        .map(Role::Input)
+        .collect()
 }
 
 /// One log line: how the node acts (training or evaluation) and, while the warm-up lasts, what

@@ -9,53 +9,50 @@
 use super::super::io::{Input, Role};
 use crate::apc::Decision;
 use crate::features::FeatureError;
-use crate::msgs::{JointState, Odometry, StepFeedback};
+use crate::msgs::StepFeedback;
 use crate::replay::Transition;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// The inputs of one stamp (lock-step) or the newest of each (free-running), with when each
-/// arrived.
+/// arrived: the features' inputs by index (latched ones are held by the environment, not
+/// here) and the step's feedback.
 #[derive(Default, Debug, Clone)]
 pub(super) struct Parts {
-    pub odom: Option<(Odometry, Instant)>,
-    pub joints: Option<(JointState, Instant)>,
-    pub objects: Option<(JointState, Instant)>,
-    pub kettle: Option<(Odometry, Instant)>,
+    pub inputs: Vec<Option<(Input, Instant)>>,
     pub step: Option<(StepFeedback, Instant)>,
 }
 
 impl Parts {
-    /// Whether the input of `role` is here (the latched track always counts as here).
+    /// Whether the input of `role` is here.
     pub fn has(&self, role: Role) -> bool {
-        match role {
-            Role::Track => true,
-            _ => self.arrived(role).is_some(),
-        }
+        self.arrived(role).is_some()
     }
 
     /// When the input of `role` arrived.
     pub fn arrived(&self, role: Role) -> Option<Instant> {
         match role {
-            Role::Odom => self.odom.as_ref().map(|x| x.1),
-            Role::JointStates => self.joints.as_ref().map(|x| x.1),
-            Role::ObjectStates => self.objects.as_ref().map(|x| x.1),
-            Role::KettleOdom => self.kettle.as_ref().map(|x| x.1),
+            Role::Input(i) => self.inputs.get(i).and_then(|x| x.as_ref()).map(|x| x.1),
             Role::Step => self.step.as_ref().map(|x| x.1),
-            Role::Track => None,
         }
     }
 
-    /// Keeps `input` as the input of `role` (an input of another type than the role's is not
-    /// kept).
+    /// The message of input `i`.
+    pub fn input(&self, i: usize) -> Option<&Input> {
+        self.inputs.get(i).and_then(|x| x.as_ref()).map(|x| &x.0)
+    }
+
+    /// Keeps `input` as the input of `role` (feedback only as the step's).
     pub fn put(&mut self, input: Input, role: Role, at: Instant) {
         match (role, input) {
-            (Role::Odom, Input::Odometry(m)) => self.odom = Some((m, at)),
-            (Role::KettleOdom, Input::Odometry(m)) => self.kettle = Some((m, at)),
-            (Role::JointStates, Input::JointState(m)) => self.joints = Some((m, at)),
-            (Role::ObjectStates, Input::JointState(m)) => self.objects = Some((m, at)),
             (Role::Step, Input::Step(m)) => self.step = Some((m, at)),
-            _ => {}
+            (Role::Step, _) | (_, Input::Step(_)) => {}
+            (Role::Input(i), input) => {
+                if self.inputs.len() <= i {
+                    self.inputs.resize(i + 1, None);
+                }
+                self.inputs[i] = Some((input, at));
+            }
         }
     }
 }

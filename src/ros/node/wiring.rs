@@ -9,7 +9,7 @@ use super::super::{
 };
 use super::env::{EnvState, command_mapping};
 use super::{Controller, Event, acting_summary};
-use crate::features::Features;
+use crate::feature_config::TaskFeatures;
 use crate::msgs::{Bool, Clock, DiagnosticArray, TrainingStatus};
 use crate::node_config::ControlMode;
 use crate::ros::run_logs::CsvLog;
@@ -29,7 +29,7 @@ pub(super) async fn control_loop(
 ) -> Result<RunSummary> {
     let config = options.config.clone();
     let nc = &config.node;
-    let features = Features::from_config(&config).map_err(anyhow::Error::msg)?;
+    let features = TaskFeatures::from_config(&config).map_err(anyhow::Error::msg)?;
     let mapping = command_mapping(&config)?;
     if mapping.action_dim() != config.task.action_dim {
         bail!(
@@ -219,6 +219,11 @@ pub(super) async fn control_loop(
 
     let mut ctl = Controller {
         config: config.clone(),
+        step_roles: super::step_roles(&features),
+        needs: super::step_roles(&features)
+            .into_iter()
+            .chain([super::Role::Step])
+            .collect(),
         features,
         mapping,
         envs,

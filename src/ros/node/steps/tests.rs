@@ -2,7 +2,7 @@
 //! episode it ends and every answer, in both modes.
 
 use super::*;
-use crate::msgs::{Header, Time};
+use crate::msgs::{Header, Odometry, Time};
 
 fn decision(chosen: usize) -> Decision {
     Decision {
@@ -247,7 +247,8 @@ fn step_at(stamp: i64) -> Input {
     Input::Step(f)
 }
 
-const NEEDS: [Role; 2] = [Role::Odom, Role::Step];
+const ODOM: Role = Role::Input(0);
+const NEEDS: [Role; 2] = [ODOM, Role::Step];
 
 #[test]
 fn the_assembler_completes_a_stamp_from_its_parts_in_any_order() {
@@ -258,18 +259,15 @@ fn the_assembler_completes_a_stamp_from_its_parts_in_any_order() {
         Offer::Waiting
     ));
     assert!(matches!(
-        a.offer(10, Role::Odom, odom_at(10), t, &NEEDS),
+        a.offer(10, ODOM, odom_at(10), t, &NEEDS),
         Offer::Waiting
     ));
     // Stamp 20 completes first: stamp 10 can never complete now and is dropped.
-    let Offer::Complete(p) = a.offer(20, Role::Odom, odom_at(20), t, &NEEDS) else {
+    let Offer::Complete(p) = a.offer(20, ODOM, odom_at(20), t, &NEEDS) else {
         panic!("stamp 20 is complete");
     };
-    assert!(p.has(Role::Odom) && p.has(Role::Step));
-    assert_eq!(
-        stamp_of(&Input::Odometry(p.odom.expect("odom").0)),
-        Some(20)
-    );
+    assert!(p.has(ODOM) && p.has(Role::Step));
+    assert_eq!(stamp_of(p.input(0).expect("odom")), Some(20));
     assert_eq!(a.newest(), 20);
     assert!(matches!(
         a.offer(10, Role::Step, step_at(10), t, &NEEDS),
@@ -281,7 +279,7 @@ fn the_assembler_completes_a_stamp_from_its_parts_in_any_order() {
     ));
     // A later stamp still assembles.
     assert!(matches!(
-        a.offer(30, Role::Odom, odom_at(30), t, &NEEDS),
+        a.offer(30, ODOM, odom_at(30), t, &NEEDS),
         Offer::Waiting
     ));
     assert!(matches!(
@@ -296,7 +294,7 @@ fn the_assembler_holds_a_bounded_number_of_stamps_and_restarts_its_order() {
     let t = Instant::now();
     for s in 1..=40 {
         assert!(matches!(
-            a.offer(s, Role::Odom, odom_at(s), t, &NEEDS),
+            a.offer(s, ODOM, odom_at(s), t, &NEEDS),
             Offer::Waiting
         ));
     }
@@ -313,7 +311,7 @@ fn the_assembler_holds_a_bounded_number_of_stamps_and_restarts_its_order() {
     a.restart();
     assert_eq!(a.newest(), i64::MIN);
     assert!(matches!(
-        a.offer(5, Role::Odom, odom_at(5), t, &NEEDS),
+        a.offer(5, ODOM, odom_at(5), t, &NEEDS),
         Offer::Waiting
     ));
     assert!(matches!(
@@ -326,11 +324,14 @@ fn the_assembler_holds_a_bounded_number_of_stamps_and_restarts_its_order() {
 fn parts_keep_each_input_in_its_role() {
     let mut p = Parts::default();
     let t = Instant::now();
-    assert!(!p.has(Role::Odom) && p.has(Role::Track));
-    p.put(odom_at(1), Role::KettleOdom, t);
-    assert!(p.has(Role::KettleOdom) && !p.has(Role::Odom));
-    // An input of the wrong type for its role is not kept.
-    p.put(odom_at(1), Role::JointStates, t);
-    assert!(!p.has(Role::JointStates));
-    assert_eq!(p.arrived(Role::KettleOdom), Some(t));
+    assert!(!p.has(Role::Input(2)) && !p.has(Role::Step));
+    p.put(odom_at(1), Role::Input(2), t);
+    assert!(p.has(Role::Input(2)) && !p.has(Role::Input(0)));
+    assert_eq!(p.arrived(Role::Input(2)), Some(t));
+    // Feedback is only ever the step's, and the step role takes only feedback.
+    p.put(step_at(1), Role::Input(0), t);
+    p.put(odom_at(1), Role::Step, t);
+    assert!(!p.has(Role::Input(0)) && !p.has(Role::Step));
+    p.put(step_at(1), Role::Step, t);
+    assert!(p.has(Role::Step));
 }
