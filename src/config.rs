@@ -534,6 +534,7 @@ mod tests {
         };
         let mut names: Vec<String> = SHIPPED.iter().map(|s| s.to_string()).collect();
         names.extend(SHIPPED.iter().map(|s| format!("paper/{s}")));
+        names.push("arm3.yaml".into()); // the example of a robot of its own (docs/ROBOTS.md)
         for name in names {
             let c = Config::load(shipped(&name)).unwrap();
             let mut keys = Vec::new();
@@ -548,7 +549,11 @@ mod tests {
 
     #[test]
     fn the_resolved_config_round_trips_through_yaml() {
-        let c = Config::load(shipped("franka_kitchen.yaml")).unwrap();
-        assert_eq!(Config::from_yaml(&c.to_yaml(), "resolved").unwrap(), c);
+        for name in SHIPPED.iter().chain(&["arm3.yaml"]) {
+            let c = Config::load(shipped(name)).unwrap();
+            let back = Config::from_yaml(&c.to_yaml(), "resolved")
+                .unwrap_or_else(|e| panic!("{name}: {e}\n{}", c.to_yaml()));
+            assert_eq!(back, c, "{name}");
+        }
     }
 }

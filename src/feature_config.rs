@@ -215,3 +215,66 @@ impl TaskFeatures {
             .find(|&i| !self.inputs[i].latched && self.inputs[i].kind == InputType::JointState)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The YAML block after `<!-- preset: NAME -->` in docs/ROBOTS.md.
+    fn written_out(name: &str) -> FeaturesConfig {
+        let doc = include_str!("../docs/ROBOTS.md");
+        let marker = format!("<!-- preset: {name} -->");
+        let after = &doc[doc.find(&marker).expect("the preset is written out") + marker.len()..];
+        let start = after.find("```yaml\n").expect("a yaml block") + "```yaml\n".len();
+        let block = &after[start..start + after[start..].find("```").expect("closed")];
+        serde_yaml::from_str(block).unwrap_or_else(|e| panic!("{name}: {e}\n{block}"))
+    }
+
+    #[test]
+    fn the_three_tasks_written_out_in_docs_robots_md_are_their_presets() {
+        let topics = Topics::default();
+        for (name, preset) in [
+            ("pointmaze", FeaturesConfig::Pointmaze),
+            (
+                "franka_kitchen",
+                FeaturesConfig::FrankaKitchen {
+                    object_joints: vec![],
+                },
+            ),
+            (
+                "car_racing",
+                FeaturesConfig::CarRacing {
+                    half_width: 6.667,
+                    lookahead: 5,
+                    stride: 1,
+                },
+            ),
+        ] {
+            assert_eq!(
+                expand(&written_out(name), &topics),
+                expand(&preset, &topics),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_path_input_must_be_latched() {
+        let mut c = Config::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/config/car_racing.yaml"
+        ))
+        .unwrap();
+        let (mut inputs, observation) = expand(&c.node.features, &c.node.topics);
+        inputs[1].latched = false;
+        c.node.features = FeaturesConfig::Custom {
+            inputs,
+            observation,
+        };
+        let e = TaskFeatures::from_config(&c).unwrap_err();
+        assert!(
+            e.contains("\"track\" is a path") && e.contains("latched"),
+            "{e}"
+        );
+    }
+}

@@ -200,7 +200,9 @@ pub enum FeaturesConfig {
     Custom {
         /// The topics the observation reads.
         inputs: Vec<InputConfig>,
-        /// The observation's terms, in order.
+        /// The observation's terms, in order (each a one-key map, `- joints: {...}`, also when
+        /// the config is written back out).
+        #[serde(with = "serde_yaml::with::singleton_map_recursive")]
         observation: Vec<crate::features::spec::TermSpec>,
     },
 }

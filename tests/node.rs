@@ -1378,3 +1378,98 @@ async fn a_robot_clock_ten_seconds_behind_loses_no_input() {
 async fn a_robot_clock_ten_seconds_ahead_still_has_its_history_ignored() {
     lockstep_with_a_robot_clock_off_by(10_000).await;
 }
+
+/// The robot of config/arm3.yaml: none of the three tasks, described by that YAML and
+/// robots/arm3.urdf only (docs/ROBOTS.md).
+fn arm3() -> Config {
+    let mut c = Config::load(concat!(env!("CARGO_MANIFEST_DIR"), "/config/arm3.yaml")).unwrap();
+    c.sac.actor_hidden = vec![16, 16];
+    c.sac.critic_hidden = vec![16, 16];
+    c.sac.batch_size = 4;
+    c.apc.learning_starts = 5;
+    c.node.watchdog_timeout_ms = 500;
+    c.node.command.urdf = Some(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/arm3.urdf").into());
+    c
+}
+
+fn arm_states(names: &[&str], k: u32) -> JointState {
+    let t = f64::from(k) * 0.01;
+    JointState {
+        header: header(i64::from(k)),
+        name: names.iter().map(|s| s.to_string()).collect(),
+        position: names.iter().map(|_| 0.1 * t.sin()).collect(),
+        velocity: names.iter().map(|_| 0.1 * t.cos()).collect(),
+        effort: Vec::new(),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_three_joint_arm_from_a_yaml_and_a_urdf_learns_over_dds() {
+    let d = domain();
+    let node = Running::start(options(arm3(), d));
+    let mut mock = Mock::new(d);
+    let joints: Publisher<JointState> = mock.publisher("/", "joint_states");
+    let target: Publisher<Odometry> = mock.publisher("/target", "odom");
+    let step: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<apc_rl::msgs::Float64MultiArray> =
+        mock.subscription("/velocity_controller", "commands");
+    mock.matched(&joints).await;
+    mock.matched(&target).await;
+    mock.matched(&step).await;
+    mock.matched_sub(&cmd).await;
+    // The robot reports its joints in its own order, not the URDF's.
+    let order = ["wrist", "shoulder", "elbow"];
+    let limits = [1.5, 2.0, 3.0]; // shoulder, elbow, wrist (robots/arm3.urdf)
+    let mut commands = Vec::new();
+    let start = Instant::now();
+    let mut k = 0u32;
+    while start.elapsed() < Duration::from_millis(1500) {
+        joints.publish(arm_states(&order, k)).unwrap();
+        target.publish(odom(i64::from(k), 0.4, 0.2)).unwrap();
+        step.publish(feedback(i64::from(k), k, -0.1, false))
+            .unwrap();
+        k += 1;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        while let Ok(Some((c, _))) = cmd.take() {
+            commands.push(c.data);
+        }
+    }
+    assert!(
+        commands.len() >= 20,
+        "{} commands in 1.5 s at 50 Hz",
+        commands.len()
+    );
+    for c in &commands {
+        assert_eq!(c.len(), 3, "one velocity per joint: {c:?}");
+        for (v, l) in c.iter().zip(limits) {
+            assert!(
+                v.is_finite() && v.abs() <= l + 1e-9,
+                "{c:?} exceeds {limits:?}"
+            );
+        }
+    }
+    // Zero during the warm-up (`acting.warmup: zero`), the policy's actions after it.
+    assert!(commands[0].iter().all(|v| *v == 0.0), "{:?}", commands[0]);
+    assert!(
+        commands.iter().any(|c| c.iter().any(|v| *v != 0.0)),
+        "the arm never moved after the warm-up"
+    );
+    // A joint missing from the robot's message: named, rejected, answered with zero.
+    for j in 0..10 {
+        joints
+            .publish(arm_states(&["wrist", "shoulder"], k + j))
+            .unwrap();
+        target.publish(odom(i64::from(k + j), 0.4, 0.2)).unwrap();
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    while let Ok(Some(_)) = cmd.take() {}
+    let z = recv(&cmd, Duration::from_secs(2)).await.expect("a command");
+    assert!(z.data.iter().all(|v| *v == 0.0), "{:?}", z.data);
+    let summary = node.finish().await;
+    assert!(summary.transitions >= 10, "{summary:?}");
+    assert!(
+        summary.rejected.get("missing_joint").copied().unwrap_or(0) >= 1,
+        "{summary:?}"
+    );
+}

@@ -453,13 +453,25 @@ fn run(cli: Cli, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
         Command::Check { files, show } => {
             let mut failed = 0;
             for f in &files {
-                match Config::load(f) {
-                    Ok(c) => {
+                // The features too: their robot description and their width.
+                let checked = Config::load(f).map_err(|e| e.to_string()).and_then(|c| {
+                    apc_rl::feature_config::TaskFeatures::from_config(&c)
+                        .map(|features| (c, features))
+                        .map_err(|e| format!("{}: {e}", f.display()))
+                });
+                match checked {
+                    Ok((c, features)) => {
                         println!(
-                            "{}: ok (task {}, obs {}, action {}, method {:?}, {} prior(s))",
+                            "{}: ok (task {}, obs {} from {}, action {}, method {:?}, {} prior(s))",
                             f.display(),
                             c.task.name,
                             c.task.obs_dim,
+                            features
+                                .inputs
+                                .iter()
+                                .map(|i| i.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(" + "),
                             c.task.action_dim,
                             c.apc.method,
                             c.apc.priors.len()
