@@ -4,17 +4,23 @@
 //! inputs, bag alignment reads them, the recorder records them and the latency probe publishes
 //! them, all from this one list.
 //!
-//! The three tasks are presets written as the same inputs and terms ([`expand`]), so
+//! The three tasks are presets written as the same inputs and terms
+//! ([`FeaturesConfig::expand`]), so
 //! `kind: pointmaze` and its expansion written out as `kind: custom` are the same features
 //! (tested in `features::spec`).
 
 use crate::config::Config;
-use crate::features::kitchen::OBJECT_JOINTS;
-use crate::features::spec::{
-    FeatureSpec, InputType, JointField, JointNames, OtherJoints, TermSpec,
-};
-use crate::node_config::{FeaturesConfig, InputConfig, TopicConfig, Topics};
+use crate::features::spec::{FeatureSpec, InputType, JointNames, TermSpec};
+use crate::node_config::{FeaturesConfig, InputConfig};
 use crate::robot::Robot;
+
+/// The inputs and terms of `features` (a preset's inputs are the named `topics`).
+pub fn expand(
+    features: &FeaturesConfig,
+    topics: &crate::node_config::Topics,
+) -> (Vec<InputConfig>, Vec<TermSpec>) {
+    features.expand(topics)
+}
 
 /// The robot description `node.command.urdf` names.
 pub fn robot_of(config: &Config) -> Result<Robot, String> {
@@ -25,131 +31,6 @@ pub fn robot_of(config: &Config) -> Result<Robot, String> {
         .as_ref()
         .ok_or("node.command.urdf: joint features and commands need the robot description")?;
     Robot::from_urdf_file(path).map_err(|e| e.to_string())
-}
-
-fn input(name: &str, topic: &TopicConfig, kind: InputType, latched: bool) -> InputConfig {
-    InputConfig {
-        name: name.into(),
-        topic: topic.clone(),
-        kind,
-        latched,
-    }
-}
-
-fn odometry(input: &str, fields: &[&str]) -> TermSpec {
-    TermSpec::Odometry {
-        input: input.into(),
-        fields: fields.iter().map(|f| f.to_string()).collect(),
-        normalize: None,
-    }
-}
-
-fn joints(input: &str, field: JointField, names: JointNames) -> TermSpec {
-    TermSpec::Joints {
-        input: input.into(),
-        field,
-        names,
-        others: OtherJoints::Error,
-        normalize: None,
-    }
-}
-
-/// The inputs and terms of `features` (a preset's inputs are the named `topics`).
-pub fn expand(features: &FeaturesConfig, topics: &Topics) -> (Vec<InputConfig>, Vec<TermSpec>) {
-    match features {
-        FeaturesConfig::Pointmaze => (
-            vec![input("odom", &topics.odom, InputType::Odometry, false)],
-            vec![odometry(
-                "odom",
-                &[
-                    "pose.pose.position.x",
-                    "pose.pose.position.y",
-                    "twist.twist.linear.x",
-                    "twist.twist.linear.y",
-                ],
-            )],
-        ),
-        FeaturesConfig::FrankaKitchen { object_joints } => {
-            let objects = JointNames::List(if object_joints.is_empty() {
-                OBJECT_JOINTS.iter().map(|s| s.to_string()).collect()
-            } else {
-                object_joints.clone()
-            });
-            let urdf = || JointNames::Keyword("urdf".into());
-            (
-                vec![
-                    input(
-                        "joint_states",
-                        &topics.joint_states,
-                        InputType::JointState,
-                        false,
-                    ),
-                    input(
-                        "object_states",
-                        &topics.object_states,
-                        InputType::JointState,
-                        false,
-                    ),
-                    input(
-                        "kettle_odom",
-                        &topics.kettle_odom,
-                        InputType::Odometry,
-                        false,
-                    ),
-                ],
-                vec![
-                    joints("joint_states", JointField::Position, urdf()),
-                    joints("joint_states", JointField::Velocity, urdf()),
-                    joints("object_states", JointField::Position, objects.clone()),
-                    odometry(
-                        "kettle_odom",
-                        &[
-                            "pose.pose.position.x",
-                            "pose.pose.position.y",
-                            "pose.pose.position.z",
-                            "pose.pose.orientation.w",
-                            "pose.pose.orientation.x",
-                            "pose.pose.orientation.y",
-                            "pose.pose.orientation.z",
-                        ],
-                    ),
-                    joints("object_states", JointField::Velocity, objects),
-                    odometry(
-                        "kettle_odom",
-                        &[
-                            "twist.twist.linear.x",
-                            "twist.twist.linear.y",
-                            "twist.twist.linear.z",
-                            "twist.twist.angular.x",
-                            "twist.twist.angular.y",
-                            "twist.twist.angular.z",
-                        ],
-                    ),
-                ],
-            )
-        }
-        FeaturesConfig::CarRacing {
-            half_width,
-            lookahead,
-            stride,
-        } => (
-            vec![
-                input("odom", &topics.odom, InputType::Odometry, false),
-                input("track", &topics.track, InputType::Path, true),
-            ],
-            vec![TermSpec::TrackFrame {
-                odom: "odom".into(),
-                track: "track".into(),
-                half_width: *half_width,
-                lookahead: *lookahead,
-                stride: *stride,
-            }],
-        ),
-        FeaturesConfig::Custom {
-            inputs,
-            observation,
-        } => (inputs.clone(), observation.clone()),
-    }
 }
 
 /// A config's features, ready: the inputs (topics as configured, not yet resolved under a
@@ -164,7 +45,7 @@ impl TaskFeatures {
     /// The features of `config`, resolved against its robot description when a term reads
     /// `urdf` joints, and checked against `task.obs_dim`.
     pub fn from_config(config: &Config) -> Result<Self, String> {
-        let (inputs, terms) = expand(&config.node.features, &config.node.topics);
+        let (inputs, terms) = config.node.features.expand(&config.node.topics);
         let urdf = terms.iter().any(|t| {
             matches!(
                 t,
@@ -219,6 +100,7 @@ impl TaskFeatures {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node_config::Topics;
 
     /// The YAML block after `<!-- preset: NAME -->` in docs/ROBOTS.md.
     fn written_out(name: &str) -> FeaturesConfig {

@@ -5,6 +5,9 @@
 use crate::apc::{ActMode, Warmup};
 use crate::config::TaskConfig;
 use crate::features::command::{CommandType, PlanarLayout};
+
+mod features;
+pub use features::{FeaturesConfig, InputConfig};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -103,16 +106,6 @@ pub struct TopicConfig {
     pub qos: QosConfig,
 }
 
-impl InputConfig {
-    /// The name and type, as the features resolve them.
-    pub fn info(&self) -> crate::features::spec::InputInfo {
-        crate::features::spec::InputInfo {
-            name: self.name.clone(),
-            kind: self.kind,
-        }
-    }
-}
-
 impl TopicConfig {
     fn named(name: &str) -> Self {
         Self {
@@ -168,71 +161,6 @@ impl Default for Topics {
             status: TopicConfig::named("apc/status"),
         }
     }
-}
-
-/// How messages become the observation vector (DESIGN: features per task).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum FeaturesConfig {
-    /// (x, y, vx, vy) from `topics.odom`.
-    Pointmaze,
-    /// 59-D from `topics.joint_states` (the URDF's joints), `topics.object_states` and
-    /// `topics.kettle_odom`.
-    FrankaKitchen {
-        /// Object joints in observation order; empty = FrankaKitchen's 14.
-        #[serde(default)]
-        object_joints: Vec<String>,
-    },
-    /// 16-D from `topics.odom` and `topics.track`.
-    CarRacing {
-        /// Half the road width in metres.
-        #[serde(default = "half_width")]
-        half_width: f64,
-        /// Look-ahead waypoints.
-        #[serde(default = "five")]
-        lookahead: usize,
-        /// Every `stride`-th centre-line point.
-        #[serde(default = "one")]
-        stride: usize,
-    },
-    /// Any robot: named inputs and the observation's terms over them (docs/ROBOTS.md). The
-    /// three presets above are shorthands of it (`feature_config::expand`).
-    Custom {
-        /// The topics the observation reads.
-        inputs: Vec<InputConfig>,
-        /// The observation's terms, in order (each a one-key map, `- joints: {...}`, also when
-        /// the config is written back out).
-        #[serde(with = "serde_yaml::with::singleton_map_recursive")]
-        observation: Vec<crate::features::spec::TermSpec>,
-    },
-}
-
-/// One named input of custom features: a topic and its message type.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InputConfig {
-    /// The name terms refer to it by.
-    pub name: String,
-    /// The topic (relative names resolve under each environment namespace) and its QoS.
-    pub topic: TopicConfig,
-    /// `odometry`, `joint_state` or `path`.
-    #[serde(rename = "type")]
-    pub kind: crate::features::spec::InputType,
-    /// Latched: its newest message serves every later observation (a map, a track) and is not
-    /// part of each step; an observation waits until it has come. Give the topic
-    /// transient-local QoS.
-    #[serde(default)]
-    pub latched: bool,
-}
-
-fn half_width() -> f64 {
-    6.667
-}
-fn five() -> usize {
-    5
-}
-fn one() -> usize {
-    1
 }
 
 /// Where the command goes and what it is.
@@ -637,7 +565,7 @@ impl NodeConfig {
         }
         // The features' width; with joints from the URDF it is checked when the robot
         // description is read (`feature_config::TaskFeatures::from_config`).
-        let (inputs, terms) = crate::feature_config::expand(&self.features, &self.topics);
+        let (inputs, terms) = self.features.expand(&self.topics);
         let infos: Vec<_> = inputs.iter().map(InputConfig::info).collect();
         let urdf = terms.iter().any(|t| {
             matches!(
