@@ -90,12 +90,38 @@ pub struct LaunchOutcome {
     pub reason: String,
 }
 
+/// Sends SIGINT (Ctrl-C: a ROS 2 node's clean shutdown) to process `pid`.
+pub fn interrupt_pid(pid: u32) {
+    // SAFETY: kill(2) with a pid and a valid signal number has no memory effects.
+    unsafe {
+        libc::kill(pid as libc::pid_t, libc::SIGINT);
+    }
+}
+
+/// Stops `child` the way `apc launch` stops its processes: SIGINT, then SIGKILL once `grace`
+/// has passed; returns how it exited.
+pub fn stop_child(
+    child: &mut std::process::Child,
+    grace: Duration,
+) -> Option<std::process::ExitStatus> {
+    if let Ok(Some(status)) = child.try_wait() {
+        return Some(status);
+    }
+    interrupt_pid(child.id());
+    let deadline = std::time::Instant::now() + grace;
+    while std::time::Instant::now() < deadline {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    child.wait().ok()
+}
+
 fn interrupt(child: &Child) {
     if let Some(pid) = child.id() {
-        // SAFETY: kill(2) with a pid we own and a valid signal number has no memory effects.
-        unsafe {
-            libc::kill(pid as libc::pid_t, libc::SIGINT);
-        }
+        interrupt_pid(pid);
     }
 }
 

@@ -144,15 +144,44 @@ pub fn fit_one(
 }
 
 /// `apc pretrain --bag DIR... --config F --out DIR [--joint]`.
-pub fn pretrain(
-    bags: &[PathBuf],
-    config_path: &Path,
-    out: &Path,
-    joint: bool,
-    epochs: Option<usize>,
-    patience: Option<usize>,
-    tolerance_ms: f64,
-) -> Result<()> {
+/// `apc pretrain`'s options.
+#[derive(clap::Args)]
+pub struct PretrainArgs {
+    /// Demonstration bag directories.
+    #[arg(long, required = true)]
+    pub bag: Vec<PathBuf>,
+    /// Task config (features, command topic, flow settings).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Fit one prior on all bags together.
+    #[arg(long)]
+    pub joint: bool,
+    /// Override flow.epochs (exactly that many: flow.min_steps is then not applied).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Override flow.patience (early stop after N epochs without a better held-out NLL).
+    #[arg(long)]
+    pub patience: Option<usize>,
+    /// Oldest observation (ms before a command) that still counts as current.
+    #[arg(long, default_value_t = 50.0)]
+    pub tolerance_ms: f64,
+}
+
+/// Fits flow priors on demonstration bags (`apc pretrain`).
+pub fn pretrain(args: &PretrainArgs) -> Result<()> {
+    let PretrainArgs {
+        bag: bags,
+        config: config_path,
+        out,
+        joint,
+        epochs,
+        patience,
+        tolerance_ms,
+    } = args;
+    let (joint, epochs, patience, tolerance_ms) = (*joint, *epochs, *patience, *tolerance_ms);
     let mut config = Config::load(config_path)?;
     if let Some(e) = epochs {
         // An epoch count asked for is run as asked: no step budget stretches it.

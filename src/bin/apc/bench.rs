@@ -554,10 +554,7 @@ fn dds(
             discovery_timeout: std::time::Duration::from_secs(60),
         };
         let report = crate::runtime()?.block_on(apc_rl::ros::probe::run(probe));
-        // SAFETY: kill sends a signal to the child's pid; no memory is involved.
-        unsafe {
-            libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-        }
+        apc_rl::launch::interrupt_pid(child.id());
         let out = child.wait_with_output().context("waiting for `apc run`")?;
         let report = report?;
         println!(

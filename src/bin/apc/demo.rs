@@ -16,9 +16,9 @@ use std::time::Duration;
 /// Options of the command (also its command-line arguments).
 #[derive(clap::Args, Debug)]
 pub struct DemoOptions {
-    /// pointmaze, car_racing or franka_kitchen.
-    #[arg(long, default_value = "pointmaze")]
-    pub task: String,
+    /// The simulated robot.
+    #[arg(long, value_enum, default_value_t = crate::args::TaskArg::Pointmaze)]
+    pub task: crate::args::TaskArg,
     /// PointMaze goal (top_left, top_right, bottom_left, bottom_right) or FrankaKitchen task.
     #[arg(long)]
     pub goal: Option<String>,
@@ -294,13 +294,14 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
             "run {}: finished ({done} of {target} steps), not run again",
             run.display()
         );
-        return Ok(RunResult {
-            run,
-            summary: apc_rl::ros::RunSummary {
+        // What it did, as it wrote it when it ended (older run folders have no summary.json).
+        let summary = apc_rl::ros::RunSummary::read(&run.join("summary.json")).unwrap_or(
+            apc_rl::ros::RunSummary {
                 agent_steps: done,
                 ..Default::default()
             },
-        });
+        );
+        return Ok(RunResult { run, summary });
     }
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     std::fs::write(run.join("config.yaml"), config.to_yaml())?;
@@ -378,18 +379,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         let _ = tokio::signal::ctrl_c().await;
     }));
     runtime.shutdown_timeout(Duration::from_secs(1));
-    // SAFETY: kill(2) on our own child's pid.
-    unsafe {
-        libc::kill(bridge.id() as libc::pid_t, libc::SIGINT);
-    }
-    let waited = (0..50).any(|_| {
-        std::thread::sleep(Duration::from_millis(100));
-        matches!(bridge.try_wait(), Ok(Some(_)))
-    });
-    if !waited {
-        let _ = bridge.kill();
-        let _ = bridge.wait();
-    }
+    apc_rl::launch::stop_child(&mut bridge, Duration::from_secs(5));
     let summary = result?;
     summary.write(&run.join("summary.json"))?;
     let mut actors = Vec::new();
@@ -419,7 +409,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
 /// Runs the demo; returns the run folder.
 pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
     let result = run_once(&RunSpec {
-        task: o.task.clone(),
+        task: o.task.name().to_string(),
         goal: o.goal.clone(),
         prior_bag: o.prior_bag.clone(),
         method: None,
@@ -430,7 +420,7 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         episode_steps: None,
         training: o.training.clone(),
         seed: o.seed,
-        run: o.runs.join(format!("{}-{}", civil_now(), o.task)),
+        run: o.runs.join(format!("{}-{}", civil_now(), o.task.name())),
         progress: true,
         resume: false,
     })?;

@@ -21,9 +21,9 @@ struct Cell {
 /// Options of the command (also its command-line arguments).
 #[derive(clap::Args, Debug)]
 pub struct ExperimentOptions {
-    /// Suite name.
-    #[arg(long)]
-    pub suite: String,
+    /// The experiment.
+    #[arg(long, value_enum)]
+    pub suite: crate::args::SuiteArg,
     /// Seeds per method and condition.
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
@@ -80,11 +80,11 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
         resume: false,
     };
     let mut out = Vec::new();
-    match o.suite.as_str() {
+    match o.suite.name() {
         // (i): the prior comes from bottom_right's demonstrations; trained on the other goals.
         "misaligned" | "aligned" => {
             for goal in ["top_left", "top_right", "bottom_left"] {
-                let bag = if o.suite == "misaligned" {
+                let bag = if o.suite == crate::args::SuiteArg::Misaligned {
                     "pointmaze_bottom_right".to_string()
                 } else {
                     format!("pointmaze_{goal}")
@@ -244,7 +244,7 @@ fn keep(
 /// Runs a suite; returns its folder.
 pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
     let mut cells = cells(o)?;
-    let suite = o.suite.as_str();
+    let suite = o.suite.name();
     keep(
         &mut cells,
         &o.methods,

@@ -1,0 +1,91 @@
+//! The command line's shared value types: each a clap `ValueEnum` mirroring a library type, so
+//! `--help` lists the choices and the library stays free of clap.
+
+use apc_rl::apc::Method;
+
+/// `--method`: the algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// Adaptive Policy Composition: the prior-free actor and one actor per prior.
+    Apc,
+    /// The prior-free actor alone.
+    Sac,
+    /// One prior's actor alone.
+    Parrot,
+    /// The prior-free actor with an imitation term on the demonstrations.
+    Il,
+    /// The prior-free actor with the Q-filtered imitation term.
+    Qfilter,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Apc => Method::Apc,
+            MethodArg::Sac => Method::Sac,
+            MethodArg::Parrot => Method::Parrot,
+            MethodArg::Il => Method::Il,
+            MethodArg::Qfilter => Method::Qfilter,
+        }
+    }
+}
+
+/// `--task`: one of the bridge's simulated robots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum TaskArg {
+    /// PointMaze: a point mass to a goal (odometry in, a 2-D force out).
+    Pointmaze,
+    /// CarRacing: a car on a track (odometry and the track in, steering and throttle out).
+    CarRacing,
+    /// FrankaKitchen: a Panda arm (joint states in, joint velocities out).
+    FrankaKitchen,
+}
+
+impl TaskArg {
+    /// The task's name (its config file, the bridge's `--task`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Pointmaze => "pointmaze",
+            Self::CarRacing => "car_racing",
+            Self::FrankaKitchen => "franka_kitchen",
+        }
+    }
+}
+
+/// `--suite`: one of the paper's experiments.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SuiteArg {
+    /// (i) PointMaze, the prior from bottom_right's demonstrations, trained on the other goals.
+    Misaligned,
+    /// PointMaze, each goal with its own prior.
+    Aligned,
+    /// (iii) CarRacing with the sub-optimal driver's prior.
+    Suboptimal,
+    /// CarRacing: the arbitrator against the learned selector, reward sharing off.
+    Ablation,
+    /// FrankaKitchen microwave with each task's prior.
+    Kitchen,
+    /// Two short runs: a check of the runner.
+    Tiny,
+}
+
+impl SuiteArg {
+    /// The suite's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Misaligned => "misaligned",
+            Self::Aligned => "aligned",
+            Self::Suboptimal => "suboptimal",
+            Self::Ablation => "ablation",
+            Self::Kitchen => "kitchen",
+            Self::Tiny => "tiny",
+        }
+    }
+}
+
+impl std::fmt::Display for SuiteArg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

@@ -1,0 +1,147 @@
+//! The ROS 2 commands: `apc run` (the node) and `apc record`.
+
+use anyhow::Result;
+use apc_rl::config::Config;
+use std::path::PathBuf;
+
+/// `apc run`'s options.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Task config with a `node:` section.
+    #[arg(long)]
+    config: PathBuf,
+    /// Resume from the checkpoint in this directory (DIR/agent.ckpt) and keep
+    /// checkpointing there.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Write checkpoints to DIR/agent.ckpt (overrides node.checkpoint.dir).
+    #[arg(long, value_name = "DIR")]
+    checkpoint_dir: Option<PathBuf>,
+    /// Stop after this many environment steps (default: run until Ctrl-C).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Append one row per finished episode to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    episodes_csv: Option<PathBuf>,
+    /// Write what the run did (steps, episodes, rejections, zero commands, limits, the
+    /// checkpoint, latencies) to FILE as JSON when it ends.
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
+    /// Show a progress bar.
+    #[arg(long)]
+    progress: bool,
+}
+
+pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
+    let RunArgs {
+        config: config_path,
+        resume,
+        checkpoint_dir,
+        steps,
+        episodes_csv,
+        summary: summary_json,
+        progress,
+    } = args;
+    let mut config = Config::load(&config_path)?;
+    // The ROS arguments apply before anything starts; a bad one is an error naming it.
+    let applied = ros_args.apply(&mut config)?;
+    let stderr = ros_args.stdout_logs != Some(false); // --disable-stdout-logs: /rosout only
+    match ros_args.log_filter(&config.node.name) {
+        Some(level) => crate::logging_to(
+            &format!(
+                "{level},rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error"
+            ),
+            stderr,
+        ),
+        None => crate::logging_to(
+            "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
+            stderr,
+        ),
+    }
+    for line in &applied {
+        tracing::info!("--ros-args: {line}");
+    }
+    let mut options = apc_rl::ros::RunOptions::new(config);
+    options.domain_id = apc_rl::ros::domain_from_env()?.unwrap_or(0);
+    options.enclave = apc_rl::ros::security::SecuritySettings::from_env()
+        .resolve(ros_args.enclave.as_deref())
+        .map_err(anyhow::Error::msg)?;
+    options.resume = resume;
+    options.checkpoint_dir = checkpoint_dir;
+    options.max_steps = steps;
+    options.episodes_csv = episodes_csv;
+    options.progress = progress;
+    let runtime = crate::runtime()?;
+    let summary = runtime.block_on(apc_rl::ros::run(options, async {
+        let _ = tokio::signal::ctrl_c().await;
+    }))?;
+    if let Some(path) = &summary_json {
+        summary.write(path)?;
+    }
+    println!(
+        "steps {} (this run {}), episodes {}, commands {}, zero commands {}, rejected {:?}, stale {}, stopped (~/enable) {}, limited {}{}",
+        summary.agent_steps,
+        summary.transitions,
+        summary.episodes,
+        summary.commands,
+        summary.zero_commands,
+        summary.rejected,
+        summary.stale,
+        summary.disabled,
+        summary.limited,
+        summary
+            .checkpoint
+            .map(|p| format!(", checkpoint {}", p.display()))
+            .unwrap_or_default()
+    );
+    if let Some(total) = summary.latency.total {
+        println!("observation -> command (node): {total}");
+        if let (Some(wait), Some(act)) = (summary.latency.learner_wait, summary.latency.act) {
+            println!("  waiting for the learner: {wait}\n  acting: {act}");
+        }
+    }
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    Ok(())
+}
+
+/// `apc record`'s options.
+#[derive(clap::Args)]
+pub struct RecordArgs {
+    /// Task config (its node: section names the topics).
+    #[arg(long)]
+    config: PathBuf,
+    /// The bag directory to create.
+    #[arg(long)]
+    out: PathBuf,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+/// Records the topics a config's node reads and writes (`apc record`).
+pub fn record(args: RecordArgs) -> Result<()> {
+    crate::init_logging();
+    let config = Config::load(&args.config)?;
+    // DDS Security as `apc run` takes it (the enclave from ROS_SECURITY_ENCLAVE_OVERRIDE, else
+    // `/`), so a secured robot's topics can be recorded.
+    let enclave = apc_rl::ros::security::SecuritySettings::from_env()
+        .resolve(None)
+        .map_err(anyhow::Error::msg)?;
+    let runtime = crate::runtime()?;
+    let summary = runtime.block_on(apc_rl::ros::record::record(
+        &config,
+        &args.out,
+        args.duration.map(std::time::Duration::from_secs_f64),
+        apc_rl::ros::domain_from_env()?.unwrap_or(0),
+        enclave.as_ref(),
+        async {
+            let _ = tokio::signal::ctrl_c().await;
+        },
+    ))?;
+    for (topic, n) in &summary.counts {
+        println!("{topic}: {n}");
+    }
+    println!("{}", args.out.display());
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    Ok(())
+}
