@@ -43,6 +43,7 @@
 //! ```
 
 pub mod apc;
+pub mod atomic_file;
 pub mod backend;
 pub mod bag;
 pub mod bench;

@@ -3,8 +3,8 @@
 //! limits. Plain data (no ROS types), so it is checked by `apc check` like every other section.
 
 use crate::apc::{ActMode, Warmup};
-use crate::config::TaskConfig;
 use crate::features::command::{CommandType, PlanarLayout};
+use crate::task::TaskConfig;
 
 mod features;
 pub use features::{FeaturesConfig, InputConfig};

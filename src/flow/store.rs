@@ -5,7 +5,6 @@
 //! `apc pretrain` writes these; `apc run` loads them by the paths in `apc.priors`.
 
 use super::{FlowConfig, RealNvp};
-use crate::checkpoint::{CheckpointError, write_atomically};
 use burn::module::Module;
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device};
@@ -70,9 +69,6 @@ pub enum PriorStoreError {
         /// What is wrong.
         reason: String,
     },
-    /// Writing failed.
-    #[error(transparent)]
-    Write(#[from] CheckpointError),
 }
 
 /// Writes `flow` with its description into directory `dir` (created if needed).
@@ -95,9 +91,13 @@ pub fn save_prior(dir: &Path, flow: &RealNvp, info: &PriorInfo) -> Result<(), Pr
         .into_record()
         .into_bytes()
         .map_err(|e| invalid(format!("cannot serialise the weights: {e:?}")))?;
-    write_atomically(&dir.join(WEIGHTS), &bytes)?;
+    let write = |path: PathBuf, bytes: &[u8]| {
+        crate::atomic_file::write(&path, bytes)
+            .map_err(|source| PriorStoreError::Io { path, source })
+    };
+    write(dir.join(WEIGHTS), &bytes)?;
     let yaml = serde_yaml::to_string(info).map_err(|e| invalid(e.to_string()))?;
-    write_atomically(&dir.join(DESCRIPTION), yaml.as_bytes())?;
+    write(dir.join(DESCRIPTION), yaml.as_bytes())?;
     Ok(())
 }
 
