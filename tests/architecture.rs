@@ -1,0 +1,108 @@
+//! The dependency rule, read from the sources: no cycle among the crate's top-level modules, and
+//! the learning core imports no adapter (ROS, DDS, bags, messages, features, the CLI).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+/// `module -> modules it names as crate::X`, test code and comments left out.
+fn graph() -> BTreeMap<String, BTreeSet<String>> {
+    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut stack = vec![src.clone()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let rel = path
+                .strip_prefix(&src)
+                .unwrap()
+                .to_string_lossy()
+                .to_string();
+            if path.is_dir() {
+                if rel != "bin" && !rel.ends_with("/tests") && rel != "tests" {
+                    stack.push(path);
+                }
+                continue;
+            }
+            if !rel.ends_with(".rs") || rel == "lib.rs" || rel.ends_with("tests.rs") {
+                continue;
+            }
+            let top = rel
+                .split('/')
+                .next()
+                .unwrap()
+                .trim_end_matches(".rs")
+                .to_string();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let code = text.split("#[cfg(test)]").next().unwrap();
+            let deps = g.entry(top.clone()).or_default();
+            for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+                for part in line.split("crate::").skip(1) {
+                    let name: String = part
+                        .chars()
+                        .take_while(|c| c.is_alphanumeric() || *c == '_')
+                        .collect();
+                    if !name.is_empty() && name != top {
+                        deps.insert(name);
+                    }
+                }
+            }
+        }
+    }
+    g
+}
+
+#[test]
+fn the_top_level_modules_import_each_other_without_a_cycle() {
+    let g = graph();
+    assert!(g.len() > 10, "read {} modules", g.len());
+    // Depth-first search for a back edge.
+    fn visit(
+        u: &str,
+        g: &BTreeMap<String, BTreeSet<String>>,
+        state: &mut BTreeMap<String, u8>,
+        path: &mut Vec<String>,
+    ) {
+        state.insert(u.to_string(), 1);
+        path.push(u.to_string());
+        for v in g.get(u).into_iter().flatten() {
+            match state.get(v.as_str()) {
+                Some(1) => panic!("import cycle: {} -> {v}", path.join(" -> ")),
+                Some(_) => {}
+                None => visit(v, g, state, path),
+            }
+        }
+        path.pop();
+        state.insert(u.to_string(), 2);
+    }
+    let mut state = BTreeMap::new();
+    for u in g.keys() {
+        if !state.contains_key(u.as_str()) {
+            visit(u, &g, &mut state, &mut Vec::new());
+        }
+    }
+}
+
+#[test]
+fn the_learning_core_imports_no_adapter() {
+    let g = graph();
+    let core = [
+        "nn", "sac", "flow", "replay", "apc", "env", "task", "rng", "backend",
+    ];
+    let adapters = [
+        "ros",
+        "bag",
+        "msgs",
+        "features",
+        "feature_config",
+        "robot",
+        "launch",
+        "config",
+        "node_config",
+    ];
+    for m in core {
+        let deps = g.get(m).unwrap_or_else(|| panic!("no module {m}"));
+        for a in adapters {
+            assert!(!deps.contains(a), "the learning core's {m} imports {a}");
+        }
+    }
+}
