@@ -329,7 +329,8 @@ fn the_node_s_logs_reach_rosout_under_its_logger_name() {
     );
     let log: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(log["level"], 20, "INFO: {log}");
-    assert_eq!(log["function"], "apc_rl::ros", "{log}");
+    // the module that logged it (the node's wiring)
+    assert_eq!(log["function"], "apc_rl::ros::node::wiring", "{log}");
     // and stderr still has it
     assert!(
         stderr.contains("node /robot1/learner on domain"),
