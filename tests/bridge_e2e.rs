@@ -13,14 +13,10 @@ mod common;
 use common::{Guard, bridge_sim_on, root, wait};
 
 fn small_config(shipped: &str, dir: &Path, transport: &str) -> PathBuf {
-    let mut edits = vec![("learning_starts: 30", "learning_starts: 40")];
-    if transport == "rclpy" {
-        // The rclpy bridge steps more slowly than the Cyclone one (its median 2-50 ms and its
-        // worst 0.4-3 s a step here, docs/ROS.md): a 100-ms watchdog would answer some steps
-        // with a zero command that the bridge then counts late. This test is about the protocol.
-        edits.push(("watchdog_timeout_ms: 100", "watchdog_timeout_ms: 5000"));
-    }
-    common::small_config(shipped, dir, &edits)
+    // Both transports with the shipped 100-ms watchdog: a step answered late would be a zero
+    // command the bridge counts late, and the test counts those.
+    let _ = transport;
+    common::small_config(shipped, dir, &[("learning_starts: 30", "learning_starts: 40")])
 }
 
 fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, domain: u16) {

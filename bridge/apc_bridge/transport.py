@@ -155,13 +155,16 @@ class RclpyTransport:
 
     def __init__(self, node_name: str = "apc_bridge"):
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
         if not rclpy.ok():
             rclpy.init()
         self._node = rclpy.create_node(node_name)
-        self._executor = MultiThreadedExecutor()
+        # One executor thread: the callbacks only hand messages to queues, so nothing is gained
+        # by running them in parallel, and rclpy's MultiThreadedExecutor made every lock-step
+        # answer arrive 4-46 ms late at the median, up to 0.5 s (docs/ROS.md); this one 0.4 ms.
+        self._executor = SingleThreadedExecutor()
         self._executor.add_node(self._node)
         self._thread = threading.Thread(target=self._executor.spin, daemon=True)
         self._thread.start()
