@@ -9,9 +9,10 @@ launch_ros's Node() with the config as its params file.
 under its dotted key (`apc.eta`, `node.watchdog_timeout_ms`); `params` passes more. The bridge
 needs the apc_bridge package in the Python that ROS uses (`pip install -e bridge`).
 
-Not run on the development machine: PyPI has rclpy but not launch / launch_ros. What this file
-asks of `apc run` (the same arguments) is tested there with real rclpy (tests/rclpy.rs), and
-`apc launch launch/demo_pointmaze.yaml` starts the same two processes without ROS.
+`ros2 launch` is not run on the development machine: PyPI has rclpy but not launch /
+launch_ros. tests/launch.rs evaluates this file with stand-ins of the launch classes and runs
+its two processes with the command lines launch_ros would build; `apc launch
+launch/demo_pointmaze.yaml` starts the same two processes without ROS.
 """
 
 import os

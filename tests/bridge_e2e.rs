@@ -16,7 +16,11 @@ fn small_config(shipped: &str, dir: &Path, transport: &str) -> PathBuf {
     // Both transports with the shipped 100-ms watchdog: a step answered late would be a zero
     // command the bridge counts late, and the test counts those.
     let _ = transport;
-    common::small_config(shipped, dir, &[("learning_starts: 30", "learning_starts: 40")])
+    common::small_config(
+        shipped,
+        dir,
+        &[("learning_starts: 30", "learning_starts: 40")],
+    )
 }
 
 fn run_pair(task: &str, shipped: &str, episodes: usize, episode_steps: usize, domain: u16) {
