@@ -8,6 +8,7 @@
 
 #[path = "../../bench/nalgebra_act.rs"]
 pub mod nalgebra_act;
+pub mod roofline;
 
 use crate::apc::{ActMode, Agent, AgentError, ApcConfig, Method};
 use crate::config::Config;

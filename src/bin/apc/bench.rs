@@ -490,12 +490,32 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
         sac.update(&b, None, &mut rng);
     }
     let secs = start.elapsed().as_secs_f64();
+    let per_update = secs / iters as f64;
     println!(
         "sac update ({:?}, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {iters} timed)",
         config.backend,
-        iters as f64 / secs,
-        1e3 * secs / iters as f64
+        1.0 / per_update,
+        1e3 * per_update
     );
+    // The roofline: the update's own matrix products, timed alone with gemm.
+    let matmuls = apc_rl::bench::roofline::sac_update_matmuls(obs, act, &hidden, batch);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for threads in [1, cores] {
+        let f = apc_rl::bench::roofline::floor(&matmuls, threads, 20);
+        println!(
+            "  roofline, gemm on {threads} thread(s){}: its {:.2} GFLOP of matrix products take {:.2} ms ({:.1} GFLOP/s); the update runs at {:.0}% of that ({:.1} GFLOP/s)",
+            if cfg!(feature = "avx512") {
+                ", AVX-512 kernels allowed"
+            } else {
+                ""
+            },
+            f.flops / 1e9,
+            1e3 * f.seconds,
+            f.gflops(),
+            100.0 * f.seconds / per_update,
+            f.flops / per_update / 1e9
+        );
+    }
     Ok(())
 }
 

@@ -1,0 +1,210 @@
+//! The roofline of one SAC update: the matrix products it is made of at their own shapes,
+//! timed with the gemm crate (the library the flex backend multiplies with, at the same
+//! instruction-set level), on one thread and on every thread. Their summed time is the floor an
+//! update that did nothing but multiply would reach; a measured update's time over it says how
+//! close to the machine's limit the update runs (issue: docs/PERFORMANCE.md, "Roofline").
+//!
+//! Written here rather than taken from a crate: what is timed is gemm itself, and the shape list
+//! is this project's SAC update.
+
+use std::time::Instant;
+
+/// One product `[m, k] x [k, n]`, `count` times per update.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Matmul {
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub count: usize,
+}
+
+impl Matmul {
+    /// Floating-point operations of one product.
+    pub fn flops(&self) -> f64 {
+        2.0 * (self.m * self.k * self.n) as f64
+    }
+}
+
+/// The matrix products of one SAC update at these sizes: the next action and the twin target
+/// critics (forward), the twin critics' loss (forward and backward), the actor's loss through
+/// the twin critics (forward and backward to the action, then the actor's backward).
+///
+/// # Shapes
+/// actor `obs -> hidden -> 2 act`, critics `obs + act -> hidden -> 1`, rows `batch`
+pub fn sac_update_matmuls(obs: usize, act: usize, hidden: &[usize], batch: usize) -> Vec<Matmul> {
+    let dims = |first: usize, last: usize| -> Vec<usize> {
+        std::iter::once(first)
+            .chain(hidden.iter().copied())
+            .chain(std::iter::once(last))
+            .collect()
+    };
+    let actor = dims(obs, 2 * act);
+    let critic = dims(obs + act, 1);
+    let mut out: Vec<Matmul> = Vec::new();
+    let mut add = |m: usize, k: usize, n: usize, count: usize| match out
+        .iter_mut()
+        .find(|x| (x.m, x.k, x.n) == (m, k, n))
+    {
+        Some(x) => x.count += count,
+        None => out.push(Matmul { m, k, n, count }),
+    };
+    // forward: [batch, in] x [in, out]
+    let forward = |add: &mut dyn FnMut(usize, usize, usize, usize), d: &[usize], count: usize| {
+        for w in d.windows(2) {
+            add(batch, w[0], w[1], count);
+        }
+    };
+    // backward: weight gradient [in, batch] x [batch, out]; input gradient [batch, out] x
+    // [out, in] (for the first layer only when the input's gradient is wanted)
+    let backward = |add: &mut dyn FnMut(usize, usize, usize, usize),
+                    d: &[usize],
+                    count: usize,
+                    input: bool| {
+        for (i, w) in d.windows(2).enumerate() {
+            add(w[0], batch, w[1], count);
+            if i > 0 || input {
+                add(batch, w[1], w[0], count);
+            }
+        }
+    };
+    forward(&mut add, &actor, 2); // next action; actor loss
+    forward(&mut add, &critic, 6); // twin targets, twin critics, twin critics on the new action
+    backward(&mut add, &critic, 2, false); // critic loss
+    backward(&mut add, &critic, 2, true); // actor loss, through the critics to the action
+    backward(&mut add, &actor, 1, false);
+    out
+}
+
+/// Seconds per product of shape `[m, k] x [k, n]` with gemm on `threads` threads (0: all).
+pub fn time_matmul(m: usize, k: usize, n: usize, threads: usize, reps: usize) -> f64 {
+    let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
+    let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
+    let mut c = vec![0.0f32; m * n];
+    let parallelism = if threads == 1 {
+        gemm::Parallelism::None
+    } else {
+        gemm::Parallelism::Rayon(threads)
+    };
+    let run = |c: &mut [f32]| {
+        // SAFETY: row-major a [m, k], b [k, n], c [m, n], all of those sizes; no aliasing.
+        unsafe {
+            gemm::gemm(
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                1,
+                n as isize,
+                false,
+                a.as_ptr(),
+                1,
+                k as isize,
+                b.as_ptr(),
+                1,
+                n as isize,
+                0.0,
+                1.0,
+                false,
+                false,
+                false,
+                parallelism,
+            );
+        }
+    };
+    for _ in 0..3 {
+        run(&mut c);
+    }
+    let start = Instant::now();
+    for _ in 0..reps {
+        run(&mut c);
+    }
+    std::hint::black_box(&c);
+    start.elapsed().as_secs_f64() / reps as f64
+}
+
+/// The floor of one update from its products, timed on `threads` threads (0: all).
+#[derive(Clone, Copy, Debug)]
+pub struct Floor {
+    /// Floating-point operations of the update's products.
+    pub flops: f64,
+    /// Their summed time in seconds.
+    pub seconds: f64,
+}
+
+impl Floor {
+    /// The products' rate in GFLOP/s.
+    pub fn gflops(&self) -> f64 {
+        self.flops / self.seconds / 1e9
+    }
+}
+
+/// Times every product of `matmuls` (`reps` calls each).
+pub fn floor(matmuls: &[Matmul], threads: usize, reps: usize) -> Floor {
+    let mut f = Floor {
+        flops: 0.0,
+        seconds: 0.0,
+    };
+    for mm in matmuls {
+        f.flops += mm.flops() * mm.count as f64;
+        f.seconds += time_matmul(mm.m, mm.k, mm.n, threads, reps) * mm.count as f64;
+    }
+    f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_sized_update_is_about_one_and_a_half_gflop() {
+        let mm = sac_update_matmuls(59, 9, &[512, 256], 256);
+        let flops: f64 = mm.iter().map(|m| m.flops() * m.count as f64).sum();
+        assert!((1.4e9..1.6e9).contains(&flops), "{flops}");
+        // Each forward layer shape is there with its count: 6 critic forwards of the first layer.
+        assert!(mm.contains(&Matmul {
+            m: 256,
+            k: 68,
+            n: 512,
+            count: 6
+        }));
+    }
+
+    #[test]
+    fn gemm_multiplies_as_a_plain_loop_does() {
+        // time_matmul's call, checked against a plain triple loop on a small shape.
+        let (m, k, n) = (5, 7, 3);
+        let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
+        let mut c = vec![0.0f32; m * n];
+        unsafe {
+            gemm::gemm(
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                1,
+                n as isize,
+                false,
+                a.as_ptr(),
+                1,
+                k as isize,
+                b.as_ptr(),
+                1,
+                n as isize,
+                0.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::None,
+            );
+        }
+        for i in 0..m {
+            for j in 0..n {
+                let want: f32 = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
+                assert!((c[i * n + j] - want).abs() < 1e-5);
+            }
+        }
+        assert!(time_matmul(m, k, n, 1, 2) > 0.0);
+    }
+}
