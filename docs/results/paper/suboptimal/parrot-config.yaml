@@ -104,6 +104,8 @@ node:
       angular: null
       linear_accel: null
       angular_accel: null
+    limit_joints: null
+    joint_limits: null
     frame_id: base_link
   topics:
     odom:
@@ -166,4 +168,8 @@ node:
         reliability: reliable
         durability: transient_local
         depth: 1
+  acting:
+    mode: explore
+    learn: true
+    warmup: auto
   use_sim_time: false
