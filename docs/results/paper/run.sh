@@ -8,9 +8,13 @@
 #   docs/results/paper/run.sh misaligned      # (i)   PointMaze top-left, bottom-right prior
 #   docs/results/paper/run.sh suboptimal      # (iii) CarRacing, the sub-optimal driver's prior
 #   docs/results/paper/run.sh kitchen         # FrankaKitchen microwave, slide-cabinet prior
+#   docs/results/paper/run.sh suboptimal apc  # only these methods of the suite
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 suite=${1:?misaligned, suboptimal or kitchen}
+shift
+# Optional: only these methods (e.g. `run.sh suboptimal apc` once SAC and PARROT are done)
+only=("$@")
 mkdir -p runs/paper/bin
 # Always built from this checkout (a binary older than the configs may not read them); a new
 # file is renamed over the old one, so runs still going keep the binary they started with.
@@ -28,6 +32,7 @@ case "$suite" in
     prior=franka_kitchen_slide_cabinet ;;
   *) echo "unknown suite $suite" >&2; exit 2 ;;
 esac
+if [ ${#only[@]} -gt 0 ]; then methods=("${only[@]}"); fi
 mkdir -p runs/paper/priors
 for state in docs/results/paper/state/"$suite"-*.tar.xz; do
   [ -e "$state" ] || continue
