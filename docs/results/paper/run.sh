@@ -28,7 +28,8 @@ case "$suite" in
   misaligned) common=(--suite misaligned --goals top_left --steps 500000); methods=(apc sac parrot)
     prior=pointmaze_bottom_right ;;
   suboptimal) common=(--suite suboptimal --steps 250000); methods=(apc sac parrot); prior=car_racing ;;
-  kitchen) common=(--suite kitchen --goals slide_cabinet,none --steps 300000); methods=(apc sac)
+  # APC's condition is the slide-cabinet prior; SAC's has no prior (goal `none`)
+  kitchen) common=(--suite kitchen --steps 300000); methods=(apc sac)
     prior=franka_kitchen_slide_cabinet ;;
   *) echo "unknown suite $suite" >&2; exit 2 ;;
 esac
@@ -50,7 +51,11 @@ for m in "${methods[@]}"; do
     if [ "$m" = parrot ]; then
       while [ ! -f "runs/paper/priors/$prior/samples.csv" ]; do sleep 20; done
     fi
-    ROS_DOMAIN_ID=$domain $B experiment "${common[@]}" --paper --seeds 1 --minutes 100000 \
+    goals=()
+    if [ "$suite" = kitchen ]; then
+      if [ "$m" = sac ]; then goals=(--goals none); else goals=(--goals slide_cabinet); fi
+    fi
+    ROS_DOMAIN_ID=$domain $B experiment "${common[@]}" "${goals[@]}" --paper --seeds 1 --minutes 100000 \
       --priors runs/paper/priors --methods "$m" --dir "runs/paper/$suite-$m" \
       >> "runs/paper/$suite-$m.log" 2>&1
   ) &
