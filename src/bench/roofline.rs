@@ -75,48 +75,58 @@ pub fn sac_update_matmuls(obs: usize, act: usize, hidden: &[usize], batch: usize
     out
 }
 
-/// Seconds per product of shape `[m, k] x [k, n]` with gemm on `threads` threads (0: all).
-pub fn time_matmul(m: usize, k: usize, n: usize, threads: usize, reps: usize) -> f64 {
-    let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
-    let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
-    let mut c = vec![0.0f32; m * n];
+/// `c = a b` for row-major `a` `[m, k]`, `b` `[k, n]`, `c` `[m, n]`, with gemm.
+fn multiply(a: &[f32], b: &[f32], c: &mut [f32], (m, k, n): (usize, usize, usize), threads: usize) {
+    assert!(a.len() == m * k && b.len() == k * n && c.len() == m * n);
     let parallelism = if threads == 1 {
         gemm::Parallelism::None
     } else {
         gemm::Parallelism::Rayon(threads)
     };
-    let run = |c: &mut [f32]| {
-        // SAFETY: row-major a [m, k], b [k, n], c [m, n], all of those sizes; no aliasing.
-        unsafe {
-            gemm::gemm(
-                m,
-                n,
-                k,
-                c.as_mut_ptr(),
-                1,
-                n as isize,
-                false,
-                a.as_ptr(),
-                1,
-                k as isize,
-                b.as_ptr(),
-                1,
-                n as isize,
-                0.0,
-                1.0,
-                false,
-                false,
-                false,
-                parallelism,
-            );
-        }
-    };
+    // SAFETY: the three buffers have the sizes of their shapes (checked above), row-major
+    // strides, and `c` does not alias `a` or `b`.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.as_ptr(),
+            1,
+            k as isize,
+            b.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+fn operands(m: usize, k: usize, n: usize) -> (Vec<f32>, Vec<f32>) {
+    (
+        (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect(),
+        (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect(),
+    )
+}
+
+/// Seconds per product of shape `[m, k] x [k, n]` with gemm on `threads` threads (0: all).
+pub fn time_matmul(m: usize, k: usize, n: usize, threads: usize, reps: usize) -> f64 {
+    let (a, b) = operands(m, k, n);
+    let mut c = vec![0.0f32; m * n];
     for _ in 0..3 {
-        run(&mut c);
+        multiply(&a, &b, &mut c, (m, k, n), threads);
     }
     let start = Instant::now();
     for _ in 0..reps {
-        run(&mut c);
+        multiply(&a, &b, &mut c, (m, k, n), threads);
     }
     std::hint::black_box(&c);
     start.elapsed().as_secs_f64() / reps as f64
@@ -171,38 +181,17 @@ mod tests {
 
     #[test]
     fn gemm_multiplies_as_a_plain_loop_does() {
-        // time_matmul's call, checked against a plain triple loop on a small shape.
+        // The product timed, checked against a plain triple loop, on one thread and on two.
         let (m, k, n) = (5, 7, 3);
-        let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
-        let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
-        let mut c = vec![0.0f32; m * n];
-        unsafe {
-            gemm::gemm(
-                m,
-                n,
-                k,
-                c.as_mut_ptr(),
-                1,
-                n as isize,
-                false,
-                a.as_ptr(),
-                1,
-                k as isize,
-                b.as_ptr(),
-                1,
-                n as isize,
-                0.0,
-                1.0,
-                false,
-                false,
-                false,
-                gemm::Parallelism::None,
-            );
-        }
-        for i in 0..m {
-            for j in 0..n {
-                let want: f32 = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
-                assert!((c[i * n + j] - want).abs() < 1e-5);
+        let (a, b) = operands(m, k, n);
+        for threads in [1, 2] {
+            let mut c = vec![0.0f32; m * n];
+            multiply(&a, &b, &mut c, (m, k, n), threads);
+            for i in 0..m {
+                for j in 0..n {
+                    let want: f32 = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
+                    assert!((c[i * n + j] - want).abs() < 1e-5);
+                }
             }
         }
         assert!(time_matmul(m, k, n, 1, 2) > 0.0);

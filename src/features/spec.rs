@@ -154,23 +154,24 @@ const ODOM_FIELDS: [&str; 13] = [
     "twist.twist.angular.z",
 ];
 
+/// Field `i` of [`ODOM_FIELDS`].
 fn odom_field(m: &Odometry, i: usize) -> f64 {
     let (p, t) = (&m.pose.pose, &m.twist.twist);
-    [
-        p.position.x,
-        p.position.y,
-        p.position.z,
-        p.orientation.x,
-        p.orientation.y,
-        p.orientation.z,
-        p.orientation.w,
-        t.linear.x,
-        t.linear.y,
-        t.linear.z,
-        t.angular.x,
-        t.angular.y,
-        t.angular.z,
-    ][i]
+    match i {
+        0 => p.position.x,
+        1 => p.position.y,
+        2 => p.position.z,
+        3 => p.orientation.x,
+        4 => p.orientation.y,
+        5 => p.orientation.z,
+        6 => p.orientation.w,
+        7 => t.linear.x,
+        8 => t.linear.y,
+        9 => t.linear.z,
+        10 => t.angular.x,
+        11 => t.angular.y,
+        _ => t.angular.z,
+    }
 }
 
 /// A message of an input, as the observation reads it (a Path input as its [`Track`]).
