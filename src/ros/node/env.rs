@@ -259,6 +259,14 @@ impl EnvState {
         })
     }
 
+    /// Whether every latched input of `features` (the track) has come.
+    pub(super) fn holds_every_latched(&self, features: &TaskFeatures) -> bool {
+        self.latched
+            .iter()
+            .zip(&features.inputs)
+            .all(|(held, input)| !input.latched || held.is_some())
+    }
+
     /// The topic of `role`, fully resolved.
     pub(super) fn topic(&self, role: Role) -> &str {
         self.topics.get(&role).map_or("?", String::as_str)

@@ -89,11 +89,7 @@ impl Controller {
                                 // DDS does not order topics: a latched input (the track) may
                                 // come after the first observation. In lock-step the simulator
                                 // waits, so does this.
-                                if e.latched
-                                    .iter()
-                                    .zip(&self.features.inputs)
-                                    .any(|(held, input)| input.latched && held.is_none())
-                                {
+                                if !e.holds_every_latched(&self.features) {
                                     e.deferred = Some((stamp, parts));
                                     return Ok(false);
                                 }
@@ -266,13 +262,10 @@ impl Controller {
         };
         let e = &mut self.envs[env];
         e.latched[i] = Some(value);
-        let all = e
-            .latched
-            .iter()
-            .zip(&self.features.inputs)
-            .all(|(held, input)| !input.latched || held.is_some());
         // An observation that came before its map waited for it.
-        if all && let Some((stamp, parts)) = e.deferred.take() {
+        if e.holds_every_latched(&self.features)
+            && let Some((stamp, parts)) = e.deferred.take()
+        {
             return self.lockstep_step(env, stamp, parts, learner);
         }
         false
