@@ -398,7 +398,8 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
     .unwrap();
     let budget = 1500;
     let mut successes = [0usize; 2]; // [SAC, APC]
-    for seed in 0..2 {
+    let seeds = 3;
+    for seed in 0..seeds {
         for (k, method) in [Method::Sac, Method::Apc].into_iter().enumerate() {
             let config = ApcConfig {
                 method,
@@ -426,7 +427,7 @@ fn an_aligned_prior_makes_apc_succeed_sooner_than_sac() {
     eprintln!("successes SAC {} APC {}", successes[0], successes[1]);
     assert!(
         successes[1] > 2 * successes[0] + 10,
-        "successful episodes in {budget} steps x 2 seeds: SAC {} vs APC {}",
+        "successful episodes in {budget} steps x {seeds} seeds: SAC {} vs APC {}",
         successes[0],
         successes[1]
     );
