@@ -18,10 +18,15 @@ only=("$@")
 mkdir -p runs/paper/bin
 # Always built from this checkout (a binary older than the configs may not read them); a new
 # file is renamed over the old one, so runs still going keep the binary they started with.
-cargo build --release --bin apc
-if ! cmp -s target/release/apc runs/paper/bin/apc; then
-  cp target/release/apc runs/paper/bin/apc.new && mv -f runs/paper/bin/apc.new runs/paper/bin/apc
-fi
+# Two suites started together take turns here (a lock), and the new binary arrives under a name
+# of its own, so no run ever executes a half-copied file.
+(
+  flock 9
+  cargo build --release --bin apc
+  if ! cmp -s target/release/apc runs/paper/bin/apc; then
+    cp target/release/apc "runs/paper/bin/apc.new.$$" && mv -f "runs/paper/bin/apc.new.$$" runs/paper/bin/apc
+  fi
+) 9> runs/paper/bin/.build.lock
 make venv >/dev/null
 B=runs/paper/bin/apc
 case "$suite" in
