@@ -72,7 +72,7 @@ node:                    # apc run: the ROS 2 node
   mode: lockstep         # lockstep (simulation) | free_running (hardware: fixed-rate timer)
   rate_hz: 20.0          # free_running control rate
   environments: [/env0, /env1, /env2, /env3, /env4, /env5, /env6, /env7, /env8, /env9]  # --instances 10
-  watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
+  watchdog_timeout_ms: 1000 # zero command when the newest observation is older than this (10 MuJoCo simulators on 2 cores take over 100 ms a step at times)
   updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
   update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
   update_priority: background  # update rounds: background (SCHED_IDLE: commands, DDS, simulator first) | normal
