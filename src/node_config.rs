@@ -42,13 +42,30 @@ pub enum UpdateTiming {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum UpdatePriority {
+    /// `background` where a round runs beside work the node must serve (free-running, and
+    /// lock-step `after_act`: the next command and the simulator go first), `normal` where the
+    /// step waits for the round anyway (lock-step `before_act`). Measured (docs/PERFORMANCE.md):
+    /// under `SCHED_IDLE` a round gets only the CPU that every other process leaves, so with
+    /// anything else busy on the machine a `before_act` node learned 10x slower.
+    #[default]
+    Auto,
     /// Below everything else (Linux `SCHED_IDLE`; nice +19 where that is refused): the control
     /// loop, DDS and other processes take a core from the updates the moment they wake, so
     /// learning never delays a command; learning gets what CPU is left.
-    #[default]
     Background,
     /// The node's own priority: learning competes with everything else for the cores.
     Normal,
+}
+
+impl UpdatePriority {
+    /// What `self` means for a node in `mode` with `timing` (never `Auto`).
+    pub fn resolve(self, mode: ControlMode, timing: UpdateTiming) -> Self {
+        match (self, mode, timing) {
+            (Self::Auto, ControlMode::Lockstep, UpdateTiming::BeforeAct) => Self::Normal,
+            (Self::Auto, _, _) => Self::Background,
+            (p, _, _) => p,
+        }
+    }
 }
 
 /// DDS reliability.
@@ -737,6 +754,29 @@ impl NodeConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_priority_is_normal_only_where_the_step_waits_for_its_round() {
+        use ControlMode::{FreeRunning, Lockstep};
+        use UpdateTiming::{AfterAct, BeforeAct};
+        let auto = UpdatePriority::Auto;
+        assert_eq!(auto.resolve(Lockstep, BeforeAct), UpdatePriority::Normal);
+        assert_eq!(auto.resolve(Lockstep, AfterAct), UpdatePriority::Background);
+        assert_eq!(
+            auto.resolve(FreeRunning, BeforeAct),
+            UpdatePriority::Background
+        );
+        for p in [UpdatePriority::Background, UpdatePriority::Normal] {
+            for (m, t) in [
+                (Lockstep, BeforeAct),
+                (Lockstep, AfterAct),
+                (FreeRunning, AfterAct),
+            ] {
+                assert_eq!(p.resolve(m, t), p, "an explicit priority is kept");
+            }
+        }
+        assert_eq!(NodeConfig::default().update_priority, auto);
+    }
 
     #[test]
     fn names_resolve_as_ros_2_resolves_them() {

@@ -75,7 +75,7 @@ node:                    # apc run: the ROS 2 node
   watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
   updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
   update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
-  update_priority: background  # update rounds: background (SCHED_IDLE: commands, DDS, simulator first) | normal
+  update_priority: auto  # auto (before_act: normal; after_act, free_running: background) | background (SCHED_IDLE: commands, DDS, simulator first) | normal
   snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
   status_period_s: 1.0   # TrainingStatus period
   warn_period_s: 5.0     # at most one warning per kind of rejected input per period

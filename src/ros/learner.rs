@@ -9,10 +9,12 @@
 //!   request that follows the stored step has been answered, and only while no request is
 //!   waiting, so the updates overlap the simulator's step (same rounds per step; the command
 //!   waits for learning only if it arrives while a round is still running).
-//! - Each update round runs, with `node.update_priority: background` (the default), on a
-//!   thread of its own below every other ([`crate::apc::background_priority`]), so that this
-//!   thread's next act, the control loop, DDS and a simulator on the same machine take a core
-//!   from learning the moment they need one.
+//! - With `node.update_priority: background` (what `auto`, the default, means in free-running
+//!   mode and with `after_act`), each update round runs on a thread of its own below every other
+//!   ([`crate::apc::background_priority`]), so that this thread's next act, the control loop,
+//!   DDS and a simulator on the same machine take a core from learning the moment they need
+//!   one. With `before_act` (`auto` there means `normal`) the step waits for its round anyway,
+//!   and the round runs here at the node's priority.
 //! - Free-running: the control loop acts on a [`Policy`] snapshot; this thread stores what it is
 //!   sent and otherwise updates as fast as it can, refreshing the snapshot every
 //!   `snapshot_every` rounds.
@@ -105,6 +107,9 @@ pub struct LearnerStats {
     pub steps: u64,
     /// Update rounds done (one update per actor each).
     pub update_rounds: u64,
+    /// Update rounds done in this run and the wall time they took, in seconds (the round
+    /// itself: sampling, every actor's update, the acting snapshot; not a wait for a request).
+    pub round_time: (u64, f64),
     /// Updates per actor.
     pub updates: Vec<u64>,
     /// Latest critic loss per actor (NaN before the first).
@@ -168,7 +173,10 @@ impl Learner {
                     mode: config.node.mode,
                     updates_per_step: config.node.updates_per_step,
                     update_timing: config.node.update_timing,
-                    update_priority: config.node.update_priority,
+                    update_priority: config
+                        .node
+                        .update_priority
+                        .resolve(config.node.mode, config.node.update_timing),
                     owed_rounds: 0,
                     hold_owed: false,
                     snapshot_every: config.node.snapshot_every,
@@ -448,9 +456,11 @@ impl Worker {
         if !self.agent.learning() || self.paused {
             return;
         }
+        let started = std::time::Instant::now();
         let agent = &mut self.agent;
         let stats = match self.update_priority {
-            UpdatePriority::Normal => agent.update(),
+            // `Auto` is resolved when the worker starts
+            UpdatePriority::Normal | UpdatePriority::Auto => agent.update(),
             // On a thread of its own at background priority (its workers inherit it), so that
             // this thread's next act, the control loop and DDS never wait for a core.
             UpdatePriority::Background => {
@@ -476,6 +486,11 @@ impl Worker {
                 }
             }
         };
+        {
+            let mut shared = lock(&self.stats);
+            shared.round_time.0 += 1;
+            shared.round_time.1 += started.elapsed().as_secs_f64();
+        }
         for (i, s) in stats.into_iter().enumerate() {
             if s.is_some() {
                 if self.last.len() <= i {

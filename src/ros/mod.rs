@@ -126,6 +126,13 @@ pub struct RunSummary {
     pub checkpoint: Option<PathBuf>,
     /// Lock-step: the node's observation -> command latency.
     pub latency: latency::LatencySummary,
+    /// Transitions per second from the first one stored while learning to the last (all
+    /// environments together); none when learning never started in this run.
+    #[serde(default)]
+    pub learning_steps_per_s: Option<f64>,
+    /// Mean wall time of this run's update rounds (one update of every actor), milliseconds.
+    #[serde(default)]
+    pub update_round_ms: Option<f64>,
 }
 
 /// The checkpoint file inside a checkpoint directory.

@@ -137,6 +137,28 @@ pub enum Bench {
         #[arg(long, value_delimiter = ',', default_value = "before_act,after_act")]
         update_timing: Vec<String>,
     },
+    /// The node's learning throughput against the learning core's: `apc run` in lock-step over
+    /// DDS (a child process) serving a robot stand-in played here that publishes each next
+    /// observation as soon as the last command arrives (the bridge's way, with no simulator),
+    /// beside `apc bench apc` in this process at the same sizes and actors (random priors).
+    /// Prints both, their update round times and the ratio (target: the node >= 0.9x).
+    Node {
+        /// The node's config (FrankaKitchen: obs 59, act 9, the paper's network sizes).
+        #[arg(long, default_value = "config/franka_kitchen.yaml")]
+        config: PathBuf,
+        /// Numbers of actors (1 = plain SAC).
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        actors: Vec<usize>,
+        /// Timed steps (both sides).
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Untimed random steps first (both sides; the node learns from the step after them).
+        #[arg(long, default_value_t = 300)]
+        warmup: u64,
+        /// The node's `update_priority` values to measure, in turn.
+        #[arg(long, value_delimiter = ',', default_value = "background,normal")]
+        update_priority: Vec<String>,
+    },
     /// Every figure above beside its reference, with the ratios and the targets, including the
     /// PyTorch reference bench/torch_apc.py run by `--torch-python`.
     Compare {
@@ -244,6 +266,13 @@ pub fn run(what: Bench) -> Result<()> {
             }
             Ok(())
         }
+        Bench::Node {
+            config,
+            actors,
+            steps,
+            warmup,
+            update_priority,
+        } => node(&config, &actors, steps, warmup, &update_priority),
         Bench::Compare {
             common,
             torch_python,
@@ -585,6 +614,112 @@ fn dds(
             if line.starts_with("observation -> command") || line.starts_with("  ") {
                 println!("  {}", line.trim_start());
             }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&work);
+    Ok(())
+}
+
+/// `apc bench node`: see [`Bench::Node`].
+fn node(
+    config_path: &std::path::Path,
+    actors: &[usize],
+    steps: u64,
+    warmup: u64,
+    priorities: &[String],
+) -> Result<()> {
+    let base =
+        Config::load(config_path).with_context(|| format!("loading {}", config_path.display()))?;
+    let (obs, act) = (base.task.obs_dim, base.task.action_dim);
+    let device = base.backend.device()?;
+    let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
+    let work = tempfile_dir()?;
+    let exe = std::env::current_exe().context("cannot find the apc binary")?;
+    println!(
+        "learning throughput, obs {obs} / act {act}, SAC {:?}, batch {}: the node in lock-step over DDS (domain {domain}) against the core alone; {warmup} random steps, then {steps} timed",
+        base.sac.actor_hidden, base.sac.batch_size
+    );
+    for &k in actors {
+        let core = bench::apc_steps_per_s(&base, obs, act, k, warmup, steps, &device)?;
+        println!(
+            "{k} actor(s), core (apc bench apc): {:.1} env steps/s, update {:.2} ms a step",
+            core.steps_per_s, core.update_ms
+        );
+        std::io::stdout().flush().ok();
+        let mut config = base.clone();
+        config.apc.priors.clear();
+        config.apc.method = if k > 1 {
+            apc_rl::apc::Method::Apc
+        } else {
+            apc_rl::apc::Method::Sac
+        };
+        for i in 1..k {
+            let flow = apc_rl::flow::RealNvp::new_random(
+                &config.flow,
+                obs,
+                act,
+                &device,
+                &mut stream(i as u64, "bench/prior"),
+            );
+            let dir = work.join(format!("prior{i}"));
+            apc_rl::flow::store::save_prior(
+                &dir,
+                &flow,
+                &apc_rl::flow::store::describe(&flow, &config.flow),
+            )?;
+            config.apc.priors.push(apc_rl::apc::PriorSpec {
+                name: format!("prior{i}"),
+                path: dir.display().to_string(),
+            });
+        }
+        config.apc.learning_starts = warmup;
+        config.apc.update_every = 1;
+        config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
+        config.node.update_timing = apc_rl::node_config::UpdateTiming::BeforeAct;
+        config.node.updates_per_step = 1;
+        config.node.checkpoint.dir = None;
+        config.node.checkpoint.every_steps = 0;
+        config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
+        for priority in priorities {
+            config.node.update_priority = serde_yaml::from_str(priority).map_err(|_| {
+                anyhow::anyhow!("--update-priority {priority}: background or normal")
+            })?;
+            let path = work.join(format!("node-{k}-{priority}.yaml"));
+            std::fs::write(&path, serde_yaml::to_string(&config)?)?;
+            let summary_path = work.join(format!("summary-{k}-{priority}.json"));
+            let child = std::process::Command::new(&exe)
+                .args(["run", "--config"])
+                .arg(&path)
+                .arg("--summary")
+                .arg(&summary_path)
+                .env("ROS_DOMAIN_ID", domain.to_string())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .context("cannot start `apc run`")?;
+            let probe = apc_rl::ros::probe::ProbeOptions {
+                config: config.clone(),
+                steps: warmup + steps,
+                rate_hz: 0.0,
+                episode_len: config.task.max_episode_steps as u32,
+                domain_id: domain,
+                command_timeout: std::time::Duration::from_secs(5),
+                discovery_timeout: std::time::Duration::from_secs(60),
+            };
+            let report = crate::runtime()?.block_on(apc_rl::ros::probe::run(probe));
+            apc_rl::launch::interrupt_pid(child.id());
+            let mut child = child;
+            child.wait().context("waiting for `apc run`")?;
+            let report = report?;
+            let summary = apc_rl::ros::RunSummary::read(&summary_path)?;
+            let rate = summary.learning_steps_per_s.unwrap_or(f64::NAN);
+            println!(
+                "{k} actor(s), node (update_priority {priority}): {rate:.1} env steps/s, update rounds {:.2} ms | {:.2}x the core (target >= 0.9) | timeouts {}",
+                summary.update_round_ms.unwrap_or(f64::NAN),
+                rate / core.steps_per_s,
+                report.timeouts
+            );
+            std::io::stdout().flush().ok();
         }
     }
     let _ = std::fs::remove_dir_all(&work);

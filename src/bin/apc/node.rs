@@ -94,6 +94,15 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
             .map(|p| format!(", checkpoint {}", p.display()))
             .unwrap_or_default()
     );
+    if let Some(rate) = summary.learning_steps_per_s {
+        println!(
+            "learning: {rate:.1} env steps/s{}",
+            summary
+                .update_round_ms
+                .map(|ms| format!(", update rounds {ms:.2} ms each"))
+                .unwrap_or_default()
+        );
+    }
     if let Some(total) = summary.latency.total {
         println!("observation -> command (node): {total}");
         if let (Some(wait), Some(act)) = (summary.latency.learner_wait, summary.latency.act) {

@@ -56,6 +56,11 @@ impl Controller {
         }
         self.summary.transitions += 1;
         let steps = learner.resumed_steps + self.summary.transitions;
+        let now = std::time::Instant::now();
+        if self.learning_clock.is_none() && steps > self.config.apc.learning_starts {
+            self.learning_clock = Some((now, self.summary.transitions));
+        }
+        self.last_store = Some(now);
         let every = self.config.node.checkpoint.every_steps;
         if every > 0
             && steps.is_multiple_of(every)

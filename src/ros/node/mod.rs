@@ -115,6 +115,10 @@ struct Controller {
     step_offset: u64,
     /// Lock-step: observation -> command latencies.
     latencies: latency::Latencies,
+    /// The first transition stored while learning (when, and this run's count then), and the
+    /// time of the latest: the run's learning throughput.
+    learning_clock: Option<(std::time::Instant, u64)>,
+    last_store: Option<std::time::Instant>,
 }
 
 /// The per-step inputs an observation needs (latched ones are held, not awaited each step).

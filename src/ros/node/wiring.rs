@@ -230,6 +230,8 @@ pub(super) async fn control_loop(
         actor_names,
         summary: RunSummary::default(),
         latencies: latency::Latencies::default(),
+        learning_clock: None,
+        last_store: None,
         warn: Warner::new(Duration::from_secs_f64(nc.warn_period_s)),
         checkpoint_dir,
         csv: match &options.episodes_csv {
@@ -339,6 +341,13 @@ pub(super) async fn control_loop(
     ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
     ctl.summary.update_rounds = learner::lock(&learner.stats).update_rounds;
     ctl.summary.latency = ctl.latencies.summary();
+    if let (Some((from, n0)), Some(to)) = (ctl.learning_clock, ctl.last_store) {
+        let secs = to.duration_since(from).as_secs_f64();
+        let n = ctl.summary.transitions - n0;
+        ctl.summary.learning_steps_per_s = (secs > 0.0 && n > 0).then(|| n as f64 / secs);
+    }
+    let (rounds, secs) = learner::lock(&learner.stats).round_time;
+    ctl.summary.update_round_ms = (rounds > 0).then(|| 1e3 * secs / rounds as f64);
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
