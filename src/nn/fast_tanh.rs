@@ -8,8 +8,10 @@
 //! module writes one by hand:
 //!
 //! - forward: a branch-free rational approximation (odd degree-13 numerator over even degree-6
-//!   denominator, the form Eigen and XLA use), within 5e-7 of `f32::tanh` (tested; 7 ulp near saturation), in a plain
-//!   loop over the contiguous f32 storage that the compiler vectorises;
+//!   denominator, the form Eigen and XLA use), within 5e-7 of `f32::tanh` (tested; 7 ulp near
+//!   saturation), in a plain loop over the contiguous f32 storage that the compiler vectorises,
+//!   compiled a second time for AVX-512 and chosen at run time on a CPU that has it (the same
+//!   IEEE operations in wider registers: bit for bit the same values, tested);
 //! - backward: `grad * (1 - y^2)` from the saved output `y`, so nothing is recomputed.
 //!
 //! Other backends (tch, CUDA, wgpu) and non-f32 tensors take the backend's own `tanh`.
@@ -58,6 +60,36 @@ pub fn tanh_approx(x: f32) -> f32 {
     }
 }
 
+/// `tanh_approx` of every value, in the widest vectors this CPU has.
+pub fn tanh_all(values: &[f32]) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, checked on the line above.
+        return unsafe { tanh_all_avx512(values) };
+    }
+    tanh_all_baseline(values)
+}
+
+/// The loop for the build's baseline target.
+pub fn tanh_all_baseline(values: &[f32]) -> Vec<f32> {
+    let mut out = vec![0.0f32; values.len()];
+    for (o, &v) in out.iter_mut().zip(values) {
+        *o = tanh_approx(v);
+    }
+    out
+}
+
+/// The same loop compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tanh_all_avx512(values: &[f32]) -> Vec<f32> {
+    let mut out = vec![0.0f32; values.len()];
+    for (o, &v) in out.iter_mut().zip(values) {
+        *o = tanh_approx(v);
+    }
+    out
+}
+
 impl FastTanhBackend for Flex {
     fn fast_tanh(x: FloatTensor<Self>) -> FloatTensor<Self> {
         if x.dtype() != DType::F32 {
@@ -65,12 +97,12 @@ impl FastTanhBackend for Flex {
         }
         let shape = x.layout().shape().clone();
         let out: Vec<f32> = match x.as_slice::<f32>() {
-            Some(values) => values.iter().map(|&v| tanh_approx(v)).collect(),
+            Some(values) => tanh_all(values),
             None => {
                 let contiguous = x.to_contiguous();
                 contiguous
                     .as_slice::<f32>()
-                    .map(|values| values.iter().map(|&v| tanh_approx(v)).collect())
+                    .map(tanh_all)
                     .unwrap_or_default()
             }
         };
@@ -143,6 +175,24 @@ mod tests {
         assert_eq!(tanh_approx(f32::INFINITY), 1.0);
         assert_eq!(tanh_approx(f32::NEG_INFINITY), -1.0);
         assert!(tanh_approx(f32::NAN).is_nan(), "NaN must stay NaN");
+    }
+
+    #[test]
+    fn the_avx512_loop_gives_the_baseline_loop_s_values_bit_for_bit() {
+        let values: Vec<f32> = (-200_000..200_000)
+            .map(|i| i as f32 * 7.3e-5)
+            .chain([0.0, -0.0, 1e-30, 3e-4, 5e-4, 8.0, -8.0, f32::MAX, f32::MIN, f32::NAN])
+            .chain([f32::INFINITY, f32::NEG_INFINITY])
+            .collect();
+        let plain = tanh_all_baseline(&values);
+        let fast = tanh_all(&values);
+        assert_eq!(plain.len(), fast.len());
+        for ((a, b), x) in plain.iter().zip(&fast).zip(&values) {
+            assert_eq!(a.to_bits(), b.to_bits(), "tanh({x}): {a} vs {b}");
+        }
+        for (a, x) in plain.iter().zip(&values) {
+            assert_eq!(a.to_bits(), tanh_approx(*x).to_bits());
+        }
     }
 
     #[test]
