@@ -429,7 +429,7 @@ impl Default for NodeConfig {
             watchdog_timeout_ms: 100,
             updates_per_step: 1,
             update_timing: UpdateTiming::BeforeAct,
-            update_priority: UpdatePriority::Background,
+            update_priority: UpdatePriority::Auto,
             snapshot_every: 20,
             status_period_s: 1.0,
             warn_period_s: 5.0,

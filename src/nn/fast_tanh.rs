@@ -181,7 +181,18 @@ mod tests {
     fn the_avx512_loop_gives_the_baseline_loop_s_values_bit_for_bit() {
         let values: Vec<f32> = (-200_000..200_000)
             .map(|i| i as f32 * 7.3e-5)
-            .chain([0.0, -0.0, 1e-30, 3e-4, 5e-4, 8.0, -8.0, f32::MAX, f32::MIN, f32::NAN])
+            .chain([
+                0.0,
+                -0.0,
+                1e-30,
+                3e-4,
+                5e-4,
+                8.0,
+                -8.0,
+                f32::MAX,
+                f32::MIN,
+                f32::NAN,
+            ])
             .chain([f32::INFINITY, f32::NEG_INFINITY])
             .collect();
         let plain = tanh_all_baseline(&values);

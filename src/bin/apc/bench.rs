@@ -133,8 +133,14 @@ pub enum Bench {
         /// Learning starts after this many steps.
         #[arg(long, default_value_t = 50)]
         learning_starts: u64,
-        /// Update timings to measure, in turn.
-        #[arg(long, value_delimiter = ',', default_value = "before_act,after_act")]
+        /// Update timings to measure, in turn: `before_act`, `after_act`, or `none` (the warm-up
+        /// never ends: the same round trip with nothing to compute, the floor the others are
+        /// compared with).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "none,before_act,after_act"
+        )]
         update_timing: Vec<String>,
     },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
@@ -569,7 +575,6 @@ fn dds(
             path: dir.into(),
         });
     }
-    config.apc.learning_starts = learning_starts;
     config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
     // The probe never fails to answer: a long watchdog keeps zero commands out of the figure.
     config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
@@ -580,9 +585,16 @@ fn dds(
         "observation -> command over DDS, lock-step at {rate} Hz, {} actor(s), learning from step {learning_starts}, domain {domain}",
         config.apc.priors.len() + 1
     );
+    let mut floor_p99_us = None;
     for timing in timings {
-        config.node.update_timing = serde_yaml::from_str(timing)
-            .map_err(|_| anyhow::anyhow!("--update-timing {timing}: before_act or after_act"))?;
+        if timing == "none" {
+            config.apc.learning_starts = steps + 1_000_000;
+        } else {
+            config.apc.learning_starts = learning_starts;
+            config.node.update_timing = serde_yaml::from_str(timing).map_err(|_| {
+                anyhow::anyhow!("--update-timing {timing}: none, before_act or after_act")
+            })?;
+        }
         let path = work.join(format!("{timing}.yaml"));
         std::fs::write(&path, serde_yaml::to_string(&config)?)?;
         let child = std::process::Command::new(&exe)
@@ -606,8 +618,21 @@ fn dds(
         apc_rl::launch::interrupt_pid(child.id());
         let out = child.wait_with_output().context("waiting for `apc run`")?;
         let report = report?;
+        let p99 = report.latency.p99_us as f64;
+        let vs_floor = match floor_p99_us {
+            Some(f) if timing != "none" && f > 0.0 => {
+                format!(
+                    " | p99 {:.2}x nothing to compute's (target <= 1.25)",
+                    p99 / f
+                )
+            }
+            _ => String::new(),
+        };
+        if timing == "none" {
+            floor_p99_us = Some(p99);
+        }
         println!(
-            "update_timing {timing}: feedback published -> its command received: {} | timeouts {}, stray {}",
+            "update_timing {timing}: feedback published -> its command received: {} | timeouts {}, stray {}{vs_floor}",
             report.latency, report.timeouts, report.stray
         );
         for line in String::from_utf8_lossy(&out.stdout).lines() {

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Every figure of docs/PERFORMANCE.md's "Against the targets" table, one after another on one
+# machine (run it with nothing else busy; two repetitions of each are what the table reports):
+#   1, 2  apc bench compare (the PyTorch reference beside the default build)
+#   3     apc bench sac-update (the update against its matrix products' gemm floor)
+#   4     bench/authors_regime.sh (5 PointMaze simulators over DDS against the authors' loop)
+#   5     apc bench node (the node in lock-step over DDS against the core)
+#   6     apc bench dds (observation -> command with learning against nothing to compute)
+#
+#   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/issue17.sh | tee perf.txt
+# PRIOR: a FrankaKitchen prior folder (`apc pretrain --bag bags/franka_kitchen_slide_cabinet
+# --config config/franka_kitchen.yaml --out DIR --epochs 2`: its quality does not change a timing).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+APC=${APC:-target/release/apc}
+: "${TORCH_PY:?a Python with torch}"
+: "${PRIOR:?a FrankaKitchen prior folder}"
+REPS=${REPS:-2}
+echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2), load $(cut -d' ' -f1-3 /proc/loadavg)"
+for r in $(seq "$REPS"); do
+  echo "===== repetition $r"
+  echo "== targets 1, 2: apc bench compare"
+  "$APC" bench compare --torch-python "$TORCH_PY" --steps 200 2>/dev/null
+  echo "== target 3: apc bench sac-update"
+  "$APC" bench sac-update --iters 40
+  echo "== target 5: apc bench node"
+  "$APC" bench node --actors 1,2 --steps 200 --warmup 300 --update-priority auto,background
+  echo "== target 6: apc bench dds"
+  "$APC" bench dds --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act,before_act
+  echo "== target 4: bench/authors_regime.sh"
+  APC="$APC" TORCH_PY="$TORCH_PY" bench/authors_regime.sh
+done
