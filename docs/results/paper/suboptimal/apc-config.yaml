@@ -78,7 +78,7 @@ node:
   watchdog_timeout_ms: 100
   updates_per_step: 1
   update_timing: before_act
-  update_priority: background
+  update_priority: auto
   snapshot_every: 20
   status_period_s: 1.0
   warn_period_s: 5.0
