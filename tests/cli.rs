@@ -184,7 +184,7 @@ fn bench_compare_puts_each_figure_beside_the_reference_it_ran() {
     let ours: f64 = two[2].parse().unwrap();
     let ratio: f64 = two[4].parse().unwrap();
     assert!((ratio - ours / 50.0).abs() < 0.01, "{two:?}");
-    assert_eq!(two[5], ">= 1.3");
+    assert_eq!(two[5], ">= 1.5");
     let cost = row("5-actor step cost / (5 x 1-actor step cost)");
     assert_eq!(cost[3], "1.00 (PyTorch)"); // 100 / 20 / 5
     let flow = row("flow pretraining optimiser steps/s");

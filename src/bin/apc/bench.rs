@@ -399,7 +399,11 @@ fn compare(
             format!("{rate:.1}"),
             theirs.map_or("-".into(), |t| format!("{t:.1} (PyTorch)")),
             ratio(rate, theirs),
-            if k == 1 { "-".into() } else { ">= 1.3".into() },
+            if k == 1 {
+                ">= 1.0".into()
+            } else {
+                ">= 1.5".into()
+            },
         ]);
     }
     let cost5 = rates[&1] / rates[&5] / 5.0;
