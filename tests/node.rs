@@ -416,6 +416,12 @@ async fn updates_after_the_command_do_as_many_rounds_as_updates_before_it() {
             .await;
     assert_eq!(normal.commands, 12);
     assert_eq!(normal.update_rounds, before.update_rounds);
+    // Each run timed its learning: a throughput and a mean round, both positive.
+    for s in [&before, &after, &normal] {
+        let rate = s.learning_steps_per_s.expect("learning throughput");
+        let round = s.update_round_ms.expect("mean update round");
+        assert!(rate > 0.0 && rate.is_finite() && round > 0.0, "{s:?}");
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -1095,6 +1101,11 @@ async fn evaluate_mode_acts_deterministically_and_runs_no_update() {
     assert!(commands.windows(2).all(|w| w[0] == w[1]), "{commands:?}");
     assert_ne!(commands[0], (0.0, 0.0));
     assert_eq!(summary.update_rounds, 0, "{summary:?}");
+    assert_eq!(summary.update_round_ms, None, "no round, no round time");
+    assert_eq!(
+        summary.learning_steps_per_s, None,
+        "no learning, no throughput"
+    );
     assert!(
         summary.transitions >= 10,
         "steps are still stored: {summary:?}"

@@ -110,6 +110,9 @@ pub struct LearnerStats {
     /// Update rounds done in this run and the wall time they took, in seconds (the round
     /// itself: sampling, every actor's update, the acting snapshot; not a wait for a request).
     pub round_time: (u64, f64),
+    /// When the latest update round ended (with `after_act` the owed rounds may end after the
+    /// last step was stored: the run's learning throughput counts to whichever is later).
+    pub last_round_end: Option<std::time::Instant>,
     /// Updates per actor.
     pub updates: Vec<u64>,
     /// Latest critic loss per actor (NaN before the first).
@@ -490,6 +493,7 @@ impl Worker {
             let mut shared = lock(&self.stats);
             shared.round_time.0 += 1;
             shared.round_time.1 += started.elapsed().as_secs_f64();
+            shared.last_round_end = Some(std::time::Instant::now());
         }
         for (i, s) in stats.into_iter().enumerate() {
             if s.is_some() {

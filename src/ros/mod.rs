@@ -126,7 +126,8 @@ pub struct RunSummary {
     pub checkpoint: Option<PathBuf>,
     /// Lock-step: the node's observation -> command latency.
     pub latency: latency::LatencySummary,
-    /// Transitions per second from the first one stored while learning to the last (all
+    /// Transitions per second from the first one stored while learning to the last, or to the
+    /// end of the last update round where owed rounds (`after_act`) ran on after it (all
     /// environments together); none when learning never started in this run.
     #[serde(default)]
     pub learning_steps_per_s: Option<f64>,

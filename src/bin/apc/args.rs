@@ -89,3 +89,22 @@ impl std::fmt::Display for SuiteArg {
         f.write_str(self.name())
     }
 }
+
+/// `--update-timing`: when a lock-step step's update rounds run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum UpdateTimingArg {
+    /// Before the next command (the paper's and the authors' order).
+    BeforeAct,
+    /// After it, while the simulators step (the command acts with one round less).
+    AfterAct,
+}
+
+impl From<UpdateTimingArg> for apc_rl::node_config::UpdateTiming {
+    fn from(t: UpdateTimingArg) -> Self {
+        match t {
+            UpdateTimingArg::BeforeAct => Self::BeforeAct,
+            UpdateTimingArg::AfterAct => Self::AfterAct,
+        }
+    }
+}

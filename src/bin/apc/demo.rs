@@ -65,6 +65,10 @@ pub struct TrainingArgs {
     /// estimate is chosen more surely).
     #[arg(long)]
     pub eta: Option<f64>,
+    /// Override node.update_timing (lock-step): the rounds before the next command (the
+    /// paper's order) or after it, while the simulators step.
+    #[arg(long, value_enum)]
+    pub update_timing: Option<crate::args::UpdateTimingArg>,
     /// Folder for cached priors.
     #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
@@ -231,6 +235,9 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     if let Some(n) = o.training.learning_starts {
         config.apc.learning_starts = n;
+    }
+    if let Some(t) = o.training.update_timing {
+        config.node.update_timing = t.into();
     }
     if let Some(e) = o.training.flow_epochs {
         // An epoch count asked for is run as asked: no step budget stretches it.

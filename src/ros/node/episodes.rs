@@ -57,7 +57,10 @@ impl Controller {
         self.summary.transitions += 1;
         let steps = learner.resumed_steps + self.summary.transitions;
         let now = std::time::Instant::now();
-        if self.learning_clock.is_none() && steps > self.config.apc.learning_starts {
+        if self.learning_clock.is_none()
+            && self.config.node.acting.learn
+            && steps > self.config.apc.learning_starts
+        {
             self.learning_clock = Some((now, self.summary.transitions));
         }
         self.last_store = Some(now);

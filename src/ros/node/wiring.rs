@@ -341,7 +341,10 @@ pub(super) async fn control_loop(
     ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
     ctl.summary.update_rounds = learner::lock(&learner.stats).update_rounds;
     ctl.summary.latency = ctl.latencies.summary();
-    if let (Some((from, n0)), Some(to)) = (ctl.learning_clock, ctl.last_store) {
+    let last_round_end = learner::lock(&learner.stats).last_round_end;
+    if let (Some((from, n0)), Some(stored)) = (ctl.learning_clock, ctl.last_store) {
+        // Owed rounds (`after_act`) that ran after the last store are part of the work.
+        let to = last_round_end.map_or(stored, |r| r.max(stored));
         let secs = to.duration_since(from).as_secs_f64();
         let n = ctl.summary.transitions - n0;
         ctl.summary.learning_steps_per_s = (secs > 0.0 && n > 0).then(|| n as f64 / secs);
