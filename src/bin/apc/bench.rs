@@ -584,7 +584,6 @@ fn dds(
     config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
     let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
     let work = tempfile_dir()?;
-    let exe = std::env::current_exe().context("cannot find the apc binary")?;
     println!(
         "observation -> command over DDS, lock-step at {rate} Hz, {} actor(s), learning from step {learning_starts}, domain {domain}",
         config.apc.priors.len() + 1
@@ -600,27 +599,17 @@ fn dds(
             })?;
         }
         let path = work.join(format!("{timing}.yaml"));
-        std::fs::write(&path, serde_yaml::to_string(&config)?)?;
-        let child = std::process::Command::new(&exe)
-            .args(["run", "--config"])
-            .arg(&path)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .context("cannot start `apc run`")?;
-        let probe = apc_rl::ros::probe::ProbeOptions {
-            config: config.clone(),
-            steps,
-            rate_hz: rate,
-            episode_len,
-            domain_id: domain,
-            command_timeout: std::time::Duration::from_secs(5),
-            discovery_timeout: std::time::Duration::from_secs(60),
-        };
-        let report = crate::runtime()?.block_on(apc_rl::ros::probe::run(probe));
-        apc_rl::launch::interrupt_pid(child.id());
-        let out = child.wait_with_output().context("waiting for `apc run`")?;
+        let (report, out) = node_against_probe(
+            &config,
+            &path,
+            &[],
+            ProbeRun {
+                steps,
+                rate_hz: rate,
+                episode_len,
+                domain,
+            },
+        )?;
         let report = report?;
         let p99 = report.latency.p99_us as f64;
         let vs_floor = match floor_p99_us {
@@ -663,7 +652,6 @@ fn node(
     let device = base.backend.device()?;
     let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
     let work = tempfile_dir()?;
-    let exe = std::env::current_exe().context("cannot find the apc binary")?;
     println!(
         "learning throughput, obs {obs} / act {act}, SAC {:?}, batch {}: the node in lock-step over DDS (domain {domain}) against the core alone; {warmup} random steps, then {steps} timed",
         base.sac.actor_hidden, base.sac.batch_size
@@ -714,31 +702,18 @@ fn node(
                 anyhow::anyhow!("--update-priority {priority}: background or normal")
             })?;
             let path = work.join(format!("node-{k}-{priority}.yaml"));
-            std::fs::write(&path, serde_yaml::to_string(&config)?)?;
             let summary_path = work.join(format!("summary-{k}-{priority}.json"));
-            let child = std::process::Command::new(&exe)
-                .args(["run", "--config"])
-                .arg(&path)
-                .arg("--summary")
-                .arg(&summary_path)
-                .env("ROS_DOMAIN_ID", domain.to_string())
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()
-                .context("cannot start `apc run`")?;
-            let probe = apc_rl::ros::probe::ProbeOptions {
-                config: config.clone(),
-                steps: warmup + steps,
-                rate_hz: 0.0,
-                episode_len: config.task.max_episode_steps as u32,
-                domain_id: domain,
-                command_timeout: std::time::Duration::from_secs(5),
-                discovery_timeout: std::time::Duration::from_secs(60),
-            };
-            let report = crate::runtime()?.block_on(apc_rl::ros::probe::run(probe));
-            apc_rl::launch::interrupt_pid(child.id());
-            let mut child = child;
-            child.wait().context("waiting for `apc run`")?;
+            let (report, _) = node_against_probe(
+                &config,
+                &path,
+                &["--summary".as_ref(), summary_path.as_os_str()],
+                ProbeRun {
+                    steps: warmup + steps,
+                    rate_hz: 0.0,
+                    episode_len: config.task.max_episode_steps as u32,
+                    domain,
+                },
+            )?;
             let report = report?;
             let summary = apc_rl::ros::RunSummary::read(&summary_path)?;
             let rate = summary.learning_steps_per_s.unwrap_or(f64::NAN);
@@ -753,6 +728,52 @@ fn node(
     }
     let _ = std::fs::remove_dir_all(&work);
     Ok(())
+}
+
+/// How [`node_against_probe`]'s robot stand-in runs.
+struct ProbeRun {
+    steps: u64,
+    rate_hz: f64,
+    episode_len: u32,
+    domain: u16,
+}
+
+/// Writes `config` to `path`, runs `apc run --config PATH ARGS` in a child process and the
+/// robot stand-in ([`apc_rl::ros::probe`]) against it here, then stops the child; the probe's
+/// report (or why it failed) and the child's output.
+fn node_against_probe(
+    config: &Config,
+    path: &std::path::Path,
+    args: &[&std::ffi::OsStr],
+    run: ProbeRun,
+) -> Result<(
+    Result<apc_rl::ros::probe::ProbeReport>,
+    std::process::Output,
+)> {
+    std::fs::write(path, serde_yaml::to_string(config)?)?;
+    let exe = std::env::current_exe().context("cannot find the apc binary")?;
+    let child = std::process::Command::new(&exe)
+        .args(["run", "--config"])
+        .arg(path)
+        .args(args)
+        .env("ROS_DOMAIN_ID", run.domain.to_string())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .context("cannot start `apc run`")?;
+    let probe = apc_rl::ros::probe::ProbeOptions {
+        config: config.clone(),
+        steps: run.steps,
+        rate_hz: run.rate_hz,
+        episode_len: run.episode_len,
+        domain_id: run.domain,
+        command_timeout: std::time::Duration::from_secs(5),
+        discovery_timeout: std::time::Duration::from_secs(60),
+    };
+    let report = crate::runtime()?.block_on(apc_rl::ros::probe::run(probe));
+    apc_rl::launch::interrupt_pid(child.id());
+    let out = child.wait_with_output().context("waiting for `apc run`")?;
+    Ok((report, out))
 }
 
 fn tempfile_dir() -> Result<PathBuf> {
