@@ -45,17 +45,16 @@ impl Latency {
     }
 }
 
-/// An agent of `actors` actors (actor 0 and `actors - 1` random priors; plain SAC for one) with
-/// `config`'s networks, learning from step `learning_starts`.
-pub fn agent(
+/// `n` untrained priors with `config`'s flow, `prior1..priorN`: the priors of [`agent`] (and of
+/// `apc bench node`'s node, which loads them from disk), the same for the same config.
+pub fn random_priors(
     config: &Config,
     obs: usize,
     act: usize,
-    actors: usize,
-    learning_starts: u64,
+    n: usize,
     device: &Device,
-) -> Result<Agent, AgentError> {
-    let priors = (1..actors)
+) -> Vec<(String, RealNvp)> {
+    (1..=n)
         .map(|i| {
             let flow = RealNvp::new_random(
                 &config.flow,
@@ -66,7 +65,20 @@ pub fn agent(
             );
             (format!("prior{i}"), flow)
         })
-        .collect();
+        .collect()
+}
+
+/// An agent of `actors` actors (actor 0 and `actors - 1` random priors; plain SAC for one) with
+/// `config`'s networks, learning from step `learning_starts`.
+pub fn agent(
+    config: &Config,
+    obs: usize,
+    act: usize,
+    actors: usize,
+    learning_starts: u64,
+    device: &Device,
+) -> Result<Agent, AgentError> {
+    let priors = random_priors(config, obs, act, actors - 1, device);
     let apc = ApcConfig {
         method: if actors > 1 { Method::Apc } else { Method::Sac },
         learning_starts,

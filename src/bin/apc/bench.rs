@@ -670,22 +670,16 @@ fn node(
         } else {
             apc_rl::apc::Method::Sac
         };
-        for i in 1..k {
-            let flow = apc_rl::flow::RealNvp::new_random(
-                &config.flow,
-                obs,
-                act,
-                &device,
-                &mut stream(i as u64, "bench/prior"),
-            );
-            let dir = work.join(format!("prior{i}"));
+        // The core's own priors (bench::agent's), written where the node loads them from.
+        for (name, flow) in bench::random_priors(&config, obs, act, k - 1, &device) {
+            let dir = work.join(&name);
             apc_rl::flow::store::save_prior(
                 &dir,
                 &flow,
                 &apc_rl::flow::store::describe(&flow, &config.flow),
             )?;
             config.apc.priors.push(apc_rl::apc::PriorSpec {
-                name: format!("prior{i}"),
+                name,
                 path: dir.display().to_string(),
             });
         }
@@ -699,7 +693,7 @@ fn node(
         config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
         for priority in priorities {
             config.node.update_priority = serde_yaml::from_str(priority).map_err(|_| {
-                anyhow::anyhow!("--update-priority {priority}: background or normal")
+                anyhow::anyhow!("--update-priority {priority}: auto, background or normal")
             })?;
             let path = work.join(format!("node-{k}-{priority}.yaml"));
             let summary_path = work.join(format!("summary-{k}-{priority}.json"));

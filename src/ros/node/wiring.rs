@@ -338,10 +338,13 @@ pub(super) async fn control_loop(
     learner.stop(last);
     let last_checkpoint = drain(&mut rx, &mut ctl);
     ctl.publish_status(&learner, &status_pub);
-    ctl.summary.agent_steps = learner::lock(&learner.stats).steps;
-    ctl.summary.update_rounds = learner::lock(&learner.stats).update_rounds;
+    let (last_round_end, (rounds, secs)) = {
+        let stats = learner::lock(&learner.stats);
+        ctl.summary.agent_steps = stats.steps;
+        ctl.summary.update_rounds = stats.update_rounds;
+        (stats.last_round_end, stats.round_time)
+    };
     ctl.summary.latency = ctl.latencies.summary();
-    let last_round_end = learner::lock(&learner.stats).last_round_end;
     if let (Some((from, n0)), Some(stored)) = (ctl.learning_clock, ctl.last_store) {
         // Owed rounds (`after_act`) that ran after the last store are part of the work.
         let to = last_round_end.map_or(stored, |r| r.max(stored));
@@ -349,7 +352,6 @@ pub(super) async fn control_loop(
         let n = ctl.summary.transitions - n0;
         ctl.summary.learning_steps_per_s = (secs > 0.0 && n > 0).then(|| n as f64 / secs);
     }
-    let (rounds, secs) = learner::lock(&learner.stats).round_time;
     ctl.summary.update_round_ms = (rounds > 0).then(|| 1e3 * secs / rounds as f64);
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
