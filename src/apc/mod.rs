@@ -672,8 +672,11 @@ impl Agent {
         }
         // The n + 1 learners are independent. With more than one, their updates are spread over
         // the cores (the paper's cost grows with the number of actors); see `parallel_updates`.
-        let out: Vec<Option<UpdateStats>> = if self.actors.len() > 1 && self.config.parallel_updates
-        {
+        let spread = self.actors.len() > 1 && self.config.parallel_updates;
+        for actor in &mut self.actors {
+            actor.sac.set_side_by_side(!spread);
+        }
+        let out: Vec<Option<UpdateStats>> = if spread {
             parallel_updates(&mut self.actors, work)
         } else {
             self.actors

@@ -70,6 +70,25 @@ pub fn tanh_all(values: &[f32]) -> Vec<f32> {
     tanh_all_baseline(values)
 }
 
+/// `tanh_approx` of every value in place, in the widest vectors this CPU has (the same values
+/// as [`tanh_all`]).
+pub fn tanh_in_place(values: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, checked on the line above.
+        unsafe { tanh_in_place_avx512(values) };
+        return;
+    }
+    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
+}
+
+/// The in-place loop compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tanh_in_place_avx512(values: &mut [f32]) {
+    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
+}
+
 /// The loop for the build's baseline target.
 pub fn tanh_all_baseline(values: &[f32]) -> Vec<f32> {
     let mut out = vec![0.0f32; values.len()];
@@ -203,6 +222,11 @@ mod tests {
         }
         for (a, x) in plain.iter().zip(&values) {
             assert_eq!(a.to_bits(), tanh_approx(*x).to_bits());
+        }
+        let mut in_place = values.clone();
+        tanh_in_place(&mut in_place);
+        for ((a, b), x) in plain.iter().zip(&in_place).zip(&values) {
+            assert_eq!(a.to_bits(), b.to_bits(), "in place tanh({x}): {a} vs {b}");
         }
     }
 

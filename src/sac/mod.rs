@@ -7,11 +7,14 @@
 //! actions (for the prior-free actor, the real actions). Bootstrapping stops on termination
 //! only: a truncated episode still bootstraps from its last observation.
 
+mod fused;
 pub mod infer;
 mod networks;
 
 pub use networks::{Actor, TwinCritic};
 
+use crate::nn::dense::{DenseNet, register_grads};
+use crate::nn::fast_tanh::is_flex;
 use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
 use crate::replay::Batch;
 use burn::module::Module;
@@ -51,6 +54,21 @@ pub struct SacConfig {
     pub log_std_min: f64,
     /// Upper bound of the actor's log standard deviation.
     pub log_std_max: f64,
+    /// How an update computes its gradients.
+    pub engine: UpdateEngine,
+}
+
+/// How a SAC update computes its gradients ([`SacConfig::engine`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum UpdateEngine {
+    /// The hand-written forward and backward passes (`sac::fused`, `nn::dense`) on the flex
+    /// backend when no imitation term is in the loss; burn's autodiff otherwise. The same
+    /// gradients (tested), in about two thirds of the time (docs/PERFORMANCE.md).
+    #[default]
+    Auto,
+    /// burn's autodiff always: the reference the hand-written passes are tested against.
+    Autodiff,
 }
 
 impl Default for SacConfig {
@@ -69,6 +87,7 @@ impl Default for SacConfig {
             activation: Activation::Tanh,
             log_std_min: -5.0,
             log_std_max: 2.0,
+            engine: UpdateEngine::Auto,
         }
     }
 }
@@ -83,6 +102,9 @@ pub struct CriticsDone {
     len: usize,
     q_loss: f32,
     mean_q: f32,
+    /// The hand-written path's copy of the actor, which the actor's half reads again (the
+    /// actor does not change between the halves).
+    actor: Option<DenseNet>,
 }
 
 /// The imitation term added to the actor loss (the IL and QFilter baselines).
@@ -226,6 +248,12 @@ pub struct Sac {
     /// The acting networks copied out of `actor` and `critic`, made when first needed after
     /// they changed (see [`infer`]).
     nets: std::sync::OnceLock<std::sync::Arc<SacNets>>,
+    /// Whether an update may run its twin critics' passes on two cores ([`Sac::set_side_by_side`]).
+    side_by_side: bool,
+    /// The hand-written path's copy of the critics, kept from the actor's half to the next
+    /// critics' half while the critics do not change (dropped by [`Sac::networks_changed`]
+    /// and by the critics' step).
+    critic_copy: Option<(DenseNet, DenseNet)>,
 }
 
 impl Sac {
@@ -280,7 +308,15 @@ impl Sac {
             alpha_optim: ScalarAdam::default(),
             updates: 0,
             nets: std::sync::OnceLock::new(),
+            side_by_side: true,
+            critic_copy: None,
         }
+    }
+
+    /// Whether this learner's updates may run the twin critics' passes on two cores (the
+    /// default): on when it updates alone, off while other learners' updates share the cores.
+    pub fn set_side_by_side(&mut self, on: bool) {
+        self.side_by_side = on;
     }
 
     /// The current entropy coefficient.
@@ -321,6 +357,7 @@ impl Sac {
     /// anew when next needed.
     pub(crate) fn networks_changed(&mut self) {
         self.nets = std::sync::OnceLock::new();
+        self.critic_copy = None;
     }
 
     /// The networks frozen for acting (the burn parameters are shared, not copied; the acting
@@ -394,16 +431,52 @@ impl Sac {
     /// the second half, which may run on another thread.
     pub fn update_critics<R: Rng + ?Sized>(&mut self, batch: &Batch, rng: &mut R) -> CriticsDone {
         let n = batch.len;
+        let eps_next = crate::rng::normal_vec(rng, n * self.act_dim);
+        let eps_pi = crate::rng::normal_vec(rng, n * self.act_dim);
+        let (grads, q_loss, mean_q, actor) = if self.fused(false) {
+            let (grads, q_loss, mean_q, actor) = self.critic_grads_fused(batch, &eps_next);
+            (grads, q_loss, mean_q, Some(actor))
+        } else {
+            let (loss, q_loss, mean_q) = self.critic_loss(batch, eps_next);
+            let grads = GradientsParams::from_grads(loss.backward(), &self.critic);
+            (grads, q_loss, mean_q, None)
+        };
+        self.critic = self
+            .critic_optim
+            .step(self.config.q_lr, self.critic.clone(), grads);
+        self.critic_copy = None;
+        CriticsDone {
+            obs: batch.obs.clone(),
+            eps_pi,
+            len: n,
+            q_loss,
+            mean_q,
+            actor,
+        }
+    }
+
+    /// Whether an update takes the hand-written passes of `sac::fused` ([`UpdateEngine::Auto`]
+    /// on flex; an imitation term always goes through autodiff).
+    fn fused(&self, imitation: bool) -> bool {
+        self.config.engine == UpdateEngine::Auto && !imitation && is_flex(&self.device)
+    }
+
+    fn head(&self) -> fused::Head {
+        fused::Head {
+            act_dim: self.act_dim,
+            bound: self.bound as f32,
+            log_std_min: self.config.log_std_min as f32,
+            log_std_max: self.config.log_std_max as f32,
+        }
+    }
+
+    /// The critics' loss through burn's autodiff, with its value and the batch's mean
+    /// `min(Q1, Q2)`; `eps_next` is the TD target's policy noise.
+    fn critic_loss(&self, batch: &Batch, eps_next: Vec<f32>) -> (Tensor<1>, f32, f32) {
+        let n = batch.len;
         let device = self.device.clone();
         let plain = device.clone().inner();
-        let eps_next = from_rows(
-            crate::rng::normal_vec(rng, n * self.act_dim),
-            n,
-            self.act_dim,
-            &plain,
-        );
-        let eps_pi = crate::rng::normal_vec(rng, n * self.act_dim);
-
+        let eps_next = from_rows(eps_next, n, self.act_dim, &plain);
         let next_q_value = self.td_target(batch, eps_next); // [batch, 1]
         let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &device);
         let actions = from_rows(batch.action.clone(), n, self.act_dim, &device);
@@ -413,17 +486,122 @@ impl Sac {
         let qf_loss = qf1_loss + qf2_loss;
         let mean_q = to_vec(qf1.min_pair(qf2).detach().mean().unsqueeze::<2>())[0];
         let q_loss = to_vec(qf_loss.clone().detach().unsqueeze::<2>())[0];
-        let grads = GradientsParams::from_grads(qf_loss.backward(), &self.critic);
-        self.critic = self
-            .critic_optim
-            .step(self.config.q_lr, self.critic.clone(), grads);
-        CriticsDone {
-            obs: batch.obs.clone(),
-            eps_pi,
-            len: n,
-            q_loss,
-            mean_q,
+        (qf_loss, q_loss, mean_q)
+    }
+
+    /// The critics' copies for the hand-written path: the kept ones, or fresh from burn.
+    fn critic_copies(&mut self) -> (DenseNet, DenseNet) {
+        self.critic_copy.take().unwrap_or_else(|| {
+            (
+                DenseNet::from_mlp(&self.critic.q1),
+                DenseNet::from_mlp(&self.critic.q2),
+            )
+        })
+    }
+
+    /// The critics' gradients by hand (`sac::fused`), with the loss's value, mean Q and the
+    /// actor's copy it read.
+    fn critic_grads_fused(
+        &mut self,
+        batch: &Batch,
+        eps_next: &[f32],
+    ) -> (GradientsParams, f32, f32, DenseNet) {
+        let actor = DenseNet::from_mlp(&self.actor.net);
+        let (q1, q2) = self.critic_copies();
+        let t1 = DenseNet::from_mlp(&self.critic_target.q1);
+        let t2 = DenseNet::from_mlp(&self.critic_target.q2);
+        let nets = fused::Nets {
+            actor: &actor,
+            q1: &q1,
+            q2: &q2,
+        };
+        let done = fused::critic_grads(
+            &nets,
+            &t1,
+            &t2,
+            &self.head(),
+            batch,
+            eps_next,
+            self.alpha() as f32,
+            self.config.gamma as f32,
+            self.side_by_side,
+        );
+        let plain = self.device.clone().inner();
+        let mut grads = GradientsParams::new();
+        register_grads(&self.critic.q1, done.q1, &plain, &mut grads);
+        register_grads(&self.critic.q2, done.q2, &plain, &mut grads);
+        (grads, done.q_loss, done.mean_q, actor)
+    }
+
+    /// The actor's loss through burn's autodiff (imitation term included), with its value, the
+    /// mean log-probability and the imitation fraction.
+    fn actor_loss<R: Rng + ?Sized>(
+        &self,
+        obs: Vec<f32>,
+        eps_pi: Vec<f32>,
+        n: usize,
+        imitation: Option<&Imitation>,
+        rng: &mut R,
+    ) -> (Tensor<1>, f32, f32, f32) {
+        let device = self.device.clone();
+        let obs = from_rows(obs, n, self.obs_dim, &device);
+        let eps_pi = from_rows(eps_pi, n, self.act_dim, &device);
+        // The critics are constants here; gradients flow only into the actor.
+        let critic = self.critic.clone().no_grad();
+        let (pi, log_pi) = self.actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
+        let min_qf_pi = critic.min_q(obs, pi);
+        let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
+        let mut imitation_fraction = 0.0;
+        if let Some(im) = imitation {
+            let (term, fraction) = self.imitation_loss(im, &critic, rng);
+            actor_loss = actor_loss + term.mul_scalar(im.weight);
+            imitation_fraction = fraction;
         }
+        let actor_loss_value = to_vec(actor_loss.clone().detach().unsqueeze::<2>())[0];
+        let mean_log_pi = to_vec(log_pi.detach().mean().unsqueeze::<2>())[0];
+        (
+            actor_loss,
+            actor_loss_value,
+            mean_log_pi,
+            imitation_fraction,
+        )
+    }
+
+    /// The actor's gradients by hand (`sac::fused`), with the loss's value and the mean
+    /// log-probability; `actor` is the critics' half's copy when it made one. The critics'
+    /// copies are kept for the next update.
+    fn actor_grads_fused(
+        &mut self,
+        obs: &[f32],
+        eps_pi: &[f32],
+        n: usize,
+        actor: Option<DenseNet>,
+    ) -> (GradientsParams, f32, f32) {
+        let actor = actor.unwrap_or_else(|| DenseNet::from_mlp(&self.actor.net));
+        let (q1, q2) = self.critic_copies();
+        let nets = fused::Nets {
+            actor: &actor,
+            q1: &q1,
+            q2: &q2,
+        };
+        let done = fused::actor_grads(
+            &nets,
+            &self.head(),
+            obs,
+            eps_pi,
+            n,
+            self.alpha() as f32,
+            self.side_by_side,
+        );
+        let mut grads = GradientsParams::new();
+        register_grads(
+            &self.actor.net,
+            done.grads,
+            &self.device.clone().inner(),
+            &mut grads,
+        );
+        self.critic_copy = Some((q1, q2));
+        (grads, done.actor_loss, done.mean_log_pi)
     }
 
     /// The second half of [`Sac::update`]: actor, entropy coefficient and target critics.
@@ -433,27 +611,20 @@ impl Sac {
         imitation: Option<&Imitation>,
         rng: &mut R,
     ) -> UpdateStats {
-        let device = self.device.clone();
         let n = critics.len;
-        let obs = from_rows(critics.obs, n, self.obs_dim, &device);
-        let eps_pi = from_rows(critics.eps_pi, n, self.act_dim, &device);
         let (q_loss_value, mean_q) = (critics.q_loss, critics.mean_q);
-
-        // Actor: the critics are constants here; gradients flow only into the actor.
-        let critic = self.critic.clone().no_grad();
-        let (pi, log_pi) = self.actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
-        let min_qf_pi = critic.min_q(obs, pi);
-        let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
-        let mut imitation_fraction = 0.0;
-        if let Some(im) = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0)
-        {
-            let (term, fraction) = self.imitation_loss(im, &critic, rng);
-            actor_loss = actor_loss + term.mul_scalar(im.weight);
-            imitation_fraction = fraction;
-        }
-        let actor_loss_value = to_vec(actor_loss.clone().detach().unsqueeze::<2>())[0];
-        let mean_log_pi = to_vec(log_pi.detach().mean().unsqueeze::<2>())[0];
-        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        let imitation = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0);
+        let (grads, actor_loss_value, mean_log_pi, imitation_fraction) =
+            if self.fused(imitation.is_some()) {
+                let (grads, loss, mean_log_pi) =
+                    self.actor_grads_fused(&critics.obs, &critics.eps_pi, n, critics.actor);
+                (grads, loss, mean_log_pi, 0.0)
+            } else {
+                let (loss, value, mean_log_pi, fraction) =
+                    self.actor_loss(critics.obs, critics.eps_pi, n, imitation, rng);
+                let grads = GradientsParams::from_grads(loss.backward(), &self.actor);
+                (grads, value, mean_log_pi, fraction)
+            };
         self.actor = self
             .actor_optim
             .step(self.config.policy_lr, self.actor.clone(), grads);
@@ -472,8 +643,11 @@ impl Sac {
             .soft_update(&self.critic, self.config.tau);
         self.updates += 1;
         // The acting copy is made here, on the updating thread (in parallel with the other
-        // actors' updates), rather than on the acting path.
+        // actors' updates), rather than on the acting path. The critics did not change in this
+        // half, so their hand-written copies stay.
+        let critic_copy = self.critic_copy.take();
         self.networks_changed();
+        self.critic_copy = critic_copy;
         let _ = self.policy();
 
         UpdateStats {

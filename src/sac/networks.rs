@@ -4,9 +4,9 @@ use crate::nn::Mlp;
 use burn::module::Module;
 use burn::tensor::Tensor;
 
-const LOG_SQRT_2PI: f64 = 0.918_938_533_204_672_7;
+pub(super) const LOG_SQRT_2PI: f64 = 0.918_938_533_204_672_7;
 /// Keeps `log(1 - tanh(u)^2)` finite where the squashed action reaches its bound.
-const SQUASH_EPS: f64 = 1e-6;
+pub(super) const SQUASH_EPS: f64 = 1e-6;
 
 /// A tanh-squashed diagonal Gaussian policy: `a = bound * tanh(u)`, `u ~ N(mu(s), sigma(s)^2)`.
 #[derive(Module, Debug)]

@@ -197,3 +197,176 @@ fn sac_learns_the_point_mass_task_better_than_random() {
         "learned {learned_mean:.1} vs random {random_mean:.1}"
     );
 }
+
+/// A learner of `activation` with one update behind it (so the target critics differ from the
+/// online ones), and a batch of `n` rows.
+fn learner_and_batch(activation: Activation, engine: UpdateEngine, n: usize) -> (Sac, Batch) {
+    let (obs, act) = (7, 3);
+    let config = SacConfig {
+        actor_hidden: vec![24, 16],
+        critic_hidden: vec![20, 12],
+        activation,
+        engine: UpdateEngine::Autodiff,
+        batch_size: n,
+        ..SacConfig::default()
+    };
+    let mut sac = Sac::new(
+        config,
+        obs,
+        act,
+        0.8,
+        &test_device(),
+        &mut stream(5, "fused"),
+    );
+    let mut rng = stream(6, "fused");
+    let mut normal = |k: usize, scale: f32| -> Vec<f32> {
+        crate::rng::normal_vec(&mut rng, k)
+            .into_iter()
+            .map(|x| x * scale)
+            .collect()
+    };
+    let batch = Batch {
+        obs: normal(n * obs, 1.5),
+        action: normal(n * act, 0.3),
+        reward: normal(n, 1.0),
+        next_obs: normal(n * obs, 1.5),
+        terminated: (0..n).map(|i| i % 5 == 0).collect(),
+        truncated: vec![false; n],
+        len: n,
+    };
+    sac.update(&batch, None, &mut stream(7, "fused"));
+    sac.config.engine = engine;
+    (sac, batch)
+}
+
+/// Every gradient of `mlps`' parameters in `grads`, flattened in one order.
+fn flat_grads(grads: &GradientsParams, mlps: &[&crate::nn::Mlp]) -> Vec<f32> {
+    let mut out = Vec::new();
+    for mlp in mlps {
+        for layer in &mlp.layers {
+            out.extend(to_vec(
+                grads.get::<2>(layer.weight.id).expect("weight gradient"),
+            ));
+            let bias = layer.bias.as_ref().expect("bias");
+            let b = grads.get::<1>(bias.id).expect("bias gradient");
+            out.extend(to_vec(b.unsqueeze_dim::<2>(0)));
+        }
+    }
+    out
+}
+
+/// `|a - b| / |b|` over whole vectors.
+fn relative_error(a: &[f32], b: &[f32]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let diff: f64 = a.iter().zip(b).map(|(x, y)| f64::from(x - y).powi(2)).sum();
+    let norm: f64 = b.iter().map(|y| f64::from(*y).powi(2)).sum();
+    (diff / norm.max(1e-30)).sqrt()
+}
+
+#[test]
+fn the_hand_written_critic_gradients_are_autodiff_s() {
+    for activation in [Activation::Tanh, Activation::Relu] {
+        let (sac, batch) = learner_and_batch(activation, UpdateEngine::Autodiff, 33);
+        let eps = crate::rng::normal_vec(&mut stream(8, "eps"), 33 * 3);
+        let (loss, q_loss, mean_q) = sac.critic_loss(&batch, eps.clone());
+        let reference = GradientsParams::from_grads(loss.backward(), &sac.critic);
+        let want = flat_grads(&reference, &[&sac.critic.q1, &sac.critic.q2]);
+        for side_by_side in [true, false] {
+            let (mut sac, _) = learner_and_batch(activation, UpdateEngine::Auto, 33);
+            sac.set_side_by_side(side_by_side);
+            let (grads, fq, fm, _) = sac.critic_grads_fused(&batch, &eps);
+            let got = flat_grads(&grads, &[&sac.critic.q1, &sac.critic.q2]);
+            let err = relative_error(&got, &want);
+            assert!(
+                err < 1e-5,
+                "{activation:?}: critic gradients differ by {err:e}"
+            );
+            assert!(
+                want.iter().any(|g| g.abs() > 1e-3),
+                "a vanishing gradient checks nothing"
+            );
+            assert!(
+                (fq - q_loss).abs() <= 1e-5 * q_loss.abs().max(1.0),
+                "{fq} vs {q_loss}"
+            );
+            assert!(
+                (fm - mean_q).abs() <= 1e-5 * mean_q.abs().max(1.0),
+                "{fm} vs {mean_q}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_hand_written_actor_gradients_are_autodiff_s() {
+    for activation in [Activation::Tanh, Activation::Relu] {
+        let (sac, batch) = learner_and_batch(activation, UpdateEngine::Autodiff, 29);
+        let eps = crate::rng::normal_vec(&mut stream(9, "eps"), 29 * 3);
+        let (loss, value, mean_log_pi, fraction) = sac.actor_loss(
+            batch.obs.clone(),
+            eps.clone(),
+            29,
+            None,
+            &mut stream(1, "x"),
+        );
+        assert_eq!(fraction, 0.0);
+        let reference = GradientsParams::from_grads(loss.backward(), &sac.actor);
+        let want = flat_grads(&reference, &[&sac.actor.net]);
+        for side_by_side in [true, false] {
+            let (mut sac, _) = learner_and_batch(activation, UpdateEngine::Auto, 29);
+            sac.set_side_by_side(side_by_side);
+            let (grads, fv, fl) = sac.actor_grads_fused(&batch.obs, &eps, 29, None);
+            let got = flat_grads(&grads, &[&sac.actor.net]);
+            let err = relative_error(&got, &want);
+            assert!(
+                err < 1e-5,
+                "{activation:?}: actor gradients differ by {err:e}"
+            );
+            assert!(
+                want.iter().any(|g| g.abs() > 1e-3),
+                "a vanishing gradient checks nothing"
+            );
+            assert!(
+                (fv - value).abs() <= 1e-5 * value.abs().max(1.0),
+                "{fv} vs {value}"
+            );
+            assert!((fl - mean_log_pi).abs() <= 1e-5 * mean_log_pi.abs().max(1.0));
+        }
+    }
+}
+
+#[test]
+fn both_engines_train_the_same_networks() {
+    // Ten updates from the same weights, batches and noise: the policies stay within float
+    // rounding of each other (Adam's first steps amplify rounding in near-zero gradients, so
+    // this compares outputs, with a tolerance far below what one wrong gradient would move).
+    let (mut auto, batch) = learner_and_batch(Activation::Tanh, UpdateEngine::Auto, 32);
+    let (mut reference, _) = learner_and_batch(Activation::Tanh, UpdateEngine::Autodiff, 32);
+    let (mut r1, mut r2) = (stream(3, "u"), stream(3, "u"));
+    for _ in 0..10 {
+        let a = auto.update(&batch, None, &mut r1);
+        let b = reference.update(&batch, None, &mut r2);
+        assert!(
+            (a.q_loss - b.q_loss).abs() <= 1e-3 * b.q_loss.abs().max(1.0),
+            "{a:?} vs {b:?}"
+        );
+        assert!((a.actor_loss - b.actor_loss).abs() <= 1e-3 * b.actor_loss.abs().max(1.0));
+    }
+    let mut moved = 0.0f32;
+    for row in batch.obs.chunks_exact(7) {
+        let (x, y) = (
+            auto.act(row, true, &mut r1),
+            reference.act(row, true, &mut r2),
+        );
+        for (p, q) in x.iter().zip(&y) {
+            assert!((p - q).abs() < 2e-3, "mean actions {x:?} vs {y:?}");
+        }
+        let q = (auto.q_value(row, &x) - reference.q_value(row, &y)).abs();
+        assert!(
+            q < 2e-3 * reference.q_value(row, &y).abs().max(1.0),
+            "Q differs by {q}"
+        );
+        moved = moved.max((reference.q_value(row, &y)).abs());
+    }
+    assert!(moved > 0.0);
+}

@@ -9,7 +9,7 @@ use apc_rl::bench::{self, Latency};
 use apc_rl::config::Config;
 use apc_rl::replay::Batch;
 use apc_rl::rng::stream;
-use apc_rl::sac::{Sac, SacConfig};
+use apc_rl::sac::{Sac, SacConfig, UpdateEngine};
 use burn::tensor::Device;
 use clap::{Args, Subcommand};
 use std::fmt::Write as _;
@@ -512,29 +512,54 @@ fn random_batch(obs: usize, act: usize, n: usize, seed: u64) -> Batch {
 
 fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
     let (config, device) = common.load()?;
-    let sac_config = SacConfig {
-        batch_size: batch,
-        ..config.sac.clone()
-    };
     let (obs, act) = (common.obs, common.act);
-    let hidden = sac_config.actor_hidden.clone();
-    let mut sac = Sac::new(sac_config, obs, act, 1.0, &device, &mut stream(0, "bench"));
+    let hidden = config.sac.actor_hidden.clone();
     let b = random_batch(obs, act, batch, 0);
-    let mut rng = stream(0, "bench-update");
-    for _ in 0..3 {
-        sac.update(&b, None, &mut rng);
+    // Both engines from the same weights and batch, timed in alternating rounds so that a
+    // change in the machine's load shows in both.
+    let engines = [UpdateEngine::Autodiff, config.sac.engine];
+    let mut learners: Vec<(Sac, _)> = engines
+        .iter()
+        .map(|&engine| {
+            let sac_config = SacConfig {
+                batch_size: batch,
+                engine,
+                ..config.sac.clone()
+            };
+            let mut sac = Sac::new(sac_config, obs, act, 1.0, &device, &mut stream(0, "bench"));
+            let mut rng = stream(0, "bench-update");
+            for _ in 0..3 {
+                sac.update(&b, None, &mut rng);
+            }
+            (sac, rng)
+        })
+        .collect();
+    let mut seconds = [0.0f64; 2];
+    let rounds = 2;
+    for _ in 0..rounds {
+        for (k, (sac, rng)) in learners.iter_mut().enumerate() {
+            let start = Instant::now();
+            for _ in 0..iters.div_ceil(rounds) {
+                sac.update(&b, None, rng);
+            }
+            seconds[k] += start.elapsed().as_secs_f64();
+        }
     }
-    let start = Instant::now();
-    for _ in 0..iters {
-        sac.update(&b, None, &mut rng);
+    let timed = iters.div_ceil(rounds) * rounds;
+    let per = seconds.map(|s| s / timed as f64);
+    let per_update = per[1];
+    for (engine, p) in engines.iter().zip(per) {
+        println!(
+            "sac update ({:?}, engine {engine:?}, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {timed} timed)",
+            config.backend,
+            1.0 / p,
+            1e3 * p
+        );
     }
-    let secs = start.elapsed().as_secs_f64();
-    let per_update = secs / iters as f64;
     println!(
-        "sac update ({:?}, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {iters} timed)",
-        config.backend,
-        1.0 / per_update,
-        1e3 * per_update
+        "  engine {:?} against autodiff: {:.2}x the updates/s (on flex `auto` is the hand-written passes, elsewhere autodiff)",
+        engines[1],
+        per[0] / per[1]
     );
     // The roofline: the update's own matrix products, timed alone with gemm.
     let matmuls = apc_rl::bench::roofline::sac_update_matmuls(obs, act, &hidden, batch);

@@ -1,0 +1,441 @@
+//! Dense networks trained by hand: the forward pass of an [`Mlp`] over a minibatch that keeps
+//! every layer's output ([`Trace`]), and its backward pass to the parameters' and the input's
+//! gradients, on the gemm crate's matrix products over row-major buffers.
+//!
+//! Why by hand: one SAC update is a dozen products of `[256, 512]`-sized matrices and a few
+//! hundred element-wise ops. Through burn's autodiff every op is a graph node, a fresh tensor
+//! and a dispatch, and the update measured at 58 % of the time its products alone take
+//! (docs/PERFORMANCE.md). No crate offers an MLP's backward pass over preallocated buffers that
+//! also plugs into burn's optimisers, so this module writes the two passes out; the SAC losses'
+//! own derivatives are in `sac::fused`. The gradients come back in burn's layout and go to
+//! burn's Adam ([`register_grads`]), so weights, optimiser state and checkpoints stay burn's.
+//! Both passes are tested against burn's autodiff below.
+//!
+//! - products run on the gemm crate (the crate and version the flex backend uses) on the
+//!   calling thread: at these sizes gemm's own split over two threads made a whole update
+//!   slower (19.1 against 15.0 ms, `apc bench sac-update`), so the callers run independent
+//!   networks side by side instead (the twin critics, `sac::fused`);
+//! - `tanh` is [`tanh_approx`](super::fast_tanh::tanh_approx), the approximation the flex path
+//!   trains and acts with, and its derivative `1 - y^2` is taken from the saved output.
+
+use super::fast_tanh::tanh_in_place;
+use super::{Activation, Mlp, to_vec};
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Tensor, TensorData};
+
+/// `c (+)= a · b` for row-major buffers: `a` is `[m, k]` (stored `[k, m]` when `a_t`), `b` is
+/// `[k, n]` (stored `[n, k]` when `b_t`), `c` is `[m, n]`; `accumulate` adds to `c`'s values.
+///
+/// # Panics
+/// If a buffer's length is not its shape's (a bug in the caller).
+#[allow(clippy::too_many_arguments)]
+pub fn matmul(
+    c: &mut [f32],
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    (m, k, n): (usize, usize, usize),
+    accumulate: bool,
+) {
+    assert!(
+        a.len() == m * k && b.len() == k * n && c.len() == m * n,
+        "matmul: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
+        a.len(),
+        b.len(),
+        c.len()
+    );
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !accumulate {
+            c.fill(0.0);
+        }
+        return;
+    }
+    // (column stride, row stride) of each operand as the product reads it.
+    let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
+    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
+    // SAFETY: the three buffers hold their shapes' elements (asserted above), the strides
+    // address only those elements, and `c` is a unique borrow, so it aliases neither input.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.as_ptr(),
+            a_cs as isize,
+            a_rs as isize,
+            b.as_ptr(),
+            b_cs as isize,
+            b_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// One affine layer, weights `[fan_in, fan_out]` row-major (burn's `Linear` layout).
+#[derive(Clone, Debug)]
+struct Layer {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    fan_in: usize,
+    fan_out: usize,
+}
+
+/// An [`Mlp`]'s weights copied out for one update.
+#[derive(Clone, Debug)]
+pub struct DenseNet {
+    layers: Vec<Layer>,
+    activation: Activation,
+}
+
+/// One forward pass over a minibatch: its input and every layer's output (after the
+/// activation on hidden layers), which the backward pass reads.
+#[derive(Clone, Debug)]
+pub struct Trace {
+    rows: usize,
+    acts: Vec<Vec<f32>>,
+}
+
+impl Trace {
+    /// The network's output, `[rows, output]` row-major.
+    pub fn output(&self) -> &[f32] {
+        self.acts.last().map_or(&[], Vec::as_slice)
+    }
+}
+
+/// The gradient of one layer's weights (`[fan_in, fan_out]`) and bias (`[fan_out]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerGrad {
+    /// d loss / d weight.
+    pub w: Vec<f32>,
+    /// d loss / d bias.
+    pub b: Vec<f32>,
+}
+
+impl DenseNet {
+    /// Copies `mlp`'s weights (a layer without bias gets zeros, which its gradient never moves
+    /// because [`register_grads`] registers no bias gradient for it).
+    pub fn from_mlp(mlp: &Mlp) -> Self {
+        let layers = mlp
+            .layers
+            .iter()
+            .map(|l| {
+                let [fan_in, fan_out] = l.weight.dims();
+                Layer {
+                    w: to_vec(l.weight.val()),
+                    b: l.bias.as_ref().map_or_else(
+                        || vec![0.0; fan_out],
+                        |b| to_vec(b.val().unsqueeze_dim::<2>(0)),
+                    ),
+                    fan_in,
+                    fan_out,
+                }
+            })
+            .collect();
+        Self {
+            layers,
+            activation: mlp.activation,
+        }
+    }
+
+    /// Width of the input.
+    pub fn input_width(&self) -> usize {
+        self.layers.first().map_or(0, |l| l.fan_in)
+    }
+
+    /// Width of the output.
+    pub fn output_width(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.fan_out)
+    }
+
+    /// The forward pass over `rows` inputs (`x` is `[rows, input]` row-major).
+    ///
+    /// # Panics
+    /// If `x` is not `rows * input` long.
+    pub fn forward(&self, x: Vec<f32>, rows: usize) -> Trace {
+        assert_eq!(x.len(), rows * self.input_width(), "dense forward: input");
+        let last = self.layers.len().saturating_sub(1);
+        let mut acts = Vec::with_capacity(self.layers.len() + 1);
+        acts.push(x);
+        for (i, layer) in self.layers.iter().enumerate() {
+            let mut z = Vec::with_capacity(rows * layer.fan_out);
+            for _ in 0..rows {
+                z.extend_from_slice(&layer.b);
+            }
+            let input = &acts[i];
+            matmul(
+                &mut z,
+                input,
+                false,
+                &layer.w,
+                false,
+                (rows, layer.fan_in, layer.fan_out),
+                true,
+            );
+            if i < last {
+                match self.activation {
+                    Activation::Tanh => tanh_in_place(&mut z),
+                    Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
+                }
+            }
+            acts.push(z);
+        }
+        Trace { rows, acts }
+    }
+
+    /// The backward pass of `trace` for the output gradient `d_out` (`[rows, output]`):
+    /// each layer's parameter gradients, input first, when `params`, and the input's gradient
+    /// (`[rows, input]`) when `input`.
+    ///
+    /// # Panics
+    /// If `d_out` does not have the trace's output shape.
+    pub fn backward(
+        &self,
+        trace: &Trace,
+        d_out: Vec<f32>,
+        params: bool,
+        input: bool,
+    ) -> (Vec<LayerGrad>, Option<Vec<f32>>) {
+        let rows = trace.rows;
+        assert_eq!(
+            d_out.len(),
+            rows * self.output_width(),
+            "dense backward: d_out"
+        );
+        let mut grads = Vec::with_capacity(if params { self.layers.len() } else { 0 });
+        let mut d = d_out; // d loss / d (this layer's pre-activation output)
+        for i in (0..self.layers.len()).rev() {
+            let layer = &self.layers[i];
+            let x = &trace.acts[i];
+            if params {
+                let mut w = vec![0.0f32; layer.fan_in * layer.fan_out];
+                matmul(
+                    &mut w,
+                    x,
+                    true,
+                    &d,
+                    false,
+                    (layer.fan_in, rows, layer.fan_out),
+                    false,
+                );
+                let mut b = vec![0.0f32; layer.fan_out];
+                for row in d.chunks_exact(layer.fan_out) {
+                    for (bj, &dj) in b.iter_mut().zip(row) {
+                        *bj += dj;
+                    }
+                }
+                grads.push(LayerGrad { w, b });
+            }
+            if i == 0 && !input {
+                break;
+            }
+            let mut dx = vec![0.0f32; rows * layer.fan_in];
+            matmul(
+                &mut dx,
+                &d,
+                false,
+                &layer.w,
+                true,
+                (rows, layer.fan_out, layer.fan_in),
+                false,
+            );
+            if i > 0 {
+                // x is the previous layer's activated output.
+                match self.activation {
+                    Activation::Tanh => {
+                        for (g, &y) in dx.iter_mut().zip(x) {
+                            *g *= 1.0 - y * y;
+                        }
+                    }
+                    Activation::Relu => {
+                        for (g, &y) in dx.iter_mut().zip(x) {
+                            if y <= 0.0 {
+                                *g = 0.0;
+                            }
+                        }
+                    }
+                }
+            }
+            d = dx;
+        }
+        grads.reverse();
+        let d_input = (input && !self.layers.is_empty()).then_some(d);
+        (grads, d_input)
+    }
+}
+
+/// Registers `grads` (from [`DenseNet::backward`] of `mlp`'s copy) as the gradients of `mlp`'s
+/// parameters, as tensors on `device` (the plain device an optimiser step takes).
+///
+/// # Panics
+/// If `grads` does not have one entry per layer of `mlp`.
+pub fn register_grads(
+    mlp: &Mlp,
+    grads: Vec<LayerGrad>,
+    device: &Device,
+    into: &mut GradientsParams,
+) {
+    assert_eq!(grads.len(), mlp.layers.len(), "one gradient per layer");
+    for (layer, g) in mlp.layers.iter().zip(grads) {
+        let dims = layer.weight.dims();
+        into.register::<2>(
+            layer.weight.id,
+            Tensor::<2>::from_data(TensorData::new(g.w, dims), device),
+        );
+        if let Some(bias) = &layer.bias {
+            let n = g.b.len();
+            into.register::<1>(
+                bias.id,
+                Tensor::<1>::from_data(TensorData::new(g.b, [n]), device),
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::test_device;
+    use crate::nn::{MlpConfig, from_rows};
+    use crate::rng::{normal_vec, stream};
+    use burn::module::Module;
+
+    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        let scale = b.iter().map(|v| v.abs()).fold(0.0f32, f32::max).max(1e-3);
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= tol * scale,
+                "{what}[{i}]: {x} vs {y} (scale {scale})"
+            );
+        }
+    }
+
+    /// A plain triple loop: the reference the gemm wrapper's strides are checked against.
+    fn naive(
+        a: &[f32],
+        a_t: bool,
+        b: &[f32],
+        b_t: bool,
+        (m, k, n): (usize, usize, usize),
+    ) -> Vec<f32> {
+        let mut c = vec![0.0f32; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                let mut s = 0.0f64;
+                for p in 0..k {
+                    let av = if a_t { a[p * m + i] } else { a[i * k + p] };
+                    let bv = if b_t { b[j * k + p] } else { b[p * n + j] };
+                    s += f64::from(av) * f64::from(bv);
+                }
+                c[i * n + j] = s as f32;
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn matmul_gives_the_plain_loop_s_products_in_every_layout() {
+        let mut rng = stream(3, "matmul");
+        for &(m, k, n) in &[(7, 5, 3), (256, 200, 160), (1, 9, 4), (33, 1, 17)] {
+            let a = normal_vec(&mut rng, m * k);
+            let b = normal_vec(&mut rng, k * n);
+            for a_t in [false, true] {
+                for b_t in [false, true] {
+                    let want = naive(&a, a_t, &b, b_t, (m, k, n));
+                    let mut got = vec![0.0f32; m * n];
+                    matmul(&mut got, &a, a_t, &b, b_t, (m, k, n), false);
+                    close(
+                        &got,
+                        &want,
+                        1e-5,
+                        &format!("{m}x{k}x{n} a_t {a_t} b_t {b_t}"),
+                    );
+                    let mut acc = vec![1.0f32; m * n];
+                    matmul(&mut acc, &a, a_t, &b, b_t, (m, k, n), true);
+                    let plus: Vec<f32> = want.iter().map(|v| v + 1.0).collect();
+                    close(&acc, &plus, 1e-5, "accumulated");
+                }
+            }
+        }
+    }
+
+    /// Forward output, parameter gradients and input gradient of a random network under the
+    /// loss `sum(out * w_out)`, by hand and by burn's autodiff.
+    fn check_against_autodiff(activation: Activation, hidden: Vec<usize>) {
+        let device = test_device().autodiff();
+        let (rows, input, output) = (37, 6, 5);
+        let mut rng = stream(11, "dense");
+        let mlp = MlpConfig::new(input, hidden, output, activation).init(&device, &mut rng);
+        let x = normal_vec(&mut rng, rows * input);
+        let w_out = normal_vec(&mut rng, rows * output);
+
+        let xt = from_rows(x.clone(), rows, input, &device).require_grad();
+        let out = mlp.forward(xt.clone());
+        let burn_out = to_vec(out.clone().inner());
+        let loss = (out * from_rows(w_out.clone(), rows, output, &device)).sum();
+        let mut grads = loss.backward();
+        let burn_dx = to_vec(xt.grad(&grads).unwrap());
+        let burn_params = GradientsParams::from_module(&mut grads, &mlp);
+
+        let net = DenseNet::from_mlp(&mlp.valid());
+        let trace = net.forward(x, rows);
+        close(trace.output(), &burn_out, 1e-5, "output");
+        let (layer_grads, dx) = net.backward(&trace, w_out, true, true);
+        close(&dx.unwrap(), &burn_dx, 1e-4, "input gradient");
+        for (l, (layer, g)) in mlp.layers.iter().zip(&layer_grads).enumerate() {
+            let gw = to_vec(burn_params.get::<2>(layer.weight.id).unwrap());
+            close(&g.w, &gw, 1e-4, &format!("layer {l} weight gradient"));
+            let bias = layer.bias.as_ref().unwrap();
+            let gb = burn_params.get::<1>(bias.id).unwrap();
+            close(
+                &g.b,
+                &to_vec(gb.unsqueeze_dim::<2>(0)),
+                1e-4,
+                &format!("layer {l} bias gradient"),
+            );
+        }
+
+        // Registered, they are what burn's autodiff would hand the optimiser.
+        let mut registered = GradientsParams::new();
+        register_grads(&mlp, layer_grads, &test_device(), &mut registered);
+        assert_eq!(registered.len(), burn_params.len());
+    }
+
+    #[test]
+    fn tanh_network_s_gradients_are_burn_autodiff_s() {
+        check_against_autodiff(Activation::Tanh, vec![16, 8]);
+    }
+
+    #[test]
+    fn relu_network_s_gradients_are_burn_autodiff_s() {
+        check_against_autodiff(Activation::Relu, vec![12]);
+    }
+
+    #[test]
+    fn input_gradient_alone_skips_the_parameters() {
+        let device = test_device();
+        let mlp =
+            MlpConfig::new(3, vec![4], 2, Activation::Tanh).init(&device, &mut stream(1, "d"));
+        let net = DenseNet::from_mlp(&mlp);
+        let trace = net.forward(vec![0.5; 6], 2);
+        let (params, dx) = net.backward(&trace, vec![1.0; 4], false, true);
+        assert!(params.is_empty());
+        assert_eq!(dx.map(|d| d.len()), Some(6));
+        let (params, dx) = net.backward(&trace, vec![1.0; 4], true, false);
+        assert_eq!(params.len(), 2);
+        assert!(dx.is_none());
+    }
+}

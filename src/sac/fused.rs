@@ -1,0 +1,292 @@
+//! SAC's two losses and their gradients by hand, over [`DenseNet`] copies of the networks: the
+//! fast path of [`Sac::update_critics`](super::Sac::update_critics) and
+//! [`Sac::update_actor`](super::Sac::update_actor) on the flex backend.
+//!
+//! This module owns the squashed Gaussian head's derivatives and the losses' chain rule; the
+//! networks' own passes are `nn::dense`'s. It computes what burn's autodiff computes from
+//! `Sac`'s tensor code, op for op (the same `tanh`s, the same `min_pair` tie rule, the same
+//! epsilon in the squash correction), and hands the gradients to burn's Adam. The twin critics'
+//! passes run side by side (`rayon::join`) when the learner has the cores to itself; when
+//! several learners already share them (APC's parallel updates) they run one after the other,
+//! since the join then only added hand-offs (2 actors: 45.8 against 51.9 env steps/s). The tests in
+//! `sac::tests` compare every gradient with autodiff's on the same batch and noise.
+
+use super::networks::{LOG_SQRT_2PI, SQUASH_EPS};
+use crate::nn::dense::{DenseNet, LayerGrad, Trace};
+use crate::replay::Batch;
+
+/// The actor's squashed Gaussian head: `a = bound * tanh(mu + sigma * eps)` with
+/// `log sigma = min + (tanh(raw) + 1) * (max - min) / 2`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Head {
+    pub act_dim: usize,
+    pub bound: f32,
+    pub log_std_min: f32,
+    pub log_std_max: f32,
+}
+
+/// A head's sample for a minibatch, with what its derivative needs.
+struct Sample {
+    /// `[rows, act]`: the actions `bound * y`.
+    action: Vec<f32>,
+    /// `[rows]`: `log pi(a | s)`.
+    log_pi: Vec<f32>,
+    /// `[rows, act]`: `y = tanh(u)`.
+    y: Vec<f32>,
+    /// `[rows, act]`: `tanh(raw)`.
+    t: Vec<f32>,
+    /// `[rows, act]`: `sigma`.
+    sigma: Vec<f32>,
+}
+
+impl Head {
+    fn half_range(&self) -> f32 {
+        0.5 * (self.log_std_max - self.log_std_min)
+    }
+
+    /// The reparameterised sample of the actor's output `out` (`[rows, 2 act]`: mean, raw
+    /// log sigma) with the noise `eps` (`[rows, act]`).
+    fn sample(&self, out: &[f32], eps: &[f32], rows: usize) -> Sample {
+        let a = self.act_dim;
+        let n = rows * a;
+        let mut s = Sample {
+            action: Vec::with_capacity(n),
+            log_pi: Vec::with_capacity(rows),
+            y: Vec::with_capacity(n),
+            t: Vec::with_capacity(n),
+            sigma: Vec::with_capacity(n),
+        };
+        let half = self.half_range();
+        for (row, e) in out.chunks_exact(2 * a).zip(eps.chunks_exact(a)) {
+            let (mean, raw) = row.split_at(a);
+            let mut log_pi = 0.0f32;
+            for j in 0..a {
+                let t = raw[j].tanh();
+                let log_std = (t + 1.0) * half + self.log_std_min;
+                let sigma = log_std.exp();
+                let y = (mean[j] + sigma * e[j]).tanh();
+                let normal = -0.5 * e[j] * e[j] - log_std - LOG_SQRT_2PI as f32;
+                let squash = (self.bound * (1.0 - y * y) + SQUASH_EPS as f32).ln();
+                log_pi += normal - squash;
+                s.action.push(y * self.bound);
+                s.y.push(y);
+                s.t.push(t);
+                s.sigma.push(sigma);
+            }
+            s.log_pi.push(log_pi);
+        }
+        s
+    }
+
+    /// d loss / d (actor output) given d loss / d action (`g_action`, `[rows, act]`) and
+    /// d loss / d log pi (`g_log_pi`, the same for every row), for the sample drawn with `eps`.
+    fn backward(&self, s: &Sample, eps: &[f32], g_action: &[f32], g_log_pi: f32) -> Vec<f32> {
+        let a = self.act_dim;
+        let rows = s.log_pi.len();
+        let half = self.half_range();
+        let mut d_out = vec![0.0f32; rows * 2 * a];
+        for r in 0..rows {
+            for j in 0..a {
+                let k = r * a + j;
+                let (y, t, sigma, e) = (s.y[k], s.t[k], s.sigma[k], eps[k]);
+                // log pi's - log(bound (1 - y^2) + eps) term and the action bound * y.
+                let squash_in = self.bound * (1.0 - y * y) + SQUASH_EPS as f32;
+                let g_y = self.bound * g_action[k] + g_log_pi * 2.0 * self.bound * y / squash_in;
+                let g_u = g_y * (1.0 - y * y);
+                // u = mean + sigma * eps; log pi's - log sigma term; sigma = exp(log sigma).
+                let g_log_std = g_u * e * sigma - g_log_pi;
+                d_out[r * 2 * a + j] = g_u;
+                d_out[r * 2 * a + a + j] = g_log_std * half * (1.0 - t * t);
+            }
+        }
+        d_out
+    }
+}
+
+/// `(a(), b())`, on two cores when `side_by_side` (rayon's pool), else one after the other.
+fn both<A: Send, B: Send>(
+    side_by_side: bool,
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    if side_by_side {
+        rayon::join(a, b)
+    } else {
+        (a(), b())
+    }
+}
+
+/// `[obs, action]` rows side by side, the critics' input.
+fn concat(obs: &[f32], obs_dim: usize, action: &[f32], act_dim: usize) -> Vec<f32> {
+    let mut x = Vec::with_capacity(obs.len() + action.len());
+    for (o, a) in obs.chunks_exact(obs_dim).zip(action.chunks_exact(act_dim)) {
+        x.extend_from_slice(o);
+        x.extend_from_slice(a);
+    }
+    x
+}
+
+/// `min(q1, q2)` per row, and whether `q1` was the one taken (burn's `min_pair`: `q2` only where
+/// it is strictly lower).
+fn min_pair(q1: &[f32], q2: &[f32]) -> (Vec<f32>, Vec<bool>) {
+    q1.iter()
+        .zip(q2)
+        .map(|(&a, &b)| if b < a { (b, false) } else { (a, true) })
+        .unzip()
+}
+
+fn mean(v: &[f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    (v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64) as f32
+}
+
+/// What [`critic_grads`] measured and the two critics' gradients.
+pub(super) struct CriticGrads {
+    pub q1: Vec<LayerGrad>,
+    pub q2: Vec<LayerGrad>,
+    pub q_loss: f32,
+    pub mean_q: f32,
+}
+
+/// The networks one update reads, copied out of burn.
+pub(super) struct Nets<'a> {
+    pub actor: &'a DenseNet,
+    pub q1: &'a DenseNet,
+    pub q2: &'a DenseNet,
+}
+
+/// The critics' loss `mean((Q1 - y)^2) + mean((Q2 - y)^2)` with the TD target
+/// `y = r + gamma (1 - terminated) (min Q_target(s', a') - alpha log pi(a' | s'))`,
+/// `a' ~ pi(s')` drawn with `eps_next`, and its gradients.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn critic_grads(
+    online: &Nets,
+    target_q1: &DenseNet,
+    target_q2: &DenseNet,
+    head: &Head,
+    batch: &Batch,
+    eps_next: &[f32],
+    alpha: f32,
+    gamma: f32,
+    side_by_side: bool,
+) -> CriticGrads {
+    let n = batch.len;
+    let obs_dim = online.actor.input_width();
+    let a = head.act_dim;
+
+    // TD target, no gradient.
+    let next = online.actor.forward(batch.next_obs.clone(), n);
+    let sample = head.sample(next.output(), eps_next, n);
+    let x_next = concat(&batch.next_obs, obs_dim, &sample.action, a);
+    let (t1, t2) = both(
+        side_by_side,
+        || target_q1.forward(x_next.clone(), n),
+        || target_q2.forward(x_next.clone(), n),
+    );
+    let (min_target, _) = min_pair(t1.output(), t2.output());
+    let y: Vec<f32> = (0..n)
+        .map(|i| {
+            let not_done = if batch.terminated[i] { 0.0 } else { 1.0 };
+            let soft = min_target[i] - sample.log_pi[i] * alpha;
+            batch.reward[i] + not_done * (soft * gamma)
+        })
+        .collect();
+
+    let x = concat(&batch.obs, obs_dim, &batch.action, a);
+    // Each critic's forward, squared TD error and backward, the two side by side.
+    let one_critic = |net: &DenseNet| {
+        let trace = net.forward(x.clone(), n);
+        let scale = 2.0 / n as f32;
+        let mut loss = 0.0f64;
+        let d: Vec<f32> = trace
+            .output()
+            .iter()
+            .zip(&y)
+            .map(|(&q, &y)| {
+                let e = q - y;
+                loss += f64::from(e * e);
+                scale * e
+            })
+            .collect();
+        let (grads, _) = net.backward(&trace, d, true, false);
+        (grads, trace.output().to_vec(), loss)
+    };
+    let ((g1, q1, l1), (g2, q2, l2)) = both(
+        side_by_side,
+        || one_critic(online.q1),
+        || one_critic(online.q2),
+    );
+    CriticGrads {
+        q1: g1,
+        q2: g2,
+        q_loss: ((l1 + l2) / n as f64) as f32,
+        mean_q: mean(&min_pair(&q1, &q2).0),
+    }
+}
+
+/// What [`actor_grads`] measured and the actor's gradients.
+pub(super) struct ActorGrads {
+    pub grads: Vec<LayerGrad>,
+    pub actor_loss: f32,
+    pub mean_log_pi: f32,
+}
+
+/// The actor's loss `mean(alpha log pi(a | s) - min(Q1, Q2)(s, a))`, `a ~ pi(s)` drawn with
+/// `eps`, the critics held constant, and its gradient.
+pub(super) fn actor_grads(
+    nets: &Nets,
+    head: &Head,
+    obs: &[f32],
+    eps: &[f32],
+    n: usize,
+    alpha: f32,
+    side_by_side: bool,
+) -> ActorGrads {
+    let obs_dim = nets.actor.input_width();
+    let a = head.act_dim;
+    let forward: Trace = nets.actor.forward(obs.to_vec(), n);
+    let sample = head.sample(forward.output(), eps, n);
+    let x = concat(obs, obs_dim, &sample.action, a);
+    let (c1, c2) = both(
+        side_by_side,
+        || nets.q1.forward(x.clone(), n),
+        || nets.q2.forward(x.clone(), n),
+    );
+    let (min_q, took_q1) = min_pair(c1.output(), c2.output());
+    let loss = mean(
+        &sample
+            .log_pi
+            .iter()
+            .zip(&min_q)
+            .map(|(&lp, &q)| lp * alpha - q)
+            .collect::<Vec<_>>(),
+    );
+
+    // d loss / d min Q = -1/n, routed to the critic min_pair took.
+    let g = -1.0 / n as f32;
+    let d1: Vec<f32> = took_q1.iter().map(|&t| if t { g } else { 0.0 }).collect();
+    let d2: Vec<f32> = took_q1.iter().map(|&t| if t { 0.0 } else { g }).collect();
+    let ((_, dx1), (_, dx2)) = both(
+        side_by_side,
+        || nets.q1.backward(&c1, d1, false, true),
+        || nets.q2.backward(&c2, d2, false, true),
+    );
+    let width = obs_dim + a;
+    let mut g_action = Vec::with_capacity(n * a);
+    if let (Some(dx1), Some(dx2)) = (dx1, dx2) {
+        for (r1, r2) in dx1.chunks_exact(width).zip(dx2.chunks_exact(width)) {
+            for j in obs_dim..width {
+                g_action.push(r1[j] + r2[j]);
+            }
+        }
+    }
+    let d_out = head.backward(&sample, eps, &g_action, alpha / n as f32);
+    let (grads, _) = nets.actor.backward(&forward, d_out, true, false);
+    ActorGrads {
+        grads,
+        actor_loss: loss,
+        mean_log_pi: mean(&sample.log_pi),
+    }
+}
