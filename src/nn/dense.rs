@@ -150,6 +150,16 @@ impl DenseNet {
         }
     }
 
+    /// The layers' weights (`[fan_in, fan_out]` row-major) and biases, input first.
+    pub fn layers(&self) -> impl Iterator<Item = (&[f32], &[f32])> {
+        self.layers.iter().map(|l| (l.w.as_slice(), l.b.as_slice()))
+    }
+
+    /// The hidden non-linearity.
+    pub fn activation(&self) -> Activation {
+        self.activation
+    }
+
     /// Width of the input.
     pub fn input_width(&self) -> usize {
         self.layers.first().map_or(0, |l| l.fan_in)

@@ -76,6 +76,20 @@ impl Net {
         }
     }
 
+    /// Copies the weights of a training copy ([`DenseNet`](super::dense::DenseNet)).
+    pub fn from_dense(net: &super::dense::DenseNet) -> Self {
+        Self {
+            layers: net
+                .layers()
+                .map(|(w, b)| Layer {
+                    w: w.to_vec(),
+                    b: b.to_vec(),
+                })
+                .collect(),
+            activation: net.activation(),
+        }
+    }
+
     /// The network's output for one input row (callers check its width: the agent validates
     /// observations before acting).
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {

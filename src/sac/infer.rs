@@ -19,10 +19,15 @@ pub struct SacNets {
 impl SacNets {
     /// Copies the weights of `actor` and `critic`.
     pub fn new(actor: &Actor, critic: &TwinCritic) -> Self {
+        Self::with_critics(actor, Net::from_mlp(&critic.q1), Net::from_mlp(&critic.q2))
+    }
+
+    /// Copies the weights of `actor`, beside critics already copied.
+    pub(crate) fn with_critics(actor: &Actor, q1: Net, q2: Net) -> Self {
         Self {
             actor: Net::from_mlp(&actor.net),
-            q1: Net::from_mlp(&critic.q1),
-            q2: Net::from_mlp(&critic.q2),
+            q1,
+            q2,
             act_dim: actor.act_dim,
             bound: actor.bound as f32,
             log_std_min: actor.log_std_min as f32,

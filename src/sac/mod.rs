@@ -647,6 +647,15 @@ impl Sac {
         // half, so their hand-written copies stay.
         let critic_copy = self.critic_copy.take();
         self.networks_changed();
+        if let Some((q1, q2)) = &critic_copy {
+            // The acting critics from the copies the update already made.
+            let nets = SacNets::with_critics(
+                &self.actor.valid(),
+                crate::nn::infer::Net::from_dense(q1),
+                crate::nn::infer::Net::from_dense(q2),
+            );
+            let _ = self.nets.set(std::sync::Arc::new(nets));
+        }
         self.critic_copy = critic_copy;
         let _ = self.policy();
 
