@@ -176,28 +176,38 @@ pub(super) fn critic_grads(
     let obs_dim = online.actor.input_width();
     let a = head.act_dim;
 
-    // TD target, no gradient.
-    let next = online.actor.forward(batch.next_obs.clone(), n);
-    let sample = head.sample(next.output(), eps_next, n);
-    let x_next = concat(&batch.next_obs, obs_dim, &sample.action, a);
-    let (t1, t2) = both(
-        side_by_side,
-        || target_q1.forward(x_next.clone(), n),
-        || target_q2.forward(x_next.clone(), n),
-    );
-    let (min_target, _) = min_pair(t1.output(), t2.output());
-    let y: Vec<f32> = (0..n)
-        .map(|i| {
-            let not_done = if batch.terminated[i] { 0.0 } else { 1.0 };
-            let soft = min_target[i] - sample.log_pi[i] * alpha;
-            batch.reward[i] + not_done * (soft * gamma)
-        })
-        .collect();
-
+    // The TD target (no gradient) and the online critics' forward passes are independent:
+    // side by side, the actor's pass on s' runs beside the online critics' passes.
+    let td_target = || {
+        let next = online.actor.forward(batch.next_obs.clone(), n);
+        let sample = head.sample(next.output(), eps_next, n);
+        let x_next = concat(&batch.next_obs, obs_dim, &sample.action, a);
+        let (t1, t2) = both(
+            side_by_side,
+            || target_q1.forward(x_next.clone(), n),
+            || target_q2.forward(x_next.clone(), n),
+        );
+        let (min_target, _) = min_pair(t1.output(), t2.output());
+        (0..n)
+            .map(|i| {
+                let not_done = if batch.terminated[i] { 0.0 } else { 1.0 };
+                let soft = min_target[i] - sample.log_pi[i] * alpha;
+                batch.reward[i] + not_done * (soft * gamma)
+            })
+            .collect::<Vec<f32>>()
+    };
     let x = concat(&batch.obs, obs_dim, &batch.action, a);
-    // Each critic's forward, squared TD error and backward, the two side by side.
-    let one_critic = |net: &DenseNet| {
-        let trace = net.forward(x.clone(), n);
+    let forwards = || {
+        both(
+            side_by_side,
+            || online.q1.forward(x.clone(), n),
+            || online.q2.forward(x.clone(), n),
+        )
+    };
+    let (y, (c1, c2)) = both(side_by_side, td_target, forwards);
+
+    // Each critic's squared TD error and backward, the two side by side.
+    let one_critic = |net: &DenseNet, trace: &Trace| {
         let scale = 2.0 / n as f32;
         let mut loss = 0.0f64;
         let d: Vec<f32> = trace
@@ -210,19 +220,19 @@ pub(super) fn critic_grads(
                 scale * e
             })
             .collect();
-        let (grads, _) = net.backward(&trace, d, true, false);
-        (grads, trace.output().to_vec(), loss)
+        let (grads, _) = net.backward(trace, d, true, false);
+        (grads, loss)
     };
-    let ((g1, q1, l1), (g2, q2, l2)) = both(
+    let ((g1, l1), (g2, l2)) = both(
         side_by_side,
-        || one_critic(online.q1),
-        || one_critic(online.q2),
+        || one_critic(online.q1, &c1),
+        || one_critic(online.q2, &c2),
     );
     CriticGrads {
         q1: g1,
         q2: g2,
         q_loss: ((l1 + l2) / n as f64) as f32,
-        mean_q: mean(&min_pair(&q1, &q2).0),
+        mean_q: mean(&min_pair(c1.output(), c2.output()).0),
     }
 }
 
