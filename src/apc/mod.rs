@@ -275,9 +275,20 @@ pub struct Agent {
     pub(crate) acting: Option<Policy>,
     /// How acting draws during the warm-up.
     warmup: Warmup,
+    /// Whether a learner updating alone may run its passes side by side on rayon's pool
+    /// ([`Agent::set_side_by_side`]).
+    side_by_side: bool,
 }
 
 impl Agent {
+    /// Whether a learner that updates alone (one actor, or updates not spread over the cores)
+    /// may run its twin critics' passes side by side on rayon's pool (on by default). Off for
+    /// updates at background priority: the pool's threads keep the priority they started with,
+    /// so the work handed to them would no longer run in the background.
+    pub fn set_side_by_side(&mut self, on: bool) {
+        self.side_by_side = on;
+    }
+
     /// Builds the agent for `config.method`: actor 0 (unless PARROT), one actor per prior (APC,
     /// PARROT), the learned selector if asked for. `demos` feed IL / QFilter, in action space.
     #[allow(clippy::too_many_arguments)]
@@ -399,6 +410,7 @@ impl Agent {
             counters: Counters::default(),
             acting: None,
             warmup: Warmup::Random,
+            side_by_side: true,
         })
     }
 
@@ -674,7 +686,7 @@ impl Agent {
         // the cores (the paper's cost grows with the number of actors); see `parallel_updates`.
         let spread = self.actors.len() > 1 && self.config.parallel_updates;
         for actor in &mut self.actors {
-            actor.sac.set_side_by_side(!spread);
+            actor.sac.set_side_by_side(self.side_by_side && !spread);
         }
         let out: Vec<Option<UpdateStats>> = if spread {
             parallel_updates(&mut self.actors, work)

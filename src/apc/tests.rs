@@ -682,3 +682,31 @@ fn a_non_finite_action_is_refused_by_name_and_never_returned() {
     let (a, _) = agent.act(&[0.1, 0.2, 0.3, 0.4], ActMode::Explore).unwrap();
     assert!(a.iter().all(|x| x.is_finite()));
 }
+
+#[test]
+fn only_a_lone_learner_at_normal_priority_runs_its_passes_side_by_side() {
+    let config = ApcConfig {
+        learning_starts: 40,
+        ..ApcConfig::default()
+    };
+    // Plain SAC: one learner, alone on the cores.
+    let (_, mut sac) = tiny_trained(
+        ApcConfig {
+            method: Method::Sac,
+            ..config.clone()
+        },
+        vec![],
+        3,
+        60,
+    );
+    sac.update();
+    assert!(sac.actors[0].sac.side_by_side());
+    // At background priority its work stays on its own thread.
+    sac.set_side_by_side(false);
+    sac.update();
+    assert!(!sac.actors[0].sac.side_by_side());
+    // Two learners spread over the cores: each update runs on one.
+    let (_, mut apc) = tiny_trained(config, vec![("a".into(), random_prior(1))], 3, 60);
+    apc.update();
+    assert!(apc.actors.iter().all(|a| !a.sac.side_by_side()));
+}

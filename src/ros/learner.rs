@@ -162,13 +162,20 @@ impl Learner {
         let thread = std::thread::Builder::new()
             .name("apc-learner".into())
             .spawn(move || {
-                let agent = match build_agent(&config, resume.as_ref(), demos) {
+                let mut agent = match build_agent(&config, resume.as_ref(), demos) {
                     Ok(agent) => agent,
                     Err(e) => {
                         let _ = ready_tx.send(Err(e));
                         return;
                     }
                 };
+                let update_priority = config
+                    .node
+                    .update_priority
+                    .resolve(config.node.mode, config.node.update_timing);
+                // Background rounds keep their work on their own thread (see
+                // `Agent::set_side_by_side`).
+                agent.set_side_by_side(update_priority != UpdatePriority::Background);
                 let stats = Arc::new(Mutex::new(LearnerStats::default()));
                 let policy = Arc::new(Mutex::new(agent.policy()));
                 let (learn, act_mode) = (config.node.acting.learn, config.node.acting.mode);
@@ -176,10 +183,7 @@ impl Learner {
                     mode: config.node.mode,
                     updates_per_step: config.node.updates_per_step,
                     update_timing: config.node.update_timing,
-                    update_priority: config
-                        .node
-                        .update_priority
-                        .resolve(config.node.mode, config.node.update_timing),
+                    update_priority,
                     owed_rounds: 0,
                     hold_owed: false,
                     snapshot_every: config.node.snapshot_every,

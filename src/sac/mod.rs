@@ -319,6 +319,11 @@ impl Sac {
         self.side_by_side = on;
     }
 
+    /// Whether its updates may run the twin critics' passes on two cores.
+    pub fn side_by_side(&self) -> bool {
+        self.side_by_side
+    }
+
     /// The current entropy coefficient.
     pub fn alpha(&self) -> f64 {
         self.log_alpha.exp()
