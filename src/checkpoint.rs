@@ -308,13 +308,17 @@ impl Sections<'_> {
 /// The [`AgentSpec`] part of a stored config: checkpoints store only the spec, but older ones
 /// stored the whole run config (the node's section, the backend, the flow fitting), which may
 /// change between a checkpoint and its resume: a policy trained in simulation resumes on a
-/// hardware config.
+/// hardware config. `sac.engine` is left out too: both engines compute the same gradients, so a
+/// run may resume under either.
 fn agent_part(config: &serde_json::Value) -> serde_json::Value {
     let mut part = serde_json::Map::new();
     for key in ["task", "seed", "sac", "apc"] {
         if let Some(v) = config.get(key) {
             part.insert(key.into(), v.clone());
         }
+    }
+    if let Some(serde_json::Value::Object(sac)) = part.get_mut("sac") {
+        sac.remove("engine");
     }
     serde_json::Value::Object(part)
 }

@@ -170,6 +170,23 @@ fn loading_under_a_different_config_names_the_differing_key() {
 }
 
 #[test]
+fn a_run_resumes_under_the_other_update_engine() {
+    let c = config();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("agent.ckpt");
+    let trained = trained(&c);
+    save(&trained, &c, &path).unwrap();
+    let mut other = c.clone();
+    other.sac.engine = match c.sac.engine {
+        crate::sac::UpdateEngine::Auto => crate::sac::UpdateEngine::Autodiff,
+        crate::sac::UpdateEngine::Autodiff => crate::sac::UpdateEngine::Auto,
+    };
+    let mut resumed = agent(&other, 0);
+    load(&mut resumed, &other, &path).unwrap();
+    assert_eq!(resumed.counters(), trained.counters());
+}
+
+#[test]
 fn a_policy_trained_in_simulation_resumes_on_a_hardware_config() {
     let c = config();
     let dir = tempfile::tempdir().unwrap();
