@@ -19,7 +19,7 @@
 //!   trains and acts with, and its derivative `1 - y^2` is taken from the saved output.
 
 use super::fast_tanh::tanh_in_place;
-use super::{Activation, Mlp, to_vec};
+use super::{Activation, Mlp, linear_weights};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 
@@ -133,12 +133,10 @@ impl DenseNet {
             .iter()
             .map(|l| {
                 let [fan_in, fan_out] = l.weight.dims();
+                let (w, b) = linear_weights(l);
                 Layer {
-                    w: to_vec(l.weight.val()),
-                    b: l.bias.as_ref().map_or_else(
-                        || vec![0.0; fan_out],
-                        |b| to_vec(b.val().unsqueeze_dim::<2>(0)),
-                    ),
+                    w,
+                    b,
                     fan_in,
                     fan_out,
                 }
@@ -318,7 +316,7 @@ pub fn register_grads(
 mod tests {
     use super::*;
     use crate::backend::test_device;
-    use crate::nn::{MlpConfig, from_rows};
+    use crate::nn::{MlpConfig, from_rows, to_vec};
     use crate::rng::{normal_vec, stream};
     use burn::module::Module;
 

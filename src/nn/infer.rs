@@ -21,7 +21,7 @@
 //! to act.
 
 use super::fast_tanh::tanh_approx;
-use super::{Activation, Mlp, to_vec};
+use super::{Activation, Mlp, linear_weights};
 
 /// One affine layer, weights `[fan_in, fan_out]` row-major.
 #[derive(Clone, Debug)]
@@ -60,14 +60,8 @@ impl Net {
             .layers
             .iter()
             .map(|l| {
-                let fan_out = l.weight.dims()[1];
-                Layer {
-                    w: to_vec(l.weight.val()),
-                    b: l.bias.as_ref().map_or_else(
-                        || vec![0.0; fan_out],
-                        |b| to_vec(b.val().unsqueeze_dim::<2>(0)),
-                    ),
-                }
+                let (w, b) = linear_weights(l);
+                Layer { w, b }
             })
             .collect();
         Self {

@@ -223,6 +223,17 @@ pub fn clip_grad_norm<M: Module>(
     scale.grads
 }
 
+/// A linear layer's weights (`[fan_in, fan_out]` row-major) and bias (zeros for a layer without
+/// one), copied out of burn: what the acting copy (`infer`) and the training copy (`dense`) hold.
+pub(crate) fn linear_weights(l: &Linear) -> (Vec<f32>, Vec<f32>) {
+    let fan_out = l.weight.dims()[1];
+    let bias = l.bias.as_ref().map_or_else(
+        || vec![0.0; fan_out],
+        |b| to_vec(b.val().unsqueeze_dim::<2>(0)),
+    );
+    (to_vec(l.weight.val()), bias)
+}
+
 /// Flattens a `[batch, width]` tensor to a row-major `Vec<f32>`.
 pub fn to_vec(t: Tensor<2>) -> Vec<f32> {
     t.into_data()
