@@ -64,7 +64,7 @@ pub struct SacConfig {
 pub enum UpdateEngine {
     /// The hand-written forward and backward passes (`sac::fused`, `nn::dense`) on the flex
     /// backend when no imitation term is in the loss; burn's autodiff otherwise. The same
-    /// gradients (tested), in about two thirds of the time (docs/PERFORMANCE.md).
+    /// gradients (tested), an update in 0.75-0.85 of the time here (docs/PERFORMANCE.md).
     #[default]
     Auto,
     /// burn's autodiff always: the reference the hand-written passes are tested against.
