@@ -60,18 +60,15 @@ pub fn tanh_approx(x: f32) -> f32 {
     }
 }
 
-/// `tanh_approx` of every value, in the widest vectors this CPU has.
+/// `tanh_approx` of every value, in the widest vectors this CPU has ([`tanh_in_place`] on a
+/// copy).
 pub fn tanh_all(values: &[f32]) -> Vec<f32> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, checked on the line above.
-        return unsafe { tanh_all_avx512(values) };
-    }
-    tanh_all_baseline(values)
+    let mut out = values.to_vec();
+    tanh_in_place(&mut out);
+    out
 }
 
-/// `tanh_approx` of every value in place, in the widest vectors this CPU has (the same values
-/// as [`tanh_all`]).
+/// `tanh_approx` of every value in place, in the widest vectors this CPU has.
 pub fn tanh_in_place(values: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
@@ -91,17 +88,6 @@ unsafe fn tanh_in_place_avx512(values: &mut [f32]) {
 
 /// The loop for the build's baseline target.
 pub fn tanh_all_baseline(values: &[f32]) -> Vec<f32> {
-    let mut out = vec![0.0f32; values.len()];
-    for (o, &v) in out.iter_mut().zip(values) {
-        *o = tanh_approx(v);
-    }
-    out
-}
-
-/// The same loop compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn tanh_all_avx512(values: &[f32]) -> Vec<f32> {
     let mut out = vec![0.0f32; values.len()];
     for (o, &v) in out.iter_mut().zip(values) {
         *o = tanh_approx(v);
