@@ -9,12 +9,15 @@
 
 use std::time::Instant;
 
-/// One product `[m, k] x [k, n]`, `count` times per update.
+/// One product `[m, k] x [k, n]`, `count` times per update; `a_t` / `b_t`: the operand is
+/// stored transposed in the update (a backward pass's `x^T · d` and `d · W^T`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Matmul {
     pub m: usize,
     pub k: usize,
     pub n: usize,
+    pub a_t: bool,
+    pub b_t: bool,
     pub count: usize,
 }
 
@@ -41,29 +44,34 @@ pub fn sac_update_matmuls(obs: usize, act: usize, hidden: &[usize], batch: usize
     let actor = dims(obs, 2 * act);
     let critic = dims(obs + act, 1);
     let mut out: Vec<Matmul> = Vec::new();
-    let mut add = |m: usize, k: usize, n: usize, count: usize| match out
+    type Add<'a> = &'a mut dyn FnMut((usize, usize, usize), (bool, bool), usize);
+    let mut add = |(m, k, n), (a_t, b_t), count: usize| match out
         .iter_mut()
-        .find(|x| (x.m, x.k, x.n) == (m, k, n))
+        .find(|x| (x.m, x.k, x.n, x.a_t, x.b_t) == (m, k, n, a_t, b_t))
     {
         Some(x) => x.count += count,
-        None => out.push(Matmul { m, k, n, count }),
+        None => out.push(Matmul {
+            m,
+            k,
+            n,
+            a_t,
+            b_t,
+            count,
+        }),
     };
     // forward: [batch, in] x [in, out]
-    let forward = |add: &mut dyn FnMut(usize, usize, usize, usize), d: &[usize], count: usize| {
+    let forward = |add: Add, d: &[usize], count: usize| {
         for w in d.windows(2) {
-            add(batch, w[0], w[1], count);
+            add((batch, w[0], w[1]), (false, false), count);
         }
     };
     // backward: weight gradient [in, batch] x [batch, out]; input gradient [batch, out] x
     // [out, in] (for the first layer only when the input's gradient is wanted)
-    let backward = |add: &mut dyn FnMut(usize, usize, usize, usize),
-                    d: &[usize],
-                    count: usize,
-                    input: bool| {
+    let backward = |add: Add, d: &[usize], count: usize, input: bool| {
         for (i, w) in d.windows(2).enumerate() {
-            add(w[0], batch, w[1], count);
+            add((w[0], batch, w[1]), (true, false), count);
             if i > 0 || input {
-                add(batch, w[1], w[0], count);
+                add((batch, w[1], w[0]), (false, true), count);
             }
         }
     };
@@ -161,6 +169,46 @@ pub fn floor(matmuls: &[Matmul], threads: usize, reps: usize) -> Floor {
     f
 }
 
+/// The same products as [`floor`] as the `sac.precision: bf16` update runs them: on AMX tiles
+/// (`nn::amx`, operands packed from their stored layouts) where [`amx::worth`] says so, the
+/// rest in f32 on one thread. `None` where this machine has no AMX tiles.
+///
+/// [`amx::worth`]: crate::nn::amx::worth
+pub fn floor_bf16(matmuls: &[Matmul], reps: usize) -> Option<Floor> {
+    use crate::nn::amx;
+    if !amx::available() {
+        return None;
+    }
+    let mut f = Floor {
+        flops: 0.0,
+        seconds: 0.0,
+    };
+    for mm in matmuls {
+        f.flops += mm.flops() * mm.count as f64;
+        let seconds = if amx::worth(mm.m, mm.k, mm.n) {
+            let (a, b) = operands(mm.m, mm.k, mm.n);
+            let mut c = vec![0.0f32; mm.m * mm.n];
+            let shape = (mm.m, mm.k, mm.n);
+            for _ in 0..3 {
+                amx::matmul(&mut c, &a, mm.a_t, &b, mm.b_t, shape, false);
+            }
+            let start = Instant::now();
+            for _ in 0..reps {
+                amx::matmul(&mut c, &a, mm.a_t, &b, mm.b_t, shape, false);
+            }
+            std::hint::black_box(&c);
+            start.elapsed().as_secs_f64() / reps as f64
+        } else {
+            time_matmul(mm.m, mm.k, mm.n, 1, reps)
+        };
+        if std::env::var_os("APC_ROOFLINE_SHAPES").is_some() {
+            eprintln!("{mm:?}: {:.1} us", 1e6 * seconds);
+        }
+        f.seconds += seconds * mm.count as f64;
+    }
+    Some(f)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,6 +223,8 @@ mod tests {
             m: 256,
             k: 68,
             n: 512,
+            a_t: false,
+            b_t: false,
             count: 6
         }));
     }

@@ -18,6 +18,7 @@
 //! - `tanh` is [`tanh_approx`](super::fast_tanh::tanh_approx), the approximation the flex path
 //!   trains and acts with, and its derivative `1 - y^2` is taken from the saved output.
 
+use super::amx;
 use super::fast_tanh::tanh_in_place;
 use super::{Activation, Mlp, linear_weights};
 use burn::optim::GradientsParams;
@@ -98,6 +99,8 @@ struct Layer {
 pub struct DenseNet {
     layers: Vec<Layer>,
     activation: Activation,
+    /// Whether the large products run in bf16 on AMX tiles ([`DenseNet::with_bf16`]).
+    bf16: bool,
 }
 
 /// One forward pass over a minibatch: its input and every layer's output (after the
@@ -145,6 +148,38 @@ impl DenseNet {
         Self {
             layers,
             activation: mlp.activation,
+            bf16: false,
+        }
+    }
+
+    /// The same network with its products of at least a tile a side in bf16 on AMX tiles
+    /// (`nn::amx`) when `on`.
+    ///
+    /// # Panics
+    /// If `on` where [`amx::available`] is false (the caller checks it).
+    pub fn with_bf16(mut self, on: bool) -> Self {
+        assert!(!on || amx::available(), "bf16 products without AMX");
+        self.bf16 = on;
+        self
+    }
+
+    /// `c (+)= a · b` as [`matmul`] has it, on the tiles when this network uses them and the
+    /// product is worth it.
+    #[allow(clippy::too_many_arguments)]
+    fn product(
+        &self,
+        c: &mut [f32],
+        a: &[f32],
+        a_t: bool,
+        b: &[f32],
+        b_t: bool,
+        (m, k, n): (usize, usize, usize),
+        accumulate: bool,
+    ) {
+        if self.bf16 && amx::worth(m, k, n) {
+            amx::matmul(c, a, a_t, b, b_t, (m, k, n), accumulate);
+        } else {
+            matmul(c, a, a_t, b, b_t, (m, k, n), accumulate);
         }
     }
 
@@ -183,7 +218,7 @@ impl DenseNet {
                 z.extend_from_slice(&layer.b);
             }
             let input = &acts[i];
-            matmul(
+            self.product(
                 &mut z,
                 input,
                 false,
@@ -229,7 +264,7 @@ impl DenseNet {
             let x = &trace.acts[i];
             if params {
                 let mut w = vec![0.0f32; layer.fan_in * layer.fan_out];
-                matmul(
+                self.product(
                     &mut w,
                     x,
                     true,
@@ -250,7 +285,7 @@ impl DenseNet {
                 break;
             }
             let mut dx = vec![0.0f32; rows * layer.fan_in];
-            matmul(
+            self.product(
                 &mut dx,
                 &d,
                 false,

@@ -5,6 +5,7 @@
 //! one global generator per backend: tests and learners running in parallel threads would
 //! otherwise draw from each other's stream and no run would be repeatable.
 
+pub mod amx;
 pub mod dense;
 pub mod fast_tanh;
 pub mod infer;

@@ -13,6 +13,8 @@ mod networks;
 
 pub use networks::{Actor, TwinCritic};
 
+use crate::nn::Mlp;
+use crate::nn::amx;
 use crate::nn::dense::{DenseNet, register_grads};
 use crate::nn::fast_tanh::is_flex;
 use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
@@ -56,6 +58,22 @@ pub struct SacConfig {
     pub log_std_max: f64,
     /// How an update computes its gradients.
     pub engine: UpdateEngine,
+    /// The element type of the hand-written update's large matrix products.
+    pub precision: Precision,
+}
+
+/// The element type of the update's matrix products ([`SacConfig::precision`]). It applies to
+/// the hand-written passes ([`UpdateEngine::Auto`]); autodiff and acting stay f32.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// f32 operands and sums (the gemm crate).
+    #[default]
+    F32,
+    /// Operands rounded to bf16, sums in f32, on Intel AMX tiles (`nn::amx`); products under
+    /// one tile (16) on a side stay f32. Where the CPU or kernel has no AMX, f32 with a
+    /// warning. Weights, gradients, Adam and checkpoints stay f32.
+    Bf16,
 }
 
 /// How a SAC update computes its gradients ([`SacConfig::engine`]).
@@ -88,6 +106,7 @@ impl Default for SacConfig {
             log_std_min: -5.0,
             log_std_max: 2.0,
             engine: UpdateEngine::Auto,
+            precision: Precision::F32,
         }
     }
 }
@@ -268,6 +287,12 @@ impl Sac {
         rng: &mut R,
     ) -> Self {
         let device = device.clone().autodiff();
+        if config.precision == Precision::Bf16 && !amx::available() {
+            tracing::warn!(
+                "sac.precision: bf16 asks for AMX tiles, which this CPU or kernel does not \
+                 offer: the update's products run in f32"
+            );
+        }
         let actor = Actor {
             net: MlpConfig::new(
                 obs_dim,
@@ -466,6 +491,13 @@ impl Sac {
         self.config.engine == UpdateEngine::Auto && !imitation && is_flex(&self.device)
     }
 
+    /// `mlp`'s copy for the hand-written passes, its products on AMX tiles when
+    /// [`Precision::Bf16`] asks for them and the machine has them.
+    fn dense(&self, mlp: &Mlp) -> DenseNet {
+        let tiles = self.config.precision == Precision::Bf16 && amx::available();
+        DenseNet::from_mlp(mlp).with_bf16(tiles)
+    }
+
     fn head(&self) -> fused::Head {
         fused::Head {
             act_dim: self.act_dim,
@@ -496,12 +528,9 @@ impl Sac {
 
     /// The critics' copies for the hand-written path: the kept ones, or fresh from burn.
     fn critic_copies(&mut self) -> (DenseNet, DenseNet) {
-        self.critic_copy.take().unwrap_or_else(|| {
-            (
-                DenseNet::from_mlp(&self.critic.q1),
-                DenseNet::from_mlp(&self.critic.q2),
-            )
-        })
+        self.critic_copy
+            .take()
+            .unwrap_or_else(|| (self.dense(&self.critic.q1), self.dense(&self.critic.q2)))
     }
 
     /// The critics' gradients by hand (`sac::fused`), with the loss's value, mean Q and the
@@ -511,10 +540,10 @@ impl Sac {
         batch: &Batch,
         eps_next: &[f32],
     ) -> (GradientsParams, f32, f32, DenseNet) {
-        let actor = DenseNet::from_mlp(&self.actor.net);
+        let actor = self.dense(&self.actor.net);
         let (q1, q2) = self.critic_copies();
-        let t1 = DenseNet::from_mlp(&self.critic_target.q1);
-        let t2 = DenseNet::from_mlp(&self.critic_target.q2);
+        let t1 = self.dense(&self.critic_target.q1);
+        let t2 = self.dense(&self.critic_target.q2);
         let nets = fused::Nets {
             actor: &actor,
             q1: &q1,
@@ -582,7 +611,7 @@ impl Sac {
         n: usize,
         actor: Option<DenseNet>,
     ) -> (GradientsParams, f32, f32) {
-        let actor = actor.unwrap_or_else(|| DenseNet::from_mlp(&self.actor.net));
+        let actor = actor.unwrap_or_else(|| self.dense(&self.actor.net));
         let (q1, q2) = self.critic_copies();
         let nets = fused::Nets {
             actor: &actor,

@@ -146,11 +146,16 @@ fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
 }
 
 pub(crate) fn point_mass_sac(seed: u64) -> (Agent, PointMass) {
+    point_mass_sac_with(seed, Precision::F32)
+}
+
+fn point_mass_sac_with(seed: u64, precision: Precision) -> (Agent, PointMass) {
     let sac = SacConfig {
         actor_hidden: vec![64, 64],
         critic_hidden: vec![64, 64],
         batch_size: 64,
         gamma: 0.97,
+        precision,
         ..SacConfig::default()
     };
     let apc = ApcConfig {
@@ -167,27 +172,7 @@ pub(crate) fn point_mass_sac(seed: u64) -> (Agent, PointMass) {
 fn sac_learns_the_point_mass_task_better_than_random() {
     let (mut agent, mut env) = point_mass_sac(0);
     // The random policy's return, measured on the same task.
-    let mut random_returns = Vec::new();
-    {
-        use crate::env::Env;
-        use rand::Rng;
-        let mut rng = stream(0, "random");
-        for _ in 0..10 {
-            env.reset().unwrap();
-            let mut ret = 0.0;
-            loop {
-                let r = env
-                    .step(&[rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
-                    .unwrap();
-                ret += f64::from(r.reward);
-                if r.terminated || r.truncated {
-                    break;
-                }
-            }
-            random_returns.push(ret);
-        }
-    }
-    let random_mean = random_returns.iter().sum::<f64>() / 10.0;
+    let random_mean = random_return(&mut env, &mut stream(0, "random"));
     train(&mut agent, &mut env, 3000, |_| {}).unwrap();
     let eval = evaluate(&mut agent, &mut env, 10).unwrap();
     let learned_mean = eval.iter().map(|e| e.episode_return).sum::<f64>() / 10.0;
@@ -201,10 +186,20 @@ fn sac_learns_the_point_mass_task_better_than_random() {
 /// A learner of `activation` with one update behind it (so the target critics differ from the
 /// online ones), and a batch of `n` rows.
 fn learner_and_batch(activation: Activation, engine: UpdateEngine, n: usize) -> (Sac, Batch) {
+    learner_with(activation, engine, n, [vec![24, 16], vec![20, 12]])
+}
+
+/// [`learner_and_batch`] with these actor and critic widths.
+fn learner_with(
+    activation: Activation,
+    engine: UpdateEngine,
+    n: usize,
+    [actor_hidden, critic_hidden]: [Vec<usize>; 2],
+) -> (Sac, Batch) {
     let (obs, act) = (7, 3);
     let config = SacConfig {
-        actor_hidden: vec![24, 16],
-        critic_hidden: vec![20, 12],
+        actor_hidden,
+        critic_hidden,
         activation,
         engine: UpdateEngine::Autodiff,
         batch_size: n,
@@ -369,4 +364,104 @@ fn both_engines_train_the_same_networks() {
         moved = moved.max((reference.q_value(row, &y)).abs());
     }
     assert!(moved > 0.0);
+}
+
+#[test]
+fn bf16_products_give_the_f32_gradients_within_bf16_rounding() {
+    if !crate::nn::amx::available() {
+        eprintln!("skipped: this CPU or kernel offers no AMX bf16 tiles");
+        return;
+    }
+    // Widths of at least a tile (16), so that the hidden products run on the tiles.
+    let hidden = [vec![64, 32], vec![48, 32]];
+    let n = 64;
+    let eps = crate::rng::normal_vec(&mut stream(8, "eps"), n * 3);
+    let grads = |precision: Precision| {
+        let (mut sac, batch) =
+            learner_with(Activation::Tanh, UpdateEngine::Auto, n, hidden.clone());
+        sac.config.precision = precision;
+        let (critic, q_loss, _, _) = sac.critic_grads_fused(&batch, &eps);
+        let (actor, _, _) = sac.actor_grads_fused(&batch.obs, &eps, n, None);
+        (
+            flat_grads(&critic, &[&sac.critic.q1, &sac.critic.q2]),
+            flat_grads(&actor, &[&sac.actor.net]),
+            q_loss,
+        )
+    };
+    let (c32, a32, l32) = grads(Precision::F32);
+    let (c16, a16, l16) = grads(Precision::Bf16);
+    for (what, got, want) in [("critic", &c16, &c32), ("actor", &a16, &a32)] {
+        let err = relative_error(got, want);
+        // bf16 operands carry 2^-9 relative rounding; through two hidden layers and the loss
+        // the gradients move by a few tenths of a percent (2.7e-3 and 1.1e-3 measured), far
+        // less than one wrong term would.
+        assert!(err < 1e-2, "{what} gradients differ by {err:e} in bf16");
+        assert!(
+            err > 1e-6,
+            "{what}: the bf16 products were not used ({err:e})"
+        );
+        eprintln!("{what} gradients: relative difference {err:e} in bf16");
+    }
+    assert!(
+        (l16 - l32).abs() <= 1e-2 * l32.abs().max(1.0),
+        "{l16} vs {l32}"
+    );
+}
+
+#[test]
+fn sac_with_bf16_products_learns_the_point_mass_task_as_f32_does() {
+    if !crate::nn::amx::available() {
+        eprintln!("skipped: this CPU or kernel offers no AMX bf16 tiles");
+        return;
+    }
+    // The same seeds with either precision: every bf16 run beats the random policy by the
+    // margin the f32 test asks for, and the two precisions' mean returns are within a tenth of
+    // what f32 learned over random of each other.
+    let (mut random_env, mut rng) = (
+        PointMass::new(PointMassConfig::default(), stream(0, "env")),
+        stream(0, "random"),
+    );
+    let random = random_return(&mut random_env, &mut rng);
+    let mut runs = Vec::new();
+    for precision in [Precision::F32, Precision::Bf16] {
+        let mut returns = Vec::new();
+        for seed in [0, 1] {
+            let (mut agent, mut env) = point_mass_sac_with(seed, precision);
+            train(&mut agent, &mut env, 3000, |_| {}).unwrap();
+            let eval = evaluate(&mut agent, &mut env, 10).unwrap();
+            returns.push(eval.iter().map(|e| e.episode_return).sum::<f64>() / 10.0);
+        }
+        eprintln!("{precision:?}: returns {returns:?} (random {random:.1})");
+        runs.push(returns);
+    }
+    let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len() as f64;
+    let (f32_mean, bf16_mean) = (mean(&runs[0]), mean(&runs[1]));
+    for r in &runs[1] {
+        assert!(*r > random + 50.0, "bf16 run {r:.1} vs random {random:.1}");
+    }
+    assert!(
+        (bf16_mean - f32_mean).abs() <= 0.1 * (f32_mean - random),
+        "bf16 {:?} against f32 {:?} (random {random:.1})",
+        runs[1],
+        runs[0]
+    );
+}
+
+/// The random policy's mean return over ten episodes.
+fn random_return(env: &mut PointMass, rng: &mut impl rand::Rng) -> f64 {
+    use crate::env::Env;
+    let mut total = 0.0;
+    for _ in 0..10 {
+        env.reset().unwrap();
+        loop {
+            let r = env
+                .step(&[rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
+                .unwrap();
+            total += f64::from(r.reward);
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+    }
+    total / 10.0
 }

@@ -9,7 +9,7 @@ use apc_rl::bench::{self, Latency};
 use apc_rl::config::Config;
 use apc_rl::replay::Batch;
 use apc_rl::rng::stream;
-use apc_rl::sac::{Sac, SacConfig, UpdateEngine};
+use apc_rl::sac::{Precision, Sac, SacConfig, UpdateEngine};
 use burn::tensor::Device;
 use clap::{Args, Subcommand};
 use std::fmt::Write as _;
@@ -515,15 +515,23 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
     let (obs, act) = (common.obs, common.act);
     let hidden = config.sac.actor_hidden.clone();
     let b = random_batch(obs, act, batch, 0);
-    // Both engines from the same weights and batch, timed in alternating rounds so that a
-    // change in the machine's load shows in both.
-    let engines = [UpdateEngine::Autodiff, config.sac.engine];
-    let mut learners: Vec<(Sac, _)> = engines
+    // Both engines (and, where the CPU has AMX, the hand-written one with bf16 products) from the
+    // same weights and batch, timed in alternating rounds so that a change in the machine's
+    // load shows in all of them.
+    let mut variants = vec![
+        (UpdateEngine::Autodiff, Precision::F32),
+        (config.sac.engine, Precision::F32),
+    ];
+    if apc_rl::nn::amx::available() {
+        variants.push((config.sac.engine, Precision::Bf16));
+    }
+    let mut learners: Vec<(Sac, _)> = variants
         .iter()
-        .map(|&engine| {
+        .map(|&(engine, precision)| {
             let sac_config = SacConfig {
                 batch_size: batch,
                 engine,
+                precision,
                 ..config.sac.clone()
             };
             let mut sac = Sac::new(sac_config, obs, act, 1.0, &device, &mut stream(0, "bench"));
@@ -534,7 +542,7 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
             (sac, rng)
         })
         .collect();
-    let mut seconds = [0.0f64; 2];
+    let mut seconds = vec![0.0f64; variants.len()];
     let rounds = 2;
     for _ in 0..rounds {
         for (k, (sac, rng)) in learners.iter_mut().enumerate() {
@@ -546,11 +554,11 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
         }
     }
     let timed = iters.div_ceil(rounds) * rounds;
-    let per = seconds.map(|s| s / timed as f64);
+    let per: Vec<f64> = seconds.iter().map(|s| s / timed as f64).collect();
     let per_update = per[1];
-    for (engine, p) in engines.iter().zip(per) {
+    for ((engine, precision), p) in variants.iter().zip(&per) {
         println!(
-            "sac update ({:?}, engine {engine:?}, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {timed} timed)",
+            "sac update ({:?}, engine {engine:?}, precision {precision:?}, obs {obs}, act {act}, batch {batch}, hidden {hidden:?}): {:.2} updates/s ({:.2} ms each, {timed} timed)",
             config.backend,
             1.0 / p,
             1e3 * p
@@ -558,9 +566,16 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
     }
     println!(
         "  engine {:?} against autodiff: {:.2}x the updates/s (on flex `auto` is the hand-written passes, elsewhere autodiff)",
-        engines[1],
+        variants[1].0,
         per[0] / per[1]
     );
+    match per.get(2) {
+        Some(bf16) => println!(
+            "  precision bf16 (AMX tiles) against f32: {:.2}x the updates/s",
+            per[1] / bf16
+        ),
+        None => println!("  precision bf16: not timed, this CPU or kernel offers no AMX tiles"),
+    }
     // The roofline: the update's own matrix products, timed alone with gemm.
     let matmuls = apc_rl::bench::roofline::sac_update_matmuls(obs, act, &hidden, batch);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -578,6 +593,18 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
             f.gflops(),
             100.0 * f.seconds / per_update,
             f.flops / per_update / 1e9
+        );
+    }
+    if let (Some(f), Some(bf16)) = (
+        apc_rl::bench::roofline::floor_bf16(&matmuls, 20),
+        per.get(2),
+    ) {
+        println!(
+            "  roofline, bf16 on AMX tiles, 1 thread (products under 16 a side in f32): {:.2} ms ({:.1} GFLOP/s); the bf16 update runs at {:.0}% of that ({:.1} GFLOP/s)",
+            1e3 * f.seconds,
+            f.gflops(),
+            100.0 * f.seconds / bf16,
+            f.flops / bf16 / 1e9
         );
     }
     Ok(())
