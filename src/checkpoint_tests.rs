@@ -170,7 +170,7 @@ fn loading_under_a_different_config_names_the_differing_key() {
 }
 
 #[test]
-fn a_run_resumes_under_the_other_update_engine() {
+fn a_run_resumes_under_the_other_update_engine_and_precision() {
     let c = config();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("agent.ckpt");
@@ -180,6 +180,10 @@ fn a_run_resumes_under_the_other_update_engine() {
     other.sac.engine = match c.sac.engine {
         crate::sac::UpdateEngine::Auto => crate::sac::UpdateEngine::Autodiff,
         crate::sac::UpdateEngine::Autodiff => crate::sac::UpdateEngine::Auto,
+    };
+    other.sac.precision = match c.sac.precision {
+        crate::sac::Precision::F32 => crate::sac::Precision::Bf16,
+        crate::sac::Precision::Bf16 => crate::sac::Precision::F32,
     };
     let mut resumed = agent(&other, 0);
     load(&mut resumed, &other, &path).unwrap();

@@ -100,6 +100,25 @@ pub enum UpdateTimingArg {
     AfterAct,
 }
 
+/// `--precision`: the element type of the SAC update's large matrix products.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum PrecisionArg {
+    /// f32 operands and sums.
+    F32,
+    /// bf16 operands, f32 sums, on Intel AMX tiles (f32, with a warning, without them).
+    Bf16,
+}
+
+impl From<PrecisionArg> for apc_rl::sac::Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F32 => Self::F32,
+            PrecisionArg::Bf16 => Self::Bf16,
+        }
+    }
+}
+
 impl From<UpdateTimingArg> for apc_rl::node_config::UpdateTiming {
     fn from(t: UpdateTimingArg) -> Self {
         match t {

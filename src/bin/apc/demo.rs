@@ -69,6 +69,10 @@ pub struct TrainingArgs {
     /// paper's order) or after it, while the simulators step.
     #[arg(long, value_enum)]
     pub update_timing: Option<crate::args::UpdateTimingArg>,
+    /// Override sac.precision: bf16 runs the SAC update's large matrix products on Intel AMX
+    /// tiles (bf16 operands, f32 sums; docs/CONFIG.md).
+    #[arg(long, value_enum)]
+    pub precision: Option<crate::args::PrecisionArg>,
     /// Folder for cached priors.
     #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
@@ -238,6 +242,9 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     if let Some(t) = o.training.update_timing {
         config.node.update_timing = t.into();
+    }
+    if let Some(p) = o.training.precision {
+        config.sac.precision = p.into();
     }
     if let Some(e) = o.training.flow_epochs {
         // An epoch count asked for is run as asked: no step budget stretches it.
