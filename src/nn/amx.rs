@@ -189,6 +189,17 @@ mod imp {
         u32::from(to_bf16(lo)) | (u32::from(to_bf16(hi)) << 16)
     }
 
+    /// `out` at `len` elements, zeroed unless the packer overwrites every one (`full`: no
+    /// padding), which spares a pass over the buffer.
+    fn resize_padded<V: Copy + Default>(out: &mut Vec<V>, len: usize, full: bool) {
+        if full {
+            out.resize(len, V::default());
+        } else {
+            out.clear();
+            out.resize(len, V::default());
+        }
+    }
+
     /// 32 floats from `src` as 32 bf16 in order (round to nearest even).
     ///
     /// # Safety
@@ -233,9 +244,20 @@ mod imp {
     }
 
     /// Packs `a` (`[m, k]`, stored `[k, m]` when `a_t`) into `[mp, kp]` bf16 rows, zero-padded.
-    fn pack_a(out: &mut Vec<u16>, a: &[f32], a_t: bool, m: usize, k: usize, mp: usize, kp: usize) {
-        out.clear();
-        out.resize(mp * kp, 0);
+    ///
+    /// # Safety
+    /// AVX-512 BF16 must be there (`probe`); compiled with it so that the intrinsics inline.
+    #[target_feature(enable = "avx512f,avx512bw,avx512bf16")]
+    unsafe fn pack_a(
+        out: &mut Vec<u16>,
+        a: &[f32],
+        a_t: bool,
+        m: usize,
+        k: usize,
+        mp: usize,
+        kp: usize,
+    ) {
+        resize_padded(out, mp * kp, mp == m && kp == k);
         if a_t {
             // Storage row p is column p of `a`. Two storage rows give 16 rows' pairs of
             // columns (2q, 2q + 1), scattered to those rows' q-th pair.
@@ -285,9 +307,20 @@ mod imp {
 
     /// Packs `b` (`[k, n]`, stored `[n, k]` when `b_t`) into panels of 16 columns, each
     /// `[kp / 2, 16]` pairs `(b[2r][j], b[2r + 1][j])`, zero-padded.
-    fn pack_b(out: &mut Vec<u32>, b: &[f32], b_t: bool, k: usize, n: usize, kp: usize, np: usize) {
-        out.clear();
-        out.resize(np * kp / 2, 0);
+    ///
+    /// # Safety
+    /// As [`pack_a`].
+    #[target_feature(enable = "avx512f,avx512bw,avx512bf16")]
+    unsafe fn pack_b(
+        out: &mut Vec<u32>,
+        b: &[f32],
+        b_t: bool,
+        k: usize,
+        n: usize,
+        kp: usize,
+        np: usize,
+    ) {
+        resize_padded(out, np * kp / 2, np == n && kp == k);
         let panel = kp / 2 * T;
         let whole_pairs = k / 2;
         if b_t {
@@ -352,8 +385,11 @@ mod imp {
         let kp = k.div_ceil(TK) * TK;
         SCRATCH.with(|s| {
             let s = &mut *s.borrow_mut();
-            pack_a(&mut s.a, a, a_t, m, k, mp, kp);
-            pack_b(&mut s.b, b, b_t, k, n, kp, np);
+            // SAFETY: `probe` (asserted through `available` by the caller) found AVX-512 BF16.
+            unsafe {
+                pack_a(&mut s.a, a, a_t, m, k, mp, kp);
+                pack_b(&mut s.b, b, b_t, k, n, kp, np);
+            }
             s.edge.resize(BLOCK * BLOCK, 0.0);
             // SAFETY: `probe` succeeded (the caller asserted `available`); every tile access
             // below stays inside the packed buffers (sized mp x kp, np x kp / 2), inside `c`
