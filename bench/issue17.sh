@@ -8,6 +8,7 @@
 #   6     apc bench dds (observation -> command with learning against nothing to compute)
 #
 #   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/issue17.sh | tee perf.txt
+#   PRECISION=bf16 ... bench/issue17.sh    # the same with sac.precision: bf16 (AMX tiles)
 # PRIOR: a FrankaKitchen prior folder (`apc pretrain --bag bags/franka_kitchen_slide_cabinet
 # --config config/franka_kitchen.yaml --out DIR --epochs 2`: its quality does not change a timing).
 set -euo pipefail
@@ -16,17 +17,25 @@ APC=${APC:-target/release/apc}
 : "${TORCH_PY:?a Python with torch}"
 : "${PRIOR:?a FrankaKitchen prior folder}"
 REPS=${REPS:-2}
+PRECISION=${PRECISION:-f32}
+CONFIG=config/franka_kitchen.yaml
+if [ "$PRECISION" != f32 ]; then
+  CONFIG=$(mktemp -p config --suffix=.yaml .precision.XXXX)  # beside the original: same relative paths
+  trap 'rm -f "$CONFIG"' EXIT
+  sed "s/^sac:/sac:\n  precision: $PRECISION/" config/franka_kitchen.yaml > "$CONFIG"
+fi
+echo "sac.precision: $PRECISION"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2), load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$REPS"); do
   echo "===== repetition $r"
   echo "== targets 1, 2: apc bench compare"
-  "$APC" bench compare --torch-python "$TORCH_PY" --steps 200 2>/dev/null
+  "$APC" bench compare --config "$CONFIG" --torch-python "$TORCH_PY" --steps 200 2>/dev/null
   echo "== target 3: apc bench sac-update"
-  "$APC" bench sac-update --iters 40
+  "$APC" bench sac-update --config "$CONFIG" --iters 40
   echo "== target 5: apc bench node"
-  "$APC" bench node --actors 1,2 --steps 200 --warmup 300 --update-priority auto,background
+  "$APC" bench node --config "$CONFIG" --actors 1,2 --steps 200 --warmup 300 --update-priority auto,background
   echo "== target 6: apc bench dds"
-  "$APC" bench dds --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act,before_act
+  "$APC" bench dds --config "$CONFIG" --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act,before_act
   echo "== target 4: bench/authors_regime.sh"
-  APC="$APC" TORCH_PY="$TORCH_PY" bench/authors_regime.sh
+  APC="$APC" TORCH_PY="$TORCH_PY" PRECISION="$PRECISION" bench/authors_regime.sh
 done
