@@ -63,21 +63,8 @@ pub fn matmul(
     (m, k, n): (usize, usize, usize),
     accumulate: bool,
 ) {
-    assert!(
-        a.len() == m * k && b.len() == k * n && c.len() == m * n,
-        "amx matmul: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
-        a.len(),
-        b.len(),
-        c.len()
-    );
     assert!(available(), "amx matmul called without AMX");
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        if !accumulate {
-            c.fill(0.0);
-        }
+    if super::dense::settled("amx matmul", c, a, b, (m, k, n), accumulate) {
         return;
     }
     imp::matmul(c, a, a_t, b, b_t, (m, k, n), accumulate);

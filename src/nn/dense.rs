@@ -39,20 +39,7 @@ pub fn matmul(
     (m, k, n): (usize, usize, usize),
     accumulate: bool,
 ) {
-    assert!(
-        a.len() == m * k && b.len() == k * n && c.len() == m * n,
-        "matmul: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
-        a.len(),
-        b.len(),
-        c.len()
-    );
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        if !accumulate {
-            c.fill(0.0);
-        }
+    if settled("matmul", c, a, b, (m, k, n), accumulate) {
         return;
     }
     // (column stride, row stride) of each operand as the product reads it.
@@ -83,6 +70,32 @@ pub fn matmul(
             gemm::Parallelism::None,
         );
     }
+}
+
+/// Checks a product's buffers against its shapes ([`matmul`]'s contract) and settles the
+/// products with nothing to sum (no rows or columns, or `k == 0`); true when nothing is left.
+///
+/// # Panics
+/// If a buffer's length is not its shape's, naming `who`.
+pub(super) fn settled(
+    who: &str,
+    c: &mut [f32],
+    a: &[f32],
+    b: &[f32],
+    (m, k, n): (usize, usize, usize),
+    accumulate: bool,
+) -> bool {
+    assert!(
+        a.len() == m * k && b.len() == k * n && c.len() == m * n,
+        "{who}: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
+        a.len(),
+        b.len(),
+        c.len()
+    );
+    if k == 0 && !accumulate {
+        c.fill(0.0);
+    }
+    m == 0 || n == 0 || k == 0
 }
 
 /// One affine layer, weights `[fan_in, fan_out]` row-major (burn's `Linear` layout).

@@ -288,10 +288,14 @@ impl Sac {
     ) -> Self {
         let device = device.clone().autodiff();
         if config.precision == Precision::Bf16 && !amx::available() {
-            tracing::warn!(
-                "sac.precision: bf16 asks for AMX tiles, which this CPU or kernel does not \
-                 offer: the update's products run in f32"
-            );
+            // Once a process, not once a learner.
+            static WARNED: std::sync::Once = std::sync::Once::new();
+            WARNED.call_once(|| {
+                tracing::warn!(
+                    "sac.precision: bf16 asks for AMX tiles, which this CPU or kernel does not \
+                     offer: the update's products run in f32"
+                );
+            });
         }
         let actor = Actor {
             net: MlpConfig::new(
