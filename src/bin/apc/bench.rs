@@ -52,7 +52,7 @@ impl Common {
 
 #[derive(Subcommand)]
 pub enum Bench {
-    /// SAC updates per second on random data: burn's autodiff beside the config's `sac.engine` (the hand-written passes on flex), and the update against its matrix products' gemm floor.
+    /// SAC updates per second on random data: burn's autodiff beside the config's `sac.engine` (the hand-written passes on flex), and with bf16 products on AMX tiles where the CPU has them (`sac.precision`); the update against its matrix products' gemm floor, and against the tiles' floor.
     SacUpdate {
         #[command(flatten)]
         common: Common,
