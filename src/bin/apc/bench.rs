@@ -461,12 +461,19 @@ fn compare(
     let mut table = String::new();
     let _ = writeln!(
         table,
-        "backend {:?}, obs {}, act {}, SAC {:?}, batch {}, flow {} couplings {:?}, parallel updates {}{}",
+        "backend {:?}, obs {}, act {}, SAC {:?}, batch {}, engine {:?}, precision {:?}{}, flow {} couplings {:?}, parallel updates {}{}",
         config.backend,
         common.obs,
         common.act,
         config.sac.actor_hidden,
         config.sac.batch_size,
+        config.sac.engine,
+        config.sac.precision,
+        if config.sac.precision == Precision::Bf16 && !apc_rl::nn::amx::available() {
+            " (no AMX here: f32)"
+        } else {
+            ""
+        },
         config.flow.couplings,
         config.flow.hidden,
         config.apc.parallel_updates,
