@@ -188,13 +188,13 @@ pub fn floor_bf16(matmuls: &[Matmul], reps: usize) -> Option<Floor> {
         let seconds = if amx::worth(mm.m, mm.k, mm.n) {
             let (a, b) = operands(mm.m, mm.k, mm.n);
             let mut c = vec![0.0f32; mm.m * mm.n];
-            let shape = (mm.m, mm.k, mm.n);
+            let p = amx::Product::new(mm.m, mm.k, mm.n).a_t(mm.a_t).b_t(mm.b_t);
             for _ in 0..3 {
-                amx::matmul(&mut c, &a, mm.a_t, &b, mm.b_t, shape, false);
+                amx::matmul(&mut c, &a, &b, p);
             }
             let start = Instant::now();
             for _ in 0..reps {
-                amx::matmul(&mut c, &a, mm.a_t, &b, mm.b_t, shape, false);
+                amx::matmul(&mut c, &a, &b, p);
             }
             std::hint::black_box(&c);
             start.elapsed().as_secs_f64() / reps as f64

@@ -15,6 +15,8 @@
 //! [`available`] asks the CPU (CPUID: AMX-TILE, AMX-BF16) and the kernel (`arch_prctl`
 //! permission for the tile data) once per process; without both, [`matmul`] is never called.
 
+pub use super::dense::Product;
+
 /// Whether this process may run AMX bf16 tile products (CPU support and the kernel's
 /// permission), asked once.
 pub fn available() -> bool {
@@ -48,61 +50,26 @@ pub fn from_bf16(h: u16) -> f32 {
     f32::from_bits(u32::from(h) << 16)
 }
 
-/// `c (+)= a · b` with [`dense::matmul`](super::dense::matmul)'s layouts and shapes, the operands
-/// rounded to bf16 and the sums kept in f32.
+/// `c (+)= a · b` as `p` describes it, the operands rounded to bf16 and the sums kept in f32.
 ///
 /// # Panics
 /// If a buffer's length is not its shape's, or if [`available`] is false.
-#[allow(clippy::too_many_arguments)]
-pub fn matmul(
-    c: &mut [f32],
-    a: &[f32],
-    a_t: bool,
-    b: &[f32],
-    b_t: bool,
-    (m, k, n): (usize, usize, usize),
-    accumulate: bool,
-) {
+pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
     assert!(available(), "amx matmul called without AMX");
-    if super::dense::settled("amx matmul", c, a, b, (m, k, n), accumulate) {
+    if p.settled("amx matmul", c, a, b) {
         return;
     }
-    imp::matmul(c, a, a_t, b, b_t, (m, k, n), accumulate);
+    imp::matmul(c, a, b, p);
 }
 
 /// The plain reference of [`matmul`]: the same bf16-rounded operands, products summed in f64.
-#[allow(clippy::too_many_arguments)]
-pub fn reference(
-    c: &mut [f32],
-    a: &[f32],
-    a_t: bool,
-    b: &[f32],
-    b_t: bool,
-    (m, k, n): (usize, usize, usize),
-    accumulate: bool,
-) {
-    let round = |x: f32| f64::from(from_bf16(to_bf16(x)));
-    for i in 0..m {
-        for j in 0..n {
-            let mut s = 0.0f64;
-            for p in 0..k {
-                let av = if a_t { a[p * m + i] } else { a[i * k + p] };
-                let bv = if b_t { b[j * k + p] } else { b[p * n + j] };
-                s += round(av) * round(bv);
-            }
-            let base = if accumulate {
-                f64::from(c[i * n + j])
-            } else {
-                0.0
-            };
-            c[i * n + j] = (base + s) as f32;
-        }
-    }
+pub fn reference(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+    super::dense::plain_matmul(c, a, b, p, |x| from_bf16(to_bf16(x)));
 }
 
 #[cfg(target_arch = "x86_64")]
 mod imp {
-    use super::to_bf16;
+    use super::{Product, to_bf16};
     use std::arch::asm;
     use std::arch::x86_64::*;
     use std::cell::RefCell;
@@ -358,15 +325,15 @@ mod imp {
         }
     }
 
-    pub(super) fn matmul(
-        c: &mut [f32],
-        a: &[f32],
-        a_t: bool,
-        b: &[f32],
-        b_t: bool,
-        (m, k, n): (usize, usize, usize),
-        accumulate: bool,
-    ) {
+    pub(super) fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+        let Product {
+            m,
+            k,
+            n,
+            a_t,
+            b_t,
+            accumulate,
+        } = p;
         let mp = m.div_ceil(BLOCK) * BLOCK;
         let np = n.div_ceil(BLOCK) * BLOCK;
         let kp = k.div_ceil(TK) * TK;
@@ -505,15 +472,7 @@ mod imp {
         false
     }
 
-    pub(super) fn matmul(
-        _: &mut [f32],
-        _: &[f32],
-        _: bool,
-        _: &[f32],
-        _: bool,
-        _: (usize, usize, usize),
-        _: bool,
-    ) {
+    pub(super) fn matmul(_: &mut [f32], _: &[f32], _: &[f32], _: super::Product) {
         unreachable!("amx::matmul without AMX (available() is false here)")
     }
 }
@@ -564,9 +523,13 @@ mod tests {
                     let b = random(k * n, &mut rng);
                     let start = random(m * n, &mut rng);
                     let mut want = start.clone();
-                    reference(&mut want, &a, a_t, &b, b_t, (m, k, n), accumulate);
+                    let p = Product::new(m, k, n)
+                        .a_t(a_t)
+                        .b_t(b_t)
+                        .accumulate(accumulate);
+                    reference(&mut want, &a, &b, p);
                     let mut got = start.clone();
-                    matmul(&mut got, &a, a_t, &b, b_t, (m, k, n), accumulate);
+                    matmul(&mut got, &a, &b, p);
                     for (i, (g, w)) in got.iter().zip(&want).enumerate() {
                         // f32 sums in another order than the reference's f64 sum.
                         let tol = 1e-5 * (k as f32).sqrt() * 4.0 + 1e-5 * w.abs();
@@ -592,9 +555,9 @@ mod tests {
         let a = random(m * k, &mut rng);
         let b = random(k * n, &mut rng);
         let mut exact = vec![0.0; m * n];
-        super::super::dense::matmul(&mut exact, &a, false, &b, false, (m, k, n), false);
+        super::super::dense::matmul(&mut exact, &a, &b, Product::new(m, k, n));
         let mut tiles = vec![0.0; m * n];
-        matmul(&mut tiles, &a, false, &b, false, (m, k, n), false);
+        matmul(&mut tiles, &a, &b, Product::new(m, k, n));
         // Each operand's relative rounding is at most 2^-9; sums of k random-sign products of
         // magnitude ~1/3 keep the error near 2^-8 * sqrt(k) / 3.
         let worst = exact

@@ -24,24 +24,87 @@ use super::{Activation, Mlp, linear_weights};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 
-/// `c (+)= a · b` for row-major buffers: `a` is `[m, k]` (stored `[k, m]` when `a_t`), `b` is
-/// `[k, n]` (stored `[n, k]` when `b_t`), `c` is `[m, n]`; `accumulate` adds to `c`'s values.
+/// One matrix product `c (+)= a · b` over row-major buffers: `a` is `[m, k]` (stored `[k, m]`
+/// when `a_t`), `b` is `[k, n]` (stored `[n, k]` when `b_t`), `c` is `[m, n]`; `accumulate` adds
+/// to `c`'s values instead of overwriting them. [`matmul`] and the tiles' `amx::matmul` take it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Product {
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub a_t: bool,
+    pub b_t: bool,
+    pub accumulate: bool,
+}
+
+impl Product {
+    /// `[m, k] x [k, n]`, both operands stored as they are, overwriting `c`.
+    pub fn new(m: usize, k: usize, n: usize) -> Self {
+        Self {
+            m,
+            k,
+            n,
+            a_t: false,
+            b_t: false,
+            accumulate: false,
+        }
+    }
+
+    /// The same with `a` stored transposed (`[k, m]`) when `on`.
+    pub fn a_t(self, on: bool) -> Self {
+        Self { a_t: on, ..self }
+    }
+
+    /// The same with `b` stored transposed (`[n, k]`) when `on`.
+    pub fn b_t(self, on: bool) -> Self {
+        Self { b_t: on, ..self }
+    }
+
+    /// The same adding to `c`'s values when `on`.
+    pub fn accumulate(self, on: bool) -> Self {
+        Self {
+            accumulate: on,
+            ..self
+        }
+    }
+
+    /// Checks the buffers against the shapes and settles a product with nothing to sum (no rows
+    /// or columns, or `k == 0`); true when nothing is left to do.
+    ///
+    /// # Panics
+    /// If a buffer's length is not its shape's, naming `who`.
+    pub(super) fn settled(&self, who: &str, c: &mut [f32], a: &[f32], b: &[f32]) -> bool {
+        let Self { m, k, n, .. } = *self;
+        assert!(
+            a.len() == m * k && b.len() == k * n && c.len() == m * n,
+            "{who}: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
+            a.len(),
+            b.len(),
+            c.len()
+        );
+        if k == 0 && !self.accumulate {
+            c.fill(0.0);
+        }
+        m == 0 || n == 0 || k == 0
+    }
+}
+
+/// `c (+)= a · b` as `p` describes it, with the gemm crate on the calling thread.
 ///
 /// # Panics
 /// If a buffer's length is not its shape's (a bug in the caller).
-#[allow(clippy::too_many_arguments)]
-pub fn matmul(
-    c: &mut [f32],
-    a: &[f32],
-    a_t: bool,
-    b: &[f32],
-    b_t: bool,
-    (m, k, n): (usize, usize, usize),
-    accumulate: bool,
-) {
-    if settled("matmul", c, a, b, (m, k, n), accumulate) {
+pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+    if p.settled("matmul", c, a, b) {
         return;
     }
+    let Product {
+        m,
+        k,
+        n,
+        a_t,
+        b_t,
+        accumulate,
+    } = p;
     // (column stride, row stride) of each operand as the product reads it.
     let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
     let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
@@ -72,30 +135,34 @@ pub fn matmul(
     }
 }
 
-/// Checks a product's buffers against its shapes ([`matmul`]'s contract) and settles the
-/// products with nothing to sum (no rows or columns, or `k == 0`); true when nothing is left.
-///
-/// # Panics
-/// If a buffer's length is not its shape's, naming `who`.
-pub(super) fn settled(
-    who: &str,
-    c: &mut [f32],
-    a: &[f32],
-    b: &[f32],
-    (m, k, n): (usize, usize, usize),
-    accumulate: bool,
-) -> bool {
-    assert!(
-        a.len() == m * k && b.len() == k * n && c.len() == m * n,
-        "{who}: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
-        a.len(),
-        b.len(),
-        c.len()
-    );
-    if k == 0 && !accumulate {
-        c.fill(0.0);
+/// The plain triple loop of [`matmul`], sums in f64, each operand first passed through
+/// `operand` (the identity, or a rounding such as bf16's): the reference the gemm and the tile
+/// products are tested against.
+pub fn plain_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product, operand: impl Fn(f32) -> f32) {
+    let Product {
+        m,
+        k,
+        n,
+        a_t,
+        b_t,
+        accumulate,
+    } = p;
+    for i in 0..m {
+        for j in 0..n {
+            let mut s = 0.0f64;
+            for q in 0..k {
+                let av = if a_t { a[q * m + i] } else { a[i * k + q] };
+                let bv = if b_t { b[j * k + q] } else { b[q * n + j] };
+                s += f64::from(operand(av)) * f64::from(operand(bv));
+            }
+            let base = if accumulate {
+                f64::from(c[i * n + j])
+            } else {
+                0.0
+            };
+            c[i * n + j] = (base + s) as f32;
+        }
     }
-    m == 0 || n == 0 || k == 0
 }
 
 /// One affine layer, weights `[fan_in, fan_out]` row-major (burn's `Linear` layout).
@@ -176,23 +243,12 @@ impl DenseNet {
         self
     }
 
-    /// `c (+)= a · b` as [`matmul`] has it, on the tiles when this network uses them and the
-    /// product is worth it.
-    #[allow(clippy::too_many_arguments)]
-    fn product(
-        &self,
-        c: &mut [f32],
-        a: &[f32],
-        a_t: bool,
-        b: &[f32],
-        b_t: bool,
-        (m, k, n): (usize, usize, usize),
-        accumulate: bool,
-    ) {
-        if self.bf16 && amx::worth(m, k, n) {
-            amx::matmul(c, a, a_t, b, b_t, (m, k, n), accumulate);
+    /// [`matmul`], on the tiles when this network uses them and the product is worth it.
+    fn product(&self, c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+        if self.bf16 && amx::worth(p.m, p.k, p.n) {
+            amx::matmul(c, a, b, p);
         } else {
-            matmul(c, a, a_t, b, b_t, (m, k, n), accumulate);
+            matmul(c, a, b, p);
         }
     }
 
@@ -234,11 +290,8 @@ impl DenseNet {
             self.product(
                 &mut z,
                 input,
-                false,
                 &layer.w,
-                false,
-                (rows, layer.fan_in, layer.fan_out),
-                true,
+                Product::new(rows, layer.fan_in, layer.fan_out).accumulate(true),
             );
             if i < last {
                 match self.activation {
@@ -280,11 +333,8 @@ impl DenseNet {
                 self.product(
                     &mut w,
                     x,
-                    true,
                     &d,
-                    false,
-                    (layer.fan_in, rows, layer.fan_out),
-                    false,
+                    Product::new(layer.fan_in, rows, layer.fan_out).a_t(true),
                 );
                 let mut b = vec![0.0f32; layer.fan_out];
                 for row in d.chunks_exact(layer.fan_out) {
@@ -301,11 +351,8 @@ impl DenseNet {
             self.product(
                 &mut dx,
                 &d,
-                false,
                 &layer.w,
-                true,
-                (rows, layer.fan_out, layer.fan_in),
-                false,
+                Product::new(rows, layer.fan_out, layer.fan_in).b_t(true),
             );
             if i > 0 {
                 // x is the previous layer's activated output.
@@ -379,29 +426,6 @@ mod tests {
         }
     }
 
-    /// A plain triple loop: the reference the gemm wrapper's strides are checked against.
-    fn naive(
-        a: &[f32],
-        a_t: bool,
-        b: &[f32],
-        b_t: bool,
-        (m, k, n): (usize, usize, usize),
-    ) -> Vec<f32> {
-        let mut c = vec![0.0f32; m * n];
-        for i in 0..m {
-            for j in 0..n {
-                let mut s = 0.0f64;
-                for p in 0..k {
-                    let av = if a_t { a[p * m + i] } else { a[i * k + p] };
-                    let bv = if b_t { b[j * k + p] } else { b[p * n + j] };
-                    s += f64::from(av) * f64::from(bv);
-                }
-                c[i * n + j] = s as f32;
-            }
-        }
-        c
-    }
-
     #[test]
     fn matmul_gives_the_plain_loop_s_products_in_every_layout() {
         let mut rng = stream(3, "matmul");
@@ -410,9 +434,11 @@ mod tests {
             let b = normal_vec(&mut rng, k * n);
             for a_t in [false, true] {
                 for b_t in [false, true] {
-                    let want = naive(&a, a_t, &b, b_t, (m, k, n));
+                    let p = Product::new(m, k, n).a_t(a_t).b_t(b_t);
+                    let mut want = vec![0.0f32; m * n];
+                    plain_matmul(&mut want, &a, &b, p, |x| x);
                     let mut got = vec![0.0f32; m * n];
-                    matmul(&mut got, &a, a_t, &b, b_t, (m, k, n), false);
+                    matmul(&mut got, &a, &b, p);
                     close(
                         &got,
                         &want,
@@ -420,7 +446,7 @@ mod tests {
                         &format!("{m}x{k}x{n} a_t {a_t} b_t {b_t}"),
                     );
                     let mut acc = vec![1.0f32; m * n];
-                    matmul(&mut acc, &a, a_t, &b, b_t, (m, k, n), true);
+                    matmul(&mut acc, &a, &b, p.accumulate(true));
                     let plus: Vec<f32> = want.iter().map(|v| v + 1.0).collect();
                     close(&acc, &plus, 1e-5, "accumulated");
                 }
