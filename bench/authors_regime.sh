@@ -21,6 +21,7 @@ WARM=${WARM:-2000}    # random transitions before learning (400 vector steps of 
 STEPS=${STEPS:-8000}  # transitions in all
 TIMING=${TIMING:-before_act}  # apc_rl's update timing: before_act (the authors' order) or after_act
 PRECISION=${PRECISION:-f32}   # apc_rl's sac.precision: f32 or bf16 (AMX tiles)
+ACT_PRECISION=${ACT_PRECISION:-f32}  # apc_rl's sac.act_precision: f32 or bf16 (acting weights)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
@@ -28,13 +29,13 @@ echo "== apc_rl: apc experiment --paper (5 PointMaze simulators over DDS, update
 # The prior's quality does not change the speed: a 3-epoch fit keeps the bench short.
 "$APC" experiment --suite misaligned --goals top_left --paper --methods apc --seeds 1 \
   --steps "$STEPS" --learning-starts "$WARM" --flow-epochs 3 --minutes 60 --update-timing "$TIMING" \
-  --precision "$PRECISION" \
+  --precision "$PRECISION" --act-precision "$ACT_PRECISION" \
   --priors "$work/priors" --dir "$work/run" > "$work/experiment.log" 2>&1 \
   || { tail -20 "$work/experiment.log"; exit 1; }
 summary=$(find "$work/run" -name summary.json | head -1)
 ours=$(python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(f\"{s['learning_steps_per_s']:.1f} {s['update_round_ms']:.2f}\")" "$summary")
 set -- $ours
-echo "apc_rl ($TIMING, $PRECISION): $1 env steps/s while learning (mean update round $2 ms)"
+echo "apc_rl ($TIMING, $PRECISION, acting $ACT_PRECISION): $1 env steps/s while learning (mean update round $2 ms)"
 
 echo "== the authors' loop (bench/authors_loop.py, PyTorch, 5 simulators in one process)"
 site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
@@ -42,4 +43,4 @@ theirs_json=$(PYTHONPATH="$site" "$TORCH_PY" bench/authors_loop.py --envs 5 --ac
   --steps $(((STEPS - WARM) / 5)) 2>/dev/null)
 echo "$theirs_json"
 theirs=$(python3 -c "import json,sys; print(f\"{json.loads(sys.argv[1])['env_steps_per_s']:.1f}\")" "$theirs_json")
-python3 -c "import sys; o,t=map(float,sys.argv[1:]); print(f'authors regime: apc_rl ($TIMING, $PRECISION) {o:.1f} env steps/s, authors loop {t:.1f}: {o/t:.2f}x (target >= 2x)')" "$1" "$theirs"
+python3 -c "import sys; o,t=map(float,sys.argv[1:]); print(f'authors regime: apc_rl ($TIMING, $PRECISION, acting $ACT_PRECISION) {o:.1f} env steps/s, authors loop {t:.1f}: {o/t:.2f}x (target >= 2x)')" "$1" "$theirs"

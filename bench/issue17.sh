@@ -9,6 +9,7 @@
 #
 #   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/issue17.sh | tee perf.txt
 #   PRECISION=bf16 ... bench/issue17.sh    # the same with sac.precision: bf16 (AMX tiles)
+#   ACT_PRECISION=bf16 ... bench/issue17.sh  # and/or sac.act_precision: bf16 (acting weights)
 # PRIOR: a FrankaKitchen prior folder (`apc pretrain --bag bags/franka_kitchen_slide_cabinet
 # --config config/franka_kitchen.yaml --out DIR --epochs 2`: its quality does not change a timing).
 set -euo pipefail
@@ -18,13 +19,14 @@ APC=${APC:-target/release/apc}
 : "${PRIOR:?a FrankaKitchen prior folder}"
 REPS=${REPS:-2}
 PRECISION=${PRECISION:-f32}
+ACT_PRECISION=${ACT_PRECISION:-f32}
 CONFIG=config/franka_kitchen.yaml
-if [ "$PRECISION" != f32 ]; then
+if [ "$PRECISION" != f32 ] || [ "$ACT_PRECISION" != f32 ]; then
   CONFIG=$(mktemp -p config --suffix=.yaml .precision.XXXX)  # beside the original: same relative paths
   trap 'rm -f "$CONFIG"' EXIT
-  sed "s/^sac:/sac:\n  precision: $PRECISION/" config/franka_kitchen.yaml > "$CONFIG"
+  sed "s/^sac:/sac:\n  precision: $PRECISION\n  act_precision: $ACT_PRECISION/" config/franka_kitchen.yaml > "$CONFIG"
 fi
-echo "sac.precision: $PRECISION"
+echo "sac.precision: $PRECISION, sac.act_precision: $ACT_PRECISION"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2), load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$REPS"); do
   echo "===== repetition $r"
@@ -37,5 +39,5 @@ for r in $(seq "$REPS"); do
   echo "== target 6: apc bench dds"
   "$APC" bench dds --config "$CONFIG" --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act,before_act
   echo "== target 4: bench/authors_regime.sh"
-  APC="$APC" TORCH_PY="$TORCH_PY" PRECISION="$PRECISION" bench/authors_regime.sh
+  APC="$APC" TORCH_PY="$TORCH_PY" PRECISION="$PRECISION" ACT_PRECISION="$ACT_PRECISION" bench/authors_regime.sh
 done

@@ -308,9 +308,9 @@ impl Sections<'_> {
 /// The [`AgentSpec`] part of a stored config: checkpoints store only the spec, but older ones
 /// stored the whole run config (the node's section, the backend, the flow fitting), which may
 /// change between a checkpoint and its resume: a policy trained in simulation resumes on a
-/// hardware config. `sac.engine` and `sac.precision` are left out too: both engines compute the
-/// same gradients, and the stored state is f32 under either precision, so a run may resume under
-/// any of them.
+/// hardware config. `sac.engine`, `sac.precision` and `sac.act_precision` are left out too: both
+/// engines compute the same gradients, and the stored state is f32 under either precision (the
+/// acting copy is made from it), so a run may resume under any of them.
 fn agent_part(config: &serde_json::Value) -> serde_json::Value {
     let mut part = serde_json::Map::new();
     for key in ["task", "seed", "sac", "apc"] {
@@ -321,6 +321,7 @@ fn agent_part(config: &serde_json::Value) -> serde_json::Value {
     if let Some(serde_json::Value::Object(sac)) = part.get_mut("sac") {
         sac.remove("engine");
         sac.remove("precision");
+        sac.remove("act_precision");
     }
     serde_json::Value::Object(part)
 }

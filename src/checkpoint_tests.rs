@@ -170,7 +170,7 @@ fn loading_under_a_different_config_names_the_differing_key() {
 }
 
 #[test]
-fn a_run_resumes_under_the_other_update_engine_and_precision() {
+fn a_run_resumes_under_the_other_update_engine_and_precisions() {
     let c = config();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("agent.ckpt");
@@ -181,10 +181,12 @@ fn a_run_resumes_under_the_other_update_engine_and_precision() {
         crate::sac::UpdateEngine::Auto => crate::sac::UpdateEngine::Autodiff,
         crate::sac::UpdateEngine::Autodiff => crate::sac::UpdateEngine::Auto,
     };
-    other.sac.precision = match c.sac.precision {
+    let flip = |p| match p {
         crate::sac::Precision::F32 => crate::sac::Precision::Bf16,
         crate::sac::Precision::Bf16 => crate::sac::Precision::F32,
     };
+    other.sac.precision = flip(c.sac.precision);
+    other.sac.act_precision = flip(c.sac.act_precision);
     let mut resumed = agent(&other, 0);
     load(&mut resumed, &other, &path).unwrap();
     assert_eq!(resumed.counters(), trained.counters());

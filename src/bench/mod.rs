@@ -16,7 +16,7 @@ use crate::flow::{DemoSet, FitError, RealNvp, fit};
 use crate::replay::{LatentStore, SharedReplay, Transition};
 use crate::rng::{normal_vec, stream};
 use burn::tensor::Device;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Median and 99th percentile of a set of timings, in microseconds.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -161,35 +161,54 @@ pub fn apc_steps_per_s(
     })
 }
 
-/// `Agent::act` latency for one observation, after the warm-up (every actor proposes).
-pub fn act_latency(agent: &mut Agent, obs: usize, iters: usize) -> Result<Latency, AgentError> {
+/// `Agent::act` latency for one observation, after the warm-up (every actor proposes). With a
+/// `gap`, each timed call follows a sleep of that long, as an act of the node's lock-step
+/// follows the simulator's step: the core has been idle and the weights are no longer in its
+/// caches.
+pub fn act_latency(
+    agent: &mut Agent,
+    obs: usize,
+    iters: usize,
+    gap: Duration,
+) -> Result<Latency, AgentError> {
     let o = normal_vec(&mut stream(0, "bench/obs"), obs);
-    let mut times = Vec::with_capacity(iters);
-    for i in 0..iters + 20 {
-        let t = Instant::now();
+    timed(iters, gap, || {
         let out = agent.act(&o, ActMode::Explore)?;
         std::hint::black_box(out);
+        Ok(())
+    })
+}
+
+/// The same forward pass in plain nalgebra ([`nalgebra_act`]), on the same weights.
+pub fn nalgebra_act_latency(agent: &Agent, obs: usize, iters: usize, gap: Duration) -> Latency {
+    let reference = nalgebra_act::NaPolicy::from_policy(&agent.policy());
+    let o = normal_vec(&mut stream(0, "bench/obs"), obs);
+    let mut rng = stream(0, "bench/nalgebra");
+    let timed = timed(iters, gap, || {
+        std::hint::black_box(reference.act(&o, ActMode::Explore, &mut rng));
+        Ok::<(), AgentError>(())
+    });
+    timed.unwrap_or(Latency::of(Vec::new()))
+}
+
+/// `iters` timed calls of `f` after 20 untimed ones, each after a sleep of `gap` (if not zero).
+fn timed<E>(
+    iters: usize,
+    gap: Duration,
+    mut f: impl FnMut() -> Result<(), E>,
+) -> Result<Latency, E> {
+    let mut times = Vec::with_capacity(iters);
+    for i in 0..iters + 20 {
+        if !gap.is_zero() {
+            std::thread::sleep(gap);
+        }
+        let t = Instant::now();
+        f()?;
         if i >= 20 {
             times.push(t.elapsed().as_secs_f64() * 1e6);
         }
     }
     Ok(Latency::of(times))
-}
-
-/// The same forward pass in plain nalgebra ([`nalgebra_act`]), on the same weights.
-pub fn nalgebra_act_latency(agent: &Agent, obs: usize, iters: usize) -> Latency {
-    let reference = nalgebra_act::NaPolicy::from_policy(&agent.policy());
-    let o = normal_vec(&mut stream(0, "bench/obs"), obs);
-    let mut rng = stream(0, "bench/nalgebra");
-    let mut times = Vec::with_capacity(iters);
-    for i in 0..iters + 20 {
-        let t = Instant::now();
-        std::hint::black_box(reference.act(&o, ActMode::Explore, &mut rng));
-        if i >= 20 {
-            times.push(t.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    Latency::of(times)
 }
 
 /// Flow pretraining throughput: optimiser steps per second of `apc pretrain`'s own fitting

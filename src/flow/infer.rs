@@ -2,6 +2,7 @@
 //! loops, see `nn::infer`), beside the RealNVP it copies and checked against it both ways.
 
 use super::RealNvp;
+use crate::nn::Precision;
 use crate::nn::infer::Net;
 use crate::nn::to_vec;
 
@@ -65,12 +66,12 @@ impl FlowNets {
             .map(|c| CouplingNets {
                 conditioner: match (&c.net, &c.rescale, &c.scale, &c.shift) {
                     (Some(net), Some(w), _, _) => ConditionerNets::Joint {
-                        net: Net::from_mlp(net),
+                        net: Net::from_mlp(net, Precision::F32),
                         rescale: to_vec(w.val().unsqueeze_dim::<2>(0)),
                     },
                     (_, _, Some(scale), Some(shift)) => ConditionerNets::Separate {
-                        scale: Net::from_mlp(scale),
-                        shift: Net::from_mlp(shift),
+                        scale: Net::from_mlp(scale, Precision::F32),
+                        shift: Net::from_mlp(shift, Precision::F32),
                         clamp: c.scale_clamp as f32,
                     },
                     _ => unreachable!("a coupling is built with one of the two conditioners"),

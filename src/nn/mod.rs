@@ -17,6 +17,23 @@ use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+/// An element type for operands that are read far more often than they change: the update's
+/// large matrix products (`sac.precision`) and the acting copy's weights (`sac.act_precision`).
+/// Sums are f32 under either.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// f32.
+    #[default]
+    F32,
+    /// Rounded to bf16 (to nearest, ties to even). In the update's products (the hand-written
+    /// passes, [`amx`]): on Intel AMX tiles, products under one tile (16) on a side stay f32,
+    /// and where the CPU or kernel has no AMX they stay f32 with a warning; weights, gradients,
+    /// Adam and checkpoints stay f32. In the acting copy ([`infer`]): the weights are stored as
+    /// bf16 and widened as they are read, on any CPU.
+    Bf16,
+}
+
 /// The hidden-layer non-linearity of an [`Mlp`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]

@@ -2,6 +2,7 @@
 //! plain loops, see `nn::infer`), beside the networks it copies and checked against them.
 
 use super::{Actor, TwinCritic};
+use crate::nn::Precision;
 use crate::nn::infer::Net;
 
 /// A SAC learner's acting networks: policy and twin critics.
@@ -17,15 +18,20 @@ pub struct SacNets {
 }
 
 impl SacNets {
-    /// Copies the weights of `actor` and `critic`.
-    pub fn new(actor: &Actor, critic: &TwinCritic) -> Self {
-        Self::with_critics(actor, Net::from_mlp(&critic.q1), Net::from_mlp(&critic.q2))
+    /// Copies the weights of `actor` and `critic`, kept in `precision`.
+    pub fn new(actor: &Actor, critic: &TwinCritic, precision: Precision) -> Self {
+        Self::with_critics(
+            actor,
+            Net::from_mlp(&critic.q1, precision),
+            Net::from_mlp(&critic.q2, precision),
+            precision,
+        )
     }
 
-    /// Copies the weights of `actor`, beside critics already copied.
-    pub(crate) fn with_critics(actor: &Actor, q1: Net, q2: Net) -> Self {
+    /// Copies the weights of `actor` (kept in `precision`), beside critics already copied.
+    pub(crate) fn with_critics(actor: &Actor, q1: Net, q2: Net, precision: Precision) -> Self {
         Self {
-            actor: Net::from_mlp(&actor.net),
+            actor: Net::from_mlp(&actor.net, precision),
             q1,
             q2,
             act_dim: actor.act_dim,
@@ -84,7 +90,8 @@ mod tests {
         let (obs, act) = (11, 4);
         let sac = Sac::new(config, obs, act, 0.8, &device, &mut stream(1, "t"));
         let policy = sac.policy();
-        let nets = SacNets::new(policy.actor(), policy.critic());
+        let nets = SacNets::new(policy.actor(), policy.critic(), Precision::F32);
+        let bf16 = SacNets::new(policy.actor(), policy.critic(), Precision::Bf16);
         let mut rng = stream(2, "t");
         for _ in 0..20 {
             let s: Vec<f32> = normal_vec(&mut rng, obs).iter().map(|x| 3.0 * x).collect();
@@ -98,6 +105,8 @@ mod tests {
                     .0,
             );
             close(&nets.action(&s, None), &burn_mean, 1e-5, "mean action");
+            // bf16 weights: within their rounding (8 significant bits) of the same outputs
+            close(&bf16.action(&s, None), &burn_mean, 2e-2, "bf16 mean action");
             close(&nets.action(&s, Some(&eps)), &burn_sample, 1e-5, "sample");
             let a = nets.action(&s, Some(&eps));
             let burn_q = to_vec(
@@ -106,6 +115,8 @@ mod tests {
                     .min_q(burn_s, from_rows(a.clone(), 1, act, &device)),
             );
             close(&[nets.min_q(&s, &a)], &burn_q, 1e-5, "min Q");
+            close(&[bf16.min_q(&s, &a)], &burn_q, 2e-2, "bf16 min Q");
+            assert_ne!(bf16.min_q(&s, &a), nets.min_q(&s, &a), "bf16 weights are rounded");
         }
     }
 }

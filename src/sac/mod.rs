@@ -12,6 +12,7 @@ pub mod infer;
 mod networks;
 
 pub use networks::{Actor, TwinCritic};
+pub use crate::nn::Precision;
 
 use crate::nn::Mlp;
 use crate::nn::amx;
@@ -58,22 +59,11 @@ pub struct SacConfig {
     pub log_std_max: f64,
     /// How an update computes its gradients.
     pub engine: UpdateEngine,
-    /// The element type of the hand-written update's large matrix products.
+    /// The element type of the hand-written update's large matrix products' operands.
     pub precision: Precision,
-}
-
-/// The element type of the update's matrix products ([`SacConfig::precision`]). It applies to
-/// the hand-written passes ([`UpdateEngine::Auto`]); autodiff and acting stay f32.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum Precision {
-    /// f32 operands and sums (the gemm crate).
-    #[default]
-    F32,
-    /// Operands rounded to bf16, sums in f32, on Intel AMX tiles (`nn::amx`); products under
-    /// one tile (16) on a side stay f32. Where the CPU or kernel has no AMX, f32 with a
-    /// warning. Weights, gradients, Adam and checkpoints stay f32.
-    Bf16,
+    /// The element type of the acting copy's weights ([`SacPolicy`]: the policy and the twin
+    /// critics that the arbitrator reads, for one observation; sums in f32 either way).
+    pub act_precision: Precision,
 }
 
 /// How a SAC update computes its gradients ([`SacConfig::engine`]).
@@ -107,6 +97,7 @@ impl Default for SacConfig {
             log_std_max: 2.0,
             engine: UpdateEngine::Auto,
             precision: Precision::F32,
+            act_precision: Precision::F32,
         }
     }
 }
@@ -401,7 +392,9 @@ impl Sac {
         let critic = self.critic.valid();
         let nets = self
             .nets
-            .get_or_init(|| std::sync::Arc::new(SacNets::new(&actor, &critic)))
+            .get_or_init(|| {
+                std::sync::Arc::new(SacNets::new(&actor, &critic, self.config.act_precision))
+            })
             .clone();
         SacPolicy {
             nets,
@@ -689,8 +682,9 @@ impl Sac {
             // The acting critics from the copies the update already made.
             let nets = SacNets::with_critics(
                 &self.actor.valid(),
-                crate::nn::infer::Net::from_dense(q1),
-                crate::nn::infer::Net::from_dense(q2),
+                crate::nn::infer::Net::from_dense(q1, self.config.act_precision),
+                crate::nn::infer::Net::from_dense(q2, self.config.act_precision),
+                self.config.act_precision,
             );
             let _ = self.nets.set(std::sync::Arc::new(nets));
         }

@@ -146,16 +146,21 @@ fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
 }
 
 pub(crate) fn point_mass_sac(seed: u64) -> (Agent, PointMass) {
-    point_mass_sac_with(seed, Precision::F32)
+    point_mass_sac_with(seed, Precision::F32, Precision::F32)
 }
 
-fn point_mass_sac_with(seed: u64, precision: Precision) -> (Agent, PointMass) {
+fn point_mass_sac_with(
+    seed: u64,
+    precision: Precision,
+    act_precision: Precision,
+) -> (Agent, PointMass) {
     let sac = SacConfig {
         actor_hidden: vec![64, 64],
         critic_hidden: vec![64, 64],
         batch_size: 64,
         gamma: 0.97,
         precision,
+        act_precision,
         ..SacConfig::default()
     };
     let apc = ApcConfig {
@@ -409,42 +414,49 @@ fn bf16_products_give_the_f32_gradients_within_bf16_rounding() {
 }
 
 #[test]
-fn sac_with_bf16_products_learns_the_point_mass_task_as_f32_does() {
-    if !crate::nn::amx::available() {
-        eprintln!("skipped: this CPU or kernel offers no AMX bf16 tiles");
-        return;
-    }
-    // The same seeds with either precision: every bf16 run beats the random policy by the
-    // margin the f32 test asks for, and the two precisions' mean returns are within a tenth of
-    // what f32 learned over random of each other.
+fn sac_with_bf16_products_or_acting_weights_learns_the_point_mass_task_as_f32_does() {
+    // The same seeds in each precision: every bf16 run beats the random policy by the margin
+    // the f32 test asks for, and each bf16 variant's mean return is within a tenth of what f32
+    // learned over random of f32's. bf16 acting weights need no special CPU; bf16 products
+    // need AMX tiles.
     let (mut random_env, mut rng) = (
         PointMass::new(PointMassConfig::default(), stream(0, "env")),
         stream(0, "random"),
     );
     let random = random_return(&mut random_env, &mut rng);
-    let mut runs = Vec::new();
-    for precision in [Precision::F32, Precision::Bf16] {
+    let mut variants = vec![
+        ("f32", Precision::F32, Precision::F32),
+        ("bf16 acting weights", Precision::F32, Precision::Bf16),
+    ];
+    if crate::nn::amx::available() {
+        variants.push(("bf16 products", Precision::Bf16, Precision::F32));
+    } else {
+        eprintln!("bf16 products skipped: this CPU or kernel offers no AMX bf16 tiles");
+    }
+    let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len() as f64;
+    let mut f32_returns = Vec::new();
+    for (what, precision, act_precision) in variants {
         let mut returns = Vec::new();
         for seed in [0, 1] {
-            let (mut agent, mut env) = point_mass_sac_with(seed, precision);
+            let (mut agent, mut env) = point_mass_sac_with(seed, precision, act_precision);
             train(&mut agent, &mut env, 3000, |_| {}).unwrap();
             let eval = evaluate(&mut agent, &mut env, 10).unwrap();
             returns.push(eval.iter().map(|e| e.episode_return).sum::<f64>() / 10.0);
         }
-        eprintln!("{precision:?}: returns {returns:?} (random {random:.1})");
-        runs.push(returns);
+        eprintln!("{what}: returns {returns:?} (random {random:.1})");
+        if f32_returns.is_empty() {
+            f32_returns = returns;
+            continue;
+        }
+        for r in &returns {
+            assert!(*r > random + 50.0, "{what}: run {r:.1} vs random {random:.1}");
+        }
+        let f32_mean = mean(&f32_returns);
+        assert!(
+            (mean(&returns) - f32_mean).abs() <= 0.1 * (f32_mean - random),
+            "{what}: {returns:?} against f32 {f32_returns:?} (random {random:.1})"
+        );
     }
-    let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len() as f64;
-    let (f32_mean, bf16_mean) = (mean(&runs[0]), mean(&runs[1]));
-    for r in &runs[1] {
-        assert!(*r > random + 50.0, "bf16 run {r:.1} vs random {random:.1}");
-    }
-    assert!(
-        (bf16_mean - f32_mean).abs() <= 0.1 * (f32_mean - random),
-        "bf16 {:?} against f32 {:?} (random {random:.1})",
-        runs[1],
-        runs[0]
-    );
 }
 
 /// The random policy's mean return over ten episodes.

@@ -100,13 +100,15 @@ pub enum UpdateTimingArg {
     AfterAct,
 }
 
-/// `--precision`: the element type of the SAC update's large matrix products.
+/// `--precision` / `--act-precision`: the element type of the SAC update's large matrix
+/// products' operands, or of the acting copy's weights.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 #[value(rename_all = "snake_case")]
 pub enum PrecisionArg {
     /// f32 operands and sums.
     F32,
-    /// bf16 operands, f32 sums, on Intel AMX tiles (f32, with a warning, without them).
+    /// bf16 operands, f32 sums (the update's products on Intel AMX tiles: f32, with a
+    /// warning, without them).
     Bf16,
 }
 

@@ -63,8 +63,9 @@ pub enum Bench {
         #[arg(long, default_value_t = 30)]
         iters: usize,
     },
-    /// `act()` latency for the priors + the prior-free actor, beside the plain nalgebra
-    /// implementation of the same forward pass (bench/nalgebra_act.rs) on the same weights.
+    /// `act()` latency for the priors + the prior-free actor, with the acting copy's weights in
+    /// f32 and in bf16 (`sac.act_precision`), beside the plain nalgebra implementation of the
+    /// same forward pass (bench/nalgebra_act.rs) on the same weights.
     Act {
         #[command(flatten)]
         common: Common,
@@ -74,6 +75,11 @@ pub enum Bench {
         /// Timed calls.
         #[arg(long, default_value_t = 2000)]
         iters: usize,
+        /// Sleep this long before each call, as an act of the node's lock-step waits for the
+        /// simulator's step (80 at 12.5 Hz): the core has been idle and its caches are cold.
+        /// 0: back to back, caches warm.
+        #[arg(long, default_value_t = 0)]
+        gap_ms: u64,
     },
     /// APC training throughput: environment steps per second (act, store, update every actor)
     /// for each number of actors, on a synthetic environment.
@@ -199,17 +205,31 @@ pub fn run(what: Bench) -> Result<()> {
             common,
             priors,
             iters,
+            gap_ms,
         } => {
-            let (config, device) = common.load()?;
-            let (ours, na) = act_pair(&config, &common, priors, iters, &device)?;
+            let (mut config, device) = common.load()?;
+            let gap = std::time::Duration::from_millis(gap_ms);
+            config.sac.act_precision = Precision::F32;
+            let (f32_weights, na) = act_pair(&config, &common, priors, iters, gap, &device)?;
+            config.sac.act_precision = Precision::Bf16;
+            let mut agent = bench::agent(&config, common.obs, common.act, priors + 1, 0, &device)?;
+            let bf16_weights = bench::act_latency(&mut agent, common.obs, iters, gap)?;
+            let when = if gap.is_zero() {
+                "back to back".to_string()
+            } else {
+                format!("each after {gap_ms} ms asleep")
+            };
             println!(
-                "act() with {} actors: apc_rl median {:.0} us, p99 {:.0} us | nalgebra reference median {:.0} us, p99 {:.0} us | p99 ratio {:.2}",
+                "act() with {} actors, {when}: f32 weights median {:.0} us, p99 {:.0} us | bf16 weights median {:.0} us, p99 {:.0} us | nalgebra reference (f32) median {:.0} us, p99 {:.0} us | p99 ratio to nalgebra: f32 {:.2}, bf16 {:.2}",
                 priors + 1,
-                ours.median_us,
-                ours.p99_us,
+                f32_weights.median_us,
+                f32_weights.p99_us,
+                bf16_weights.median_us,
+                bf16_weights.p99_us,
                 na.median_us,
                 na.p99_us,
-                ours.p99_us / na.p99_us
+                f32_weights.p99_us / na.p99_us,
+                bf16_weights.p99_us / na.p99_us,
             );
             Ok(())
         }
@@ -312,11 +332,12 @@ fn act_pair(
     common: &Common,
     priors: usize,
     iters: usize,
+    gap: std::time::Duration,
     device: &Device,
 ) -> Result<(Latency, Latency)> {
     let mut agent = bench::agent(config, common.obs, common.act, priors + 1, 0, device)?;
-    let burn = bench::act_latency(&mut agent, common.obs, iters)?;
-    let na = bench::nalgebra_act_latency(&agent, common.obs, iters);
+    let burn = bench::act_latency(&mut agent, common.obs, iters, gap)?;
+    let na = bench::nalgebra_act_latency(&agent, common.obs, iters, gap);
     Ok((burn, na))
 }
 
@@ -418,7 +439,7 @@ fn compare(
         "< 0.6".into(),
     ]);
     eprintln!("act() ...");
-    let (ours, na) = act_pair(&config, common, 1, 2000, &device)?;
+    let (ours, na) = act_pair(&config, common, 1, 2000, std::time::Duration::ZERO, &device)?;
     rows.push([
         "act() p99, 2 actors (us)".into(),
         format!("{:.0} (median {:.0})", ours.p99_us, ours.median_us),
@@ -461,7 +482,7 @@ fn compare(
     let mut table = String::new();
     let _ = writeln!(
         table,
-        "backend {:?}, obs {}, act {}, SAC {:?}, batch {}, engine {:?}, precision {:?}{}, flow {} couplings {:?}, parallel updates {}{}",
+        "backend {:?}, obs {}, act {}, SAC {:?}, batch {}, engine {:?}, precision {:?}{}, acting weights {:?}, flow {} couplings {:?}, parallel updates {}{}",
         config.backend,
         common.obs,
         common.act,
@@ -474,6 +495,7 @@ fn compare(
         } else {
             ""
         },
+        config.sac.act_precision,
         config.flow.couplings,
         config.flow.hidden,
         config.apc.parallel_updates,

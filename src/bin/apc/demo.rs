@@ -73,6 +73,10 @@ pub struct TrainingArgs {
     /// tiles (bf16 operands, f32 sums; docs/CONFIG.md).
     #[arg(long, value_enum)]
     pub precision: Option<crate::args::PrecisionArg>,
+    /// Override sac.act_precision: bf16 keeps the acting copy's policy and critic weights as
+    /// bf16 (half the bytes an act reads; f32 sums, any CPU; docs/CONFIG.md).
+    #[arg(long, value_enum)]
+    pub act_precision: Option<crate::args::PrecisionArg>,
     /// Folder for cached priors.
     #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
@@ -245,6 +249,9 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     if let Some(p) = o.training.precision {
         config.sac.precision = p.into();
+    }
+    if let Some(p) = o.training.act_precision {
+        config.sac.act_precision = p.into();
     }
     if let Some(e) = o.training.flow_epochs {
         // An epoch count asked for is run as asked: no step budget stretches it.
