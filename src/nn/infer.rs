@@ -117,10 +117,8 @@ fn add_rows<T: Copy>(x: &[f32], w: &[T], out: &mut [f32], widen: impl Fn(T) -> f
                 &w[r3..r3 + n],
             );
             for j in 0..n {
-                out[j] += x0 * widen(w0[j])
-                    + x1 * widen(w1[j])
-                    + x2 * widen(w2[j])
-                    + x3 * widen(w3[j]);
+                out[j] +=
+                    x0 * widen(w0[j]) + x1 * widen(w1[j]) + x2 * widen(w2[j]) + x3 * widen(w3[j]);
             }
             held = 0;
         }
@@ -172,9 +170,7 @@ impl Net {
     /// observations before acting).
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
         debug_assert_eq!(
-            self.layers
-                .first()
-                .map_or(x.len(), |l| l.fan_in()),
+            self.layers.first().map_or(x.len(), |l| l.fan_in()),
             x.len(),
             "input width"
         );

@@ -116,7 +116,11 @@ mod tests {
             );
             close(&[nets.min_q(&s, &a)], &burn_q, 1e-5, "min Q");
             close(&[bf16.min_q(&s, &a)], &burn_q, 2e-2, "bf16 min Q");
-            assert_ne!(bf16.min_q(&s, &a), nets.min_q(&s, &a), "bf16 weights are rounded");
+            assert_ne!(
+                bf16.min_q(&s, &a),
+                nets.min_q(&s, &a),
+                "bf16 weights are rounded"
+            );
         }
     }
 }

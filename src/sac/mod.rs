@@ -11,8 +11,8 @@ mod fused;
 pub mod infer;
 mod networks;
 
-pub use networks::{Actor, TwinCritic};
 pub use crate::nn::Precision;
+pub use networks::{Actor, TwinCritic};
 
 use crate::nn::Mlp;
 use crate::nn::amx;

@@ -449,7 +449,10 @@ fn sac_with_bf16_products_or_acting_weights_learns_the_point_mass_task_as_f32_do
             continue;
         }
         for r in &returns {
-            assert!(*r > random + 50.0, "{what}: run {r:.1} vs random {random:.1}");
+            assert!(
+                *r > random + 50.0,
+                "{what}: run {r:.1} vs random {random:.1}"
+            );
         }
         let f32_mean = mean(&f32_returns);
         assert!(
