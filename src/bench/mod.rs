@@ -184,11 +184,11 @@ pub fn nalgebra_act_latency(agent: &Agent, obs: usize, iters: usize, gap: Durati
     let reference = nalgebra_act::NaPolicy::from_policy(&agent.policy());
     let o = normal_vec(&mut stream(0, "bench/obs"), obs);
     let mut rng = stream(0, "bench/nalgebra");
-    let timed = timed(iters, gap, || {
+    let Ok(latency) = timed(iters, gap, || {
         std::hint::black_box(reference.act(&o, ActMode::Explore, &mut rng));
-        Ok::<(), AgentError>(())
+        Ok::<(), std::convert::Infallible>(())
     });
-    timed.unwrap_or(Latency::of(Vec::new()))
+    latency
 }
 
 /// `iters` timed calls of `f` after 20 untimed ones, each after a sleep of `gap` (if not zero).
