@@ -71,13 +71,24 @@ def test_rclpy_and_cyclone_dds_exchange_step_feedback_both_ways(monkeypatch, dom
         while (ros_pub.subscriber_count() == 0 or cyc_pub.subscriber_count() == 0) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert ros_pub.subscriber_count() >= 1 and cyc_pub.subscriber_count() >= 1, "no discovery"
-        sent = msgs.StepFeedback(reward=-0.75, success=True, episode=3, step=12)
-        ros_pub.publish(sent)
-        cyc_pub.publish(msgs.StepFeedback(reward=2.5, truncated=True, episode=1, step=400))
-        got = to_cyclone.get(timeout=10)
+        # a writer that sees its reader matched does not mean the reader has matched the writer
+        # yet, and a volatile reader that has not drops what came before: publish until it lands
+        got = _publish_until_received(ros_pub, msgs.StepFeedback(reward=-0.75, success=True, episode=3, step=12), to_cyclone)
         assert (got.reward, got.success, got.episode, got.step) == (-0.75, True, 3, 12)
-        back = to_ros_side.get(timeout=10)
+        back = _publish_until_received(cyc_pub, msgs.StepFeedback(reward=2.5, truncated=True, episode=1, step=400), to_ros_side)
         assert (back.reward, back.truncated, back.step) == (2.5, True, 400)
     finally:
         ros.close()
         cyclone.close()
+
+
+def _publish_until_received(pub, msg, received, timeout=20.0):
+    """Publishes `msg` every half second until `received` gets something; fails after `timeout`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        pub.publish(msg)
+        try:
+            return received.get(timeout=0.5)
+        except queue.Empty:
+            continue
+    pytest.fail(f"nothing arrived within {timeout} s of publishing {msg}")
