@@ -395,6 +395,9 @@ pub struct NodeConfig {
     pub update_priority: UpdatePriority,
     /// Free-running: the control thread's policy is refreshed every this many update rounds.
     pub snapshot_every: u64,
+    /// Hold a CPU wake-up latency request of this many microseconds while the node runs (Linux
+    /// PM QoS, `/dev/cpu_dma_latency`; 0: idle CPUs poll instead of sleeping). Unset: none.
+    pub cpu_dma_latency_us: Option<u32>,
     /// TrainingStatus period.
     pub status_period_s: f64,
     /// Rejected-input warnings: at most one per kind per this many seconds.
@@ -431,6 +434,7 @@ impl Default for NodeConfig {
             update_timing: UpdateTiming::BeforeAct,
             update_priority: UpdatePriority::Auto,
             snapshot_every: 20,
+            cpu_dma_latency_us: None,
             status_period_s: 1.0,
             warn_period_s: 5.0,
             features: FeaturesConfig::Pointmaze,
@@ -505,6 +509,12 @@ impl NodeConfig {
             "node.snapshot_every",
             self.snapshot_every >= 1,
             "must be at least 1",
+        );
+        check(
+            "node.cpu_dma_latency_us",
+            self.cpu_dma_latency_us
+                .is_none_or(|us| i32::try_from(us).is_ok()),
+            "must be at most 2147483647 us (what /dev/cpu_dma_latency takes), or unset",
         );
         for (key, v) in [
             ("node.status_period_s", self.status_period_s),

@@ -1484,3 +1484,32 @@ async fn a_three_joint_arm_from_a_yaml_and_a_urdf_learns_over_dds() {
         "{summary:?}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_cpu_wake_latency_request_is_held_while_the_node_runs_and_withdrawn_after() {
+    use apc_rl::ros::wake_latency;
+    // where this process may not read or write the PM QoS file, there is nothing to observe
+    if let Err(e) = wake_latency::current().and_then(|_| wake_latency::request(2_000_000_000)) {
+        eprintln!("skipped: {e}");
+        return;
+    }
+    let d = domain();
+    let node = Running::start(options(
+        pointmaze("  mode: lockstep\n  cpu_dma_latency_us: 7"),
+        d,
+    ));
+    let mut mock = Mock::new(d);
+    let maze = Maze::new(&mut mock, "").await;
+    maze.exchange(1_000_000_000, 0).await;
+    // the smallest request held by any process is in force (another process may hold a smaller)
+    let held = wake_latency::current().unwrap();
+    assert!(held <= 7, "held while the node runs: {held} us in force");
+    maze.exchange(1_010_000_000, 1).await;
+    let summary = node.finish().await;
+    assert_eq!(summary.commands, 2);
+    assert_ne!(
+        wake_latency::current().unwrap(),
+        7,
+        "withdrawn once the node has returned"
+    );
+}

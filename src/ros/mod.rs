@@ -17,6 +17,7 @@ pub mod rosout;
 pub mod run_logs;
 pub mod security;
 pub mod services;
+pub mod wake_latency;
 pub mod warn;
 
 use crate::config::Config;

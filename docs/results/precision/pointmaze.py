@@ -1,7 +1,7 @@
 """docs/PERFORMANCE.md's bf16 check on a harder task: plain SAC on PointMaze, the misaligned
 suite's top-left goal (config/paper/pointmaze.yaml through `apc experiment --paper`: five MuJoCo
 simulators over DDS, lock-step), f32 against bf16 products, from runs of
-    apc experiment --suite misaligned --goals top_left --steps 300000 --paper --seeds 2 \
+    apc experiment --suite misaligned --goals top_left --steps 300000 --paper --seeds 4 \
         --methods sac --precision P --dir DIR
 Each argument is LABEL=EPISODES_CSV; the label's first word (f32 or bf16) picks the colour.
 Writes OUT/pointmaze_success.png (success rate and mean return per 25,000 steps, every run) and
@@ -15,7 +15,7 @@ BIN = 25_000
 UNTIL = 300_000  # the runs' budget; RESULTS.md's f32 run went on to 500,000
 out, runs = sys.argv[1], [a.split("=", 1) for a in sys.argv[2:]]
 colors = {"f32": "tab:gray", "bf16": "tab:blue"}
-styles = ["-", "--", ":", "-."]
+styles = ["-", "--", ":", "-.", (0, (5, 1)), (0, (1, 3))]
 fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(11, 4))
 table = []
 seen = {}

@@ -58,6 +58,25 @@ pub(super) async fn control_loop(
         None => None,
     };
 
+    // held until the node returns; a request that cannot be made is said, and the node runs on
+    let _wake_latency = nc.cpu_dma_latency_us.and_then(|us| {
+        match super::super::wake_latency::request(us) {
+            Ok(held) => {
+                tracing::info!(
+                    "CPU wake-up latency held at {us} us while the node runs (node.cpu_dma_latency_us)"
+                );
+                Some(held)
+            }
+            Err(e) => {
+                tracing::warn!(
+                    "node.cpu_dma_latency_us: {us} us not applied ({e}); it needs root or write \
+                     access to {}; the node runs with the CPUs' own idle states",
+                    super::super::wake_latency::PM_QOS_FILE
+                );
+                None
+            }
+        }
+    });
     let (tx, mut rx) = unbounded_channel::<Event>();
     let reply_tx = tx.clone();
     let mut learner = Learner::start(
