@@ -14,12 +14,10 @@ use std::path::Path;
 /// Linux's PM QoS file for CPU wake-up latency.
 pub const PM_QOS_FILE: &str = "/dev/cpu_dma_latency";
 
-/// A held request; dropping it withdraws it.
+/// A held request: the open file; dropping it withdraws the request.
 #[derive(Debug)]
 pub struct WakeLatency {
     _file: File,
-    /// The latency asked for, in microseconds.
-    pub us: u32,
 }
 
 /// Asks that no CPU take longer than `us` microseconds to wake, for as long as the returned
@@ -37,13 +35,14 @@ fn request_at(path: &Path, us: u32) -> std::io::Result<WakeLatency> {
             format!("{us} us is beyond what {} takes (i32)", path.display()),
         )
     })?;
+    let named =
+        |e: std::io::Error| std::io::Error::new(e.kind(), format!("{}: {e}", path.display()));
     let mut file = std::fs::OpenOptions::new()
         .write(true)
         .open(path)
-        .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
-    file.write_all(&value.to_ne_bytes())
-        .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
-    Ok(WakeLatency { _file: file, us })
+        .map_err(named)?;
+    file.write_all(&value.to_ne_bytes()).map_err(named)?;
+    Ok(WakeLatency { _file: file })
 }
 
 /// The latency in force now (the smallest request held by any process), where readable.

@@ -6,6 +6,7 @@ use super::super::io;
 use super::super::learner::{self, Learner, Reply};
 use super::super::{
     RunOptions, RunSummary, checkpoint_file, latency, params, rosout, run_logs, security, services,
+    wake_latency,
 };
 use super::env::{EnvState, command_mapping};
 use super::{Controller, Event, acting_summary};
@@ -60,7 +61,7 @@ pub(super) async fn control_loop(
 
     // held until the node returns; a request that cannot be made is said, and the node runs on
     let _wake_latency = nc.cpu_dma_latency_us.and_then(|us| {
-        match super::super::wake_latency::request(us) {
+        match wake_latency::request(us) {
             Ok(held) => {
                 tracing::info!(
                     "CPU wake-up latency held at {us} us while the node runs (node.cpu_dma_latency_us)"
@@ -71,7 +72,7 @@ pub(super) async fn control_loop(
                 tracing::warn!(
                     "node.cpu_dma_latency_us: {us} us not applied ({e}); it needs root or write \
                      access to {}; the node runs with the CPUs' own idle states",
-                    super::super::wake_latency::PM_QOS_FILE
+                    wake_latency::PM_QOS_FILE
                 );
                 None
             }
