@@ -1,14 +1,14 @@
 //! A plain nalgebra implementation of APC's `act()` forward pass, the reference that
 //! `apc bench act` and `apc bench compare` time burn's `act()` against.
 //!
-//! It copies the weights out of a [`Policy`] snapshot and evaluates, for one observation, what
+//! It copies the weights out of an [`Agent`]'s networks and evaluates, for one observation, what
 //! [`Policy::act`] evaluates: every actor's latent (its tanh-squashed Gaussian policy), every
 //! actor's `min(Q1, Q2)` of that latent, the arbitrator's `softmax(Q / eta)`, and the chosen
 //! actor's flow `T(z; s)`. Matrix-vector products are nalgebra's `gemv` into buffers allocated
 //! once, `tanh` is `f32::tanh`: no framework, no graph, no allocation per call. The crate's test
 //! `nalgebra_reference_acts_like_the_burn_policy` checks that both give the same outputs.
 
-use crate::apc::{ActMode, Policy, argmax, sample_categorical, softmax};
+use crate::apc::{ActMode, Agent, argmax, sample_categorical, softmax};
 use crate::flow::Prior;
 use crate::nn::{Activation, Mlp, to_vec};
 use crate::sac::{Actor, TwinCritic};
@@ -223,15 +223,18 @@ pub struct NaDecision {
 }
 
 impl NaPolicy {
-    /// Copies the weights of `policy` (a learned selector is not supported: the arbitrator only).
-    pub fn from_policy(policy: &Policy) -> Self {
-        let actors = policy
+    /// Copies the weights of `agent`'s networks, as burn holds them (a learned selector is not
+    /// supported: the arbitrator only).
+    pub fn from_agent(agent: &Agent) -> Self {
+        let policy = agent.policy();
+        let actors = agent
             .actors
             .iter()
             .map(|a| {
+                let (actor, critic) = a.sac.modules();
                 (
-                    NaActor::from_burn(a.sac.actor()),
-                    NaCritic::from_burn(a.sac.critic()),
+                    NaActor::from_burn(&actor),
+                    NaCritic::from_burn(&critic),
                     NaFlow::from_prior(&a.prior),
                 )
             })

@@ -18,7 +18,7 @@ use crate::apc::{Agent, Counters};
 use crate::flow::Prior;
 use crate::nn::adam;
 use crate::rng::ChaCha8Rng;
-use crate::sac::ScalarAdam;
+use crate::sac::{BurnState, Sac, ScalarAdam};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::ModuleOptimizer;
 use burn::store::ModuleRecord;
@@ -177,25 +177,26 @@ pub fn save(
     let mut actors = Vec::new();
     for (i, a) in agent.actors.iter().enumerate() {
         let s = &a.sac;
+        let burn = s.burn_state().map_err(corrupt)?;
         sections.push((
             format!("actor{i}/actor"),
-            module_bytes(&s.actor).map_err(corrupt)?,
+            module_bytes(&burn.actor).map_err(corrupt)?,
         ));
         sections.push((
             format!("actor{i}/critic"),
-            module_bytes(&s.critic).map_err(corrupt)?,
+            module_bytes(&burn.critic).map_err(corrupt)?,
         ));
         sections.push((
             format!("actor{i}/critic_target"),
-            module_bytes(&s.critic_target).map_err(corrupt)?,
+            module_bytes(&burn.critic_target).map_err(corrupt)?,
         ));
         sections.push((
             format!("actor{i}/actor_optim"),
-            optim_bytes(&s.actor_optim).map_err(corrupt)?,
+            optim_bytes(&burn.actor_optim).map_err(corrupt)?,
         ));
         sections.push((
             format!("actor{i}/critic_optim"),
-            optim_bytes(&s.critic_optim).map_err(corrupt)?,
+            optim_bytes(&burn.critic_optim).map_err(corrupt)?,
         ));
         actors.push(ActorHeader {
             name: a.name.clone(),
@@ -504,13 +505,15 @@ pub fn load(
     let mut restored = Vec::new();
     for (i, a) in agent.actors.iter().enumerate() {
         let s = &a.sac;
-        restored.push((
-            sections.module(&s.actor, &format!("actor{i}/actor"))?,
-            sections.module(&s.critic, &format!("actor{i}/critic"))?,
-            sections.module(&s.critic_target, &format!("actor{i}/critic_target"))?,
-            sections.optimizer(&format!("actor{i}/actor_optim"))?,
-            sections.optimizer(&format!("actor{i}/critic_optim"))?,
-        ));
+        let burn = BurnState {
+            actor: sections.module(&s.actor, &format!("actor{i}/actor"))?,
+            critic: sections.module(&s.critic, &format!("actor{i}/critic"))?,
+            critic_target: sections.module(&s.critic_target, &format!("actor{i}/critic_target"))?,
+            actor_optim: sections.optimizer(&format!("actor{i}/actor_optim"))?,
+            critic_optim: sections.optimizer(&format!("actor{i}/critic_optim"))?,
+        };
+        Sac::check(&burn).map_err(|e| sections.corrupt(format!("actor{i}: {e}")))?;
+        restored.push(burn);
     }
     let selector = match &agent.selector {
         Some(sel) => Some((
@@ -523,19 +526,12 @@ pub fn load(
         None => None,
     };
 
-    for ((slot, h), (actor, critic, target, actor_optim, critic_optim)) in
-        agent.actors.iter_mut().zip(&header.actors).zip(restored)
-    {
+    for ((slot, h), burn) in agent.actors.iter_mut().zip(&header.actors).zip(restored) {
         let s = &mut slot.sac;
-        s.actor = actor;
-        s.critic = critic;
-        s.critic_target = target;
-        s.actor_optim = actor_optim;
-        s.critic_optim = critic_optim;
+        s.restore(burn);
         s.log_alpha = h.log_alpha;
         s.alpha_optim = h.alpha_optim.clone();
         s.updates = h.updates;
-        s.networks_changed();
         slot.shared_latents = h.shared_latents;
         slot.out_of_bound_latents = h.out_of_bound_latents;
         slot.dropped_latents = h.dropped_latents;

@@ -181,7 +181,7 @@ pub fn act_latency(
 
 /// The same forward pass in plain nalgebra ([`nalgebra_act`]), on the same weights.
 pub fn nalgebra_act_latency(agent: &Agent, obs: usize, iters: usize, gap: Duration) -> Latency {
-    let reference = nalgebra_act::NaPolicy::from_policy(&agent.policy());
+    let reference = nalgebra_act::NaPolicy::from_agent(agent);
     let o = normal_vec(&mut stream(0, "bench/obs"), obs);
     let mut rng = stream(0, "bench/nalgebra");
     let Ok(latency) = timed(iters, gap, || {

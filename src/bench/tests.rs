@@ -41,7 +41,8 @@ fn nalgebra_reference_acts_like_the_burn_policy() {
         agent.update();
     }
     let policy = agent.policy();
-    let reference = nalgebra_act::NaPolicy::from_policy(&policy);
+    let reference = nalgebra_act::NaPolicy::from_agent(&agent);
+    let modules: Vec<_> = agent.actors.iter().map(|a| a.sac.modules()).collect();
     let mut chosen = [0usize; 3];
     for i in 0..50 {
         let s: Vec<f32> = normal_vec(&mut rng, obs)
@@ -52,10 +53,10 @@ fn nalgebra_reference_acts_like_the_burn_policy() {
         let row = |v: &[f32], w| from_rows(v.to_vec(), 1, w, &device);
         let mut latents = Vec::new();
         let mut q_values = Vec::new();
-        for a in &policy.actors {
-            let z = to_vec(a.sac.actor().mean_action(row(&s, obs)));
+        for (actor, critic) in &modules {
+            let z = to_vec(actor.mean_action(row(&s, obs)));
             q_values.push(f64::from(
-                to_vec(a.sac.critic().min_q(row(&s, obs), row(&z, act)))[0],
+                to_vec(critic.min_q(row(&s, obs), row(&z, act)))[0],
             ));
             latents.push(z);
         }

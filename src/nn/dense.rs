@@ -7,8 +7,9 @@
 //! and a dispatch, and the update measured at 58 % of the time its products alone take
 //! (docs/PERFORMANCE.md). No crate offers an MLP's backward pass over preallocated buffers that
 //! also plugs into burn's optimisers, so this module writes the two passes out; the SAC losses'
-//! own derivatives are in `sac::fused`. The gradients come back in burn's layout and go to
-//! burn's Adam ([`register_grads`]), so weights, optimiser state and checkpoints stay burn's.
+//! own derivatives are in `sac::fused`. The gradients come back per layer in burn's layout;
+//! `nn::train` steps the network's own weights with them (the SAC update), or
+//! [`register_grads`] hands them to burn's optimisers (the tests against autodiff).
 //! Both passes are tested against burn's autodiff below.
 //!
 //! - products run on the gemm crate (the crate and version the flex backend uses) on the
@@ -167,17 +168,19 @@ pub fn plain_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product, operand: im
 
 /// One affine layer, weights `[fan_in, fan_out]` row-major (burn's `Linear` layout).
 #[derive(Clone, Debug)]
-struct Layer {
-    w: Vec<f32>,
-    b: Vec<f32>,
-    fan_in: usize,
-    fan_out: usize,
+pub(super) struct Layer {
+    pub(super) w: Vec<f32>,
+    /// Zeros, never trained, where burn's layer has no bias (`has_bias` false).
+    pub(super) b: Vec<f32>,
+    pub(super) has_bias: bool,
+    pub(super) fan_in: usize,
+    pub(super) fan_out: usize,
 }
 
-/// An [`Mlp`]'s weights copied out for one update.
+/// An [`Mlp`]'s weights, copied out of burn or trained in place (`nn::train`).
 #[derive(Clone, Debug)]
 pub struct DenseNet {
-    layers: Vec<Layer>,
+    pub(super) layers: Vec<Layer>,
     activation: Activation,
     /// Whether the large products run in bf16 on AMX tiles ([`DenseNet::with_bf16`]).
     bf16: bool,
@@ -220,6 +223,7 @@ impl DenseNet {
                 Layer {
                     w,
                     b,
+                    has_bias: l.bias.is_some(),
                     fan_in,
                     fan_out,
                 }
@@ -232,15 +236,28 @@ impl DenseNet {
         }
     }
 
+    /// Whether its products run in bf16 on AMX tiles.
+    pub fn bf16(&self) -> bool {
+        self.bf16
+    }
+
     /// The same network with its products of at least a tile a side in bf16 on AMX tiles
     /// (`nn::amx`) when `on`.
     ///
     /// # Panics
     /// If `on` where [`amx::available`] is false (the caller checks it).
     pub fn with_bf16(mut self, on: bool) -> Self {
+        self.set_bf16(on);
+        self
+    }
+
+    /// [`DenseNet::with_bf16`] in place.
+    ///
+    /// # Panics
+    /// If `on` where [`amx::available`] is false (the caller checks it).
+    pub fn set_bf16(&mut self, on: bool) {
         assert!(!on || amx::available(), "bf16 products without AMX");
         self.bf16 = on;
-        self
     }
 
     /// [`matmul`], on the tiles when this network uses them and the product is worth it.

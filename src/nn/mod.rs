@@ -9,6 +9,7 @@ pub mod amx;
 pub mod dense;
 pub mod fast_tanh;
 pub mod infer;
+pub mod train;
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::nn::Linear;
@@ -186,10 +187,20 @@ impl Mlp {
     }
 }
 
+/// Adam's first-moment decay (burn's and PyTorch's default).
+pub const ADAM_BETA_1: f32 = 0.9;
+/// Adam's second-moment decay (burn's and PyTorch's default).
+pub const ADAM_BETA_2: f32 = 0.999;
+/// Adam's epsilon: PyTorch's (burn's default is 1e-5).
+pub const ADAM_EPSILON: f32 = 1e-8;
+
 /// The Adam every optimiser in the crate uses: burn's defaults with PyTorch's epsilon (1e-8),
-/// as the reference implementation runs it.
+/// as the reference implementation runs it (and `nn::train` by hand).
 pub fn adam() -> AdamConfig {
-    AdamConfig::new().with_epsilon(1e-8)
+    AdamConfig::new()
+        .with_beta_1(ADAM_BETA_1)
+        .with_beta_2(ADAM_BETA_2)
+        .with_epsilon(ADAM_EPSILON)
 }
 
 /// Scales all of `module`'s gradients together so that their joint L2 norm is at most

@@ -5,7 +5,7 @@
 //! This module owns the squashed Gaussian head's derivatives and the losses' chain rule; the
 //! networks' own passes are `nn::dense`'s. It computes what burn's autodiff computes from
 //! `Sac`'s tensor code, op for op (the same `tanh`s, the same `min_pair` tie rule, the same
-//! epsilon in the squash correction), and hands the gradients to burn's Adam. The twin critics'
+//! epsilon in the squash correction); `Sac` steps its own networks with them (`nn::train`). The twin critics'
 //! passes run side by side (`rayon::join`) when the learner has the cores to itself; when
 //! several learners already share them (APC's parallel updates) they run one after the other,
 //! since the join then only added hand-offs (2 actors: 45.8 against 51.9 env steps/s). The tests in

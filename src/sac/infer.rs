@@ -20,24 +20,25 @@ pub struct SacNets {
 impl SacNets {
     /// Copies the weights of `actor` and `critic`, kept in `precision`.
     pub fn new(actor: &Actor, critic: &TwinCritic, precision: Precision) -> Self {
-        Self::with_critics(
+        Self::from_nets(
             actor,
+            Net::from_mlp(&actor.net, precision),
             Net::from_mlp(&critic.q1, precision),
             Net::from_mlp(&critic.q2, precision),
-            precision,
         )
     }
 
-    /// Copies the weights of `actor` (kept in `precision`), beside critics already copied.
-    pub(crate) fn with_critics(actor: &Actor, q1: Net, q2: Net, precision: Precision) -> Self {
+    /// Acting networks already copied, with `head`'s action head (its width, bound and
+    /// log-sigma range).
+    pub(crate) fn from_nets(head: &Actor, actor: Net, q1: Net, q2: Net) -> Self {
         Self {
-            actor: Net::from_mlp(&actor.net, precision),
+            actor,
             q1,
             q2,
-            act_dim: actor.act_dim,
-            bound: actor.bound as f32,
-            log_std_min: actor.log_std_min as f32,
-            log_std_max: actor.log_std_max as f32,
+            act_dim: head.act_dim,
+            bound: head.bound as f32,
+            log_std_min: head.log_std_min as f32,
+            log_std_max: head.log_std_max as f32,
         }
     }
 
@@ -89,18 +90,17 @@ mod tests {
         };
         let (obs, act) = (11, 4);
         let sac = Sac::new(config, obs, act, 0.8, &device, &mut stream(1, "t"));
-        let policy = sac.policy();
-        let nets = SacNets::new(policy.actor(), policy.critic(), Precision::F32);
-        let bf16 = SacNets::new(policy.actor(), policy.critic(), Precision::Bf16);
+        let (actor, critic) = sac.modules();
+        let nets = SacNets::new(&actor, &critic, Precision::F32);
+        let bf16 = SacNets::new(&actor, &critic, Precision::Bf16);
         let mut rng = stream(2, "t");
         for _ in 0..20 {
             let s: Vec<f32> = normal_vec(&mut rng, obs).iter().map(|x| 3.0 * x).collect();
             let eps = normal_vec(&mut rng, act);
             let burn_s = from_rows(s.clone(), 1, obs, &device);
-            let burn_mean = to_vec(policy.actor().mean_action(burn_s.clone()));
+            let burn_mean = to_vec(actor.mean_action(burn_s.clone()));
             let burn_sample = to_vec(
-                policy
-                    .actor()
+                actor
                     .sample(burn_s.clone(), from_rows(eps.clone(), 1, act, &device))
                     .0,
             );
@@ -109,11 +109,7 @@ mod tests {
             close(&bf16.action(&s, None), &burn_mean, 2e-2, "bf16 mean action");
             close(&nets.action(&s, Some(&eps)), &burn_sample, 1e-5, "sample");
             let a = nets.action(&s, Some(&eps));
-            let burn_q = to_vec(
-                policy
-                    .critic()
-                    .min_q(burn_s, from_rows(a.clone(), 1, act, &device)),
-            );
+            let burn_q = to_vec(critic.min_q(burn_s, from_rows(a.clone(), 1, act, &device)));
             close(&[nets.min_q(&s, &a)], &burn_q, 1e-5, "min Q");
             close(&[bf16.min_q(&s, &a)], &burn_q, 2e-2, "bf16 min Q");
             assert_ne!(

@@ -10,13 +10,14 @@
 mod fused;
 pub mod infer;
 mod networks;
+mod own;
 
 pub use crate::nn::Precision;
 pub use networks::{Actor, TwinCritic};
 
 use crate::nn::Mlp;
 use crate::nn::amx;
-use crate::nn::dense::{DenseNet, register_grads};
+use crate::nn::dense::DenseNet;
 use crate::nn::fast_tanh::is_flex;
 use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
 use crate::replay::Batch;
@@ -24,6 +25,7 @@ use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use infer::SacNets;
+use own::{OwnActor, OwnCritics};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -112,9 +114,6 @@ pub struct CriticsDone {
     len: usize,
     q_loss: f32,
     mean_q: f32,
-    /// The hand-written path's copy of the actor, which the actor's half reads again (the
-    /// actor does not change between the halves).
-    actor: Option<DenseNet>,
 }
 
 /// The imitation term added to the actor loss (the IL and QFilter baselines).
@@ -198,22 +197,10 @@ impl ScalarAdam {
 #[derive(Clone, Debug)]
 pub struct SacPolicy {
     nets: std::sync::Arc<SacNets>,
-    actor: Actor,
-    critic: TwinCritic,
     act_dim: usize,
 }
 
 impl SacPolicy {
-    /// The latent policy network.
-    pub fn actor(&self) -> &Actor {
-        &self.actor
-    }
-
-    /// The twin critics.
-    pub fn critic(&self) -> &TwinCritic {
-        &self.critic
-    }
-
     /// Samples an action for one observation (the mean action when `deterministic`), through
     /// the acting copy of the networks ([`infer`]).
     pub fn act<R: Rng + ?Sized>(&self, obs: &[f32], deterministic: bool, rng: &mut R) -> Vec<f32> {
@@ -255,15 +242,26 @@ pub struct Sac {
     pub(crate) log_alpha: f64,
     pub(crate) alpha_optim: ScalarAdam,
     pub(crate) updates: u64,
-    /// The acting networks copied out of `actor` and `critic`, made when first needed after
+    /// The acting networks copied out of the current networks, made when first needed after
     /// they changed (see [`infer`]).
     nets: std::sync::OnceLock<std::sync::Arc<SacNets>>,
     /// Whether an update may run its twin critics' passes on two cores ([`Sac::set_side_by_side`]).
     side_by_side: bool,
-    /// The hand-written path's copy of the critics, kept from the actor's half to the next
-    /// critics' half while the critics do not change (dropped by [`Sac::networks_changed`]
-    /// and by the critics' step).
-    critic_copy: Option<(DenseNet, DenseNet)>,
+    /// The hand-written update's actor (`own`): while set, the truth for the actor's weights
+    /// and Adam state, and `actor` / `actor_optim` are stale.
+    own_actor: Option<OwnActor>,
+    /// The same for the critics, their targets and `critic_optim`: while set, `critic` is
+    /// stale too, except right after [`Sac::update_actor`] copied it out for an autodiff loss.
+    own_critics: Option<OwnCritics>,
+}
+
+/// A learner's networks and optimisers as burn holds them: what a checkpoint stores.
+pub(crate) struct BurnState {
+    pub actor: Actor,
+    pub critic: TwinCritic,
+    pub critic_target: TwinCritic,
+    pub actor_optim: ModuleOptimizer,
+    pub critic_optim: ModuleOptimizer,
 }
 
 impl Sac {
@@ -329,7 +327,8 @@ impl Sac {
             updates: 0,
             nets: std::sync::OnceLock::new(),
             side_by_side: true,
-            critic_copy: None,
+            own_actor: None,
+            own_critics: None,
         }
     }
 
@@ -378,28 +377,166 @@ impl Sac {
         self.config.target_entropy.unwrap_or(-(self.act_dim as f64))
     }
 
-    /// Marks the networks as changed (after an update or a restore): the acting copy is made
-    /// anew when next needed.
-    pub(crate) fn networks_changed(&mut self) {
+    /// Marks the networks as changed (after an update): the acting copy is made anew when
+    /// next needed.
+    fn networks_changed(&mut self) {
         self.nets = std::sync::OnceLock::new();
-        self.critic_copy = None;
     }
 
-    /// The networks frozen for acting (the burn parameters are shared, not copied; the acting
-    /// copy is made once per update).
+    /// Whether `burn`'s optimiser states fit its networks, which the hand-written update
+    /// reads them into: a checkpoint's are checked before it is restored, so that a bad one
+    /// fails its load rather than a later update.
+    ///
+    /// # Errors
+    /// Naming the optimiser and the layer that does not fit.
+    pub(crate) fn check(burn: &BurnState) -> Result<(), String> {
+        OwnActor::from_burn(&burn.actor, &burn.actor_optim).map_err(|e| format!("actor: {e}"))?;
+        OwnCritics::from_burn(&burn.critic, &burn.critic_target, &burn.critic_optim)
+            .map_err(|e| format!("critics: {e}"))?;
+        Ok(())
+    }
+
+    /// Puts in burn's networks and optimisers (a checkpoint's, [`Sac::check`]ed), dropping the
+    /// hand-written update's state, which is built from them again at the next update.
+    pub(crate) fn restore(&mut self, burn: BurnState) {
+        self.actor = burn.actor;
+        self.critic = burn.critic;
+        self.critic_target = burn.critic_target;
+        self.actor_optim = burn.actor_optim;
+        self.critic_optim = burn.critic_optim;
+        self.own_actor = None;
+        self.own_critics = None;
+        self.networks_changed();
+    }
+
+    /// The networks and optimisers as burn holds them, written out of the hand-written
+    /// update's state where that is the truth (the learner itself is unchanged).
+    ///
+    /// # Errors
+    /// Where burn cannot read the optimiser record written (a bug).
+    pub(crate) fn burn_state(&self) -> Result<BurnState, String> {
+        let plain = self.device.clone().inner();
+        let (actor, actor_optim) = match &self.own_actor {
+            Some(own) => (
+                own.module(&self.actor, &self.device),
+                own.optimizer(&self.actor)?,
+            ),
+            None => (self.actor.clone(), self.actor_optim.clone()),
+        };
+        let (critic, critic_target, critic_optim) = match &self.own_critics {
+            Some(own) => (
+                own.critic(&self.critic, &self.device),
+                own.target(&self.critic_target, &plain),
+                own.optimizer(&self.critic)?,
+            ),
+            None => (
+                self.critic.clone(),
+                self.critic_target.clone(),
+                self.critic_optim.clone(),
+            ),
+        };
+        Ok(BurnState {
+            actor,
+            critic,
+            critic_target,
+            actor_optim,
+            critic_optim,
+        })
+    }
+
+    /// The current policy and critics as burn's modules (for tests and references that
+    /// evaluate them with burn).
+    pub fn modules(&self) -> (Actor, TwinCritic) {
+        match &self.own_actor {
+            Some(own) => (own.module(&self.actor, &self.device), self.current_critic()),
+            None => (self.actor.clone(), self.current_critic()),
+        }
+    }
+
+    fn current_critic(&self) -> TwinCritic {
+        match &self.own_critics {
+            Some(own) => own.critic(&self.critic, &self.device),
+            None => self.critic.clone(),
+        }
+    }
+
+    /// Hands the actor back to burn (weights and Adam state) before an autodiff step of it.
+    fn actor_to_burn(&mut self) {
+        if let Some(own) = self.own_actor.take() {
+            self.actor = own.module(&self.actor, &self.device);
+            self.actor_optim = own
+                .optimizer(&self.actor)
+                .expect("burn reads back the optimiser record written from its own layout");
+        }
+    }
+
+    /// Hands the critics and their targets back to burn before an autodiff step of them.
+    fn critics_to_burn(&mut self) {
+        if let Some(own) = self.own_critics.take() {
+            let plain = self.device.clone().inner();
+            self.critic = own.critic(&self.critic, &self.device);
+            self.critic_target = own.target(&self.critic_target, &plain);
+            self.critic_optim = own
+                .optimizer(&self.critic)
+                .expect("burn reads back the optimiser record written from its own layout");
+        }
+    }
+
+    /// Whether the hand-written update runs its products on AMX tiles.
+    fn tiles(&self) -> bool {
+        self.config.precision == Precision::Bf16 && amx::available()
+    }
+
+    /// The hand-written update's actor, built from burn's when it has none.
+    fn own_actor(&mut self) -> &mut OwnActor {
+        let tiles = self.tiles();
+        let own = self.own_actor.get_or_insert_with(|| {
+            OwnActor::from_burn(&self.actor, &self.actor_optim)
+                .expect("burn's own optimiser record fits its networks (checked at restore)")
+        });
+        own.net.set_bf16(tiles);
+        own
+    }
+
+    /// The hand-written update's critics, built from burn's when it has none.
+    fn own_critics(&mut self) -> &mut OwnCritics {
+        let tiles = self.tiles();
+        let own = self.own_critics.get_or_insert_with(|| {
+            OwnCritics::from_burn(&self.critic, &self.critic_target, &self.critic_optim)
+                .expect("burn's own optimiser record fits its networks (checked at restore)")
+        });
+        own.set_bf16(tiles);
+        own
+    }
+
+    /// The acting copy of the current networks.
+    fn acting_nets(&self) -> SacNets {
+        let precision = self.config.act_precision;
+        let critics = match &self.own_critics {
+            Some(own) => (
+                crate::nn::infer::Net::from_dense(&own.q1, precision),
+                crate::nn::infer::Net::from_dense(&own.q2, precision),
+            ),
+            None => (
+                crate::nn::infer::Net::from_mlp(&self.critic.q1, precision),
+                crate::nn::infer::Net::from_mlp(&self.critic.q2, precision),
+            ),
+        };
+        let actor = match &self.own_actor {
+            Some(own) => crate::nn::infer::Net::from_dense(&own.net, precision),
+            None => crate::nn::infer::Net::from_mlp(&self.actor.net, precision),
+        };
+        SacNets::from_nets(&self.actor, actor, critics.0, critics.1)
+    }
+
+    /// The networks frozen for acting (the acting copy is made once per update).
     pub fn policy(&self) -> SacPolicy {
-        let actor = self.actor.valid();
-        let critic = self.critic.valid();
         let nets = self
             .nets
-            .get_or_init(|| {
-                std::sync::Arc::new(SacNets::new(&actor, &critic, self.config.act_precision))
-            })
+            .get_or_init(|| std::sync::Arc::new(self.acting_nets()))
             .clone();
         SacPolicy {
             nets,
-            actor,
-            critic,
             act_dim: self.act_dim,
         }
     }
@@ -460,25 +597,24 @@ impl Sac {
         let n = batch.len;
         let eps_next = crate::rng::normal_vec(rng, n * self.act_dim);
         let eps_pi = crate::rng::normal_vec(rng, n * self.act_dim);
-        let (grads, q_loss, mean_q, actor) = if self.fused(false) {
-            let (grads, q_loss, mean_q, actor) = self.critic_grads_fused(batch, &eps_next);
-            (grads, q_loss, mean_q, Some(actor))
+        let (q_loss, mean_q) = if self.fused(false) {
+            self.critics_step_fused(batch, &eps_next)
         } else {
+            self.actor_to_burn();
+            self.critics_to_burn();
             let (loss, q_loss, mean_q) = self.critic_loss(batch, eps_next);
             let grads = GradientsParams::from_grads(loss.backward(), &self.critic);
-            (grads, q_loss, mean_q, None)
+            self.critic = self
+                .critic_optim
+                .step(self.config.q_lr, self.critic.clone(), grads);
+            (q_loss, mean_q)
         };
-        self.critic = self
-            .critic_optim
-            .step(self.config.q_lr, self.critic.clone(), grads);
-        self.critic_copy = None;
         CriticsDone {
             obs: batch.obs.clone(),
             eps_pi,
             len: n,
             q_loss,
             mean_q,
-            actor,
         }
     }
 
@@ -491,8 +627,7 @@ impl Sac {
     /// `mlp`'s copy for the hand-written passes, its products on AMX tiles when
     /// [`Precision::Bf16`] asks for them and the machine has them.
     fn dense(&self, mlp: &Mlp) -> DenseNet {
-        let tiles = self.config.precision == Precision::Bf16 && amx::available();
-        DenseNet::from_mlp(mlp).with_bf16(tiles)
+        DenseNet::from_mlp(mlp).with_bf16(self.tiles())
     }
 
     fn head(&self) -> fused::Head {
@@ -523,45 +658,53 @@ impl Sac {
         (qf_loss, q_loss, mean_q)
     }
 
-    /// The critics' copies for the hand-written path: the kept ones, or fresh from burn.
-    fn critic_copies(&mut self) -> (DenseNet, DenseNet) {
-        self.critic_copy
-            .take()
-            .unwrap_or_else(|| (self.dense(&self.critic.q1), self.dense(&self.critic.q2)))
+    /// The critics' gradient step by hand (`sac::fused`, `nn::train`) on the hand-written
+    /// update's own critics, with the loss's value and the batch's mean `min(Q1, Q2)`. The
+    /// actor is read from its own copy, or copied out of burn where burn trains it (an
+    /// imitation term).
+    fn critics_step_fused(&mut self, batch: &Batch, eps_next: &[f32]) -> (f32, f32) {
+        let done = self.critic_grads_fused(batch, eps_next);
+        let lr = self.config.q_lr as f32;
+        let critics = self.own_critics();
+        critics.adam1.step(&mut critics.q1, &done.q1, lr);
+        critics.adam2.step(&mut critics.q2, &done.q2, lr);
+        (done.q_loss, done.mean_q)
     }
 
-    /// The critics' gradients by hand (`sac::fused`), with the loss's value, mean Q and the
-    /// actor's copy it read.
-    fn critic_grads_fused(
-        &mut self,
-        batch: &Batch,
-        eps_next: &[f32],
-    ) -> (GradientsParams, f32, f32, DenseNet) {
-        let actor = self.dense(&self.actor.net);
-        let (q1, q2) = self.critic_copies();
-        let t1 = self.dense(&self.critic_target.q1);
-        let t2 = self.dense(&self.critic_target.q2);
-        let nets = fused::Nets {
-            actor: &actor,
-            q1: &q1,
-            q2: &q2,
+    /// The critics' gradients by hand on the hand-written update's own critics (the first
+    /// part of [`Sac::critics_step_fused`]).
+    fn critic_grads_fused(&mut self, batch: &Batch, eps_next: &[f32]) -> fused::CriticGrads {
+        let burn_actor = self
+            .own_actor
+            .is_none()
+            .then(|| self.dense(&self.actor.net));
+        let head = self.head();
+        let (alpha, gamma) = (self.alpha() as f32, self.config.gamma as f32);
+        let side_by_side = self.side_by_side;
+        self.own_critics();
+        let (Some(critics), actor) = (&self.own_critics, &self.own_actor) else {
+            unreachable!("own_critics() sets them")
         };
-        let done = fused::critic_grads(
+        let actor = burn_actor
+            .as_ref()
+            .or(actor.as_ref().map(|a| &a.net))
+            .expect("the actor is either copied out of burn or the update's own");
+        let nets = fused::Nets {
+            actor,
+            q1: &critics.q1,
+            q2: &critics.q2,
+        };
+        fused::critic_grads(
             &nets,
-            &t1,
-            &t2,
-            &self.head(),
+            &critics.t1,
+            &critics.t2,
+            &head,
             batch,
             eps_next,
-            self.alpha() as f32,
-            self.config.gamma as f32,
-            self.side_by_side,
-        );
-        let plain = self.device.clone().inner();
-        let mut grads = GradientsParams::new();
-        register_grads(&self.critic.q1, done.q1, &plain, &mut grads);
-        register_grads(&self.critic.q2, done.q2, &plain, &mut grads);
-        (grads, done.q_loss, done.mean_q, actor)
+            alpha,
+            gamma,
+            side_by_side,
+        )
     }
 
     /// The actor's loss through burn's autodiff (imitation term included), with its value, the
@@ -598,41 +741,33 @@ impl Sac {
         )
     }
 
-    /// The actor's gradients by hand (`sac::fused`), with the loss's value and the mean
-    /// log-probability; `actor` is the critics' half's copy when it made one. The critics'
-    /// copies are kept for the next update.
-    fn actor_grads_fused(
-        &mut self,
-        obs: &[f32],
-        eps_pi: &[f32],
-        n: usize,
-        actor: Option<DenseNet>,
-    ) -> (GradientsParams, f32, f32) {
-        let actor = actor.unwrap_or_else(|| self.dense(&self.actor.net));
-        let (q1, q2) = self.critic_copies();
-        let nets = fused::Nets {
-            actor: &actor,
-            q1: &q1,
-            q2: &q2,
+    /// The actor's gradient step by hand (`sac::fused`, `nn::train`) on the hand-written
+    /// update's own actor, with the loss's value and the mean log-probability.
+    fn actor_step_fused(&mut self, obs: &[f32], eps_pi: &[f32], n: usize) -> (f32, f32) {
+        let done = self.actor_grads_fused(obs, eps_pi, n);
+        let lr = self.config.policy_lr as f32;
+        let actor = self.own_actor();
+        actor.adam.step(&mut actor.net, &done.grads, lr);
+        (done.actor_loss, done.mean_log_pi)
+    }
+
+    /// The actor's gradients by hand on the hand-written update's own networks (the first part
+    /// of [`Sac::actor_step_fused`]).
+    fn actor_grads_fused(&mut self, obs: &[f32], eps_pi: &[f32], n: usize) -> fused::ActorGrads {
+        let head = self.head();
+        let alpha = self.alpha() as f32;
+        let side_by_side = self.side_by_side;
+        self.own_actor();
+        self.own_critics();
+        let (Some(actor), Some(critics)) = (&self.own_actor, &self.own_critics) else {
+            unreachable!("own_actor() and own_critics() set them")
         };
-        let done = fused::actor_grads(
-            &nets,
-            &self.head(),
-            obs,
-            eps_pi,
-            n,
-            self.alpha() as f32,
-            self.side_by_side,
-        );
-        let mut grads = GradientsParams::new();
-        register_grads(
-            &self.actor.net,
-            done.grads,
-            &self.device.clone().inner(),
-            &mut grads,
-        );
-        self.critic_copy = Some((q1, q2));
-        (grads, done.actor_loss, done.mean_log_pi)
+        let nets = fused::Nets {
+            actor: &actor.net,
+            q1: &critics.q1,
+            q2: &critics.q2,
+        };
+        fused::actor_grads(&nets, &head, obs, eps_pi, n, alpha, side_by_side)
     }
 
     /// The second half of [`Sac::update`]: actor, entropy coefficient and target critics.
@@ -645,20 +780,23 @@ impl Sac {
         let n = critics.len;
         let (q_loss_value, mean_q) = (critics.q_loss, critics.mean_q);
         let imitation = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0);
-        let (grads, actor_loss_value, mean_log_pi, imitation_fraction) =
-            if self.fused(imitation.is_some()) {
-                let (grads, loss, mean_log_pi) =
-                    self.actor_grads_fused(&critics.obs, &critics.eps_pi, n, critics.actor);
-                (grads, loss, mean_log_pi, 0.0)
-            } else {
-                let (loss, value, mean_log_pi, fraction) =
-                    self.actor_loss(critics.obs, critics.eps_pi, n, imitation, rng);
-                let grads = GradientsParams::from_grads(loss.backward(), &self.actor);
-                (grads, value, mean_log_pi, fraction)
-            };
-        self.actor = self
-            .actor_optim
-            .step(self.config.policy_lr, self.actor.clone(), grads);
+        let (actor_loss_value, mean_log_pi, imitation_fraction) = if self.fused(imitation.is_some())
+        {
+            let (loss, mean_log_pi) = self.actor_step_fused(&critics.obs, &critics.eps_pi, n);
+            (loss, mean_log_pi, 0.0)
+        } else {
+            // The critics are constants of this loss: burn's copy of them is brought up to
+            // date, while the hand-written update keeps training its own.
+            self.actor_to_burn();
+            self.critic = self.current_critic();
+            let (loss, value, mean_log_pi, fraction) =
+                self.actor_loss(critics.obs, critics.eps_pi, n, imitation, rng);
+            let grads = GradientsParams::from_grads(loss.backward(), &self.actor);
+            self.actor = self
+                .actor_optim
+                .step(self.config.policy_lr, self.actor.clone(), grads);
+            (value, mean_log_pi, fraction)
+        };
 
         // Entropy coefficient: d/d(log alpha) of -(log alpha * (log pi + H_target)).mean().
         if self.config.autotune_alpha {
@@ -668,27 +806,17 @@ impl Sac {
                 .step(self.log_alpha, grad, self.config.q_lr);
         }
 
-        self.critic_target = self
-            .critic_target
-            .clone()
-            .soft_update(&self.critic, self.config.tau);
+        let tau = self.config.tau;
+        match self.own_critics.as_mut() {
+            Some(own) => own.polyak(tau as f32),
+            None => {
+                self.critic_target = self.critic_target.clone().soft_update(&self.critic, tau);
+            }
+        }
         self.updates += 1;
         // The acting copy is made here, on the updating thread (in parallel with the other
-        // actors' updates), rather than on the acting path. The critics did not change in this
-        // half, so their hand-written copies stay.
-        let critic_copy = self.critic_copy.take();
+        // actors' updates), rather than on the acting path.
         self.networks_changed();
-        if let Some((q1, q2)) = &critic_copy {
-            // The acting critics from the copies the update already made.
-            let nets = SacNets::with_critics(
-                &self.actor.valid(),
-                crate::nn::infer::Net::from_dense(q1, self.config.act_precision),
-                crate::nn::infer::Net::from_dense(q2, self.config.act_precision),
-                self.config.act_precision,
-            );
-            let _ = self.nets.set(std::sync::Arc::new(nets));
-        }
-        self.critic_copy = critic_copy;
         let _ = self.policy();
 
         UpdateStats {

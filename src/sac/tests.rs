@@ -123,6 +123,9 @@ fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
     for _ in 0..300 {
         sac.update(&batch, None, &mut rng);
     }
+    // The hand-written update trained its own networks: burn's are brought up to date.
+    sac.actor_to_burn();
+    sac.critics_to_burn();
     let critic = sac.critic.clone().no_grad();
     let demos = |a: f32| Imitation {
         mode: ImitationMode::QFilter,
@@ -255,6 +258,15 @@ fn flat_grads(grads: &GradientsParams, mlps: &[&crate::nn::Mlp]) -> Vec<f32> {
     out
 }
 
+/// The hand-written passes' gradients in [`flat_grads`]' order.
+fn flat_layer_grads(grads: &[&[crate::nn::dense::LayerGrad]]) -> Vec<f32> {
+    grads
+        .iter()
+        .flat_map(|net| net.iter())
+        .flat_map(|g| g.w.iter().chain(&g.b).copied())
+        .collect()
+}
+
 /// `|a - b| / |b|` over whole vectors.
 fn relative_error(a: &[f32], b: &[f32]) -> f64 {
     assert_eq!(a.len(), b.len());
@@ -274,8 +286,9 @@ fn the_hand_written_critic_gradients_are_autodiff_s() {
         for side_by_side in [true, false] {
             let (mut sac, _) = learner_and_batch(activation, UpdateEngine::Auto, 33);
             sac.set_side_by_side(side_by_side);
-            let (grads, fq, fm, _) = sac.critic_grads_fused(&batch, &eps);
-            let got = flat_grads(&grads, &[&sac.critic.q1, &sac.critic.q2]);
+            let done = sac.critic_grads_fused(&batch, &eps);
+            let (fq, fm) = (done.q_loss, done.mean_q);
+            let got = flat_layer_grads(&[&done.q1, &done.q2]);
             let err = relative_error(&got, &want);
             assert!(
                 err < 1e-5,
@@ -315,8 +328,9 @@ fn the_hand_written_actor_gradients_are_autodiff_s() {
         for side_by_side in [true, false] {
             let (mut sac, _) = learner_and_batch(activation, UpdateEngine::Auto, 29);
             sac.set_side_by_side(side_by_side);
-            let (grads, fv, fl) = sac.actor_grads_fused(&batch.obs, &eps, 29, None);
-            let got = flat_grads(&grads, &[&sac.actor.net]);
+            let done = sac.actor_grads_fused(&batch.obs, &eps, 29);
+            let (fv, fl) = (done.actor_loss, done.mean_log_pi);
+            let got = flat_layer_grads(&[&done.grads]);
             let err = relative_error(&got, &want);
             assert!(
                 err < 1e-5,
@@ -371,6 +385,100 @@ fn both_engines_train_the_same_networks() {
     assert!(moved > 0.0);
 }
 
+/// Asserts that two learners act alike: mean actions and `min Q` on `obs`' rows within
+/// float rounding (2e-3), and that their Q values are not all zero.
+fn assert_same_networks(a: &Sac, b: &Sac, obs: &[f32], what: &str) {
+    let mut rng = stream(0, "unused");
+    let mut moved = 0.0f32;
+    for row in obs.chunks_exact(a.obs_dim()) {
+        let (x, y) = (a.act(row, true, &mut rng), b.act(row, true, &mut rng));
+        for (p, q) in x.iter().zip(&y) {
+            assert!((p - q).abs() < 2e-3, "{what}: mean actions {x:?} vs {y:?}");
+        }
+        let want = b.q_value(row, &y);
+        let q = (a.q_value(row, &x) - want).abs();
+        assert!(q < 2e-3 * want.abs().max(1.0), "{what}: Q differs by {q}");
+        moved = moved.max(want.abs());
+    }
+    assert!(moved > 0.0, "{what}: the critics learned nothing");
+    // The Polyak targets too (they move by tau a step, so compare them at a finer scale).
+    let plain = test_device();
+    let (ta, tb) = (
+        a.burn_state().unwrap().critic_target,
+        b.burn_state().unwrap().critic_target,
+    );
+    let rows = obs.len() / a.obs_dim();
+    let s = from_rows(obs.to_vec(), rows, a.obs_dim(), &plain);
+    let act = from_rows(vec![0.1; rows * a.act_dim()], rows, a.act_dim(), &plain);
+    let (qa, qb) = (
+        to_vec(ta.min_q(s.clone(), act.clone())),
+        to_vec(tb.min_q(s.clone(), act.clone())),
+    );
+    let init = to_vec(b.burn_state().unwrap().critic.min_q(s, act));
+    for ((x, y), z) in qa.iter().zip(&qb).zip(&init) {
+        assert!(
+            (x - y).abs() < 2e-2 * (y - z).abs().max(1e-4),
+            "{what}: target Q {x} vs {y} (online {z})"
+        );
+    }
+}
+
+#[test]
+fn an_engine_switch_mid_run_hands_over_the_weights_and_adam_state() {
+    // Five hand-written updates, then five through autodiff (and back), against ten through
+    // autodiff: the hand-over to burn carries the weights, the targets and Adam's moments. A
+    // lost moment or target would move the networks far beyond the tolerance.
+    let (mut switched, batch) = learner_and_batch(Activation::Tanh, UpdateEngine::Auto, 32);
+    let (mut reference, _) = learner_and_batch(Activation::Tanh, UpdateEngine::Autodiff, 32);
+    let (mut r1, mut r2) = (stream(4, "u"), stream(4, "u"));
+    for k in 0..12 {
+        switched.config.engine = if (5..10).contains(&k) {
+            UpdateEngine::Autodiff
+        } else {
+            UpdateEngine::Auto
+        };
+        let a = switched.update(&batch, None, &mut r1);
+        let b = reference.update(&batch, None, &mut r2);
+        assert!(
+            (a.q_loss - b.q_loss).abs() <= 1e-3 * b.q_loss.abs().max(1.0),
+            "update {k}: {a:?} vs {b:?}"
+        );
+    }
+    assert_same_networks(&switched, &reference, &batch.obs, "switched engines");
+    // The same through a hand-over and a fresh start from burn's copy, as a checkpoint does.
+    let burn = switched.burn_state().unwrap();
+    Sac::check(&burn).unwrap();
+    switched.restore(burn);
+    switched.update(&batch, None, &mut r1);
+    reference.update(&batch, None, &mut r2);
+    assert_same_networks(&switched, &reference, &batch.obs, "restored");
+}
+
+#[test]
+fn an_imitation_term_trains_the_same_networks_under_either_engine() {
+    // With an imitation term the critics' half runs by hand and the actor's through autodiff,
+    // reading the critics that the hand-written half keeps.
+    let (mut auto, batch) = learner_and_batch(Activation::Tanh, UpdateEngine::Auto, 32);
+    let (mut reference, _) = learner_and_batch(Activation::Tanh, UpdateEngine::Autodiff, 32);
+    let im = Imitation {
+        mode: ImitationMode::QFilter,
+        weight: 0.5,
+        batch: DemoBatch {
+            obs: batch.obs[..8 * 7].to_vec(),
+            actions: batch.action[..8 * 3].to_vec(),
+            len: 8,
+        },
+    };
+    let (mut r1, mut r2) = (stream(5, "u"), stream(5, "u"));
+    for _ in 0..8 {
+        let a = auto.update(&batch, Some(&im), &mut r1);
+        let b = reference.update(&batch, Some(&im), &mut r2);
+        assert!((a.actor_loss - b.actor_loss).abs() <= 1e-3 * b.actor_loss.abs().max(1.0));
+        assert_eq!(a.imitation_fraction, b.imitation_fraction);
+    }
+    assert_same_networks(&auto, &reference, &batch.obs, "with imitation");
+}
+
 #[test]
 fn bf16_products_give_the_f32_gradients_within_bf16_rounding() {
     if !crate::nn::amx::available() {
@@ -385,12 +493,12 @@ fn bf16_products_give_the_f32_gradients_within_bf16_rounding() {
         let (mut sac, batch) =
             learner_with(Activation::Tanh, UpdateEngine::Auto, n, hidden.clone());
         sac.config.precision = precision;
-        let (critic, q_loss, _, _) = sac.critic_grads_fused(&batch, &eps);
-        let (actor, _, _) = sac.actor_grads_fused(&batch.obs, &eps, n, None);
+        let critic = sac.critic_grads_fused(&batch, &eps);
+        let actor = sac.actor_grads_fused(&batch.obs, &eps, n);
         (
-            flat_grads(&critic, &[&sac.critic.q1, &sac.critic.q2]),
-            flat_grads(&actor, &[&sac.actor.net]),
-            q_loss,
+            flat_layer_grads(&[&critic.q1, &critic.q2]),
+            flat_layer_grads(&[&actor.grads]),
+            critic.q_loss,
         )
     };
     let (c32, a32, l32) = grads(Precision::F32);
