@@ -256,6 +256,85 @@ fn bench_dds_times_every_observation_through_a_node_in_another_process() {
 }
 
 #[test]
+fn bench_dds_repeats_the_timings_and_ends_with_each_repetition_s_ratio_and_their_median() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_bench_config(dir.path());
+    // Another domain than the test above's, which may run beside this one.
+    let domain = 180 + ((std::process::id() + 20) % 40) as u16;
+    let out = apc()
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "bench",
+            "dds",
+            "--steps",
+            "20",
+            "--rate",
+            "0",
+            "--episode-len",
+            "10",
+            "--learning-starts",
+            "5",
+            "--update-timing",
+            "none,after_act",
+            "--repeat",
+            "2",
+        ])
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    let text = succeeded(&out);
+    for r in 1..=2 {
+        assert!(text.contains(&format!("== repetition {r} of 2")), "{text}");
+    }
+    // Each repetition's after_act run is compared with its own floor ...
+    let ratios: Vec<f64> = text
+        .lines()
+        .filter(|l| l.starts_with("update_timing after_act: feedback published"))
+        .map(|l| {
+            let x = l.split("| p99 ").nth(1).and_then(|r| r.split('x').next());
+            x.and_then(|v| v.parse().ok())
+                .unwrap_or_else(|| panic!("no ratio in {l}"))
+        })
+        .collect();
+    assert_eq!(ratios.len(), 2, "{text}");
+    // ... and the summary lists those two ratios and their median.
+    let summary = text
+        .lines()
+        .find(|l| l.starts_with("update_timing after_act over 2 repetitions:"))
+        .unwrap_or_else(|| panic!("no summary in\n{text}"));
+    let listed = format!("{:.2}, {:.2}, median ", ratios[0], ratios[1]);
+    assert!(
+        summary.contains(&listed),
+        "{summary} does not list {listed}"
+    );
+    let median: f64 = summary
+        .split("median ")
+        .nth(1)
+        .and_then(|r| r.split('x').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no median in {summary}"));
+    // The median of two is their mean (of the unrounded ratios: within the rounding).
+    assert!(
+        (median - (ratios[0] + ratios[1]) / 2.0).abs() <= 0.011,
+        "{summary}"
+    );
+    assert!(summary.contains("the node's own p99"), "{summary}");
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("update_timing none over 2 repetitions: the node's own p99")),
+        "{text}"
+    );
+    // A repetition count of zero is refused by name.
+    let out = apc()
+        .args(["bench", "dds", "--repeat", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--repeat"));
+}
+
+#[test]
 fn demo_refuses_a_temperature_that_is_not_positive_by_name() {
     for eta in ["0", "-1", "nan"] {
         let out = apc()

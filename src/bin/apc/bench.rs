@@ -148,6 +148,11 @@ pub enum Bench {
             default_value = "none,before_act,after_act"
         )]
         update_timing: Vec<String>,
+        /// Runs the update timings in turn this many times, and ends with each timing's p99
+        /// ratio to nothing to compute's of the same repetition, and the median over them (the
+        /// p99 of one run moves by a millisecond on a shared machine).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        repeat: u32,
     },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
     /// DDS (a child process) serving a robot stand-in played here that publishes each next
@@ -315,14 +320,19 @@ pub fn run(what: Bench) -> Result<()> {
             episode_len,
             learning_starts,
             update_timing,
+            repeat,
         } => dds(
             &config,
             &priors,
-            steps,
-            rate,
-            episode_len,
+            ProbeRun {
+                steps,
+                rate_hz: rate,
+                episode_len,
+                domain: 0,
+            },
             learning_starts,
             &update_timing,
+            repeat,
         ),
     }
 }
@@ -643,12 +653,12 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
 fn dds(
     config_path: &std::path::Path,
     priors: &[String],
-    steps: u64,
-    rate: f64,
-    episode_len: u32,
+    run: ProbeRun,
     learning_starts: u64,
     timings: &[String],
+    repeat: u32,
 ) -> Result<()> {
+    let rate = run.rate_hz;
     let mut config =
         Config::load(config_path).with_context(|| format!("loading {}", config_path.display()))?;
     for p in priors {
@@ -669,54 +679,125 @@ fn dds(
         "observation -> command over DDS, lock-step at {rate} Hz, {} actor(s), learning from step {learning_starts}, domain {domain}",
         config.apc.priors.len() + 1
     );
-    let mut floor_p99_us = None;
-    for timing in timings {
-        if timing == "none" {
-            config.apc.learning_starts = steps + 1_000_000;
-        } else {
-            config.apc.learning_starts = learning_starts;
-            config.node.update_timing = serde_yaml::from_str(timing).map_err(|_| {
-                anyhow::anyhow!("--update-timing {timing}: none, before_act or after_act")
-            })?;
+    // Per timing: each repetition's p99 ratio to the floor's, and the node's own p99 (ms).
+    let mut ratios: Vec<(String, Vec<f64>, Vec<f64>)> = timings
+        .iter()
+        .map(|t| (t.clone(), Vec::new(), Vec::new()))
+        .collect();
+    for r in 1..=repeat {
+        if repeat > 1 {
+            println!("== repetition {r} of {repeat}");
         }
-        let path = work.join(format!("{timing}.yaml"));
-        let (report, out) = node_against_probe(
-            &config,
-            &path,
-            &[],
-            ProbeRun {
-                steps,
-                rate_hz: rate,
-                episode_len,
-                domain,
-            },
-        )?;
-        let report = report?;
-        let p99 = report.latency.p99_us as f64;
-        let vs_floor = match floor_p99_us {
-            Some(f) if timing != "none" && f > 0.0 => {
-                format!(
-                    " | p99 {:.2}x nothing to compute's (target <= 1.25)",
-                    p99 / f
-                )
+        let mut floor_p99_us = None;
+        for (timing, ratio, own) in &mut ratios {
+            let p99 = dds_once(
+                &mut config,
+                &work,
+                ProbeRun { domain, ..run },
+                timing,
+                learning_starts,
+                &mut floor_p99_us,
+                own,
+            )?;
+            if let (Some(f), true) = (floor_p99_us, timing != "none") {
+                ratio.push(p99 / f);
             }
-            _ => String::new(),
-        };
-        if timing == "none" {
-            floor_p99_us = Some(p99);
         }
-        println!(
-            "update_timing {timing}: feedback published -> its command received: {} | timeouts {}, stray {}{vs_floor}",
-            report.latency, report.timeouts, report.stray
-        );
-        for line in String::from_utf8_lossy(&out.stdout).lines() {
-            if line.starts_with("observation -> command") || line.starts_with("  ") {
-                println!("  {}", line.trim_start());
+    }
+    if repeat > 1 {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        for (timing, ratio, own) in &ratios {
+            let own_line = format!(
+                "the node's own p99 {} ms, median {:.2}",
+                list(own),
+                median(own)
+            );
+            if ratio.is_empty() {
+                println!("update_timing {timing} over {repeat} repetitions: {own_line}");
+            } else {
+                println!(
+                    "update_timing {timing} over {repeat} repetitions: p99 / nothing to compute's {}, median {:.2}x (target <= 1.25); {own_line} (target < 1 ms)",
+                    list(ratio),
+                    median(ratio)
+                );
             }
         }
     }
     let _ = std::fs::remove_dir_all(&work);
     Ok(())
+}
+
+/// The median of `v` (NaN when empty).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match s.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
+}
+
+/// One `apc bench dds` run of `timing` (`none` sets `floor_p99_us`); prints its figures and
+/// returns the probe's p99 (us), pushing the node's own p99 (ms) onto `own_p99_ms`.
+fn dds_once(
+    config: &mut Config,
+    work: &std::path::Path,
+    run: ProbeRun,
+    timing: &str,
+    learning_starts: u64,
+    floor_p99_us: &mut Option<f64>,
+    own_p99_ms: &mut Vec<f64>,
+) -> Result<f64> {
+    let steps = run.steps;
+    if timing == "none" {
+        config.apc.learning_starts = steps + 1_000_000;
+    } else {
+        config.apc.learning_starts = learning_starts;
+        config.node.update_timing = serde_yaml::from_str(timing).map_err(|_| {
+            anyhow::anyhow!("--update-timing {timing}: none, before_act or after_act")
+        })?;
+    }
+    let path = work.join(format!("{timing}.yaml"));
+    let (report, out) = node_against_probe(config, &path, &[], run)?;
+    let report = report?;
+    let p99 = report.latency.p99_us as f64;
+    let vs_floor = match *floor_p99_us {
+        Some(f) if timing != "none" && f > 0.0 => {
+            format!(
+                " | p99 {:.2}x nothing to compute's (target <= 1.25)",
+                p99 / f
+            )
+        }
+        _ => String::new(),
+    };
+    if timing == "none" {
+        *floor_p99_us = Some(p99);
+    }
+    println!(
+        "update_timing {timing}: feedback published -> its command received: {} | timeouts {}, stray {}{vs_floor}",
+        report.latency, report.timeouts, report.stray
+    );
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        if line.starts_with("observation -> command") || line.starts_with("  ") {
+            println!("  {}", line.trim_start());
+        }
+        if line.starts_with("observation -> command")
+            && let Some(ms) = line
+                .split("p99 ")
+                .nth(1)
+                .and_then(|r| r.split(' ').next())
+                .and_then(|v| v.parse::<f64>().ok())
+        {
+            own_p99_ms.push(ms);
+        }
+    }
+    Ok(p99)
 }
 
 /// `apc bench node`: see [`Bench::Node`].
