@@ -209,32 +209,27 @@ fn bench_compare_names_a_reference_that_fails() {
     assert!(err.contains("/nonexistent/python"), "{err}");
 }
 
-#[test]
-fn bench_dds_times_every_observation_through_a_node_in_another_process() {
+/// `apc bench dds` on the small config, unpaced, episodes of 10, learning from step 5, with
+/// `args`, in domain 180 + (pid + `offset`) % 40; its output (it must succeed).
+fn bench_dds(offset: u32, args: &[&str]) -> String {
     let dir = tempfile::tempdir().unwrap();
     let config = small_bench_config(dir.path());
-    let domain = 180 + (std::process::id() % 40) as u16;
+    let domain = 180 + ((std::process::id() + offset) % 40) as u16;
     let out = apc()
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .args([
-            "bench",
-            "dds",
-            "--steps",
-            "30",
-            "--rate",
-            "0",
-            "--episode-len",
-            "10",
-            "--learning-starts",
-            "5",
-            "--update-timing",
-            "after_act",
-        ])
+        .args(["bench", "dds", "--rate", "0", "--episode-len", "10"])
+        .args(["--learning-starts", "5"])
+        .args(args)
         .arg("--config")
         .arg(&config)
         .output()
         .unwrap();
-    let text = succeeded(&out);
+    succeeded(&out)
+}
+
+#[test]
+fn bench_dds_times_every_observation_through_a_node_in_another_process() {
+    let text = bench_dds(0, &["--steps", "30", "--update-timing", "after_act"]);
     // The probe timed 30 answers (3 episodes of 10, each last observation needing none), none
     // missing or for another stamp; the node in the other process timed the same 30.
     let probe = text
@@ -257,33 +252,18 @@ fn bench_dds_times_every_observation_through_a_node_in_another_process() {
 
 #[test]
 fn bench_dds_repeats_the_timings_and_ends_with_each_repetition_s_ratio_and_their_median() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = small_bench_config(dir.path());
     // Another domain than the test above's, which may run beside this one.
-    let domain = 180 + ((std::process::id() + 20) % 40) as u16;
-    let out = apc()
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args([
-            "bench",
-            "dds",
+    let text = bench_dds(
+        20,
+        &[
             "--steps",
             "20",
-            "--rate",
-            "0",
-            "--episode-len",
-            "10",
-            "--learning-starts",
-            "5",
             "--update-timing",
             "none,after_act",
             "--repeat",
             "2",
-        ])
-        .arg("--config")
-        .arg(&config)
-        .output()
-        .unwrap();
-    let text = succeeded(&out);
+        ],
+    );
     for r in 1..=2 {
         assert!(text.contains(&format!("== repetition {r} of 2")), "{text}");
     }

@@ -366,23 +366,7 @@ fn both_engines_train_the_same_networks() {
         );
         assert!((a.actor_loss - b.actor_loss).abs() <= 1e-3 * b.actor_loss.abs().max(1.0));
     }
-    let mut moved = 0.0f32;
-    for row in batch.obs.chunks_exact(7) {
-        let (x, y) = (
-            auto.act(row, true, &mut r1),
-            reference.act(row, true, &mut r2),
-        );
-        for (p, q) in x.iter().zip(&y) {
-            assert!((p - q).abs() < 2e-3, "mean actions {x:?} vs {y:?}");
-        }
-        let q = (auto.q_value(row, &x) - reference.q_value(row, &y)).abs();
-        assert!(
-            q < 2e-3 * reference.q_value(row, &y).abs().max(1.0),
-            "Q differs by {q}"
-        );
-        moved = moved.max((reference.q_value(row, &y)).abs());
-    }
-    assert!(moved > 0.0);
+    assert_same_networks(&auto, &reference, &batch.obs, "both engines");
 }
 
 /// Asserts that two learners act alike: mean actions and `min Q` on `obs`' rows within
