@@ -279,6 +279,8 @@ fn the_experiment_runner_writes_its_table_and_charts_for_a_tiny_suite() {
             "tiny",
             "--seeds",
             "1",
+            "--first-seed",
+            "2",
             "--steps",
             "120",
         ])
@@ -304,7 +306,7 @@ fn the_experiment_runner_writes_its_table_and_charts_for_a_tiny_suite() {
     let results = rows(&folder.join("results.csv"));
     assert_eq!(results.len(), 2, "{results:?}");
     assert!(
-        results[0].contains(",apc,0,") && results[1].contains(",sac,0,"),
+        results[0].contains(",apc,2,") && results[1].contains(",sac,2,"),
         "{results:?}"
     );
     for r in &results {

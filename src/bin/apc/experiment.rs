@@ -27,6 +27,10 @@ pub struct ExperimentOptions {
     /// Seeds per method and condition.
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
+    /// The first seed: the runs take seeds `first_seed .. first_seed + seeds` (to add seeds to
+    /// a suite run before, in its own folder or the same one with `--dir`).
+    #[arg(long, default_value_t = 0)]
+    pub first_seed: u64,
     /// Environment steps per run.
     #[arg(long, default_value_t = 20_000)]
     pub steps: u64,
@@ -283,7 +287,7 @@ pub fn experiment(o: &ExperimentOptions) -> Result<PathBuf> {
         let mut succ = Vec::new();
         let mut rets = Vec::new();
         let mut full = Vec::new();
-        for seed in 0..o.seeds {
+        for seed in o.first_seed..o.first_seed + o.seeds {
             k += 1;
             let mut spec = cell.spec.clone();
             spec.seed = seed;
