@@ -8,8 +8,8 @@
 //! (docs/PERFORMANCE.md). No crate offers an MLP's backward pass over preallocated buffers that
 //! also plugs into burn's optimisers, so this module writes the two passes out; the SAC losses'
 //! own derivatives are in `sac::fused`. The gradients come back per layer in burn's layout;
-//! `nn::train` steps the network's own weights with them (the SAC update), or
-//! [`register_grads`] hands them to burn's optimisers (the tests against autodiff).
+//! `nn::train` steps the network's own weights with them (the SAC update); in the tests,
+//! `register_grads` hands them to burn's optimisers to compare with autodiff.
 //! Both passes are tested against burn's autodiff below.
 //!
 //! - products run on the gemm crate (the crate and version the flex backend uses) on the
@@ -22,8 +22,6 @@
 use super::amx;
 use super::fast_tanh::tanh_in_place;
 use super::{Activation, Mlp, linear_weights};
-use burn::optim::GradientsParams;
-use burn::tensor::{Device, Tensor, TensorData};
 
 /// One matrix product `c (+)= a · b` over row-major buffers: `a` is `[m, k]` (stored `[k, m]`
 /// when `a_t`), `b` is `[k, n]` (stored `[n, k]` when `b_t`), `c` is `[m, n]`; `accumulate` adds
@@ -211,8 +209,7 @@ pub struct LayerGrad {
 }
 
 impl DenseNet {
-    /// Copies `mlp`'s weights (a layer without bias gets zeros, which its gradient never moves
-    /// because [`register_grads`] registers no bias gradient for it).
+    /// Copies `mlp`'s weights (a layer without bias gets zeros, which `nn::train` never steps).
     pub fn from_mlp(mlp: &Mlp) -> Self {
         let layers = mlp
             .layers
@@ -397,16 +394,19 @@ impl DenseNet {
 }
 
 /// Registers `grads` (from [`DenseNet::backward`] of `mlp`'s copy) as the gradients of `mlp`'s
-/// parameters, as tensors on `device` (the plain device an optimiser step takes).
+/// parameters, as tensors on `device` (the plain device an optimiser step takes): how the tests
+/// hand the passes' gradients to burn's optimiser, the reference `nn::train` is checked against.
 ///
 /// # Panics
 /// If `grads` does not have one entry per layer of `mlp`.
-pub fn register_grads(
+#[cfg(test)]
+pub(crate) fn register_grads(
     mlp: &Mlp,
     grads: Vec<LayerGrad>,
-    device: &Device,
-    into: &mut GradientsParams,
+    device: &burn::tensor::Device,
+    into: &mut burn::optim::GradientsParams,
 ) {
+    use burn::tensor::{Tensor, TensorData};
     assert_eq!(grads.len(), mlp.layers.len(), "one gradient per layer");
     for (layer, g) in mlp.layers.iter().zip(grads) {
         let dims = layer.weight.dims();
@@ -431,6 +431,7 @@ mod tests {
     use crate::nn::{MlpConfig, from_rows, to_vec};
     use crate::rng::{normal_vec, stream};
     use burn::module::Module;
+    use burn::optim::GradientsParams;
 
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
         assert_eq!(a.len(), b.len(), "{what}: lengths");

@@ -294,19 +294,13 @@ mod tests {
     use super::*;
     use crate::backend::test_device;
     use crate::nn::dense::register_grads;
-    use crate::nn::{Activation, MlpConfig, linear_weights};
+    use crate::nn::{Activation, MlpConfig};
     use crate::rng::{normal_vec, stream};
     use burn::module::Module;
     use burn::optim::GradientsParams;
 
     fn weights(mlp: &Mlp) -> Vec<f32> {
-        mlp.layers
-            .iter()
-            .flat_map(|l| {
-                let (w, b) = linear_weights(l);
-                w.into_iter().chain(b)
-            })
-            .collect()
+        dense_weights(&DenseNet::from_mlp(mlp))
     }
 
     fn dense_weights(net: &DenseNet) -> Vec<f32> {

@@ -1,8 +1,7 @@
 //! The SAC learner's acting copy ([`SacNets`]: policy and twin critics for one observation,
 //! plain loops, see `nn::infer`), beside the networks it copies and checked against them.
 
-use super::{Actor, TwinCritic};
-use crate::nn::Precision;
+use super::Actor;
 use crate::nn::infer::Net;
 
 /// A SAC learner's acting networks: policy and twin critics.
@@ -18,8 +17,10 @@ pub struct SacNets {
 }
 
 impl SacNets {
-    /// Copies the weights of `actor` and `critic`, kept in `precision`.
-    pub fn new(actor: &Actor, critic: &TwinCritic, precision: Precision) -> Self {
+    /// Copies the weights of `actor` and `critic`, kept in `precision` (the tests' way; the
+    /// learner copies its own networks with [`SacNets::from_nets`]).
+    #[cfg(test)]
+    pub fn new(actor: &Actor, critic: &super::TwinCritic, precision: crate::nn::Precision) -> Self {
         Self::from_nets(
             actor,
             Net::from_mlp(&actor.net, precision),
@@ -75,6 +76,7 @@ impl SacNets {
 mod tests {
     use super::*;
     use crate::backend::test_device;
+    use crate::nn::Precision;
     use crate::nn::infer::assert_close as close;
     use crate::nn::{from_rows, to_vec};
     use crate::rng::{normal_vec, stream};
