@@ -15,7 +15,9 @@
 # matter here). STEPS: steps per run (default 600; learning starts at step 50).
 # Environment: TIMINGS (default "before_act after_act"), LEARNING_STARTS (50; a huge value:
 # acting only), UPDATES_PER_STEP (1), PARALLEL_UPDATES (true), LATENCY_CSV_DIR (keep the
-# per-step CSVs there). Each run also prints the node's own figures (`apc run`'s summary).
+# per-step CSVs there), TRANSPORT (the bridge's --transport: auto, i.e. Cyclone DDS here, or rclpy
+# for real rclpy on Fast DDS from the venv). Each run also prints the node's own figures (`apc
+# run`'s summary).
 # `apc bench dds` measures the same without the simulator and Python.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,7 +36,7 @@ for timing in ${TIMINGS:-before_act after_act}; do
       -e "s|^  updates_per_step: .*|  updates_per_step: ${UPDATES_PER_STEP:-1}|" \
       -e "s|^  parallel_updates: .*|  parallel_updates: ${PARALLEL_UPDATES:-true}|" \
       config/franka_kitchen.yaml > "$work/$timing.yaml"
-  "$py" -m apc_bridge sim --task franka_kitchen --lockstep --rate 12.5 \
+  "$py" -m apc_bridge --transport "${TRANSPORT:-auto}" sim --task franka_kitchen --lockstep --rate 12.5 \
       --latency-csv "${LATENCY_CSV_DIR:-$work}/latency_$timing.csv" \
       > "$work/bridge_$timing.log" 2>&1 &
   bridge=$!

@@ -76,6 +76,7 @@ node:                    # apc run: the ROS 2 node
   update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
   update_priority: auto  # auto (before_act: normal; after_act, free_running: background) | background (SCHED_IDLE: commands, DDS, simulator first) | normal
   snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
+  keep_warm_us: 2000     # lock-step: read the acting weights through the caches this often while waiting (0: off)
   status_period_s: 1.0   # TrainingStatus period
   warn_period_s: 5.0     # at most one warning per kind of rejected input per period
   use_sim_time: false    # stamp what the node publishes in ROS time from /clock (ROS 2's use_sim_time; the bridge publishes /clock in lock-step)

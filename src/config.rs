@@ -422,6 +422,17 @@ mod tests {
         let text = base().replace("  eta: 1.0", "  eta: 0");
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err();
         assert!(err.to_string().contains("apc.eta"), "{err}");
+        let text = base().replace("keep_warm_us: 2000", "keep_warm_us: 50");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(
+            err.contains("node.keep_warm_us") && err.contains("50"),
+            "{err}"
+        );
+        let off = base().replace("keep_warm_us: 2000", "keep_warm_us: 0");
+        assert_eq!(
+            Config::from_yaml(&off, "x.yaml").unwrap().node.keep_warm_us,
+            0
+        );
     }
 
     #[test]

@@ -398,6 +398,11 @@ pub struct NodeConfig {
     /// Hold a CPU wake-up latency request of this many microseconds while the node runs (Linux
     /// PM QoS, `/dev/cpu_dma_latency`; 0: idle CPUs poll instead of sleeping). Unset: none.
     pub cpu_dma_latency_us: Option<u32>,
+    /// Lock-step: while the learner waits for the next observation and no update round comes
+    /// before its act, it reads the acting copy of the networks through the caches every this
+    /// many microseconds, so that the act finds the weights there (`Agent::warm_acting`; about
+    /// a tenth of a core at 2000 on this project's VM). 0: off.
+    pub keep_warm_us: u32,
     /// TrainingStatus period.
     pub status_period_s: f64,
     /// Rejected-input warnings: at most one per kind per this many seconds.
@@ -435,6 +440,7 @@ impl Default for NodeConfig {
             update_priority: UpdatePriority::Auto,
             snapshot_every: 20,
             cpu_dma_latency_us: None,
+            keep_warm_us: 2000,
             status_period_s: 1.0,
             warn_period_s: 5.0,
             features: FeaturesConfig::Pointmaze,
@@ -515,6 +521,14 @@ impl NodeConfig {
             self.cpu_dma_latency_us
                 .is_none_or(|us| i32::try_from(us).is_ok()),
             "must be at most 2147483647 us (what /dev/cpu_dma_latency takes), or unset",
+        );
+        check(
+            "node.keep_warm_us",
+            self.keep_warm_us == 0 || (100..=1_000_000).contains(&self.keep_warm_us),
+            &format!(
+                "must be 0 (off) or a period in [100, 1000000] us, got {}",
+                self.keep_warm_us
+            ),
         );
         for (key, v) in [
             ("node.status_period_s", self.status_period_s),

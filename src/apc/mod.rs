@@ -562,12 +562,34 @@ impl Agent {
                 .all(|(p, a)| p.sac.is_current(&a.sac) && p.prior.is_same(&a.prior))
     }
 
-    /// Chooses an actor and returns the action to execute with the decision behind it.
-    pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<(Vec<f32>, Decision), AgentError> {
-        let policy = match self.acting.take() {
+    /// Whether the acting snapshot holds the current networks (no update round since it was
+    /// made), so that the next [`Agent::act`] makes no copy.
+    pub fn acting_is_current(&self) -> bool {
+        self.acting.as_ref().is_some_and(|p| self.is_current(p))
+    }
+
+    /// The acting snapshot, taken out of its slot: the one kept if still current, else a new one.
+    fn take_current_policy(&mut self) -> Policy {
+        match self.acting.take() {
             Some(p) if self.is_current(&p) => p,
             _ => self.policy(),
-        };
+        }
+    }
+
+    /// Reads the acting snapshot's weights through the caches, a layer at a time while `go_on()`
+    /// says so, so that the next [`Agent::act`] does not read them from memory; makes the
+    /// snapshot first if there is none (an update round makes it, a restore does not). The
+    /// node's learner calls it while it waits for the next lock-step observation
+    /// (`node.keep_warm_us`), stopping as soon as a request comes; acting is unchanged by it.
+    pub fn warm_acting(&mut self, go_on: &mut dyn FnMut() -> bool) {
+        let policy = self.take_current_policy();
+        policy.touch(go_on);
+        self.acting = Some(policy);
+    }
+
+    /// Chooses an actor and returns the action to execute with the decision behind it.
+    pub fn act(&mut self, obs: &[f32], mode: ActMode) -> Result<(Vec<f32>, Decision), AgentError> {
+        let policy = self.take_current_policy();
         let acted = policy.act(obs, mode, &mut self.act_rng);
         self.acting = Some(policy);
         let (action, decision) = acted?;

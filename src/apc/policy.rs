@@ -49,6 +49,15 @@ pub struct Policy {
 }
 
 impl Policy {
+    /// Reads every actor's flow, policy and critics through the caches, so that the next
+    /// [`Policy::act`] finds them there (the learned selector, a burn network, is not read), a
+    /// layer at a time while `go_on()` says so; `false` if it stopped early.
+    pub fn touch(&self, go_on: &mut dyn FnMut() -> bool) -> bool {
+        self.actors
+            .iter()
+            .all(|a| a.prior.touch(go_on) && a.sac.touch(go_on))
+    }
+
     /// Chooses an actor and returns the action to execute with the decision behind it.
     pub fn act<R: Rng + ?Sized>(
         &self,

@@ -552,6 +552,39 @@ fn the_kept_acting_snapshot_acts_as_a_fresh_one_across_updates() {
     // A restore replacing the networks after an act: checkpoint_tests::save_then_load_gives_the_same_actions.
 }
 
+#[test]
+fn warming_the_acting_copy_makes_it_current_and_changes_no_action() {
+    let trained = || {
+        let config = ApcConfig {
+            learning_starts: 40,
+            ..ApcConfig::default()
+        };
+        tiny_trained(config, vec![("a".into(), random_prior(1))], 3, 60).1
+    };
+    let (mut warmed, mut plain) = (trained(), trained());
+    let obs = [0.3, -0.2, 0.1, 0.0];
+    for _ in 0..3 {
+        warmed.update();
+        plain.update();
+        assert!(
+            warmed.acting_is_current(),
+            "an update round makes the next act's copy"
+        );
+        warmed.acting = None; // as after a restore
+        warmed.warm_acting(&mut || false); // stopped at once: the copy is still made
+        assert!(warmed.acting_is_current(), "warming makes a missing copy");
+        warmed.warm_acting(&mut || true); // a whole pass only reads it
+        for mode in [ActMode::Explore, ActMode::Deterministic] {
+            assert_eq!(
+                warmed.act(&obs, mode).unwrap(),
+                plain.act(&obs, mode).unwrap(),
+                "the same draws and networks with or without warming ({mode:?})"
+            );
+        }
+        assert!(warmed.acting_is_current(), "the act kept the warmed copy");
+    }
+}
+
 #[cfg(target_os = "linux")]
 #[test]
 fn background_priority_applies_to_the_thread_and_the_threads_it_starts() {

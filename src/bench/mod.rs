@@ -164,17 +164,23 @@ pub fn apc_steps_per_s(
 /// `Agent::act` latency for one observation, after the warm-up (every actor proposes). With a
 /// `gap`, each timed call follows a sleep of that long, as an act of the node's lock-step
 /// follows the simulator's step: the core has been idle and the weights are no longer in its
-/// caches.
+/// caches. With `keep_warm` as well (not zero), the gap is spent as the node's learner spends
+/// it with `node.keep_warm_us`: [`Agent::warm_acting`] every `keep_warm`.
 pub fn act_latency(
     agent: &mut Agent,
     obs: usize,
     iters: usize,
     gap: Duration,
+    keep_warm: Duration,
 ) -> Result<Latency, AgentError> {
     let o = normal_vec(&mut stream(0, "bench/obs"), obs);
-    timed(iters, gap, || {
-        let out = agent.act(&o, ActMode::Explore)?;
-        std::hint::black_box(out);
+    timed(iters, gap, keep_warm, |call| {
+        match call {
+            Call::Warm => agent.warm_acting(&mut || true),
+            Call::Timed => {
+                std::hint::black_box(agent.act(&o, ActMode::Explore)?);
+            }
+        }
         Ok(())
     })
 }
@@ -184,26 +190,43 @@ pub fn nalgebra_act_latency(agent: &Agent, obs: usize, iters: usize, gap: Durati
     let reference = nalgebra_act::NaPolicy::from_agent(agent);
     let o = normal_vec(&mut stream(0, "bench/obs"), obs);
     let mut rng = stream(0, "bench/nalgebra");
-    let Ok(latency) = timed(iters, gap, || {
+    let Ok(latency) = timed(iters, gap, Duration::ZERO, |_| {
         std::hint::black_box(reference.act(&o, ActMode::Explore, &mut rng));
         Ok::<(), std::convert::Infallible>(())
     });
     latency
 }
 
-/// `iters` timed calls of `f` after 20 untimed ones, each after a sleep of `gap` (if not zero).
+/// What [`timed`] asks of its closure.
+enum Call {
+    /// A keep-warm pass during the gap (untimed).
+    Warm,
+    /// The call to time (or one of the untimed first ones).
+    Timed,
+}
+
+/// `iters` timed calls of `f` after 20 untimed ones, each after a gap of `gap` (if not zero)
+/// spent asleep, or with a [`Call::Warm`] every `keep_warm` (if not zero) and asleep between.
 fn timed<E>(
     iters: usize,
     gap: Duration,
-    mut f: impl FnMut() -> Result<(), E>,
+    keep_warm: Duration,
+    mut f: impl FnMut(Call) -> Result<(), E>,
 ) -> Result<Latency, E> {
     let mut times = Vec::with_capacity(iters);
     for i in 0..iters + 20 {
         if !gap.is_zero() {
-            std::thread::sleep(gap);
+            let until = Instant::now() + gap;
+            if !keep_warm.is_zero() {
+                while Instant::now() + keep_warm < until {
+                    f(Call::Warm)?;
+                    std::thread::sleep(keep_warm);
+                }
+            }
+            std::thread::sleep(until.saturating_duration_since(Instant::now()));
         }
         let t = Instant::now();
-        f()?;
+        f(Call::Timed)?;
         if i >= 20 {
             times.push(t.elapsed().as_secs_f64() * 1e6);
         }

@@ -82,6 +82,16 @@ impl FlowNets {
         Self { couplings }
     }
 
+    /// Every conditioner's [`Net::touch`] while `go_on()` says so; `false` if it stopped early.
+    pub fn touch(&self, go_on: &mut dyn FnMut() -> bool) -> bool {
+        self.couplings.iter().all(|c| match &c.conditioner {
+            ConditionerNets::Separate { scale, shift, .. } => {
+                scale.touch(go_on) && shift.touch(go_on)
+            }
+            ConditionerNets::Joint { net, .. } => net.touch(go_on),
+        })
+    }
+
     /// `T(z; s)` and `log |det dT/dz|`: couplings in order, dimensions reversed after each.
     pub fn forward(&self, z: &[f32], s: &[f32]) -> (Vec<f32>, f32) {
         let mut x = z.to_vec();

@@ -131,6 +131,15 @@ impl Prior {
         }
     }
 
+    /// Reads the acting copy's weights through the caches ([`infer::FlowNets::touch`]; the
+    /// identity has none).
+    pub fn touch(&self, go_on: &mut dyn FnMut() -> bool) -> bool {
+        match self {
+            Prior::Identity { .. } => true,
+            Prior::Flow(_, nets) => nets.touch(go_on),
+        }
+    }
+
     /// Whether this is the identity.
     pub fn is_identity(&self) -> bool {
         matches!(self, Prior::Identity { .. })

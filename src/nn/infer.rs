@@ -25,8 +25,8 @@
 //! This module holds the plain-loop MLP ([`Net`]) and the closeness check the copies are tested
 //! with; each network's copy lives beside it and is checked against it there:
 //! `sac::infer::SacNets` (policy and twin critics) and `flow::infer::FlowNets` (the couplings).
-//! The frozen priors build theirs once, a SAC learner after each update when it is next asked
-//! to act.
+//! The frozen priors build theirs once, a SAC learner at the end of each update round
+//! (`Agent::update`).
 
 use super::Precision;
 use super::amx::to_bf16;
@@ -63,6 +63,19 @@ impl Layer {
             Precision::Bf16 => Weights::Bf16(w.iter().map(|&x| to_bf16(x)).collect()),
         };
         Self { w, b }
+    }
+
+    /// One value of every 64-byte line of the weights and the bias, summed (see [`Net::touch`]).
+    fn touch(&self) -> f32 {
+        let w = match &self.w {
+            Weights::F32(w) => w.iter().step_by(16).sum::<f32>(),
+            Weights::Bf16(w) => w
+                .iter()
+                .step_by(32)
+                .map(|&h| f32::from_bits(u32::from(h) << 16))
+                .sum(),
+        };
+        w + self.b.iter().step_by(16).sum::<f32>()
     }
 
     /// `out = b + x W`, in the widest vectors this CPU has.
@@ -164,6 +177,20 @@ impl Net {
                 .collect(),
             activation: net.activation(),
         }
+    }
+
+    /// Reads one value of every cache line of the weights and biases, so that the next
+    /// [`Net::forward`] finds them in the caches (the learner's keep-warm pass,
+    /// `Agent::warm_acting`), a layer at a time while `go_on()` says so; `false` if it
+    /// stopped early.
+    pub fn touch(&self, go_on: &mut dyn FnMut() -> bool) -> bool {
+        for layer in &self.layers {
+            if !go_on() {
+                return false;
+            }
+            std::hint::black_box(layer.touch());
+        }
+        true
     }
 
     /// The network's output for one input row (callers check its width: the agent validates

@@ -187,6 +187,8 @@ impl Learner {
                     owed_rounds: 0,
                     hold_owed: false,
                     snapshot_every: config.node.snapshot_every,
+                    keep_warm: (config.node.keep_warm_us > 0)
+                        .then(|| Duration::from_micros(config.node.keep_warm_us.into())),
                     stats: stats.clone(),
                     policy: policy.clone(),
                     agent,
@@ -307,6 +309,8 @@ struct Worker {
     /// been answered yet; the owed rounds wait for it.
     hold_owed: bool,
     snapshot_every: u64,
+    /// Lock-step: the keep-warm period (`node.keep_warm_us`), when on.
+    keep_warm: Option<Duration>,
     stats: Arc<Mutex<LearnerStats>>,
     policy: Arc<Mutex<Policy>>,
     agent: Agent,
@@ -336,9 +340,9 @@ impl Worker {
                         Err(_) => return,
                     }
                 }
-                ControlMode::Lockstep => match rx.recv() {
-                    Ok(r) => r,
-                    Err(_) => return,
+                ControlMode::Lockstep => match self.wait_lockstep(&rx) {
+                    Some(r) => r,
+                    None => return,
                 },
                 ControlMode::FreeRunning => {
                     if self.agent.learning() && !self.paused {
@@ -445,6 +449,53 @@ impl Worker {
                 }
             }
         }
+    }
+
+    /// Lock-step: the next request (`None` once the node is gone). With `node.keep_warm_us`,
+    /// and when the next act is not preceded by an update round (`after_act`, paused,
+    /// evaluating), the acting copy of the networks is read through the caches every period
+    /// while waiting, so that the act does not read it from memory on a core that has been
+    /// idle (docs/PERFORMANCE.md, tenth session). Acting is unchanged by it.
+    fn wait_lockstep(&mut self, rx: &Receiver<Request>) -> Option<Request> {
+        let Some(period) = self.keep_warm.filter(|_| self.acts_on_current_networks()) else {
+            return rx.recv().ok();
+        };
+        // The first pass waits a period (an update round has just written the copy, and an act
+        // request that follows its step's Observe at once is not held up by one), unless
+        // there is no current copy to act on. A pass stops between two layers when a request
+        // comes, and that request is served.
+        let mut now = !self.agent.acting_is_current();
+        loop {
+            if now {
+                let mut came = None;
+                let mut go_on = || match rx.try_recv() {
+                    Ok(r) => {
+                        came = Some(r);
+                        false
+                    }
+                    Err(e) => e == std::sync::mpsc::TryRecvError::Empty,
+                };
+                self.agent.warm_acting(&mut go_on);
+                if came.is_some() {
+                    return came;
+                }
+            }
+            now = true;
+            match rx.recv_timeout(period) {
+                Ok(r) => return Some(r),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return None,
+            }
+        }
+    }
+
+    /// Whether the next act reads the networks as they are now: the warm-up is over (or acting
+    /// is deterministic) and no update round will run before it.
+    fn acts_on_current_networks(&self) -> bool {
+        let updates_first = self.update_timing == UpdateTiming::BeforeAct
+            && self.updates_per_step > 0
+            && !self.paused;
+        !updates_first && (self.agent.learning() || self.act_mode == ActMode::Deterministic)
     }
 
     /// Writes the checkpoint, and the replay memory beside it first (so a checkpoint on disk

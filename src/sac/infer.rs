@@ -63,6 +63,12 @@ impl SacNets {
             .collect()
     }
 
+    /// The policy's and both critics' [`Net::touch`] while `go_on()` says so; `false` if it
+    /// stopped early.
+    pub fn touch(&self, go_on: &mut dyn FnMut() -> bool) -> bool {
+        self.actor.touch(go_on) && self.q1.touch(go_on) && self.q2.touch(go_on)
+    }
+
     /// `min(Q1, Q2)(s, a)`.
     pub fn min_q(&self, obs: &[f32], action: &[f32]) -> f32 {
         let mut x = Vec::with_capacity(obs.len() + action.len());

@@ -217,6 +217,11 @@ impl SacPolicy {
         self.nets.min_q(obs, action)
     }
 
+    /// Reads the acting copy's weights through the caches ([`SacNets::touch`]).
+    pub fn touch(&self, go_on: &mut dyn FnMut() -> bool) -> bool {
+        self.nets.touch(go_on)
+    }
+
     /// Whether this snapshot still holds `sac`'s current networks (no update or restore since).
     pub fn is_current(&self, sac: &Sac) -> bool {
         sac.nets

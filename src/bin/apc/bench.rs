@@ -80,6 +80,11 @@ pub enum Bench {
         /// 0: back to back, caches warm.
         #[arg(long, default_value_t = 0)]
         gap_ms: u64,
+        /// With --gap-ms: spend each gap as the node's learner does with `node.keep_warm_us`, a
+        /// pass over the acting weights every this many us (the nalgebra reference still
+        /// sleeps). 0: asleep throughout.
+        #[arg(long, default_value_t = 0)]
+        keep_warm_us: u64,
     },
     /// APC training throughput: environment steps per second (act, store, update every actor)
     /// for each number of actors, on a synthetic environment.
@@ -175,6 +180,11 @@ pub enum Bench {
         /// The node's `update_priority` values to measure, in turn.
         #[arg(long, value_delimiter = ',', default_value = "background,normal")]
         update_priority: Vec<String>,
+        /// The node's `update_timing` values to measure, in turn: `before_act` (the paper's
+        /// order, the core's) or `after_act` (the round overlaps the command's way out and the
+        /// robot's step).
+        #[arg(long, value_delimiter = ',', default_value = "before_act")]
+        update_timing: Vec<String>,
     },
     /// Every figure above beside its reference, with the ratios and the targets, including the
     /// PyTorch reference bench/torch_apc.py run by `--torch-python`.
@@ -211,18 +221,22 @@ pub fn run(what: Bench) -> Result<()> {
             priors,
             iters,
             gap_ms,
+            keep_warm_us,
         } => {
             let (mut config, device) = common.load()?;
             let gap = std::time::Duration::from_millis(gap_ms);
+            let warm = std::time::Duration::from_micros(keep_warm_us);
             config.sac.act_precision = Precision::F32;
-            let (f32_weights, na) = act_pair(&config, &common, priors, iters, gap, &device)?;
+            let (f32_weights, na) = act_pair(&config, &common, priors, iters, gap, warm, &device)?;
             config.sac.act_precision = Precision::Bf16;
             let mut agent = bench::agent(&config, common.obs, common.act, priors + 1, 0, &device)?;
-            let bf16_weights = bench::act_latency(&mut agent, common.obs, iters, gap)?;
-            let when = if gap.is_zero() {
-                "back to back".to_string()
-            } else {
-                format!("each after {gap_ms} ms asleep")
+            let bf16_weights = bench::act_latency(&mut agent, common.obs, iters, gap, warm)?;
+            let when = match (gap.is_zero(), warm.is_zero()) {
+                (true, _) => "back to back".to_string(),
+                (false, true) => format!("each after {gap_ms} ms asleep"),
+                (false, false) => format!(
+                    "each after {gap_ms} ms kept warm every {keep_warm_us} us (nalgebra asleep)"
+                ),
             };
             println!(
                 "act() with {} actors, {when}: f32 weights median {:.0} us, p99 {:.0} us | bf16 weights median {:.0} us, p99 {:.0} us | nalgebra reference (f32) median {:.0} us, p99 {:.0} us | p99 ratio to nalgebra: f32 {:.2}, bf16 {:.2}",
@@ -303,7 +317,15 @@ pub fn run(what: Bench) -> Result<()> {
             steps,
             warmup,
             update_priority,
-        } => node(&config, &actors, steps, warmup, &update_priority),
+            update_timing,
+        } => node(
+            &config,
+            &actors,
+            steps,
+            warmup,
+            &update_priority,
+            &update_timing,
+        ),
         Bench::Compare {
             common,
             torch_python,
@@ -343,10 +365,11 @@ fn act_pair(
     priors: usize,
     iters: usize,
     gap: std::time::Duration,
+    keep_warm: std::time::Duration,
     device: &Device,
 ) -> Result<(Latency, Latency)> {
     let mut agent = bench::agent(config, common.obs, common.act, priors + 1, 0, device)?;
-    let burn = bench::act_latency(&mut agent, common.obs, iters, gap)?;
+    let burn = bench::act_latency(&mut agent, common.obs, iters, gap, keep_warm)?;
     let na = bench::nalgebra_act_latency(&agent, common.obs, iters, gap);
     Ok((burn, na))
 }
@@ -449,7 +472,15 @@ fn compare(
         "< 0.6".into(),
     ]);
     eprintln!("act() ...");
-    let (ours, na) = act_pair(&config, common, 1, 2000, std::time::Duration::ZERO, &device)?;
+    let (ours, na) = act_pair(
+        &config,
+        common,
+        1,
+        2000,
+        std::time::Duration::ZERO,
+        std::time::Duration::ZERO,
+        &device,
+    )?;
     rows.push([
         "act() p99, 2 actors (us)".into(),
         format!("{:.0} (median {:.0})", ours.p99_us, ours.median_us),
@@ -807,6 +838,7 @@ fn node(
     steps: u64,
     warmup: u64,
     priorities: &[String],
+    timings: &[String],
 ) -> Result<()> {
     let base =
         Config::load(config_path).with_context(|| format!("loading {}", config_path.display()))?;
@@ -848,17 +880,22 @@ fn node(
         config.apc.learning_starts = warmup;
         config.apc.update_every = 1;
         config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
-        config.node.update_timing = apc_rl::node_config::UpdateTiming::BeforeAct;
         config.node.updates_per_step = 1;
         config.node.checkpoint.dir = None;
         config.node.checkpoint.every_steps = 0;
         config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
-        for priority in priorities {
+        for (timing, priority) in timings
+            .iter()
+            .flat_map(|t| priorities.iter().map(move |p| (t, p)))
+        {
+            config.node.update_timing = serde_yaml::from_str(timing).map_err(|_| {
+                anyhow::anyhow!("--update-timing {timing}: before_act or after_act")
+            })?;
             config.node.update_priority = serde_yaml::from_str(priority).map_err(|_| {
                 anyhow::anyhow!("--update-priority {priority}: auto, background or normal")
             })?;
-            let path = work.join(format!("node-{k}-{priority}.yaml"));
-            let summary_path = work.join(format!("summary-{k}-{priority}.json"));
+            let path = work.join(format!("node-{k}-{timing}-{priority}.yaml"));
+            let summary_path = work.join(format!("summary-{k}-{timing}-{priority}.json"));
             let (report, _) = node_against_probe(
                 &config,
                 &path,
@@ -874,7 +911,7 @@ fn node(
             let summary = apc_rl::ros::RunSummary::read(&summary_path)?;
             let rate = summary.learning_steps_per_s.unwrap_or(f64::NAN);
             println!(
-                "{k} actor(s), node (update_priority {priority}): {rate:.1} env steps/s, update rounds {:.2} ms | {:.2}x the core (target >= 0.9) | timeouts {}",
+                "{k} actor(s), node (update_timing {timing}, update_priority {priority}): {rate:.1} env steps/s, update rounds {:.2} ms | {:.2}x the core (target >= 0.9) | timeouts {}",
                 summary.update_round_ms.unwrap_or(f64::NAN),
                 rate / core.steps_per_s,
                 report.timeouts

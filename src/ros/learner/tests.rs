@@ -5,6 +5,11 @@ use crate::node_config::UpdatePriority;
 
 /// A small lock-step learner on PointMaze's shapes, and the channel its replies arrive on.
 fn learner() -> (Learner, std::sync::mpsc::Receiver<Reply>) {
+    learner_with(|_| {})
+}
+
+/// [`learner`] with `edit` applied to its config.
+fn learner_with(edit: impl FnOnce(&mut Config)) -> (Learner, std::sync::mpsc::Receiver<Reply>) {
     let mut c = Config::load(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/config/pointmaze.yaml"
@@ -15,6 +20,7 @@ fn learner() -> (Learner, std::sync::mpsc::Receiver<Reply>) {
     c.sac.batch_size = 8;
     c.apc.learning_starts = 8;
     c.node.update_priority = UpdatePriority::Normal;
+    edit(&mut c);
     let (tx, rx) = std::sync::mpsc::channel();
     let l = Learner::start(c, None, None, None, move |r| {
         let _ = tx.send(r);
@@ -108,4 +114,26 @@ fn set_explore_false_acts_deterministically_and_true_explores_again() {
     let c = steps(&l, &rx, 1);
     let e = steps(&l, &rx, 1);
     assert_ne!(same(&c), same(&e), "exploring samples its latents");
+}
+
+#[test]
+fn keeping_the_acting_copy_warm_changes_no_decision() {
+    // Past the warm-up with learning paused, the learner waits between the steps with a pass
+    // every 100 us (before_act with its rounds, the steps before, do not warm: an update comes
+    // first); the decisions, drawn from the acting stream, are those of a learner that never
+    // warms.
+    let run = |keep_warm_us| {
+        let (l, rx) = learner_with(|c| c.node.keep_warm_us = keep_warm_us);
+        let mut decisions = steps(&l, &rx, 12);
+        assert!(rounds(&l, &rx) > 0, "learning ran");
+        l.requests.send(Request::SetLearning(false)).unwrap();
+        for _ in 0..8 {
+            std::thread::sleep(Duration::from_millis(3));
+            decisions.extend(steps(&l, &rx, 1));
+        }
+        decisions
+    };
+    let (warm, cold) = (run(100), run(0));
+    assert!(warm[12..].iter().all(|d| !d.warmup));
+    assert_eq!(warm, cold);
 }
