@@ -15,7 +15,7 @@
 # matter here). STEPS: steps per run (default 600; learning starts at step 50).
 # Environment: TIMINGS (default "before_act after_act"), LEARNING_STARTS (50; a huge value:
 # acting only), UPDATES_PER_STEP (1), PARALLEL_UPDATES (true), LATENCY_CSV_DIR (keep the
-# per-step CSVs there), TRANSPORT (the bridge's --transport: auto, i.e. Cyclone DDS here, or rclpy
+# per-step CSVs there), KEEP_WARM_US (2000), TRANSPORT (the bridge's --transport: auto, i.e. Cyclone DDS here, or rclpy
 # for real rclpy on Fast DDS from the venv). Each run also prints the node's own figures (`apc
 # run`'s summary).
 # `apc bench dds` measures the same without the simulator and Python.
@@ -35,6 +35,7 @@ for timing in ${TIMINGS:-before_act after_act}; do
       -e "s|^  update_timing: .*|  update_timing: $timing|" \
       -e "s|^  updates_per_step: .*|  updates_per_step: ${UPDATES_PER_STEP:-1}|" \
       -e "s|^  parallel_updates: .*|  parallel_updates: ${PARALLEL_UPDATES:-true}|" \
+      -e "s|^  keep_warm_us: .*|  keep_warm_us: ${KEEP_WARM_US:-2000}|" \
       config/franka_kitchen.yaml > "$work/$timing.yaml"
   "$py" -m apc_bridge --transport "${TRANSPORT:-auto}" sim --task franka_kitchen --lockstep --rate 12.5 \
       --latency-csv "${LATENCY_CSV_DIR:-$work}/latency_$timing.csv" \

@@ -5,7 +5,8 @@
 #   3     apc bench sac-update (the update against its matrix products' gemm floor)
 #   4     bench/authors_regime.sh (5 PointMaze simulators over DDS against the authors' loop)
 #   5     apc bench node (the node in lock-step over DDS against the core)
-#   6     apc bench dds (observation -> command with learning against nothing to compute)
+#   6     apc bench dds (observation -> command with learning against nothing to compute,
+#         DDS_REPEAT times: one 600-step p99 moves by a millisecond here)
 #
 #   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/issue17.sh | tee perf.txt
 #   PRECISION=bf16 ... bench/issue17.sh    # the same with sac.precision: bf16 (AMX tiles)
@@ -18,6 +19,7 @@ APC=${APC:-target/release/apc}
 : "${TORCH_PY:?a Python with torch}"
 : "${PRIOR:?a FrankaKitchen prior folder}"
 REPS=${REPS:-2}
+DDS_REPEAT=${DDS_REPEAT:-5}  # target 6: bench dds repetitions per repetition (the median of their ratios)
 PRECISION=${PRECISION:-f32}
 ACT_PRECISION=${ACT_PRECISION:-f32}
 CONFIG=config/franka_kitchen.yaml
@@ -37,7 +39,7 @@ for r in $(seq "$REPS"); do
   echo "== target 5: apc bench node"
   "$APC" bench node --config "$CONFIG" --actors 1,2 --steps 200 --warmup 300 --update-priority auto,background
   echo "== target 6: apc bench dds"
-  "$APC" bench dds --config "$CONFIG" --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act,before_act
+  "$APC" bench dds --config "$CONFIG" --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act --repeat "$DDS_REPEAT"
   echo "== target 4: bench/authors_regime.sh"
   APC="$APC" TORCH_PY="$TORCH_PY" PRECISION="$PRECISION" ACT_PRECISION="$ACT_PRECISION" bench/authors_regime.sh
 done

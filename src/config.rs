@@ -428,6 +428,12 @@ mod tests {
             err.contains("node.keep_warm_us") && err.contains("50"),
             "{err}"
         );
+        let text = base().replace("after_act_delay_us: 3000", "after_act_delay_us: 2000000");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(
+            err.contains("node.after_act_delay_us") && err.contains("2000000"),
+            "{err}"
+        );
         let off = base().replace("keep_warm_us: 2000", "keep_warm_us: 0");
         assert_eq!(
             Config::from_yaml(&off, "x.yaml").unwrap().node.keep_warm_us,

@@ -391,6 +391,10 @@ pub struct NodeConfig {
     pub updates_per_step: u32,
     /// Lock-step: run a step's update rounds before or after the next command.
     pub update_timing: UpdateTiming,
+    /// Lock-step, `after_act`: owed update rounds start this many microseconds after the first
+    /// command that releases them, so that the command's way to the robot does not share the
+    /// cores with a round; later requests do not put them off further. 0: at once.
+    pub after_act_delay_us: u32,
     /// The update rounds' scheduling priority.
     pub update_priority: UpdatePriority,
     /// Free-running: the control thread's policy is refreshed every this many update rounds.
@@ -401,7 +405,7 @@ pub struct NodeConfig {
     /// Lock-step: while the learner waits for the next observation and no update round comes
     /// before its act, it reads the acting copy of the networks through the caches every this
     /// many microseconds, so that the act finds the weights there (`Agent::warm_acting`; about
-    /// a tenth of a core at 2000 on this project's VM). 0: off.
+    /// 7 % of a core at 2000 on this project's VM, two actors at the paper's sizes). 0: off.
     pub keep_warm_us: u32,
     /// TrainingStatus period.
     pub status_period_s: f64,
@@ -437,6 +441,7 @@ impl Default for NodeConfig {
             watchdog_timeout_ms: 100,
             updates_per_step: 1,
             update_timing: UpdateTiming::BeforeAct,
+            after_act_delay_us: 3000,
             update_priority: UpdatePriority::Auto,
             snapshot_every: 20,
             cpu_dma_latency_us: None,
@@ -521,6 +526,14 @@ impl NodeConfig {
             self.cpu_dma_latency_us
                 .is_none_or(|us| i32::try_from(us).is_ok()),
             "must be at most 2147483647 us (what /dev/cpu_dma_latency takes), or unset",
+        );
+        check(
+            "node.after_act_delay_us",
+            self.after_act_delay_us <= 1_000_000,
+            &format!(
+                "must be at most 1000000 us (1 s), got {}",
+                self.after_act_delay_us
+            ),
         );
         check(
             "node.keep_warm_us",

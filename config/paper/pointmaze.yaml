@@ -75,6 +75,7 @@ node:                    # apc run: the ROS 2 node
   watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
   updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
   update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
+  after_act_delay_us: 3000  # after_act: the updates start this long after the command, once it is on its way
   update_priority: auto  # auto (before_act: normal; after_act, free_running: background) | background (SCHED_IDLE: commands, DDS, simulator first) | normal
   snapshot_every: 20     # free_running: refresh the acting policy every N update rounds
   keep_warm_us: 2000     # lock-step: read the acting weights through the caches this often while waiting (0: off)

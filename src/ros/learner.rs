@@ -8,7 +8,10 @@
 //!   With `node.update_timing: after_act` the rounds are owed instead: they run once the act
 //!   request that follows the stored step has been answered, and only while no request is
 //!   waiting, so the updates overlap the simulator's step (same rounds per step; the command
-//!   waits for learning only if it arrives while a round is still running).
+//!   waits for learning only if it arrives while a round is still running). They start
+//!   `node.after_act_delay_us` after the command that releases them, so that the command's way
+//!   out (the node's DDS writer, the wire, the robot's receive) does not share the cores with
+//!   a round.
 //! - With `node.update_priority: background` (what `auto`, the default, means in free-running
 //!   mode and with `after_act`), each update round runs on a thread of its own below every other
 //!   ([`crate::apc::background_priority`]), so that this thread's next act, the control loop,
@@ -29,7 +32,7 @@ use anyhow::{Context, Result};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Locks `m` even if a thread panicked while holding it: the counters and the policy snapshot
 /// stay usable, and the control loop never panics on a poisoned lock.
@@ -186,6 +189,8 @@ impl Learner {
                     update_priority,
                     owed_rounds: 0,
                     hold_owed: false,
+                    owed_from: None,
+                    after_act_delay: Duration::from_micros(config.node.after_act_delay_us.into()),
                     snapshot_every: config.node.snapshot_every,
                     keep_warm: (config.node.keep_warm_us > 0)
                         .then(|| Duration::from_micros(config.node.keep_warm_us.into())),
@@ -308,6 +313,9 @@ struct Worker {
     /// Lock-step, after_act: a step was stored and the act request that follows it has not
     /// been answered yet; the owed rounds wait for it.
     hold_owed: bool,
+    /// Lock-step, after_act: the owed rounds wait until then (`node.after_act_delay_us`).
+    owed_from: Option<Instant>,
+    after_act_delay: Duration,
     snapshot_every: u64,
     /// Lock-step: the keep-warm period (`node.keep_warm_us`), when on.
     keep_warm: Option<Duration>,
@@ -329,15 +337,28 @@ impl Worker {
         loop {
             let request = match self.mode {
                 ControlMode::Lockstep if self.owed_rounds > 0 && !self.hold_owed => {
-                    match rx.try_recv() {
-                        Ok(r) => r,
-                        Err(std::sync::mpsc::TryRecvError::Empty) => {
-                            self.owed_rounds -= 1;
-                            self.update_round();
-                            self.publish_stats();
-                            continue;
+                    let wait = self.owed_from.map_or(Duration::ZERO, |t| {
+                        t.saturating_duration_since(Instant::now())
+                    });
+                    if !wait.is_zero() {
+                        // `node.after_act_delay_us`: the command is still on its way out.
+                        match rx.recv_timeout(wait) {
+                            Ok(r) => r,
+                            Err(RecvTimeoutError::Timeout) => continue,
+                            Err(RecvTimeoutError::Disconnected) => return,
                         }
-                        Err(_) => return,
+                    } else {
+                        self.owed_from = None;
+                        match rx.try_recv() {
+                            Ok(r) => r,
+                            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                                self.owed_rounds -= 1;
+                                self.update_round();
+                                self.publish_stats();
+                                continue;
+                            }
+                            Err(_) => return,
+                        }
                     }
                 }
                 ControlMode::Lockstep => match self.wait_lockstep(&rx) {
@@ -384,6 +405,11 @@ impl Worker {
                         acting: start.elapsed(),
                     });
                     self.hold_owed = false;
+                    // The owed rounds start `after_act_delay` after the first command that
+                    // releases them; later requests do not put them off further.
+                    if self.owed_rounds > 0 && self.owed_from.is_none() {
+                        self.owed_from = Some(Instant::now() + self.after_act_delay);
+                    }
                 }
                 Request::Observe {
                     transition,

@@ -29,39 +29,56 @@ fn learner_with(edit: impl FnOnce(&mut Config)) -> (Learner, std::sync::mpsc::Re
     (l, rx)
 }
 
-/// Acts and stores `n` steps; returns the update rounds run so far.
+/// Sends the act request of step `i` and waits for its reply: the observation, the action and
+/// its decision.
+fn act(
+    l: &Learner,
+    rx: &std::sync::mpsc::Receiver<Reply>,
+    i: usize,
+) -> (Vec<f32>, Vec<f32>, Decision) {
+    let obs = vec![0.1 * i as f32, 0.2, 0.0, 0.0];
+    l.requests
+        .send(Request::Act {
+            env: 0,
+            stamp: i as i64,
+            obs: obs.clone(),
+            sent: std::time::Instant::now(),
+        })
+        .unwrap();
+    let Reply::Acted { result, .. } = rx.recv().unwrap() else {
+        panic!("expected an action");
+    };
+    let (action, decision) = result.unwrap();
+    (obs, action, decision)
+}
+
+/// Stores the step that [`act`] answered.
+fn observe(l: &Learner, (obs, action, decision): (Vec<f32>, Vec<f32>, Decision)) {
+    l.requests
+        .send(Request::Observe {
+            transition: Transition {
+                next_obs: obs.iter().map(|x| x + 0.01).collect(),
+                obs,
+                action,
+                reward: -1.0,
+                terminated: false,
+                truncated: false,
+            },
+            decision,
+        })
+        .unwrap();
+}
+
+/// Acts and stores `n` steps; returns their decisions.
 fn steps(l: &Learner, rx: &std::sync::mpsc::Receiver<Reply>, n: usize) -> Vec<Decision> {
-    let mut decisions = Vec::new();
-    for i in 0..n {
-        let obs = vec![0.1 * i as f32, 0.2, 0.0, 0.0];
-        l.requests
-            .send(Request::Act {
-                env: 0,
-                stamp: i as i64,
-                obs: obs.clone(),
-                sent: std::time::Instant::now(),
-            })
-            .unwrap();
-        let Reply::Acted { result, .. } = rx.recv().unwrap() else {
-            panic!("expected an action");
-        };
-        let (action, decision) = result.unwrap();
-        l.requests
-            .send(Request::Observe {
-                transition: Transition {
-                    next_obs: obs.iter().map(|x| x + 0.01).collect(),
-                    obs,
-                    action,
-                    reward: -1.0,
-                    terminated: false,
-                    truncated: false,
-                },
-                decision: decision.clone(),
-            })
-            .unwrap();
-        decisions.push(decision);
-    }
-    decisions
+    (0..n)
+        .map(|i| {
+            let step = act(l, rx, i);
+            let decision = step.2.clone();
+            observe(l, step);
+            decision
+        })
+        .collect()
 }
 
 fn rounds(l: &Learner, rx: &std::sync::mpsc::Receiver<Reply>) -> u64 {
@@ -136,4 +153,41 @@ fn keeping_the_acting_copy_warm_changes_no_decision() {
     let (warm, cold) = (run(100), run(0));
     assert!(warm[12..].iter().all(|d| !d.warmup));
     assert_eq!(warm, cold);
+}
+
+/// Steps as the node sends them: each observation's Observe (closing the step before) and Act
+/// together, then the reply; `pause` after each.
+fn node_steps(l: &Learner, rx: &std::sync::mpsc::Receiver<Reply>, n: usize, pause: Duration) {
+    let mut last = act(l, rx, 0);
+    for i in 1..=n {
+        observe(l, last);
+        last = act(l, rx, i);
+        std::thread::sleep(pause);
+    }
+}
+
+#[test]
+fn after_act_rounds_wait_for_the_delay_and_later_steps_do_not_put_them_off() {
+    let (l, rx) = learner_with(|c| {
+        c.node.update_timing = UpdateTiming::AfterAct;
+        c.node.after_act_delay_us = 300_000;
+    });
+    let done = |l: &Learner| lock(&l.stats).update_rounds;
+    // Past the warm-up (8 steps): the acts that follow the stored steps release their rounds,
+    // 300 ms after the first of them.
+    node_steps(&l, &rx, 10, Duration::ZERO);
+    std::thread::sleep(Duration::from_millis(100));
+    let early = done(&l);
+    std::thread::sleep(Duration::from_millis(600));
+    let late = done(&l);
+    assert_eq!(early, 0, "a round ran before the delay was over");
+    assert!(late >= 2, "the owed rounds ran once it was over: {late}");
+    // Steps every 50 ms, each of whose acts would start a new 300 ms delay if one reset it:
+    // the rounds run all the same, within the stream.
+    node_steps(&l, &rx, 20, Duration::from_millis(50));
+    assert!(
+        done(&l) >= late + 5,
+        "rounds were put off by later steps: {late} -> {}",
+        done(&l)
+    );
 }
