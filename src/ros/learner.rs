@@ -490,9 +490,9 @@ impl Worker {
         // request that follows its step's Observe at once is not held up by one), unless
         // there is no current copy to act on. A pass stops between two layers when a request
         // comes, and that request is served.
-        let mut now = !self.agent.acting_is_current();
+        let mut pass_now = !self.agent.acting_is_current();
         loop {
-            if now {
+            if pass_now {
                 let mut came = None;
                 let mut go_on = || match rx.try_recv() {
                     Ok(r) => {
@@ -506,7 +506,7 @@ impl Worker {
                     return came;
                 }
             }
-            now = true;
+            pass_now = true;
             match rx.recv_timeout(period) {
                 Ok(r) => return Some(r),
                 Err(RecvTimeoutError::Timeout) => {}
