@@ -139,8 +139,26 @@ node: {watchdog_timeout_ms: 5000}
     Config::from_yaml(yaml, "security test").unwrap()
 }
 
+/// Ends the test process with a message if the test is still running after `limit`: RustDDS
+/// 0.15.1 with security can deadlock while a participant starts (a topic's creation waits for
+/// the security plugins' lock inside the participant's, discovery the other way round; seen
+/// once in this project), and a thread stuck there stops the runtime's timers too, so the
+/// test's own timeouts would never fire and the suite would hang instead of failing.
+fn fail_if_stuck(limit: Duration) {
+    std::thread::spawn(move || {
+        std::thread::sleep(limit);
+        eprintln!(
+            "a_secured_node_serves_its_keystore_s_robot_and_shuts_strangers_out: still running \
+             after {limit:?} (a DDS Security deadlock at participant start?); failing"
+        );
+        std::process::exit(101);
+    });
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_secured_node_serves_its_keystore_s_robot_and_shuts_strangers_out() {
+    // Bounded by its timeouts at about 3 minutes; it takes about 10 s.
+    fail_if_stuck(Duration::from_secs(300));
     let d = domain();
     let dir = tempfile::tempdir().unwrap();
     let (ours, foreign) = (dir.path().join("keystore"), dir.path().join("foreign"));
