@@ -45,5 +45,5 @@ for timing in ${TIMINGS:-before_act after_act}; do
   kill -INT "$bridge"
   wait "$bridge" || true
   echo "update_timing $timing: $(grep -o 'observation published -> its command received.*' "$work/bridge_$timing.log")"
-  grep -A2 '^observation -> command (node)' "$work/node_$timing.log" | sed 's/^/  /' || true
+  grep -A4 '^observation -> command (node)' "$work/node_$timing.log" | sed 's/^/  /' || true
 done

@@ -368,19 +368,25 @@ async fn lockstep_answers_every_observation_once_and_stores_every_transition() {
     }
     assert!(selections[..3].iter().all(|s| s.warmup));
     assert!(selections[3..].iter().all(|s| !s.warmup));
-    // The node timed every answer: whole latency, its wait for the learner, the act.
+    // The node timed every answer: whole latency and its four parts (the way to the act
+    // request, its wait for the learner, the act, the reply's way back to the command).
     let lat = summary.latency;
-    let (total, wait, act) = (
+    let (total, request, wait, act, reply) = (
         lat.total.expect("latency recorded"),
+        lat.request.expect("request recorded"),
         lat.learner_wait.expect("wait recorded"),
         lat.act.expect("act recorded"),
+        lat.reply.expect("reply recorded"),
     );
-    assert_eq!((total.count, wait.count, act.count), (12, 12, 12));
+    let counts = [request.count, wait.count, act.count, reply.count];
+    assert_eq!((total.count, counts), (12, [12; 4]));
     // Each answer's whole latency holds its act (3 significant digits of histogram precision).
     let at_least = |a: u64, b: u64| a as f64 >= b as f64 * 0.999;
     assert!(at_least(total.p50_us, act.p50_us), "{lat:?}");
     assert!(at_least(total.max_us, act.max_us), "{lat:?}");
-    assert!(at_least(total.max_us, wait.max_us), "{lat:?}");
+    for part in [request, wait, reply] {
+        assert!(at_least(total.max_us, part.max_us), "{lat:?}");
+    }
     assert!(total.p50_us <= total.p99_us && total.p99_us <= total.max_us);
 }
 

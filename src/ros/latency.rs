@@ -1,6 +1,8 @@
 //! The node's own control latency: from a complete observation to its command handed to DDS,
-//! split into the wait for the learner thread and the act itself, so that a slow answer can be
-//! told apart from a slow transport (the bridge measures the whole round trip on its clock).
+//! split into its four parts (the control loop's way to the act request, the request's wait for
+//! the learner thread, the act itself, and the reply's way back to the command), so that a slow
+//! answer can be told apart from a slow transport (the bridge measures the whole round trip on
+//! its clock) and a slow hand-off from a slow act.
 //!
 //! Recorded in HDR histograms (the `hdrhistogram` crate: fixed memory, 3 significant digits,
 //! microseconds up to a minute), so a node that runs for days keeps the same footprint.
@@ -69,21 +71,32 @@ impl Latency {
 pub struct LatencySummary {
     /// Observation complete (its last topic received) -> command published.
     pub total: Option<LatencyReport>,
-    /// Of which: the act request waiting for the learner thread (an update round still running).
+    /// Of which: the observation built and the act request sent to the learner thread.
+    #[serde(default)]
+    pub request: Option<LatencyReport>,
+    /// Of which: the act request waiting for the learner thread (its wake-up, an update round
+    /// still running).
     pub learner_wait: Option<LatencyReport>,
     /// Of which: the act itself (selector, actors, flows).
     pub act: Option<LatencyReport>,
+    /// Of which: the act's reply back on the control loop and the command handed to DDS.
+    #[serde(default)]
+    pub reply: Option<LatencyReport>,
 }
 
-/// The three histograms behind a [`LatencySummary`].
+/// The histograms behind a [`LatencySummary`].
 #[derive(Clone, Debug, Default)]
 pub struct Latencies {
     /// See [`LatencySummary::total`].
     pub total: Latency,
+    /// See [`LatencySummary::request`].
+    pub request: Latency,
     /// See [`LatencySummary::learner_wait`].
     pub learner_wait: Latency,
     /// See [`LatencySummary::act`].
     pub act: Latency,
+    /// See [`LatencySummary::reply`].
+    pub reply: Latency,
 }
 
 impl Latencies {
@@ -91,8 +104,10 @@ impl Latencies {
     pub fn summary(&self) -> LatencySummary {
         LatencySummary {
             total: self.total.report(),
+            request: self.request.report(),
             learner_wait: self.learner_wait.report(),
             act: self.act.report(),
+            reply: self.reply.report(),
         }
     }
 }

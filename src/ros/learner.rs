@@ -91,6 +91,10 @@ pub enum Reply {
         waited: Duration,
         /// How long the act took.
         acting: Duration,
+        /// When the request was sent (its [`Request::Act::sent`]).
+        sent: Instant,
+        /// When the act ended (the reply's way back is measured from here).
+        acted: Instant,
     },
     /// A checkpoint was written (or not).
     Checkpointed {
@@ -396,13 +400,16 @@ impl Worker {
                         .agent
                         .act(&obs, self.act_mode)
                         .map_err(|e| e.to_string());
+                    let acted = Instant::now();
                     reply(Reply::Acted {
                         env,
                         stamp,
                         obs,
                         result,
                         waited: start.saturating_duration_since(sent),
-                        acting: start.elapsed(),
+                        acting: acted.saturating_duration_since(start),
+                        sent,
+                        acted,
                     });
                     self.hold_owed = false;
                     // The owed rounds start `after_act_delay` after the first command that

@@ -105,8 +105,17 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
     }
     if let Some(total) = summary.latency.total {
         println!("observation -> command (node): {total}");
-        if let (Some(wait), Some(act)) = (summary.latency.learner_wait, summary.latency.act) {
-            println!("  waiting for the learner: {wait}\n  acting: {act}");
+        let l = &summary.latency;
+        let parts = [
+            ("observation to the act request", l.request),
+            ("waiting for the learner", l.learner_wait),
+            ("acting", l.act),
+            ("the reply to the command", l.reply),
+        ];
+        for (what, report) in parts {
+            if let Some(r) = report {
+                println!("  {what}: {r}");
+            }
         }
     }
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));

@@ -106,6 +106,8 @@ impl Controller {
                 result,
                 waited,
                 acting,
+                sent,
+                acted,
             }) => {
                 let e = &mut self.envs[env];
                 if e.awaiting != Some(stamp) {
@@ -120,9 +122,12 @@ impl Controller {
                 };
                 self.answer(env, &header, obs, result);
                 if let Some(t) = complete {
-                    self.latencies.total.record(t.elapsed());
-                    self.latencies.learner_wait.record(waited);
-                    self.latencies.act.record(acting);
+                    let l = &mut self.latencies;
+                    l.total.record(t.elapsed());
+                    l.request.record(sent.saturating_duration_since(t));
+                    l.learner_wait.record(waited);
+                    l.act.record(acting);
+                    l.reply.record(acted.elapsed());
                 }
             }
             Event::Learner(Reply::Checkpointed { path, result }) => {
