@@ -11,6 +11,8 @@
 #   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/issue17.sh | tee perf.txt
 #   PRECISION=bf16 ... bench/issue17.sh    # the same with sac.precision: bf16 (AMX tiles)
 #   ACT_PRECISION=bf16 ... bench/issue17.sh  # and/or sac.act_precision: bf16 (acting weights)
+#   CPU_DMA_LATENCY_US=0 ... bench/issue17.sh  # and/or node.cpu_dma_latency_us: 0 (idle CPUs kept
+#                                              # awake while the node runs; needs root)
 # PRIOR: a FrankaKitchen prior folder (`apc pretrain --bag bags/franka_kitchen_slide_cabinet
 # --config config/franka_kitchen.yaml --out DIR --epochs 2`: its quality does not change a timing).
 set -euo pipefail
@@ -22,13 +24,16 @@ REPS=${REPS:-2}
 DDS_REPEAT=${DDS_REPEAT:-5}  # target 6: bench dds repetitions per repetition (the median of their ratios)
 PRECISION=${PRECISION:-f32}
 ACT_PRECISION=${ACT_PRECISION:-f32}
+CPU_DMA_LATENCY_US=${CPU_DMA_LATENCY_US:-}  # empty: the shipped config's (off)
 CONFIG=config/franka_kitchen.yaml
-if [ "$PRECISION" != f32 ] || [ "$ACT_PRECISION" != f32 ]; then
-  CONFIG=$(mktemp -p config --suffix=.yaml .precision.XXXX)  # beside the original: same relative paths
+if [ "$PRECISION" != f32 ] || [ "$ACT_PRECISION" != f32 ] || [ -n "$CPU_DMA_LATENCY_US" ]; then
+  CONFIG=$(mktemp -p config --suffix=.yaml .switches.XXXX)  # beside the original: same relative paths
   trap 'rm -f "$CONFIG"' EXIT
-  sed "s/^sac:/sac:\n  precision: $PRECISION\n  act_precision: $ACT_PRECISION/" config/franka_kitchen.yaml > "$CONFIG"
+  dma=${CPU_DMA_LATENCY_US:+\\n  cpu_dma_latency_us: $CPU_DMA_LATENCY_US}
+  sed -e "s/^sac:/sac:\n  precision: $PRECISION\n  act_precision: $ACT_PRECISION/" \
+    -e "s/^node:.*/&$dma/" config/franka_kitchen.yaml > "$CONFIG"
 fi
-echo "sac.precision: $PRECISION, sac.act_precision: $ACT_PRECISION"
+echo "sac.precision: $PRECISION, sac.act_precision: $ACT_PRECISION, node.cpu_dma_latency_us: ${CPU_DMA_LATENCY_US:-off}"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2), load $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$REPS"); do
   echo "===== repetition $r"
