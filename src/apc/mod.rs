@@ -832,10 +832,13 @@ fn parallel_updates(
             }
         }
     };
+    // The calling thread is one of the workers: a round starts one thread fewer, and waits for
+    // the others' end while it works instead of asleep from the start.
     std::thread::scope(|scope| {
-        for _ in 0..workers {
+        for _ in 1..workers {
             scope.spawn(work);
         }
+        work();
     });
     slots
         .into_iter()
