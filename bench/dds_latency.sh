@@ -15,7 +15,8 @@
 # matter here). STEPS: steps per run (default 600; learning starts at step 50).
 # Environment: TIMINGS (default "before_act after_act"), LEARNING_STARTS (50; a huge value:
 # acting only), UPDATES_PER_STEP (1), PARALLEL_UPDATES (true), LATENCY_CSV_DIR (keep the
-# per-step CSVs there), KEEP_WARM_US (2000), TRANSPORT (the bridge's --transport: auto, i.e. Cyclone DDS here, or rclpy
+# per-step CSVs there), KEEP_WARM_US (2000), CPU_DMA_LATENCY_US (unset: off; 0 keeps idle
+# CPUs polling while the node runs, needs root), TRANSPORT (the bridge's --transport: auto, i.e. Cyclone DDS here, or rclpy
 # for real rclpy on Fast DDS from the venv). Each run also prints the node's own figures (`apc
 # run`'s summary).
 # `apc bench dds` measures the same without the simulator and Python.
@@ -36,6 +37,7 @@ for timing in ${TIMINGS:-before_act after_act}; do
       -e "s|^  updates_per_step: .*|  updates_per_step: ${UPDATES_PER_STEP:-1}|" \
       -e "s|^  parallel_updates: .*|  parallel_updates: ${PARALLEL_UPDATES:-true}|" \
       -e "s|^  keep_warm_us: .*|  keep_warm_us: ${KEEP_WARM_US:-2000}|" \
+      -e "s|^node:.*|&${CPU_DMA_LATENCY_US:+\\n  cpu_dma_latency_us: $CPU_DMA_LATENCY_US}|" \
       config/franka_kitchen.yaml > "$work/$timing.yaml"
   "$py" -m apc_bridge --transport "${TRANSPORT:-auto}" sim --task franka_kitchen --lockstep --rate 12.5 \
       --latency-csv "${LATENCY_CSV_DIR:-$work}/latency_$timing.csv" \
