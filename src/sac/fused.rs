@@ -8,7 +8,8 @@
 //! epsilon in the squash correction); `Sac` steps its own networks with them (`nn::train`). The twin critics'
 //! passes run side by side (`rayon::join`) when the learner has the cores to itself; when
 //! several learners already share them (APC's parallel updates) they run one after the other,
-//! since the join then only added hand-offs (2 actors: 45.8 against 51.9 env steps/s). The tests in
+//! since the join then only added hand-offs (2 actors: 45.8 against 51.9 env steps/s); side by side,
+//! the callers start each pass on a worker of rayon's pool ([`on_pool`]). The tests in
 //! `sac::tests` compare every gradient with autodiff's on the same batch and noise.
 
 use super::networks::{LOG_SQRT_2PI, SQUASH_EPS};
@@ -110,7 +111,7 @@ impl Head {
 /// per join, and an update has four of them. Started on a worker, a join runs its first half
 /// there and its second too unless the other worker has taken it meanwhile, so one hand-off
 /// starts the whole pass instead.
-fn on_pool<R: Send>(side_by_side: bool, f: impl FnOnce() -> R + Send) -> R {
+pub(super) fn on_pool<R: Send>(side_by_side: bool, f: impl FnOnce() -> R + Send) -> R {
     if side_by_side && rayon::current_thread_index().is_none() {
         rayon::scope(|_| f())
     } else {
@@ -177,34 +178,6 @@ pub(super) struct Nets<'a> {
 /// `a' ~ pi(s')` drawn with `eps_next`, and its gradients.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn critic_grads(
-    online: &Nets,
-    target_q1: &DenseNet,
-    target_q2: &DenseNet,
-    head: &Head,
-    batch: &Batch,
-    eps_next: &[f32],
-    alpha: f32,
-    gamma: f32,
-    side_by_side: bool,
-) -> CriticGrads {
-    on_pool(side_by_side, || {
-        critic_grads_here(
-            online,
-            target_q1,
-            target_q2,
-            head,
-            batch,
-            eps_next,
-            alpha,
-            gamma,
-            side_by_side,
-        )
-    })
-}
-
-/// [`critic_grads`] on the calling thread (its joins may still hand work to the pool).
-#[allow(clippy::too_many_arguments)]
-fn critic_grads_here(
     online: &Nets,
     target_q1: &DenseNet,
     target_q2: &DenseNet,
@@ -289,21 +262,6 @@ pub(super) struct ActorGrads {
 /// The actor's loss `mean(alpha log pi(a | s) - min(Q1, Q2)(s, a))`, `a ~ pi(s)` drawn with
 /// `eps`, the critics held constant, and its gradient.
 pub(super) fn actor_grads(
-    nets: &Nets,
-    head: &Head,
-    obs: &[f32],
-    eps: &[f32],
-    n: usize,
-    alpha: f32,
-    side_by_side: bool,
-) -> ActorGrads {
-    on_pool(side_by_side, || {
-        actor_grads_here(nets, head, obs, eps, n, alpha, side_by_side)
-    })
-}
-
-/// [`actor_grads`] on the calling thread (its joins may still hand work to the pool).
-fn actor_grads_here(
     nets: &Nets,
     head: &Head,
     obs: &[f32],

@@ -699,17 +699,20 @@ impl Sac {
             q1: &critics.q1,
             q2: &critics.q2,
         };
-        fused::critic_grads(
-            &nets,
-            &critics.t1,
-            &critics.t2,
-            &head,
-            batch,
-            eps_next,
-            alpha,
-            gamma,
-            side_by_side,
-        )
+        // Side by side, the pass starts on a worker of rayon's pool (`fused::on_pool`).
+        fused::on_pool(side_by_side, || {
+            fused::critic_grads(
+                &nets,
+                &critics.t1,
+                &critics.t2,
+                &head,
+                batch,
+                eps_next,
+                alpha,
+                gamma,
+                side_by_side,
+            )
+        })
     }
 
     /// The actor's loss through burn's autodiff (imitation term included), with its value, the
@@ -772,7 +775,9 @@ impl Sac {
             q1: &critics.q1,
             q2: &critics.q2,
         };
-        fused::actor_grads(&nets, &head, obs, eps_pi, n, alpha, side_by_side)
+        fused::on_pool(side_by_side, || {
+            fused::actor_grads(&nets, &head, obs, eps_pi, n, alpha, side_by_side)
+        })
     }
 
     /// The second half of [`Sac::update`]: actor, entropy coefficient and target critics.
