@@ -87,12 +87,11 @@ pub enum Reply {
         obs: Vec<f32>,
         /// The action and the decision, or why there is none.
         result: Result<(Vec<f32>, Decision), String>,
-        /// How long the request waited for this thread (an update round still running).
-        waited: Duration,
-        /// How long the act took.
-        acting: Duration,
         /// When the request was sent (its [`Request::Act::sent`]).
         sent: Instant,
+        /// When this thread began the act (from `sent`: the request's wait for it, an update
+        /// round still running).
+        started: Instant,
         /// When the act ended (the reply's way back is measured from here).
         acted: Instant,
     },
@@ -395,21 +394,19 @@ impl Worker {
                     obs,
                     sent,
                 } => {
-                    let start = std::time::Instant::now();
+                    let started = Instant::now();
                     let result = self
                         .agent
                         .act(&obs, self.act_mode)
                         .map_err(|e| e.to_string());
-                    let acted = Instant::now();
                     reply(Reply::Acted {
                         env,
                         stamp,
                         obs,
                         result,
-                        waited: start.saturating_duration_since(sent),
-                        acting: acted.saturating_duration_since(start),
                         sent,
-                        acted,
+                        started,
+                        acted: Instant::now(),
                     });
                     self.hold_owed = false;
                     // The owed rounds start `after_act_delay` after the first command that

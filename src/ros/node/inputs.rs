@@ -104,9 +104,8 @@ impl Controller {
                 stamp,
                 obs,
                 result,
-                waited,
-                acting,
                 sent,
+                started,
                 acted,
             }) => {
                 let e = &mut self.envs[env];
@@ -125,8 +124,9 @@ impl Controller {
                     let l = &mut self.latencies;
                     l.total.record(t.elapsed());
                     l.request.record(sent.saturating_duration_since(t));
-                    l.learner_wait.record(waited);
-                    l.act.record(acting);
+                    l.learner_wait
+                        .record(started.saturating_duration_since(sent));
+                    l.act.record(acted.saturating_duration_since(started));
                     l.reply.record(acted.elapsed());
                 }
             }
