@@ -315,6 +315,76 @@ fn bench_dds_repeats_the_timings_and_ends_with_each_repetition_s_ratio_and_their
 }
 
 #[test]
+fn bench_node_repeats_core_and_node_in_turn_and_ends_with_each_ratio_s_median() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_bench_config(dir.path());
+    // Another domain than the bench dds tests', which may run beside this one.
+    let domain = 180 + ((std::process::id() + 10) % 40) as u16;
+    let out = apc()
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "bench", "node", "--actors", "1,2", "--steps", "10", "--warmup", "10",
+        ])
+        .args(["--update-priority", "auto", "--repeat", "2", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let text = succeeded(&out);
+    for r in 1..=2 {
+        assert!(text.contains(&format!("== repetition {r} of 2")), "{text}");
+    }
+    for k in [1, 2] {
+        let label = format!("{k} actor(s), node (update_timing before_act, update_priority auto)");
+        // Each repetition ran the core, then the node beside it, and compared the two ...
+        assert_eq!(
+            text.lines()
+                .filter(|l| l.starts_with(&format!("{k} actor(s), core (apc bench apc):")))
+                .count(),
+            2,
+            "{text}"
+        );
+        let ratios: Vec<f64> = text
+            .lines()
+            .filter(|l| l.starts_with(&format!("{label}:")))
+            .map(|l| {
+                let x = l.split(" | ").nth(1).and_then(|r| r.split('x').next());
+                x.and_then(|v| v.parse().ok())
+                    .unwrap_or_else(|| panic!("no ratio in {l}"))
+            })
+            .collect();
+        assert_eq!(ratios.len(), 2, "{text}");
+        assert!(ratios.iter().all(|r| r.is_finite() && *r > 0.0), "{text}");
+        // ... and the summary lists the two ratios and their median (their mean, within the
+        // rounding of the unrounded ratios).
+        let summary = text
+            .lines()
+            .find(|l| l.starts_with(&format!("{label} over 2 repetitions:")))
+            .unwrap_or_else(|| panic!("no summary for {k} actor(s) in\n{text}"));
+        let listed = format!("{:.2}, {:.2} the core's, median ", ratios[0], ratios[1]);
+        assert!(
+            summary.contains(&listed),
+            "{summary} does not list {listed}"
+        );
+        let median: f64 = summary
+            .split("median ")
+            .nth(1)
+            .and_then(|r| r.split('x').next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no median in {summary}"));
+        assert!(
+            (median - (ratios[0] + ratios[1]) / 2.0).abs() <= 0.011,
+            "{summary}"
+        );
+    }
+    let out = apc()
+        .args(["bench", "node", "--repeat", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--repeat"));
+}
+
+#[test]
 fn demo_refuses_a_temperature_that_is_not_positive_by_name() {
     for eta in ["0", "-1", "nan"] {
         let out = apc()

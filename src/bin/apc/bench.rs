@@ -185,6 +185,12 @@ pub enum Bench {
         /// robot's step).
         #[arg(long, value_delimiter = ',', default_value = "before_act")]
         update_timing: Vec<String>,
+        /// Runs the whole set (the core, then the node, per actor count) this many times in
+        /// turn, and ends with each ratio's median over them: one pair of runs moves by a tenth
+        /// from one minute to the next on a shared machine, and alternating the two sides keeps
+        /// that drift out of the ratio.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        repeat: u32,
     },
     /// Every figure above beside its reference, with the ratios and the targets, including the
     /// PyTorch reference bench/torch_apc.py run by `--torch-python`.
@@ -318,6 +324,7 @@ pub fn run(what: Bench) -> Result<()> {
             warmup,
             update_priority,
             update_timing,
+            repeat,
         } => node(
             &config,
             &actors,
@@ -325,6 +332,7 @@ pub fn run(what: Bench) -> Result<()> {
             warmup,
             &update_priority,
             &update_timing,
+            repeat,
         ),
         Bench::Compare {
             common,
@@ -839,88 +847,137 @@ fn node(
     warmup: u64,
     priorities: &[String],
     timings: &[String],
+    repeat: u32,
 ) -> Result<()> {
     let base =
         Config::load(config_path).with_context(|| format!("loading {}", config_path.display()))?;
     let (obs, act) = (base.task.obs_dim, base.task.action_dim);
-    let device = base.backend.device()?;
     let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
     let work = tempfile_dir()?;
     println!(
         "learning throughput, obs {obs} / act {act}, SAC {:?}, batch {}: the node in lock-step over DDS (domain {domain}) against the core alone; {warmup} random steps, then {steps} timed",
         base.sac.actor_hidden, base.sac.batch_size
     );
-    for &k in actors {
-        let core = bench::apc_steps_per_s(&base, obs, act, k, warmup, steps, &device)?;
-        println!(
-            "{k} actor(s), core (apc bench apc): {:.1} env steps/s, update {:.2} ms a step",
-            core.steps_per_s, core.update_ms
-        );
-        std::io::stdout().flush().ok();
-        let mut config = base.clone();
-        config.apc.priors.clear();
-        config.apc.method = if k > 1 {
-            apc_rl::apc::Method::Apc
-        } else {
-            apc_rl::apc::Method::Sac
-        };
-        // The core's own priors (bench::agent's), written where the node loads them from.
-        for (name, flow) in bench::random_priors(&config, obs, act, k - 1, &device) {
-            let dir = work.join(&name);
-            apc_rl::flow::store::save_prior(
-                &dir,
-                &flow,
-                &apc_rl::flow::store::describe(&flow, &config.flow),
-            )?;
-            config.apc.priors.push(apc_rl::apc::PriorSpec {
-                name,
-                path: dir.display().to_string(),
-            });
+    // Per actor count, update timing and priority: each repetition's ratio, node to core.
+    let mut ratios: Vec<(String, Vec<f64>)> = Vec::new();
+    for r in 1..=repeat {
+        if repeat > 1 {
+            println!("== repetition {r} of {repeat}");
         }
-        config.apc.learning_starts = warmup;
-        config.apc.update_every = 1;
-        config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
-        config.node.updates_per_step = 1;
-        config.node.checkpoint.dir = None;
-        config.node.checkpoint.every_steps = 0;
-        config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
-        for (timing, priority) in timings
-            .iter()
-            .flat_map(|t| priorities.iter().map(move |p| (t, p)))
-        {
-            config.node.update_timing = serde_yaml::from_str(timing).map_err(|_| {
-                anyhow::anyhow!("--update-timing {timing}: before_act or after_act")
-            })?;
-            config.node.update_priority = serde_yaml::from_str(priority).map_err(|_| {
-                anyhow::anyhow!("--update-priority {priority}: auto, background or normal")
-            })?;
-            let path = work.join(format!("node-{k}-{timing}-{priority}.yaml"));
-            let summary_path = work.join(format!("summary-{k}-{timing}-{priority}.json"));
-            let (report, _) = node_against_probe(
-                &config,
-                &path,
-                &["--summary".as_ref(), summary_path.as_os_str()],
-                ProbeRun {
-                    steps: warmup + steps,
-                    rate_hz: 0.0,
-                    episode_len: config.task.max_episode_steps as u32,
-                    domain,
-                },
-            )?;
-            let report = report?;
-            let summary = apc_rl::ros::RunSummary::read(&summary_path)?;
-            let rate = summary.learning_steps_per_s.unwrap_or(f64::NAN);
+        for &k in actors {
+            for (label, ratio) in
+                node_once(&base, &work, k, steps, warmup, priorities, timings, domain)?
+            {
+                match ratios.iter_mut().find(|(l, _)| *l == label) {
+                    Some((_, v)) => v.push(ratio),
+                    None => ratios.push((label, vec![ratio])),
+                }
+            }
+        }
+    }
+    if repeat > 1 {
+        for (label, v) in &ratios {
+            let list = v
+                .iter()
+                .map(|x| format!("{x:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ");
             println!(
-                "{k} actor(s), node (update_timing {timing}, update_priority {priority}): {rate:.1} env steps/s, update rounds {:.2} ms | {:.2}x the core (target >= 0.9) | timeouts {}",
-                summary.update_round_ms.unwrap_or(f64::NAN),
-                rate / core.steps_per_s,
-                report.timeouts
+                "{label} over {repeat} repetitions: {list} the core's, median {:.2}x (target >= 0.9)",
+                median(v)
             );
-            std::io::stdout().flush().ok();
         }
     }
     let _ = std::fs::remove_dir_all(&work);
     Ok(())
+}
+
+/// One set of [`node`] with `k` actors: the core, then the node for each update timing and
+/// priority; prints each and returns each node run's label and ratio to the core.
+#[allow(clippy::too_many_arguments)]
+fn node_once(
+    base: &Config,
+    work: &std::path::Path,
+    k: usize,
+    steps: u64,
+    warmup: u64,
+    priorities: &[String],
+    timings: &[String],
+    domain: u16,
+) -> Result<Vec<(String, f64)>> {
+    let (obs, act) = (base.task.obs_dim, base.task.action_dim);
+    let device = base.backend.device()?;
+    let core = bench::apc_steps_per_s(base, obs, act, k, warmup, steps, &device)?;
+    println!(
+        "{k} actor(s), core (apc bench apc): {:.1} env steps/s, update {:.2} ms a step",
+        core.steps_per_s, core.update_ms
+    );
+    std::io::stdout().flush().ok();
+    let mut config = base.clone();
+    config.apc.priors.clear();
+    config.apc.method = if k > 1 {
+        apc_rl::apc::Method::Apc
+    } else {
+        apc_rl::apc::Method::Sac
+    };
+    // The core's own priors (bench::agent's), written where the node loads them from.
+    for (name, flow) in bench::random_priors(&config, obs, act, k - 1, &device) {
+        let dir = work.join(&name);
+        apc_rl::flow::store::save_prior(
+            &dir,
+            &flow,
+            &apc_rl::flow::store::describe(&flow, &config.flow),
+        )?;
+        config.apc.priors.push(apc_rl::apc::PriorSpec {
+            name,
+            path: dir.display().to_string(),
+        });
+    }
+    config.apc.learning_starts = warmup;
+    config.apc.update_every = 1;
+    config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
+    config.node.updates_per_step = 1;
+    config.node.checkpoint.dir = None;
+    config.node.checkpoint.every_steps = 0;
+    config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
+    let mut out = Vec::new();
+    for (timing, priority) in timings
+        .iter()
+        .flat_map(|t| priorities.iter().map(move |p| (t, p)))
+    {
+        config.node.update_timing = serde_yaml::from_str(timing)
+            .map_err(|_| anyhow::anyhow!("--update-timing {timing}: before_act or after_act"))?;
+        config.node.update_priority = serde_yaml::from_str(priority).map_err(|_| {
+            anyhow::anyhow!("--update-priority {priority}: auto, background or normal")
+        })?;
+        let path = work.join(format!("node-{k}-{timing}-{priority}.yaml"));
+        let summary_path = work.join(format!("summary-{k}-{timing}-{priority}.json"));
+        let (report, _) = node_against_probe(
+            &config,
+            &path,
+            &["--summary".as_ref(), summary_path.as_os_str()],
+            ProbeRun {
+                steps: warmup + steps,
+                rate_hz: 0.0,
+                episode_len: config.task.max_episode_steps as u32,
+                domain,
+            },
+        )?;
+        let report = report?;
+        let summary = apc_rl::ros::RunSummary::read(&summary_path)?;
+        let rate = summary.learning_steps_per_s.unwrap_or(f64::NAN);
+        let label =
+            format!("{k} actor(s), node (update_timing {timing}, update_priority {priority})");
+        println!(
+            "{label}: {rate:.1} env steps/s, update rounds {:.2} ms | {:.2}x the core (target >= 0.9) | timeouts {}",
+            summary.update_round_ms.unwrap_or(f64::NAN),
+            rate / core.steps_per_s,
+            report.timeouts
+        );
+        std::io::stdout().flush().ok();
+        out.push((label, rate / core.steps_per_s));
+    }
+    Ok(out)
 }
 
 /// How [`node_against_probe`]'s robot stand-in runs.
