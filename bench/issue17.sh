@@ -4,7 +4,8 @@
 #   1, 2  apc bench compare (the PyTorch reference beside the default build)
 #   3     apc bench sac-update (the update against its matrix products' gemm floor)
 #   4     bench/authors_regime.sh (5 PointMaze simulators over DDS against the authors' loop)
-#   5     apc bench node (the node in lock-step over DDS against the core)
+#   5     apc bench node (the node in lock-step over DDS against the core, NODE_REPEAT times in
+#         turn: one pair moves by a tenth from one minute to the next here)
 #   6     apc bench dds (observation -> command with learning against nothing to compute,
 #         DDS_REPEAT times: one 600-step p99 moves by a millisecond here)
 #
@@ -22,6 +23,7 @@ APC=${APC:-target/release/apc}
 : "${PRIOR:?a FrankaKitchen prior folder}"
 REPS=${REPS:-2}
 DDS_REPEAT=${DDS_REPEAT:-5}  # target 6: bench dds repetitions per repetition (the median of their ratios)
+NODE_REPEAT=${NODE_REPEAT:-5}  # target 5: bench node repetitions, core and node in turn (the median)
 PRECISION=${PRECISION:-f32}
 ACT_PRECISION=${ACT_PRECISION:-f32}
 CPU_DMA_LATENCY_US=${CPU_DMA_LATENCY_US:-}  # empty: the shipped config's (off)
@@ -42,7 +44,7 @@ for r in $(seq "$REPS"); do
   echo "== target 3: apc bench sac-update"
   "$APC" bench sac-update --config "$CONFIG" --iters 40
   echo "== target 5: apc bench node"
-  "$APC" bench node --config "$CONFIG" --actors 1,2 --steps 200 --warmup 300 --update-priority auto,background
+  "$APC" bench node --config "$CONFIG" --actors 1,2 --steps 200 --warmup 300 --update-priority auto --repeat "$NODE_REPEAT"
   echo "== target 6: apc bench dds"
   "$APC" bench dds --config "$CONFIG" --prior "slide=$PRIOR" --steps 600 --update-timing none,after_act --repeat "$DDS_REPEAT"
   echo "== target 4: bench/authors_regime.sh"
