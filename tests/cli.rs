@@ -283,35 +283,14 @@ fn bench_dds_repeats_the_timings_and_ends_with_each_repetition_s_ratio_and_their
         .lines()
         .find(|l| l.starts_with("update_timing after_act over 2 repetitions:"))
         .unwrap_or_else(|| panic!("no summary in\n{text}"));
-    let listed = format!("{:.2}, {:.2}, median ", ratios[0], ratios[1]);
-    assert!(
-        summary.contains(&listed),
-        "{summary} does not list {listed}"
-    );
-    let median: f64 = summary
-        .split("median ")
-        .nth(1)
-        .and_then(|r| r.split('x').next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no median in {summary}"));
-    // The median of two is their mean (of the unrounded ratios: within the rounding).
-    assert!(
-        (median - (ratios[0] + ratios[1]) / 2.0).abs() <= 0.011,
-        "{summary}"
-    );
+    assert_lists_two_and_their_median(summary, &ratios, ", ");
     assert!(summary.contains("the node's own p99"), "{summary}");
     assert!(
         text.lines()
             .any(|l| l.starts_with("update_timing none over 2 repetitions: the node's own p99")),
         "{text}"
     );
-    // A repetition count of zero is refused by name.
-    let out = apc()
-        .args(["bench", "dds", "--repeat", "0"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--repeat"));
+    assert_refuses_zero_repetitions("dds");
 }
 
 #[test]
@@ -354,30 +333,40 @@ fn bench_node_repeats_core_and_node_in_turn_and_ends_with_each_ratio_s_median() 
             .collect();
         assert_eq!(ratios.len(), 2, "{text}");
         assert!(ratios.iter().all(|r| r.is_finite() && *r > 0.0), "{text}");
-        // ... and the summary lists the two ratios and their median (their mean, within the
-        // rounding of the unrounded ratios).
+        // ... and the summary lists the two ratios and their median.
         let summary = text
             .lines()
             .find(|l| l.starts_with(&format!("{label} over 2 repetitions:")))
             .unwrap_or_else(|| panic!("no summary for {k} actor(s) in\n{text}"));
-        let listed = format!("{:.2}, {:.2} the core's, median ", ratios[0], ratios[1]);
-        assert!(
-            summary.contains(&listed),
-            "{summary} does not list {listed}"
-        );
-        let median: f64 = summary
-            .split("median ")
-            .nth(1)
-            .and_then(|r| r.split('x').next())
-            .and_then(|v| v.parse().ok())
-            .unwrap_or_else(|| panic!("no median in {summary}"));
-        assert!(
-            (median - (ratios[0] + ratios[1]) / 2.0).abs() <= 0.011,
-            "{summary}"
-        );
+        assert_lists_two_and_their_median(summary, &ratios, " the core's, ");
     }
+    assert_refuses_zero_repetitions("node");
+}
+
+/// `summary` lists `ratios` (two, rounded to two places), then `between`, then their median,
+/// which is their mean (of the unrounded ratios: within the rounding).
+fn assert_lists_two_and_their_median(summary: &str, ratios: &[f64], between: &str) {
+    let listed = format!("{:.2}, {:.2}{between}median ", ratios[0], ratios[1]);
+    assert!(
+        summary.contains(&listed),
+        "{summary} does not list {listed}"
+    );
+    let median: f64 = summary
+        .split("median ")
+        .nth(1)
+        .and_then(|r| r.split('x').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no median in {summary}"));
+    assert!(
+        (median - (ratios[0] + ratios[1]) / 2.0).abs() <= 0.011,
+        "{summary}"
+    );
+}
+
+/// `apc bench BENCH --repeat 0` is refused, by the option's name.
+fn assert_refuses_zero_repetitions(bench: &str) {
     let out = apc()
-        .args(["bench", "node", "--repeat", "0"])
+        .args(["bench", bench, "--repeat", "0"])
         .output()
         .unwrap();
     assert!(!out.status.success());
