@@ -388,6 +388,8 @@ async fn lockstep_answers_every_observation_once_and_stores_every_transition() {
         assert!(at_least(total.max_us, part.max_us), "{lat:?}");
     }
     assert!(total.p50_us <= total.p99_us && total.p99_us <= total.max_us);
+    // No control tick in lock-step.
+    assert_eq!(lat.tick, None);
 }
 
 /// One 12-step lock-step episode against the PointMaze mock; the node's summary.
@@ -746,6 +748,16 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     let summary = node.finish().await;
     assert!(summary.stale >= 1);
     assert!(summary.transitions >= 10, "{}", summary.transitions);
+    // Every tick that acted is timed, up to its command; lock-step's figures stay empty.
+    let tick = summary.latency.tick.expect("no control tick timed");
+    assert!(tick.count >= 10, "{tick:?}");
+    assert!(
+        tick.p50_us <= tick.p99_us && tick.p99_us <= tick.max_us,
+        "{tick:?}"
+    );
+    assert!(tick.max_us < 1_000_000, "{tick:?}");
+    assert_eq!(summary.latency.total, None);
+    assert_eq!(summary.latency.act, None);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -65,8 +65,9 @@ impl Latency {
     }
 }
 
-/// The node's latencies in one run (lock-step only: in free-running mode commands follow the
-/// control clock, not observations).
+/// The node's latencies in one run: lock-step's observation -> command in its four parts, and
+/// free-running's control tick -> command (there commands follow the control clock, not
+/// observations).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LatencySummary {
     /// Observation complete (its last topic received) -> command published.
@@ -82,6 +83,10 @@ pub struct LatencySummary {
     /// Of which: the act's reply back on the control loop and the command handed to DDS.
     #[serde(default)]
     pub reply: Option<LatencyReport>,
+    /// Free-running: a control tick's act on the control loop's thread (with the learner's
+    /// newest policy snapshot) through its command handed to DDS.
+    #[serde(default)]
+    pub tick: Option<LatencyReport>,
 }
 
 /// The histograms behind a [`LatencySummary`].
@@ -97,6 +102,8 @@ pub struct Latencies {
     pub act: Latency,
     /// See [`LatencySummary::reply`].
     pub reply: Latency,
+    /// See [`LatencySummary::tick`].
+    pub tick: Latency,
 }
 
 impl Latencies {
@@ -108,6 +115,7 @@ impl Latencies {
             learner_wait: self.learner_wait.report(),
             act: self.act.report(),
             reply: self.reply.report(),
+            tick: self.tick.report(),
         }
     }
 }

@@ -125,7 +125,8 @@ pub struct RunSummary {
     pub limited: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,
-    /// Lock-step: the node's observation -> command latency.
+    /// The node's observation -> command latency (lock-step) and control tick -> command
+    /// latency (free-running).
     pub latency: latency::LatencySummary,
     /// Transitions per second from the first one stored while learning to the last, or to the
     /// end of the last update round where owed rounds (`after_act`) ran on after it (all

@@ -118,6 +118,9 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
             }
         }
     }
+    if let Some(tick) = summary.latency.tick {
+        println!("control tick -> command (node, free-running): {tick}");
+    }
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     Ok(())
 }

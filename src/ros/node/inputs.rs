@@ -368,10 +368,12 @@ impl Controller {
             let Some(policy) = &self.policy else {
                 continue;
             };
+            let started = Instant::now();
             let result = policy
                 .act(&obs, self.act_mode, &mut self.rng)
                 .map_err(|e| e.to_string());
             self.answer(env, &header, obs, result);
+            self.latencies.tick.record(started.elapsed());
         }
         done
     }
