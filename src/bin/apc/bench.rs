@@ -865,9 +865,16 @@ fn node(
             println!("== repetition {r} of {repeat}");
         }
         for &k in actors {
-            for (label, ratio) in
-                node_once(&base, &work, k, steps, warmup, priorities, timings, domain)?
-            {
+            let set = NodeSet {
+                base: &base,
+                work: &work,
+                steps,
+                warmup,
+                priorities,
+                timings,
+                domain,
+            };
+            for (label, ratio) in node_once(&set, k)? {
                 match ratios.iter_mut().find(|(l, _)| *l == label) {
                     Some((_, v)) => v.push(ratio),
                     None => ratios.push((label, vec![ratio])),
@@ -892,19 +899,29 @@ fn node(
     Ok(())
 }
 
-/// One set of [`node`] with `k` actors: the core, then the node for each update timing and
-/// priority; prints each and returns each node run's label and ratio to the core.
-#[allow(clippy::too_many_arguments)]
-fn node_once(
-    base: &Config,
-    work: &std::path::Path,
-    k: usize,
+/// What every set of [`node`] shares: the config, the work folder and the bench's options.
+struct NodeSet<'a> {
+    base: &'a Config,
+    work: &'a std::path::Path,
     steps: u64,
     warmup: u64,
-    priorities: &[String],
-    timings: &[String],
+    priorities: &'a [String],
+    timings: &'a [String],
     domain: u16,
-) -> Result<Vec<(String, f64)>> {
+}
+
+/// One set of [`node`] with `k` actors: the core, then the node for each update timing and
+/// priority; prints each and returns each node run's label and ratio to the core.
+fn node_once(set: &NodeSet, k: usize) -> Result<Vec<(String, f64)>> {
+    let NodeSet {
+        base,
+        work,
+        steps,
+        warmup,
+        priorities,
+        timings,
+        domain,
+    } = *set;
     let (obs, act) = (base.task.obs_dim, base.task.action_dim);
     let device = base.backend.device()?;
     let core = bench::apc_steps_per_s(base, obs, act, k, warmup, steps, &device)?;
