@@ -268,15 +268,11 @@ fn bench_dds_repeats_the_timings_and_ends_with_each_repetition_s_ratio_and_their
         assert!(text.contains(&format!("== repetition {r} of 2")), "{text}");
     }
     // Each repetition's after_act run is compared with its own floor ...
-    let ratios: Vec<f64> = text
-        .lines()
-        .filter(|l| l.starts_with("update_timing after_act: feedback published"))
-        .map(|l| {
-            let x = l.split("| p99 ").nth(1).and_then(|r| r.split('x').next());
-            x.and_then(|v| v.parse().ok())
-                .unwrap_or_else(|| panic!("no ratio in {l}"))
-        })
-        .collect();
+    let ratios = ratios_after(
+        &text,
+        "update_timing after_act: feedback published",
+        "| p99 ",
+    );
     assert_eq!(ratios.len(), 2, "{text}");
     // ... and the summary lists those two ratios and their median.
     let summary = text
@@ -322,15 +318,7 @@ fn bench_node_repeats_core_and_node_in_turn_and_ends_with_each_ratio_s_median() 
             2,
             "{text}"
         );
-        let ratios: Vec<f64> = text
-            .lines()
-            .filter(|l| l.starts_with(&format!("{label}:")))
-            .map(|l| {
-                let x = l.split(" | ").nth(1).and_then(|r| r.split('x').next());
-                x.and_then(|v| v.parse().ok())
-                    .unwrap_or_else(|| panic!("no ratio in {l}"))
-            })
-            .collect();
+        let ratios = ratios_after(&text, &format!("{label}:"), " | ");
         assert_eq!(ratios.len(), 2, "{text}");
         assert!(ratios.iter().all(|r| r.is_finite() && *r > 0.0), "{text}");
         // ... and the summary lists the two ratios and their median.
@@ -341,6 +329,18 @@ fn bench_node_repeats_core_and_node_in_turn_and_ends_with_each_ratio_s_median() 
         assert_lists_two_and_their_median(summary, &ratios, " the core's, ");
     }
     assert_refuses_zero_repetitions("node");
+}
+
+/// The ratio ("0.93x") right after `marker` on each line of `text` that starts with `prefix`.
+fn ratios_after(text: &str, prefix: &str, marker: &str) -> Vec<f64> {
+    text.lines()
+        .filter(|l| l.starts_with(prefix))
+        .map(|l| {
+            let x = l.split(marker).nth(1).and_then(|r| r.split('x').next());
+            x.and_then(|v| v.parse().ok())
+                .unwrap_or_else(|| panic!("no ratio in {l}"))
+        })
+        .collect()
 }
 
 /// `summary` lists `ratios` (two, rounded to two places), then `between`, then their median,
