@@ -60,9 +60,15 @@ def cmd_sim(args) -> int:
     else:
         namespaces = [args.namespace]
     bridges = []
+    trajectories = []
     for i, namespace in enumerate(namespaces):
         options = robot_options(args)
         options["seed"] = args.seed + i
+        trajectory = None
+        if args.trajectory_csv:
+            path = args.trajectory_csv if len(namespaces) == 1 else f"{args.trajectory_csv}.{namespace.strip('/') or 'root'}"
+            trajectory = open(path, "w")
+            trajectories.append(trajectory)
         bridges.append(
             RobotBridge(
                 make_robot(args.task, **options),
@@ -73,6 +79,7 @@ def cmd_sim(args) -> int:
                 rate_hz=args.rate,
                 episodes=args.episodes,
                 publish_clock=i == 0,
+                trajectory=trajectory,
             )
         )
 
@@ -115,6 +122,8 @@ def cmd_sim(args) -> int:
                 bridge.namespace or "/", ms[len(ms) // 2], ms[min(len(ms) - 1, int(0.99 * len(ms)))],
                 ms[-1], len(ms),
             )
+    for trajectory in trajectories:
+        trajectory.close()
     transport.close()
     return 0
 
@@ -212,6 +221,10 @@ def main(argv=None) -> int:
     sim.add_argument("--latency-csv", default=None,
                      help="lock-step: write each step's observation -> command latency (ms) "
                           "to this CSV at exit")
+    sim.add_argument("--trajectory-csv", default=None,
+                     help="write one row per step (episode, step, reward, the simulator's "
+                          "observation after it) to this CSV (with --instances N, one file per "
+                          "instance, suffixed .env0 ...)")
     sim.set_defaults(func=cmd_sim)
 
     demo = sub.add_parser("demo", help="record scripted demonstrations as a rosbag2 bag",

@@ -10,7 +10,11 @@ RUN_DIR/selection.csv (one row per decision, `apc run --selection-csv`), and wri
   arbitrator's decisions and the selector's probability for it, averaged over blocks of
   decisions after the warm-up: whether the critics have separated, and how far the choice
   follows them; with episodes.csv's `latents_out_of_bound` column, a third panel: each prior
-  actor's share of reward-shared latents T~(a; s) outside its latent bound.
+  actor's share of reward-shared latents T~(a; s) outside its latent bound;
+- windows.png (from RUN_DIR/windows.csv, one row per window of 5,000 decisions): per actor and
+  window the share chosen, the mean Q at the decisions with the gap between the best two, the
+  reward-shared latents outside the bound and their mean |z|, the share of its actions clamped
+  to the action bounds, and its mean log pi.
 """
 
 import csv
@@ -69,6 +73,48 @@ def out_of_bound_curves(episodes: list[dict]):
     width = max(len(s) for s in series)
     steps = [int(r["end_step"]) for r in rows]
     return steps, [[s[i] if i < len(s) else float("nan") for s in series] for i in range(width)]
+
+
+def window_series(windows: list[dict], column: str) -> list[list[float]]:
+    """Per actor, the values of a `;`-separated column of windows.csv, one per window."""
+    rows = [[float(v) for v in r[column].split(";")] for r in windows]
+    width = max((len(r) for r in rows), default=0)
+    return [[r[i] if i < len(r) else float("nan") for r in rows] for i in range(width)]
+
+
+def plot_windows(run: pathlib.Path, windows: list[dict], actor_names: list[str]) -> pathlib.Path:
+    """windows.png: the arbitrator explained per window of decisions (module doc)."""
+    x = [int(r["end_step"]) for r in windows]
+    panels = [
+        ("chosen_share", "chosen (%)", 100),
+        ("mean_q", "mean Q at decisions", 1),
+        ("shared_out_of_bound", "shared latents out\nof bound (%)", 100),
+        ("shared_abs_z", "shared latents'\nmean |z|", 1),
+        ("clamped_share", "own actions\nclamped (%)", 100),
+        ("mean_log_pi", "mean log pi", 1),
+    ]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 1.8 * len(panels)), sharex=True)
+    for ax, (column, label, scale) in zip(axes, panels):
+        for i, series in enumerate(window_series(windows, column)):
+            if any(v == v for v in series):  # not all NaN
+                name = actor_names[i] if i < len(actor_names) else f"actor {i}"
+                ax.plot(x, [scale * v for v in series], color=f"C{i}", label=name)
+        if column == "mean_q":
+            gap = [float(r["q_gap"]) for r in windows]
+            twin = ax.twinx()
+            twin.plot(x, gap, color="black", linestyle=":", label="gap (best - second)")
+            twin.set_ylabel("Q gap", fontsize=8)
+            twin.legend(fontsize=7, loc="lower left")
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[0].set_title(f"{run.name}: the arbitrator per window of {windows[0]['decisions']} decisions",
+                      fontsize=10)
+    axes[-1].set_xlabel("environment steps (all envs)")
+    fig.tight_layout()
+    fig.savefig(run / "windows.png", dpi=110)
+    plt.close(fig)
+    return run / "windows.png"
 
 
 def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int = 3) -> list[pathlib.Path]:
@@ -162,6 +208,11 @@ def plot_run(run: pathlib.Path, actor_names: list[str] | None = None, last: int 
         fig.savefig(run / "values.png", dpi=110)
         plt.close(fig)
         written.append(run / "values.png")
+    windows = _read(run / "windows.csv")
+    if windows:
+        n = len(window_series(windows, "chosen_share"))
+        names = actor_names if actor_names and len(actor_names) >= n else [f"actor {i}" for i in range(n)]
+        written.append(plot_windows(run, windows, names))
     return written
 
 

@@ -84,6 +84,7 @@ class RobotBridge:
         rate_hz: float | None = None,
         episodes: int | None = None,
         publish_clock: bool = False,
+        trajectory=None,
     ):
         self.robot = robot
         self.transport = transport  # owns the readers: they live as long as this bridge
@@ -94,6 +95,11 @@ class RobotBridge:
         # lock-step with a rate: observations at most `rate_hz` per second (a robot's pace)
         self.lockstep_rate_hz = rate_hz if lockstep else None
         self.episodes = episodes
+        # an open text file: one CSV row per step (episode, step, reward, the simulator's own
+        # observation after it, `;`-separated), for analyses the node's logs cannot make
+        self.trajectory = trajectory
+        if trajectory is not None:
+            trajectory.write("episode,step,reward,observation\n")
         self.counters = Counters()
         self.stop_event = threading.Event()
         self._warn = RateLimitedLog()
@@ -258,6 +264,10 @@ class RobotBridge:
             outcome = self.robot.step(action)
             self.counters.steps += 1
             episode_return += outcome.reward
+            if self.trajectory is not None:
+                obs = ";".join(f"{v:.4f}" for v in self.robot.observation_vector())
+                self.trajectory.write(
+                    f"{self.counters.episodes},{self.robot.steps},{outcome.reward:.6f},{obs}\n")
             self._tick += 1
             stamp = self._publish_observation(outcome)
             if outcome.terminated or outcome.truncated:

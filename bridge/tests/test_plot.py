@@ -107,3 +107,24 @@ def test_prior_samples_plot_groups_by_state_and_kind(tmp_path):
     assert groups[1]["demonstration"] == []
     out = plot_prior(tmp_path)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+WINDOWS_HEADER = ("end_step,decisions,warmup_share,chosen_share,mean_q,q_gap,shared_out_of_bound,"
+                  "shared_abs_z,clamped_share,mean_log_pi\n")
+
+
+def test_window_series_split_each_actor_s_column():
+    from apc_bridge.plot import window_series
+    rows = [{"chosen_share": "0.5000;0.5000"}, {"chosen_share": "0.9000;0.1000"}]
+    assert window_series(rows, "chosen_share") == [[0.5, 0.9], [0.5, 0.1]]
+
+
+def test_windows_plot_from_windows_csv(tmp_path):
+    write_run(tmp_path, with_q=True)
+    (tmp_path / "windows.csv").write_text(WINDOWS_HEADER + "".join(
+        f"{5000 * (i + 1)},5000,{int(i == 0)},0.{5 + i}000;0.{5 - i}000,{-i}.000;{-2 * i}.000,{i}.5,"
+        f"NaN;0.9{i}00,NaN;1.{i}000,0.0000;0.5000,-1.3000;-1.{i}000\n" for i in range(4)))
+    written = plot_run(tmp_path, ["prior_free", "top_left"])
+    assert [p.name for p in written][-1] == "windows.png"
+    assert written[-1].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert written[-1].stat().st_size > 10000

@@ -14,6 +14,7 @@
 mod policy;
 mod selector;
 mod train;
+pub mod windows;
 
 pub use policy::{Policy, PolicyActor};
 pub use selector::{LearnedSelector, SelectorConfig, SelectorPolicy, SelectorSettings, softmax};
@@ -55,6 +56,20 @@ pub enum SelectorKind {
     Learned,
 }
 
+/// How the arbitrator's probabilities become the executed action (`apc.compose`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Compose {
+    /// One actor acts each step, drawn with probability `softmax(Q / eta)` (the paper's APC).
+    #[default]
+    Select,
+    /// Every actor acts: the executed action is `sum_l p_l T_l(z_l; s)`, the arbitrator's
+    /// probabilities weighting each actor's action (the paper's future work: a mixture over
+    /// actors). Reward sharing maps the blend back through every flow's inverse; the decision
+    /// names the actor with the most weight.
+    Blend,
+}
+
 /// A prior named in the config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -77,6 +92,8 @@ pub struct ApcConfig {
     pub reward_sharing: bool,
     /// Arbitrator or learned selector.
     pub selector: SelectorKind,
+    /// One actor per step, or a blend of every actor's action.
+    pub compose: Compose,
     /// Transitions of random actions (random actor, latent from the base distribution) before
     /// learning; with N environments a vector step is N transitions (the authors' 10,000 vector
     /// steps of 5 PointMaze environments are 50,000).
@@ -111,6 +128,7 @@ impl Default for ApcConfig {
             eta: 1.0,
             reward_sharing: true,
             selector: SelectorKind::Arbitrator,
+            compose: Compose::Select,
             learning_starts: 1000,
             update_every: 1,
             buffer_size: 1_000_000,
@@ -203,6 +221,10 @@ pub struct Decision {
     pub warmup: bool,
     /// Whether the flow's action fell outside the action bounds and was clamped.
     pub action_clamped: bool,
+    /// The action was a blend of every actor's (`apc.compose: blend`): no actor's latent is
+    /// the executed action's, so reward sharing maps it back for every actor.
+    #[serde(default)]
+    pub blended: bool,
 }
 
 /// One actor: its flow, its latent SAC and its share of the replay.
@@ -278,6 +300,8 @@ pub struct Agent {
     /// Whether a learner updating alone may run its passes side by side on rayon's pool
     /// ([`Agent::set_side_by_side`]).
     side_by_side: bool,
+    /// The arbitrator's figures per window of decisions ([`windows`]).
+    windows: windows::WindowLog,
 }
 
 impl Agent {
@@ -395,6 +419,7 @@ impl Agent {
             )
         });
         Ok(Self {
+            windows: windows::WindowLog::new(slots.len(), windows::WINDOW),
             replay: SharedReplay::new(obs_dim, act_dim, config.buffer_size),
             config,
             sac_config,
@@ -539,6 +564,7 @@ impl Agent {
                 .collect(),
             selector: self.selector.as_ref().map(LearnedSelector::policy),
             eta: self.config.eta,
+            compose: self.config.compose,
             action_bound: self.action_bound,
             obs_dim: self.obs_dim,
             learning: self.learning(),
@@ -625,7 +651,8 @@ impl Agent {
                 actor.store.push(id, &transition.action, oldest)?;
                 continue;
             }
-            let z = if i == decision.chosen {
+            let own = i == decision.chosen && !decision.blended;
+            let z = if own {
                 decision.latent.clone()
             } else {
                 actor.prior.inverse(&transition.action, &transition.obs).0
@@ -635,9 +662,10 @@ impl Agent {
                 continue;
             }
             let b = actor.bound;
-            let z: Vec<f32> = if i == decision.chosen {
+            let z: Vec<f32> = if own {
                 z
             } else {
+                self.windows.shared_latent(i, &z, b);
                 actor.shared_latents += 1;
                 if z.iter().any(|x| x.abs() > b) {
                     actor.out_of_bound_latents += 1;
@@ -657,7 +685,21 @@ impl Agent {
                 .push(id, &[decision.chosen as f32], oldest)?;
         }
         self.counters.steps += 1;
+        self.windows.decision(
+            windows::DecisionRecord {
+                chosen: decision.chosen,
+                q_values: &decision.q_values,
+                warmup: decision.warmup,
+                clamped: decision.action_clamped,
+            },
+            self.counters.steps,
+        );
         Ok(())
+    }
+
+    /// The windows of decisions finished since the last call ([`windows`]), oldest first.
+    pub fn take_windows(&mut self) -> Vec<windows::Window> {
+        self.windows.take()
     }
 
     /// One update of every actor (and of the learned selector), once the warm-up is over.
@@ -732,6 +774,10 @@ impl Agent {
             selector.update(&batch);
         }
         self.counters.update_rounds += 1;
+        self.windows.update_round(
+            out.iter()
+                .map(|u| u.as_ref().map(|u| f64::from(u.mean_log_pi))),
+        );
         // The next act's snapshot, made here (on the updating thread) rather than on the
         // control path.
         self.acting = Some(self.policy());

@@ -7,7 +7,8 @@
 //! step. Both run this one code path.
 
 use super::{
-    ActMode, AgentError, Decision, SelectorPolicy, Warmup, argmax, sample_categorical, softmax,
+    ActMode, AgentError, Compose, Decision, SelectorPolicy, Warmup, argmax, sample_categorical,
+    softmax,
 };
 use crate::flow::Prior;
 use crate::replay::ReplayError;
@@ -36,6 +37,8 @@ pub struct Policy {
     pub selector: Option<SelectorPolicy>,
     /// Arbitrator temperature.
     pub eta: f64,
+    /// One actor per step, or the probability-weighted blend of every actor's action.
+    pub compose: Compose,
     /// Actions are clamped to `[-action_bound, action_bound]`.
     pub action_bound: f32,
     /// Observation width.
@@ -124,7 +127,29 @@ impl Policy {
                     .for_each(|x| *x = x.clamp(-actor.bound, actor.bound));
                 (chosen, z, uniform, vec![0.0; k])
             }
-            _ => self.arbitrate(obs, mode == ActMode::Deterministic, rng),
+            _ => {
+                let (chosen, mut latents, probabilities, q_values) =
+                    self.arbitrate(obs, mode == ActMode::Deterministic, rng);
+                if self.compose == Compose::Blend {
+                    // The decision names the actor with the most weight.
+                    let chosen = argmax(&probabilities);
+                    let action = self.blend(obs, &latents, &probabilities)?;
+                    let latent = latents.swap_remove(chosen);
+                    return Ok(self.finish(
+                        action,
+                        Decision {
+                            chosen,
+                            probabilities,
+                            q_values,
+                            latent,
+                            warmup,
+                            action_clamped: false,
+                            blended: true,
+                        },
+                    ));
+                }
+                (chosen, latents.swap_remove(chosen), probabilities, q_values)
+            }
         };
         let actor = &self.actors[chosen];
         let (mut action, _) = actor.prior.forward(&latent, obs);
@@ -136,12 +161,7 @@ impl Policy {
                 actor: actor.name.clone(),
             });
         }
-        let b = self.action_bound;
-        let action_clamped = action.iter().any(|x| x.abs() > b);
-        if action_clamped {
-            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
-        }
-        Ok((
+        Ok(self.finish(
             action,
             Decision {
                 chosen,
@@ -149,9 +169,43 @@ impl Policy {
                 q_values,
                 latent,
                 warmup,
-                action_clamped,
+                action_clamped: false,
+                blended: false,
             },
         ))
+    }
+
+    /// Clamps `action` to the action bounds, saying so in the decision.
+    fn finish(&self, mut action: Vec<f32>, mut decision: Decision) -> (Vec<f32>, Decision) {
+        let b = self.action_bound;
+        decision.action_clamped = action.iter().any(|x| x.abs() > b);
+        if decision.action_clamped {
+            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
+        }
+        (action, decision)
+    }
+
+    /// `sum_l p_l T_l(z_l; s)`: every actor's action weighted by its selection probability
+    /// (`apc.compose: blend`).
+    fn blend(
+        &self,
+        obs: &[f32],
+        latents: &[Vec<f32>],
+        probabilities: &[f64],
+    ) -> Result<Vec<f32>, AgentError> {
+        let mut action = vec![0.0f64; self.actors.first().map_or(0, |a| a.prior.dim())];
+        for ((actor, z), &p) in self.actors.iter().zip(latents).zip(probabilities) {
+            let (a, _) = actor.prior.forward(z, obs);
+            if a.iter().any(|x| !x.is_finite()) {
+                return Err(AgentError::NonFiniteAction {
+                    actor: actor.name.clone(),
+                });
+            }
+            for (sum, x) in action.iter_mut().zip(&a) {
+                *sum += p * f64::from(*x);
+            }
+        }
+        Ok(action.into_iter().map(|x| x as f32).collect())
     }
 
     /// Every actor's latent and Q estimate, the selection probabilities and the chosen actor.
@@ -160,7 +214,7 @@ impl Policy {
         obs: &[f32],
         deterministic: bool,
         rng: &mut R,
-    ) -> (usize, Vec<f32>, Vec<f64>, Vec<f64>) {
+    ) -> (usize, Vec<Vec<f32>>, Vec<f64>, Vec<f64>) {
         let k = self.actors.len();
         let mut latents = Vec::with_capacity(k);
         let mut q_values = Vec::with_capacity(k);
@@ -178,7 +232,6 @@ impl Policy {
         } else {
             sample_categorical(&probabilities, rng)
         };
-        let latent = latents.swap_remove(chosen);
-        (chosen, latent, probabilities, q_values)
+        (chosen, latents, probabilities, q_values)
     }
 }

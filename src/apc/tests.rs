@@ -195,6 +195,7 @@ fn out_of_bound_steps(clip: bool) -> Agent {
             latent: vec![1.0, -1.0],
             warmup: false,
             action_clamped: false,
+            blended: false,
         };
         agent.observe(&transition(&obs, &[1.0, -1.0]), &d).unwrap();
     }
@@ -220,6 +221,114 @@ fn shared_latents_are_stored_as_the_inverse_gives_them_and_counted() {
         "stored unclipped: T(z; s) is the executed action"
     );
     assert!(z.iter().any(|x| x.abs() > 0.01), "{z:?}");
+}
+
+#[test]
+fn a_blend_is_every_actor_s_action_weighted_by_the_arbitrator_and_shared_back_to_all() {
+    let config = ApcConfig {
+        learning_starts: 0,
+        compose: Compose::Blend,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(
+        config,
+        vec![
+            ("p1".into(), random_prior(3)),
+            ("p2".into(), random_prior(4)),
+        ],
+    );
+    let obs = [0.3, -0.2, 0.1, 0.0];
+    let policy = agent.policy();
+    let (action, decision) = policy
+        .act(&obs, ActMode::Explore, &mut stream(7, "blend"))
+        .unwrap();
+    // The plain computation, from the same draws in the same order.
+    let mut rng = stream(7, "blend");
+    let (mut latents, mut q) = (Vec::new(), Vec::new());
+    for actor in &policy.actors {
+        let z = actor.sac.act(&obs, false, &mut rng);
+        q.push(f64::from(actor.sac.q_value(&obs, &z)));
+        latents.push(z);
+    }
+    let p = softmax(&q, policy.eta);
+    let mut expected = [0.0f64; 2];
+    for ((actor, z), pl) in policy.actors.iter().zip(&latents).zip(&p) {
+        let (a, _) = actor.prior.forward(z, &obs);
+        for (e, x) in expected.iter_mut().zip(a) {
+            *e += pl * f64::from(x);
+        }
+    }
+    for (got, want) in action.iter().zip(expected) {
+        assert!(
+            (f64::from(*got) - want.clamp(-1.0, 1.0)).abs() < 1e-5,
+            "{action:?} vs {expected:?}"
+        );
+    }
+    assert!(decision.blended);
+    assert_eq!(decision.probabilities, p);
+    assert_eq!(decision.chosen, argmax(&p));
+    // Reward sharing: every prior actor stores T~(a; s) of the blend, the one with the most
+    // weight included (the prior-free actor stores the action itself).
+    agent
+        .observe(&transition(&obs, &action), &decision)
+        .unwrap();
+    for actor in &agent.actors[1..] {
+        let (z, _) = actor.prior.inverse(&action, &obs);
+        assert_eq!(actor.store.latent(0).unwrap(), z, "{}", actor.name);
+        assert_eq!(actor.shared_latents, 1);
+    }
+}
+
+#[test]
+fn each_window_of_decisions_reports_what_observe_stored() {
+    let config = ApcConfig {
+        learning_starts: u64::MAX,
+        latent_bound: 0.01,
+        ..ApcConfig::default()
+    };
+    let mut agent = agent_with(config, vec![("p1".into(), random_prior(3))]);
+    let obs = [0.5, -0.5, 0.0, 0.0];
+    let (expected_z, _) = agent.actors[1].prior.inverse(&[1.0, -1.0], &obs);
+    let norm = expected_z
+        .iter()
+        .map(|&x| f64::from(x) * f64::from(x))
+        .sum::<f64>()
+        .sqrt();
+    // Actor 0 acts three steps in four (every fourth clamped), actor 1 the fourth.
+    for i in 0..windows::WINDOW + 3 {
+        let chosen = usize::from(i % 4 == 3);
+        let d = Decision {
+            chosen,
+            probabilities: vec![0.5, 0.5],
+            q_values: vec![-1.0, -1.5],
+            latent: vec![1.0, -1.0],
+            warmup: false,
+            action_clamped: i % 4 == 0,
+            blended: false,
+        };
+        agent.observe(&transition(&obs, &[1.0, -1.0]), &d).unwrap();
+    }
+    let w = agent.take_windows();
+    assert_eq!(w.len(), 1, "one full window, the next in progress");
+    let w = &w[0];
+    assert_eq!(
+        (w.end_step, w.decisions),
+        (windows::WINDOW, windows::WINDOW)
+    );
+    assert_eq!(w.chosen_share, vec![0.75, 0.25]);
+    assert_eq!(w.mean_q, vec![-1.0, -1.5]);
+    assert_eq!(w.q_gap, 0.5);
+    // Actor 1's shared latents are the steps actor 0 took, all outside the bound of 0.01.
+    assert!(w.shared_out_of_bound[0].is_nan());
+    assert_eq!(w.shared_out_of_bound[1], 1.0);
+    assert!(
+        (w.shared_abs_z[1] - norm).abs() < 1e-5,
+        "{} vs {norm}",
+        w.shared_abs_z[1]
+    );
+    assert!((w.clamped_share[0] - 1.0 / 3.0).abs() < 1e-12);
+    assert_eq!(w.clamped_share[1], 0.0);
+    assert!(w.mean_log_pi.iter().all(|x| x.is_nan()), "no update round");
 }
 
 #[test]

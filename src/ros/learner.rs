@@ -161,8 +161,14 @@ impl Learner {
         resume: Option<PathBuf>,
         demos: Option<crate::flow::DemoSet>,
         fault: Option<u64>,
+        windows_csv: Option<PathBuf>,
         reply: impl Fn(Reply) + Send + 'static,
     ) -> Result<Self> {
+        // Opened here, so that a folder that cannot be written is an error before anything
+        // starts.
+        let windows_csv = windows_csv
+            .map(|p| super::run_logs::CsvLog::open(&p, super::run_logs::WINDOWS_HEADER))
+            .transpose()?;
         let (requests, rx) = std::sync::mpsc::channel();
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let thread = std::thread::Builder::new()
@@ -205,6 +211,8 @@ impl Learner {
                     fault,
                     paused: !learn,
                     act_mode,
+                    windows_csv,
+                    windows_warned: false,
                 };
                 worker.publish_stats();
                 let _ = ready_tx.send(Ok((stats, policy, worker.agent.counters().steps)));
@@ -333,6 +341,10 @@ struct Worker {
     paused: bool,
     /// How acting draws (`~/set_explore`).
     act_mode: ActMode,
+    /// `windows.csv`: the arbitrator's figures per window of decisions.
+    windows_csv: Option<super::run_logs::CsvLog>,
+    /// A failed write of `windows.csv` was logged (once: learning goes on without it).
+    windows_warned: bool,
 }
 
 impl Worker {
@@ -444,6 +456,7 @@ impl Worker {
                     } else if !was_learning && self.agent.learning() {
                         self.refresh_policy();
                     }
+                    self.write_windows();
                     self.publish_stats();
                 }
                 Request::Checkpoint(path) => {
@@ -598,6 +611,22 @@ impl Worker {
                 self.refresh_policy();
             }
             self.publish_stats();
+        }
+    }
+
+    /// Appends the windows of decisions finished since the last call to `windows.csv`.
+    fn write_windows(&mut self) {
+        let windows = self.agent.take_windows();
+        let Some(csv) = &mut self.windows_csv else {
+            return;
+        };
+        for w in windows {
+            if let Err(m) = csv.append(&super::run_logs::WindowRow::from(&w).to_line())
+                && !self.windows_warned
+            {
+                tracing::warn!("{m} (windows.csv stops here; learning goes on)");
+                self.windows_warned = true;
+            }
         }
     }
 

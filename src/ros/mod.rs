@@ -41,6 +41,9 @@ pub struct RunOptions {
     pub episodes_csv: Option<PathBuf>,
     /// Append one row per decision (the selector's choice and probabilities) to this CSV.
     pub selection_csv: Option<PathBuf>,
+    /// Append one row per window of decisions (`apc::windows`: the arbitrator's share, Q and
+    /// gap, shared latents, clamped actions, log pi per actor) to this CSV.
+    pub windows_csv: Option<PathBuf>,
     /// Stop after this long.
     pub max_duration: Option<Duration>,
     /// Demonstrations for the IL and QFilter baselines (`apc.method: il | qfilter`).
@@ -68,6 +71,7 @@ impl RunOptions {
             max_steps: None,
             episodes_csv: None,
             selection_csv: None,
+            windows_csv: None,
             max_duration: None,
             demos: None,
             domain_id: 0,

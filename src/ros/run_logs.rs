@@ -56,6 +56,64 @@ pub struct SelectionRow {
     pub q_values: String,
 }
 
+/// One window of decisions ([`crate::apc::windows::Window`]): a row of `windows.csv`. Per-actor
+/// fields are `;`-separated in actor order, NaN where the window had nothing to average.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindowRow {
+    /// Steps stored at the window's last decision.
+    pub end_step: u64,
+    /// Decisions in the window.
+    pub decisions: u64,
+    /// Share of warm-up decisions.
+    pub warmup_share: f64,
+    /// Share of the decisions that chose each actor.
+    pub chosen_share: String,
+    /// Each actor's mean `min(Q1, Q2)` at the decisions (after the warm-up).
+    pub mean_q: String,
+    /// Mean of the best actor's Q minus the second best's at each decision.
+    pub q_gap: f64,
+    /// Each actor's share of reward-shared latents outside the latent bound.
+    pub shared_out_of_bound: String,
+    /// Each actor's mean |z| of reward-shared latents.
+    pub shared_abs_z: String,
+    /// Each actor's share of chosen actions clamped to the action bounds.
+    pub clamped_share: String,
+    /// Each actor's mean `log pi` over the window's update rounds.
+    pub mean_log_pi: String,
+}
+
+impl From<&crate::apc::windows::Window> for WindowRow {
+    fn from(w: &crate::apc::windows::Window) -> Self {
+        Self {
+            end_step: w.end_step,
+            decisions: w.decisions,
+            warmup_share: w.warmup_share,
+            chosen_share: joined(&w.chosen_share, 4),
+            mean_q: joined(&w.mean_q, 3),
+            q_gap: w.q_gap,
+            shared_out_of_bound: joined(&w.shared_out_of_bound, 4),
+            shared_abs_z: joined(&w.shared_abs_z, 4),
+            clamped_share: joined(&w.clamped_share, 4),
+            mean_log_pi: joined(&w.mean_log_pi, 4),
+        }
+    }
+}
+
+impl WindowRow {
+    /// The row as one CSV line with its newline.
+    pub fn to_line(&self) -> String {
+        line(self)
+    }
+}
+
+/// `windows.csv`'s header line (without the newline).
+pub const WINDOWS_HEADER: &str = "end_step,decisions,warmup_share,chosen_share,mean_q,q_gap,shared_out_of_bound,shared_abs_z,clamped_share,mean_log_pi";
+
+/// Every row of a `windows.csv`, read by its header.
+pub fn read_windows(path: &Path) -> Result<Vec<WindowRow>, String> {
+    read(path)
+}
+
 /// `selection.csv`'s header line (without the newline).
 pub const SELECTION_HEADER: &str = "env,episode,step,chosen,warmup,probabilities,q_values";
 
@@ -105,23 +163,30 @@ pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRow>, String> {
     read(path)
 }
 
-/// Keeps the header and the rows of `episodes.csv` whose `end_step` is at most `steps`, and the header and first `steps` rows (decisions) of `selection.csv`, in `dir`.
+/// Keeps the header and the rows of `episodes.csv` and `windows.csv` whose `end_step` is at
+/// most `steps`, and the header and first `steps` rows (decisions) of `selection.csv`, in `dir`.
 /// Each file is rewritten atomically (a temporary file renamed over it); a missing file is
 /// left missing. Returns the number of rows removed from each.
 pub fn trim_to_step(dir: &Path, steps: u64) -> std::io::Result<(usize, usize)> {
     // `end_step` found by its header name (the fields before it hold no commas).
-    let path = dir.join("episodes.csv");
-    let column = std::fs::read_to_string(&path)
+    let episodes = trim_by_end_step(&dir.join("episodes.csv"), steps)?;
+    trim_by_end_step(&dir.join("windows.csv"), steps)?;
+    let selection = trim(&dir.join("selection.csv"), |i, _| (i as u64) < steps)?;
+    Ok((episodes, selection))
+}
+
+/// Keeps the rows of `path` whose `end_step` is at most `steps`.
+fn trim_by_end_step(path: &Path, steps: u64) -> std::io::Result<usize> {
+    // `end_step` found by its header name (the fields before it hold no commas).
+    let column = std::fs::read_to_string(path)
         .ok()
         .and_then(|t| t.lines().next()?.split(',').position(|h| h == "end_step"));
-    let episodes = trim(&path, |_, row| {
+    trim(path, |_, row| {
         column
             .and_then(|c| row.split(',').nth(c))
             .and_then(|s| s.parse::<u64>().ok())
             .is_some_and(|end| end <= steps)
-    })?;
-    let selection = trim(&dir.join("selection.csv"), |i, _| (i as u64) < steps)?;
-    Ok((episodes, selection))
+    })
 }
 
 fn trim(path: &Path, keep: impl Fn(usize, &str) -> bool) -> std::io::Result<usize> {
@@ -278,6 +343,34 @@ mod tests {
         );
         // Nothing to cut, or no logs at all: nothing changes.
         assert_eq!(trim_to_step(dir.path(), 6)?, (0, 0));
+        // windows.csv is cut by its end_step too.
+        let w = |end: u64| {
+            WindowRow {
+                end_step: end,
+                decisions: 5,
+                warmup_share: 0.0,
+                chosen_share: "1.0000".into(),
+                mean_q: "-1.000".into(),
+                q_gap: f64::NAN,
+                shared_out_of_bound: "NaN".into(),
+                shared_abs_z: "NaN".into(),
+                clamped_share: "0.0000".into(),
+                mean_log_pi: "-1.3000".into(),
+            }
+            .to_line()
+        };
+        let windows = dir.path().join("windows.csv");
+        std::fs::write(&windows, format!("{WINDOWS_HEADER}\n{}{}", w(5), w(10)))?;
+        trim_to_step(dir.path(), 7)?;
+        let kept = read_windows(&windows).map_err(std::io::Error::other)?;
+        assert_eq!(kept.iter().map(|r| r.end_step).collect::<Vec<_>>(), vec![5]);
+        assert!(kept[0].q_gap.is_nan() && kept[0].mean_log_pi == "-1.3000");
+        // The header is the row type's field names, in order.
+        let mut header = csv::Writer::from_writer(Vec::new());
+        header.serialize(&kept[0]).map_err(std::io::Error::other)?;
+        let header = String::from_utf8(header.into_inner().map_err(std::io::Error::other)?)
+            .map_err(std::io::Error::other)?;
+        assert_eq!(header.lines().next(), Some(WINDOWS_HEADER));
         let empty = tempfile::tempdir()?;
         assert_eq!(trim_to_step(empty.path(), 0)?, (0, 0));
         Ok(())

@@ -386,6 +386,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     options.checkpoint_dir = Some(run.clone());
     options.episodes_csv = Some(run.join("episodes.csv"));
     options.selection_csv = Some(run.join("selection.csv"));
+    options.windows_csv = Some(run.join("windows.csv"));
     options.max_duration = Some(Duration::from_secs_f64(o.minutes * 60.0));
     if let Some(done) = resumed {
         options.resume = Some(run.clone());
@@ -460,10 +461,12 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         "agent.ckpt",
         "episodes.csv",
         "selection.csv",
+        "windows.csv",
         "success.png",
         "return.png",
         "selection.png",
         "values.png",
+        "windows.png",
         "bridge.log",
     ] {
         if run.join(f).exists() {

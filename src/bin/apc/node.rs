@@ -23,6 +23,11 @@ pub struct RunArgs {
     /// Append one row per finished episode to this CSV file.
     #[arg(long, value_name = "FILE")]
     episodes_csv: Option<PathBuf>,
+    /// Append one row per window of 5,000 decisions to this CSV file: per actor the share
+    /// chosen, the mean Q at the decisions and the gap, the reward-shared latents outside the
+    /// bound and their mean |z|, the clamped actions, mean log pi (docs/RUNNING.md).
+    #[arg(long, value_name = "FILE")]
+    windows_csv: Option<PathBuf>,
     /// Write what the run did (steps, episodes, rejections, zero commands, limits, the
     /// checkpoint, latencies) to FILE as JSON when it ends.
     #[arg(long, value_name = "FILE")]
@@ -39,6 +44,7 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
         checkpoint_dir,
         steps,
         episodes_csv,
+        windows_csv,
         summary: summary_json,
         progress,
     } = args;
@@ -70,6 +76,7 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
     options.checkpoint_dir = checkpoint_dir;
     options.max_steps = steps;
     options.episodes_csv = episodes_csv;
+    options.windows_csv = windows_csv;
     options.progress = progress;
     let runtime = crate::runtime()?;
     let summary = runtime.block_on(apc_rl::ros::run(options, async {

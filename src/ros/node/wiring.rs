@@ -85,6 +85,7 @@ pub(super) async fn control_loop(
         resume,
         options.demos.clone(),
         options.inject_learner_panic_at,
+        options.windows_csv.clone(),
         move |r| {
             // Fails only once the control loop is gone (shutting down): nothing to tell.
             let _ = reply_tx.send(Event::Learner(r));

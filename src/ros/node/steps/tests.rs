@@ -12,6 +12,7 @@ fn decision(chosen: usize) -> Decision {
         latent: vec![0.0],
         warmup: false,
         action_clamped: false,
+        blended: false,
     }
 }
 

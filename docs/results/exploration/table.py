@@ -1,0 +1,70 @@
+"""The exploration table of docs/RESULTS.md ("What each prior explores") from the runs of
+run.sh: for every (prior, goal) run and every random-actor run, the mean exp(-d) per step (d the
+distance to the goal: the bridge's reward + 1) and the share of steps in the goal's quadrant of
+the maze, over all five environments' trajectory CSVs; a markdown table on stdout.
+
+    python docs/results/exploration/table.py runs/exploration > docs/results/exploration/table.md
+"""
+
+import csv
+import pathlib
+import sys
+
+GOALS = ["top_left", "top_right", "bottom_left", "bottom_right"]
+# The quadrant of each goal: signs of (x, y) in the maze frame (centre at 0, y up).
+QUADRANT = {"top_left": (-1, 1), "top_right": (1, 1), "bottom_left": (-1, -1), "bottom_right": (1, -1)}
+
+
+def measure(run: pathlib.Path, goal: str) -> dict | None:
+    files = sorted(run.glob("trajectory.csv*"))
+    steps = closeness = inside = 0
+    sx, sy = QUADRANT[goal]
+    for f in files:
+        with f.open() as fh:
+            for row in csv.DictReader(fh):
+                x, y = (float(v) for v in row["observation"].split(";")[:2])
+                steps += 1
+                closeness += float(row["reward"]) + 1.0
+                inside += (x * sx > 0) and (y * sy > 0)
+    if steps == 0:
+        return None
+    successes = 0
+    episodes = run / "episodes.csv"
+    if episodes.exists():
+        with episodes.open() as fh:
+            successes = sum(int(r["success"]) for r in csv.DictReader(fh))
+    return {"steps": steps, "closeness": closeness / steps, "quadrant": inside / steps,
+            "successes": successes}
+
+
+def main(folder: pathlib.Path) -> None:
+    cells = {}
+    for goal in GOALS:
+        cells[("random", goal)] = measure(folder / f"random-{goal}", goal)
+        for prior in GOALS:
+            if prior != goal:
+                cells[(prior, goal)] = measure(folder / f"{prior}-on-{goal}", goal)
+    print("| actor (warm-up) | " + " | ".join(f"goal {g}" for g in GOALS) + " |")
+    print("|---|" + "---|" * len(GOALS))
+    for actor in ["random"] + GOALS:
+        row = []
+        for goal in GOALS:
+            m = cells.get((actor, goal))
+            if actor == goal:
+                row.append("(its own goal)")
+            elif m is None:
+                row.append("not run")
+            else:
+                base = cells.get(("random", goal))
+                ratio = f", {m['closeness'] / base['closeness']:.2f}x random" if base and actor != "random" else ""
+                row.append(f"{m['closeness']:.4f}{ratio}; {100 * m['quadrant']:.1f} % in quadrant; "
+                           f"{m['successes']} successes")
+        name = "uniform random" if actor == "random" else f"prior {actor}"
+        print(f"| {name} | " + " | ".join(row) + " |")
+    steps = {m["steps"] for m in cells.values() if m}
+    print(f"\nEach cell: mean exp(-d) per step; share of steps in the goal's quadrant; goals reached "
+          f"(episodes that succeeded). Steps per cell: {', '.join(str(s) for s in sorted(steps))}.")
+
+
+if __name__ == "__main__":
+    main(pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "runs/exploration"))
