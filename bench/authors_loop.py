@@ -1,5 +1,5 @@
-"""A stand-in of the APC authors' training loop (frietz58/apc-rl online-apc.py), for issue 17's
-"authors' regime" figure: environment steps per second of APC on N PointMaze simulators stepped
+"""A stand-in of the APC authors' training loop (frietz58/apc-rl online-apc.py), for target 4 of
+docs/PERFORMANCE.md ("the authors' regime"): environment steps per second of APC on N PointMaze simulators stepped
 as one synchronous vector, one update round (every actor updated once) per vector step.
 
 What it keeps from their loop, so that its speed is theirs:

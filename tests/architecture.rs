@@ -106,3 +106,73 @@ fn the_learning_core_imports_no_adapter() {
         }
     }
 }
+
+/// Every text file of the repository, outside build output, runs and virtual environments.
+fn text_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.')
+            || ["target", "runs", "keystore", "build", "install"].contains(&name.as_str())
+        {
+            continue;
+        }
+        if path.is_dir() {
+            text_files(&path, out);
+        } else if ["md", "rs", "py", "sh", "yaml", "toml", "msg", "txt", "xml"]
+            .iter()
+            .any(|ext| path.extension().is_some_and(|e| e == *ext))
+        {
+            out.push(path);
+        }
+    }
+}
+
+/// Where `text` narrates the periods the work was done in or names a tracker's entry by number
+/// (the repository speaks of the project; how the work was done is git's history and
+/// CHANGELOG.md).
+fn narration(text: &str) -> Option<String> {
+    let lower = text.to_lowercase();
+    let word = ["ses", "sion"].concat();
+    let issue = ["iss", "ue"].concat();
+    let alnum = |c: Option<char>| c.is_some_and(char::is_alphanumeric);
+    for (i, _) in lower.match_indices(&word) {
+        let before = lower[..i].chars().next_back();
+        let after = lower[i + word.len()..]
+            .trim_start_matches('s')
+            .chars()
+            .next();
+        if !alnum(before) && !alnum(after) {
+            return Some(lower[i..].chars().take(40).collect());
+        }
+    }
+    for (i, _) in lower.match_indices(&issue) {
+        let rest = lower[i + issue.len()..].trim_start_matches([' ', '#', '_', '-']);
+        if rest.chars().next().is_some_and(|c| c.is_ascii_digit()) {
+            return Some(lower[i..].chars().take(40).collect());
+        }
+    }
+    None
+}
+
+#[test]
+fn no_file_narrates_how_the_work_was_done() {
+    assert!(narration("the twelfth sessio\u{6e} measured").is_some());
+    assert!(narration(&format!("see {}17", ["iss", "ue"].concat())).is_some());
+    assert!(narration("an issue with the issuer; possession").is_none());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    text_files(root, &mut files);
+    assert!(files.len() > 100, "found only {} files", files.len());
+    let offenders: Vec<String> = files
+        .iter()
+        .filter_map(|f| {
+            let text = std::fs::read_to_string(f).ok()?;
+            narration(&text).map(|hit| format!("{}: {hit:?}", f.display()))
+        })
+        .collect();
+    assert!(offenders.is_empty(), "{offenders:#?}");
+}

@@ -498,7 +498,7 @@ impl Worker {
     /// and when the next act is not preceded by an update round (`after_act`, paused,
     /// evaluating), the acting copy of the networks is read through the caches every period
     /// while waiting, so that the act does not read it from memory on a core that has been
-    /// idle (docs/PERFORMANCE.md, tenth session). Acting is unchanged by it.
+    /// idle (docs/PERFORMANCE.md). Acting is unchanged by it.
     fn wait_lockstep(&mut self, rx: &Receiver<Request>) -> Option<Request> {
         let Some(period) = self.keep_warm.filter(|_| self.acts_on_current_networks()) else {
             return rx.recv().ok();

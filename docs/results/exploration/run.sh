@@ -8,6 +8,7 @@
 #
 #   docs/results/exploration/run.sh [STEPS]      # priors from runs/paper/priors (fitted if missing)
 #   APC=path/to/apc docs/results/exploration/run.sh
+#   PRIORS="bottom_right" docs/results/exploration/run.sh   # only these priors' rows (and random)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 steps=${1:-50000}
@@ -18,9 +19,11 @@ py=.venv/bin/python
 mkdir -p "$out" "$priors"
 domain=${ROS_DOMAIN_ID:-228}
 goals=(top_left top_right bottom_left bottom_right)
+read -r -a priors_used <<< "${PRIORS:-${goals[*]}}"
+[ "${priors_used[*]}" = none ] && priors_used=()  # PRIORS=none: the random actor's row alone
 
 # Each prior fitted as the (i) runs fit theirs (config/paper/pointmaze.yaml's flow).
-for p in "${goals[@]}"; do
+for p in "${priors_used[@]+"${priors_used[@]}"}"; do
   if [ ! -f "$priors/pointmaze_$p/weights.bpk" ]; then
     "$apc" pretrain --config config/paper/pointmaze.yaml --bag "bags/pointmaze_$p" \
       --out "$priors" > "$out/pretrain_$p.log" 2>&1
@@ -56,7 +59,7 @@ PY
 
 for g in "${goals[@]}"; do
   one "random-$g" "$g" sac random
-  for p in "${goals[@]}"; do
+  for p in "${priors_used[@]+"${priors_used[@]}"}"; do
     [ "$p" = "$g" ] || one "$p-on-$g" "$g" apc priors "$p"
   done
 done

@@ -2,8 +2,8 @@
 # The paper-budget runs of docs/RESULTS.md ("At the paper's budget"), one process per method,
 # each in its own suite folder under runs/paper/, from a binary copied out of target/ (so that
 # rebuilding does not disturb them). Run it again to resume: every run continues from its
-# checkpoint and replay memory; finished runs are skipped. A fresh checkout first unpacks the
-# state committed in docs/results/paper/state/ (the last checkpoint of each unfinished run).
+# checkpoint and replay memory in runs/ (never committed: a run is planned to finish where it
+# started); finished runs are skipped.
 #
 #   docs/results/paper/run.sh misaligned      # (i)   PointMaze top-left, bottom-right prior
 #   docs/results/paper/run.sh suboptimal      # (iii) CarRacing, the sub-optimal driver's prior
@@ -52,14 +52,6 @@ case "$suite" in
 esac
 if [ ${#only[@]} -gt 0 ]; then methods=("${only[@]}"); fi
 mkdir -p runs/paper/priors
-for state in docs/results/paper/state/"$suite"-*.tar.xz; do
-  [ -e "$state" ] || continue
-  name=$(basename "$state" .tar.xz)
-  case "$name" in
-    *-prior) [ -d "runs/paper/priors/$prior" ] || tar -xJf "$state" -C runs/paper ;;
-    *) [ -d "runs/paper/$name" ] || tar -xJf "$state" -C runs/paper ;;
-  esac
-done
 # Above the test suites' domains (20-222), so a test never meets a long run; each method takes
 # the next one. Suites run side by side need bases of their own (DOMAIN=222 takes 223-225).
 domain=${DOMAIN:-229}

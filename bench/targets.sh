@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Every figure of docs/PERFORMANCE.md's "Against the targets" table, one after another on one
-# machine (run it with nothing else busy; two repetitions of each are what the table reports):
+# Every figure of docs/PERFORMANCE.md's "Current figures" table (the targets are defined
+# there), one after another on one machine (run it with nothing else busy):
 #   1, 2  apc bench compare (the PyTorch reference beside the default build)
 #   3     apc bench sac-update (the update against its matrix products' gemm floor)
 #   4     bench/authors_regime.sh (5 PointMaze simulators over DDS against the authors' loop)
@@ -9,10 +9,10 @@
 #   6     apc bench dds (observation -> command with learning against nothing to compute,
 #         DDS_REPEAT times: one 600-step p99 moves by a millisecond here)
 #
-#   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/issue17.sh | tee perf.txt
-#   PRECISION=bf16 ... bench/issue17.sh    # the same with sac.precision: bf16 (AMX tiles)
-#   ACT_PRECISION=bf16 ... bench/issue17.sh  # and/or sac.act_precision: bf16 (acting weights)
-#   CPU_DMA_LATENCY_US=0 ... bench/issue17.sh  # and/or node.cpu_dma_latency_us: 0 (idle CPUs kept
+#   TORCH_PY=/path/to/venv-with-torch/bin/python PRIOR=DIR bench/targets.sh | tee perf.txt
+#   PRECISION=bf16 ... bench/targets.sh    # the same with sac.precision: bf16 (AMX tiles)
+#   ACT_PRECISION=bf16 ... bench/targets.sh  # and/or sac.act_precision: bf16 (acting weights)
+#   CPU_DMA_LATENCY_US=0 ... bench/targets.sh  # and/or node.cpu_dma_latency_us: 0 (idle CPUs kept
 #                                              # awake while the node runs; needs root)
 # PRIOR: a FrankaKitchen prior folder (`apc pretrain --bag bags/franka_kitchen_slide_cabinet
 # --config config/franka_kitchen.yaml --out DIR --epochs 2`: its quality does not change a timing).
