@@ -116,7 +116,7 @@ fn text_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
         let path = entry.path();
         let name = entry.file_name().to_string_lossy().into_owned();
         if name.starts_with('.')
-            || ["target", "runs", "keystore", "build", "install"].contains(&name.as_str())
+            || ["target", "runs", "keystore", "build", "install", "vendor"].contains(&name.as_str())
         {
             continue;
         }

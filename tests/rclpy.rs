@@ -144,6 +144,25 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
         &["tests/rclpy/params.py", "--node", "/robot1/learner"],
     );
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The whole list arrives, twice from the same client: every config key, the same both times.
+    let whole = r["whole"].as_array().unwrap();
+    assert_eq!(whole.len(), 2);
+    assert_eq!(whole[0], whole[1]);
+    let names: Vec<&str> = whole[0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    assert!(names.len() > 80, "{} names: {names:?}", names.len());
+    for key in [
+        "apc.eta",
+        "node.watchdog_timeout_ms",
+        "sac.actor_hidden",
+        "node.name",
+    ] {
+        assert!(names.contains(&key), "{key} missing from {names:?}");
+    }
     assert_eq!(
         r["names"],
         serde_json::json!([
@@ -183,6 +202,23 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
         "{stderr}"
     );
     assert!(!stderr.contains("no run-time effect"), "{stderr}");
+    // The same whole list read by a Cyclone DDS peer (the request and reply topics, no ROS
+    // client library), twice, from a fresh node on the same domain.
+    let (out, _) = against_rclpy(
+        domain(1),
+        "config/pointmaze.yaml",
+        &[],
+        &dir.path().join("apc-cyclone.log"),
+        &["tests/rclpy/cyclone_params.py", "--node", "/apc"],
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let replies = r["replies"].as_array().unwrap();
+    assert_eq!(replies.len(), 2, "{r}");
+    for reply in replies {
+        let names = reply.as_array().unwrap_or_else(|| panic!("no reply: {r}"));
+        assert!(names.len() > 80, "{r}");
+        assert!(names.iter().any(|n| n == "apc.eta"), "{r}");
+    }
 }
 
 /// Starts `apc run --config CONFIG` (lock-step, no simulator) on `domain`, with `extra` arguments,

@@ -37,8 +37,10 @@ def main() -> None:
     get = node.create_client(GetParameters, f"{args.node}/get_parameters")
     set_ = node.create_client(SetParameters, f"{args.node}/set_parameters")
     lst = node.create_client(ListParameters, f"{args.node}/list_parameters")
-    # A prefix keeps the answer small: the whole list (about 90 names, about 3 kB) is answered by
-    # the node but does not reach rclpy (docs/ROS.md, "Parameters").
+    # The whole list (about 90 names, a 4.4 kB reply sent in DATA_FRAGs with inline QoS), twice
+    # from the same client, then a prefixed one.
+    whole = [list(call(node, lst, ListParameters.Request(), args.timeout).result.names)
+             for _ in range(2)]
     names = list(call(node, lst, ListParameters.Request(prefixes=["node.checkpoint"]),
                       args.timeout).result.names)
     keys = ["apc.eta", "node.watchdog_timeout_ms", "sac.actor_hidden", "node.name"]
@@ -52,6 +54,7 @@ def main() -> None:
     ]), args.timeout).results
     after = call(node, get, GetParameters.Request(names=keys), args.timeout).values
     print(json.dumps({
+        "whole": whole,
         "names": names,
         "before": dict(zip(keys, map(value, before))),
         "set": [{"ok": r.successful, "reason": r.reason} for r in results],

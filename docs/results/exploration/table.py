@@ -1,12 +1,14 @@
 """The exploration table of docs/RESULTS.md ("What each prior explores") from the runs of
 run.sh: for every (prior, goal) run and every random-actor run, the mean exp(-d) per step (d the
-distance to the goal: the bridge's reward + 1) and the share of steps in the goal's quadrant of
-the maze, over all five environments' trajectory CSVs; a markdown table on stdout.
+distance to the goal: the bridge's reward + 1), the share of steps in the goal's quadrant of
+the maze and the closest approach to the goal (min d), over all five environments' trajectory
+CSVs; a markdown table on stdout.
 
     python docs/results/exploration/table.py runs/exploration > docs/results/exploration/table.md
 """
 
 import csv
+import math
 import pathlib
 import sys
 
@@ -18,13 +20,16 @@ QUADRANT = {"top_left": (-1, 1), "top_right": (1, 1), "bottom_left": (-1, -1), "
 def measure(run: pathlib.Path, goal: str) -> dict | None:
     files = sorted(run.glob("trajectory.csv*"))
     steps = closeness = inside = 0
+    nearest = math.inf
     sx, sy = QUADRANT[goal]
     for f in files:
         with f.open() as fh:
             for row in csv.DictReader(fh):
                 x, y = (float(v) for v in row["observation"].split(";")[:2])
                 steps += 1
-                closeness += float(row["reward"]) + 1.0
+                near = float(row["reward"]) + 1.0  # exp(-d)
+                closeness += near
+                nearest = min(nearest, -math.log(near) if near > 0 else math.inf)
                 inside += (x * sx > 0) and (y * sy > 0)
     if steps == 0:
         return None
@@ -34,7 +39,7 @@ def measure(run: pathlib.Path, goal: str) -> dict | None:
         with episodes.open() as fh:
             successes = sum(int(r["success"]) for r in csv.DictReader(fh))
     return {"steps": steps, "closeness": closeness / steps, "quadrant": inside / steps,
-            "successes": successes}
+            "nearest": nearest, "successes": successes}
 
 
 def main(folder: pathlib.Path) -> None:
@@ -57,13 +62,14 @@ def main(folder: pathlib.Path) -> None:
             else:
                 base = cells.get(("random", goal))
                 ratio = f", {m['closeness'] / base['closeness']:.2f}x random" if base and actor != "random" else ""
-                row.append(f"{m['closeness']:.4f}{ratio}; {100 * m['quadrant']:.1f} % in quadrant; "
-                           f"{m['successes']} successes")
+                row.append(f"{m['closeness']:.4f}{ratio}; {100 * m['quadrant']:.1f} %; "
+                           f"{m['nearest']:.2f} m; {m['successes']}")
         name = "uniform random" if actor == "random" else f"prior {actor}"
         print(f"| {name} | " + " | ".join(row) + " |")
     steps = {m["steps"] for m in cells.values() if m}
-    print(f"\nEach cell: mean exp(-d) per step; share of steps in the goal's quadrant; goals reached "
-          f"(episodes that succeeded). Steps per cell: {', '.join(str(s) for s in sorted(steps))}.")
+    print(f"\nEach cell: mean exp(-d) per step (and its ratio to the random actor's on that goal); the "
+          f"share of steps in the goal's quadrant; the closest approach to the goal; the episodes "
+          f"that reached it (d < 0.5). Steps per cell: {', '.join(str(s) for s in sorted(steps))}.")
 
 
 if __name__ == "__main__":
