@@ -5,6 +5,9 @@ the maze and the closest approach to the goal (min d), over all five environment
 CSVs; a markdown table on stdout.
 
     python docs/results/exploration/table.py runs/exploration > docs/results/exploration/table.md
+    python docs/results/exploration/table.py runs/exploration --plot docs/results/exploration/visits.png
+
+With --plot, also where each run's steps went: a 2-D histogram of the positions per run.
 """
 
 import csv
@@ -72,5 +75,50 @@ def main(folder: pathlib.Path) -> None:
           f"that reached it (d < 0.5). Steps per cell: {', '.join(str(s) for s in sorted(steps))}.")
 
 
+def positions(run: pathlib.Path):
+    xs, ys = [], []
+    for f in sorted(run.glob("trajectory.csv*")):
+        with f.open() as fh:
+            for row in csv.DictReader(fh):
+                x, y = (float(v) for v in row["observation"].split(";")[:2])
+                xs.append(x)
+                ys.append(y)
+    return xs, ys
+
+
+def plot(folder: pathlib.Path, out: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = sorted(d for d in folder.iterdir() if any(d.glob("trajectory.csv*")))
+    cols = 4
+    rows = (len(runs) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3 * cols, 3 * rows), squeeze=False)
+    goal_xy = {g: (sx * 4, sy * 4) for g, (sx, sy) in QUADRANT.items()}
+    for ax, run in zip(axes.flat, runs):
+        xs, ys = positions(run)
+        ax.hist2d(xs, ys, bins=44, range=[[-5.5, 5.5], [-5.5, 5.5]], cmap="magma", cmin=1)
+        goal = run.name.split("-")[-1].replace("on-", "")
+        gx, gy = goal_xy.get(goal, (None, None))
+        if gx is not None:
+            ax.plot([gx], [gy], marker="*", color="tab:green", markersize=14)
+        ax.set_title(run.name, fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    for ax in list(axes.flat)[len(runs):]:
+        ax.axis("off")
+    fig.suptitle("where 50,000 warm-up steps went (star: the goal)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+
+
 if __name__ == "__main__":
-    main(pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "runs/exploration"))
+    args = sys.argv[1:]
+    folder = pathlib.Path(args[0] if args and not args[0].startswith("--") else "runs/exploration")
+    if "--plot" in args:
+        plot(folder, pathlib.Path(args[args.index("--plot") + 1]))
+    else:
+        main(folder)

@@ -52,8 +52,9 @@ case "$suite" in
 esac
 if [ ${#only[@]} -gt 0 ]; then methods=("${only[@]}"); fi
 mkdir -p runs/paper/priors
-# Above the test suites' domains (20-222), so a test never meets a long run; each method takes
-# the next one. Suites run side by side need bases of their own (DOMAIN=222 takes 223-225).
+# Above the test suites' domains (20-229), so a test never meets a long run; each method takes
+# the next one. Suites run side by side need bases of their own (DOMAIN=226 takes 227-229, which
+# only tests/security.rs also uses).
 domain=${DOMAIN:-229}
 # The original (i) cell keeps its folder names; other goals and seeds name theirs.
 tag=$suite
