@@ -10,8 +10,9 @@
 //! - forward: a branch-free rational approximation (odd degree-13 numerator over even degree-6
 //!   denominator, the form Eigen and XLA use), within 5e-7 of `f32::tanh` (tested; 7 ulp near
 //!   saturation), in a plain loop over the contiguous f32 storage that the compiler vectorises,
-//!   compiled a second time for AVX-512 and chosen at run time on a CPU that has it (the same
-//!   IEEE operations in wider registers: bit for bit the same values, tested);
+//!   compiled again for AVX2 + FMA and for AVX-512 and chosen at run time from what the CPU
+//!   has (`nn::simd`; the same IEEE operations in wider registers: bit for bit the same values,
+//!   tested on every path the CPU can run);
 //! - backward: `grad * (1 - y^2)` from the saved output `y`, so nothing is recomputed.
 //!
 //! Other backends (tch, CUDA, wgpu) and non-f32 tensors take the backend's own `tanh`.
@@ -70,19 +71,35 @@ pub fn tanh_all(values: &[f32]) -> Vec<f32> {
 
 /// `tanh_approx` of every value in place, in the widest vectors this CPU has.
 pub fn tanh_in_place(values: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, checked on the line above.
-        unsafe { tanh_in_place_avx512(values) };
-        return;
+    tanh_in_place_on(super::simd::Path::best(), values);
+}
+
+/// `tanh_approx` of every value in place, in `path`'s vectors (the baseline's where this CPU
+/// lacks `path`): every path gives the same values bit for bit (tested).
+pub fn tanh_in_place_on(path: super::simd::Path, values: &mut [f32]) {
+    use super::simd::Path;
+    match path {
+        // SAFETY: the CPU has the path's instructions, checked in the guard.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 if path.is_available() => unsafe { tanh_in_place_avx512(values) },
+        // SAFETY: likewise.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 if path.is_available() => unsafe { tanh_in_place_avx2(values) },
+        _ => values.iter_mut().for_each(|v| *v = tanh_approx(*v)),
     }
-    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
 }
 
 /// The in-place loop compiled for AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn tanh_in_place_avx512(values: &mut [f32]) {
+    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
+}
+
+/// The in-place loop compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tanh_in_place_avx2(values: &mut [f32]) {
     values.iter_mut().for_each(|v| *v = tanh_approx(*v));
 }
 
@@ -183,7 +200,7 @@ mod tests {
     }
 
     #[test]
-    fn the_avx512_loop_gives_the_baseline_loop_s_values_bit_for_bit() {
+    fn every_vector_path_gives_the_baseline_loop_s_values_bit_for_bit() {
         let values: Vec<f32> = (-200_000..200_000)
             .map(|i| i as f32 * 7.3e-5)
             .chain([
@@ -213,6 +230,14 @@ mod tests {
         tanh_in_place(&mut in_place);
         for ((a, b), x) in plain.iter().zip(&in_place).zip(&values) {
             assert_eq!(a.to_bits(), b.to_bits(), "in place tanh({x}): {a} vs {b}");
+        }
+        // Every path this CPU can run, each against the baseline's values.
+        for path in crate::nn::simd::Path::available() {
+            let mut on_path = values.clone();
+            tanh_in_place_on(path, &mut on_path);
+            for ((a, b), x) in plain.iter().zip(&on_path).zip(&values) {
+                assert_eq!(a.to_bits(), b.to_bits(), "{path:?} tanh({x}): {a} vs {b}");
+            }
         }
     }
 

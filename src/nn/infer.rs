@@ -13,10 +13,12 @@
 //!   once, row by row (contiguous, vectorised by the compiler), and skips rows whose input is 0
 //!   (half of a ReLU layer's);
 //! - `tanh` is [`tanh_approx`], the same approximation the flex backend trains with;
-//! - the loop is compiled twice, for the build's baseline (plain x86-64: SSE2) and for
-//!   AVX-512F, chosen at run time as `fast_tanh` does; four rows are added per pass over the
-//!   output. AVX-512 takes a tenth off a warm f32 act and a quarter off a bf16 one, whose
-//!   widening SSE2 does slowly (`apc bench act`);
+//! - the loop is compiled three times, for the build's baseline (plain x86-64: SSE2), for AVX2 +
+//!   FMA and for AVX-512F, chosen at run time from what the CPU has (`nn::simd`, as
+//!   `fast_tanh` does; every path gives the baseline's values bit for bit, tested on each path
+//!   the CPU can run); four rows are added per pass over the output. Wider vectors shorten a
+//!   warm act, a bf16 one most, whose widening SSE2 does slowly (`apc bench act`,
+//!   docs/PERFORMANCE.md);
 //! - with [`Precision::Bf16`] (`sac.act_precision`) the weights are kept as bf16 (rounded to
 //!   nearest even once, when copied) and widened to f32 as they are read, sums in f32: half the
 //!   bytes to read. A warm act of 2 actors takes two thirds of the f32 time, one on a core
@@ -80,15 +82,23 @@ impl Layer {
 
     /// `out = b + x W`, in the widest vectors this CPU has.
     fn apply(&self, x: &[f32], out: &mut Vec<f32>) {
+        self.apply_on(super::simd::Path::best(), x, out);
+    }
+
+    /// `out = b + x W` in `path`'s vectors (the baseline's where this CPU lacks `path`).
+    fn apply_on(&self, path: super::simd::Path, x: &[f32], out: &mut Vec<f32>) {
+        use super::simd::Path;
         out.clear();
         out.extend_from_slice(&self.b);
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, checked on the line above.
-            unsafe { self.add_rows_avx512(x, out) };
-            return;
+        match path {
+            // SAFETY: the CPU has the path's instructions, checked in the guard.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 if path.is_available() => unsafe { self.add_rows_avx512(x, out) },
+            // SAFETY: likewise.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 if path.is_available() => unsafe { self.add_rows_avx2(x, out) },
+            _ => self.add_rows(x, out),
         }
-        self.add_rows(x, out);
     }
 
     /// [`Layer::add_rows`] compiled for AVX-512F.
@@ -98,7 +108,14 @@ impl Layer {
         self.add_rows(x, out);
     }
 
-    /// `out += x W` for the build's baseline target (and, inlined, for [`add_rows_avx512`]).
+    /// [`Layer::add_rows`] compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn add_rows_avx2(&self, x: &[f32], out: &mut [f32]) {
+        self.add_rows(x, out);
+    }
+
+    /// `out += x W` for the build's baseline target (and, inlined, for the wider paths).
     #[inline(always)]
     fn add_rows(&self, x: &[f32], out: &mut [f32]) {
         match &self.w {
@@ -266,11 +283,17 @@ mod tests {
                 layer.apply(&x, &mut out);
                 let what = format!("{fan_in} x {fan_out} in {precision:?}");
                 assert_close(&out, &plain(&x, weights, &b), 1e-5, &what);
-                // The dispatched loop (AVX-512 where the CPU has it) and the baseline build's
+                // The dispatched loop (the widest path the CPU has) and the baseline build's
                 // add the same terms in the same order.
                 let mut baseline = b.clone();
                 layer.add_rows(&x, &mut baseline);
                 assert_eq!(out, baseline, "{what}: dispatched against baseline");
+                // Every path this CPU can run, bit for bit the baseline's.
+                for path in crate::nn::simd::Path::available() {
+                    let mut on_path = Vec::new();
+                    layer.apply_on(path, &x, &mut on_path);
+                    assert_eq!(on_path, baseline, "{what}: {path:?} against baseline");
+                }
             }
         }
     }

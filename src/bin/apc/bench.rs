@@ -244,6 +244,16 @@ pub fn run(what: Bench) -> Result<()> {
                     "each after {gap_ms} ms kept warm every {keep_warm_us} us (nalgebra asleep)"
                 ),
             };
+            let path = apc_rl::nn::simd::Path::best();
+            println!(
+                "own loops on the {} path (of {}; APC_SIMD caps it)",
+                path.name(),
+                apc_rl::nn::simd::Path::available()
+                    .iter()
+                    .map(|p| p.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
             println!(
                 "act() with {} actors, {when}: f32 weights median {:.0} us, p99 {:.0} us | bf16 weights median {:.0} us, p99 {:.0} us | nalgebra reference (f32) median {:.0} us, p99 {:.0} us | p99 ratio to nalgebra: f32 {:.2}, bf16 {:.2}",
                 priors + 1,
