@@ -108,8 +108,8 @@ def plot_windows(run: pathlib.Path, windows: list[dict], actor_names: list[str])
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    axes[0].set_title(f"{run.name}: the arbitrator per window of {windows[0]['decisions']} decisions",
-                      fontsize=10)
+    axes[0].set_title(f"{run.name}\nthe arbitrator per window of {windows[0]['decisions']} decisions",
+                      fontsize=8)
     axes[-1].set_xlabel("environment steps (all envs)")
     fig.tight_layout()
     fig.savefig(run / "windows.png", dpi=110)
