@@ -665,9 +665,10 @@ impl Agent {
             let z: Vec<f32> = if own {
                 z
             } else {
-                self.windows.shared_latent(i, &z, b);
+                let out_of_bound = z.iter().any(|x| x.abs() > b);
+                self.windows.shared_latent(i, &z, out_of_bound);
                 actor.shared_latents += 1;
-                if z.iter().any(|x| x.abs() > b) {
+                if out_of_bound {
                     actor.out_of_bound_latents += 1;
                     if self.config.clip_shared_latents {
                         z.iter().map(|x| x.clamp(-b, b)).collect()

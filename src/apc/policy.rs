@@ -82,6 +82,8 @@ impl Policy {
         let k = self.actors.len();
         let warmup = mode == ActMode::Explore && !self.learning;
         let uniform = vec![1.0 / k as f64; k];
+        // `apc.compose: blend`: the executed action, every actor's weighted.
+        let mut blended = None;
         let (chosen, latent, probabilities, q_values) = match (warmup, self.warmup) {
             (true, Warmup::Random) => {
                 let chosen = rng.random_range(0..k);
@@ -128,40 +130,44 @@ impl Policy {
                 (chosen, z, uniform, vec![0.0; k])
             }
             _ => {
-                let (chosen, mut latents, probabilities, q_values) =
+                let (mut latents, probabilities, q_values) =
                     self.arbitrate(obs, mode == ActMode::Deterministic, rng);
-                if self.compose == Compose::Blend {
-                    // The decision names the actor with the most weight.
-                    let chosen = argmax(&probabilities);
-                    let action = self.blend(obs, &latents, &probabilities)?;
-                    let latent = latents.swap_remove(chosen);
-                    return Ok(self.finish(
-                        action,
-                        Decision {
-                            chosen,
-                            probabilities,
-                            q_values,
-                            latent,
-                            warmup,
-                            action_clamped: false,
-                            blended: true,
-                        },
-                    ));
+                let blend = self.compose == Compose::Blend;
+                // A blend names the actor with the most weight; nothing is drawn for it.
+                let chosen = if blend || mode == ActMode::Deterministic {
+                    argmax(&probabilities)
+                } else {
+                    sample_categorical(&probabilities, rng)
+                };
+                if blend {
+                    blended = Some(self.blend(obs, &latents, &probabilities)?);
                 }
                 (chosen, latents.swap_remove(chosen), probabilities, q_values)
             }
         };
-        let actor = &self.actors[chosen];
-        let (mut action, _) = actor.prior.forward(&latent, obs);
-        if warmup && self.warmup == Warmup::Zero {
-            action.iter_mut().for_each(|x| *x = 0.0);
+        let is_blend = blended.is_some();
+        let mut action = match blended {
+            Some(action) => action,
+            None => {
+                let actor = &self.actors[chosen];
+                let (mut action, _) = actor.prior.forward(&latent, obs);
+                if warmup && self.warmup == Warmup::Zero {
+                    action.iter_mut().for_each(|x| *x = 0.0);
+                }
+                if action.iter().any(|x| !x.is_finite()) {
+                    return Err(AgentError::NonFiniteAction {
+                        actor: actor.name.clone(),
+                    });
+                }
+                action
+            }
+        };
+        let b = self.action_bound;
+        let action_clamped = action.iter().any(|x| x.abs() > b);
+        if action_clamped {
+            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
         }
-        if action.iter().any(|x| !x.is_finite()) {
-            return Err(AgentError::NonFiniteAction {
-                actor: actor.name.clone(),
-            });
-        }
-        Ok(self.finish(
+        Ok((
             action,
             Decision {
                 chosen,
@@ -169,20 +175,10 @@ impl Policy {
                 q_values,
                 latent,
                 warmup,
-                action_clamped: false,
-                blended: false,
+                action_clamped,
+                blended: is_blend,
             },
         ))
-    }
-
-    /// Clamps `action` to the action bounds, saying so in the decision.
-    fn finish(&self, mut action: Vec<f32>, mut decision: Decision) -> (Vec<f32>, Decision) {
-        let b = self.action_bound;
-        decision.action_clamped = action.iter().any(|x| x.abs() > b);
-        if decision.action_clamped {
-            action.iter_mut().for_each(|x| *x = x.clamp(-b, b));
-        }
-        (action, decision)
     }
 
     /// `sum_l p_l T_l(z_l; s)`: every actor's action weighted by its selection probability
@@ -208,13 +204,13 @@ impl Policy {
         Ok(action.into_iter().map(|x| x as f32).collect())
     }
 
-    /// Every actor's latent and Q estimate, the selection probabilities and the chosen actor.
+    /// Every actor's latent and Q estimate, and the selection probabilities.
     fn arbitrate<R: Rng + ?Sized>(
         &self,
         obs: &[f32],
         deterministic: bool,
         rng: &mut R,
-    ) -> (usize, Vec<Vec<f32>>, Vec<f64>, Vec<f64>) {
+    ) -> (Vec<Vec<f32>>, Vec<f64>, Vec<f64>) {
         let k = self.actors.len();
         let mut latents = Vec::with_capacity(k);
         let mut q_values = Vec::with_capacity(k);
@@ -227,11 +223,6 @@ impl Policy {
             Some(sel) => sel.probabilities(obs),
             None => softmax(&q_values, self.eta),
         };
-        let chosen = if deterministic {
-            argmax(&probabilities)
-        } else {
-            sample_categorical(&probabilities, rng)
-        };
-        (chosen, latents, probabilities, q_values)
+        (latents, probabilities, q_values)
     }
 }

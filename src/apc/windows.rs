@@ -115,16 +115,15 @@ impl WindowLog {
         self.sums.chosen.len()
     }
 
-    /// A reward-shared latent `z = T~(a; s)` stored for `actor`, with the bound it is held to.
-    pub fn shared_latent(&mut self, actor: usize, z: &[f32], bound: f32) {
+    /// A reward-shared latent `z = T~(a; s)` stored for `actor`, and whether it fell outside
+    /// the actor's latent bound.
+    pub fn shared_latent(&mut self, actor: usize, z: &[f32], out_of_bound: bool) {
         if actor >= self.actors() {
             return;
         }
         let s = &mut self.sums;
         s.shared[actor] += 1;
-        if z.iter().any(|x| x.abs() > bound) {
-            s.out_of_bound[actor] += 1;
-        }
+        s.out_of_bound[actor] += u64::from(out_of_bound);
         s.abs_z[actor] += z
             .iter()
             .map(|&x| f64::from(x) * f64::from(x))
@@ -154,21 +153,21 @@ impl WindowLog {
             s.clamped[d.chosen] += u64::from(d.clamped);
         }
         if !d.warmup && d.q_values.len() == n {
+            // Each actor's sum, and the best and second-best finite Q, in one pass.
+            let (mut best, mut second) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
             for (slot, &q) in s.q.iter_mut().zip(d.q_values) {
                 if q.is_finite() {
                     slot.0 += q;
                     slot.1 += 1;
+                    if q > best {
+                        (best, second) = (q, best);
+                    } else if q > second {
+                        second = q;
+                    }
                 }
             }
-            let mut finite: Vec<f64> = d
-                .q_values
-                .iter()
-                .copied()
-                .filter(|q| q.is_finite())
-                .collect();
-            if finite.len() >= 2 {
-                finite.sort_by(|a, b| b.total_cmp(a));
-                s.gap.0 += finite[0] - finite[1];
+            if second.is_finite() {
+                s.gap.0 += best - second;
                 s.gap.1 += 1;
             }
         }
@@ -218,9 +217,9 @@ mod tests {
     fn a_window_closes_after_its_size_and_averages_what_it_saw() {
         let mut log = WindowLog::new(2, 4);
         // Two warm-up decisions (no Q), then two with Q; actor 1 gets two shared latents.
-        log.shared_latent(1, &[3.0, 4.0], 1.0); // |z| 5, out of bound
+        log.shared_latent(1, &[3.0, 4.0], true); // |z| 5, out of bound
         log.decision(record(0, &[], true, false), 1);
-        log.shared_latent(1, &[0.3, 0.4], 1.0); // |z| 0.5, inside
+        log.shared_latent(1, &[0.3, 0.4], false); // |z| 0.5, inside
         log.decision(record(0, &[f64::NAN, f64::NAN], true, true), 2);
         log.update_round([Some(-1.0), Some(-2.0)]);
         log.decision(record(1, &[-1.0, -3.0], false, true), 3);

@@ -22,6 +22,9 @@ pub enum Path {
 }
 
 impl Path {
+    /// Every path, narrowest first.
+    const ALL: [Path; 3] = [Path::Baseline, Path::Avx2, Path::Avx512];
+
     /// Its name, as `APC_SIMD` spells it.
     pub fn name(self) -> &'static str {
         match self {
@@ -49,10 +52,7 @@ impl Path {
 
     /// Every path this CPU can run, baseline first.
     pub fn available() -> Vec<Path> {
-        [Path::Baseline, Path::Avx2, Path::Avx512]
-            .into_iter()
-            .filter(|p| p.is_available())
-            .collect()
+        Path::ALL.into_iter().filter(|p| p.is_available()).collect()
     }
 
     /// The widest path this CPU has, capped by `APC_SIMD` when set (read once per process).
@@ -70,9 +70,7 @@ impl Path {
 
     /// The path named `name` (`baseline`, `avx2`, `avx512`).
     pub fn parse(name: &str) -> Option<Path> {
-        [Path::Baseline, Path::Avx2, Path::Avx512]
-            .into_iter()
-            .find(|p| p.name() == name.trim())
+        Path::ALL.into_iter().find(|p| p.name() == name.trim())
     }
 }
 
@@ -85,7 +83,7 @@ mod tests {
         let available = Path::available();
         assert_eq!(available.first(), Some(&Path::Baseline));
         assert!(available.contains(&Path::best()));
-        for p in [Path::Baseline, Path::Avx2, Path::Avx512] {
+        for p in Path::ALL {
             assert_eq!(Path::parse(p.name()), Some(p));
         }
         assert_eq!(Path::parse("sse9"), None);

@@ -36,14 +36,15 @@ impl std::fmt::Display for LatencyReport {
     }
 }
 
-/// One latency's histogram.
+/// One latency's histogram (`None` only if hdrhistogram refused the bounds below, which a test
+/// rules out: the latency is then not measured, and the control path never panics for it).
 #[derive(Clone, Debug)]
-pub struct Latency(Histogram<u64>);
+pub struct Latency(Option<Histogram<u64>>);
 
 impl Default for Latency {
     fn default() -> Self {
         // 1 us .. 60 s at 3 significant digits: a few tens of kB.
-        Self(Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid histogram bounds"))
+        Self(Histogram::new_with_bounds(1, 60_000_000, 3).ok())
     }
 }
 
@@ -51,16 +52,19 @@ impl Latency {
     /// Records one sample (longer than a minute is recorded as a minute).
     pub fn record(&mut self, d: Duration) {
         let us = u64::try_from(d.as_micros()).unwrap_or(u64::MAX);
-        self.0.saturating_record(us.max(1));
+        if let Some(h) = &mut self.0 {
+            h.saturating_record(us.max(1));
+        }
     }
 
     /// The percentiles so far; `None` before the first sample.
     pub fn report(&self) -> Option<LatencyReport> {
-        (!self.0.is_empty()).then(|| LatencyReport {
-            count: self.0.len(),
-            p50_us: self.0.value_at_quantile(0.5),
-            p99_us: self.0.value_at_quantile(0.99),
-            max_us: self.0.max(),
+        let h = self.0.as_ref()?;
+        (!h.is_empty()).then(|| LatencyReport {
+            count: h.len(),
+            p50_us: h.value_at_quantile(0.5),
+            p99_us: h.value_at_quantile(0.99),
+            max_us: h.max(),
         })
     }
 }
@@ -127,6 +131,7 @@ mod tests {
     #[test]
     fn percentiles_of_known_samples() {
         let mut l = Latency::default();
+        assert!(l.0.is_some(), "hdrhistogram takes the bounds");
         assert_eq!(l.report(), None);
         // 1..=1000 us: median 500, p99 990, max 1000 (3 significant digits are exact here).
         for us in 1..=1000u64 {
