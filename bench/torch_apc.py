@@ -2,7 +2,7 @@
 
 The same design as the APC-RL authors run it: one process, torch's default intra-op threads, the
 n + 1 SAC learners updated one after another every environment step. Networks and updates match
-apc_rl's (src/sac, src/flow, src/apc):
+apc_rl's (core/src/sac, core/src/flow, core/src/apc):
 
 - SAC actor: obs -> 512 -> 256 -> 2 * act (tanh), mean and a tanh-bounded log std in [-5, 2],
   tanh-squashed sample; twin critics (obs + act) -> 512 -> 256 -> 1 (tanh) with Polyak targets

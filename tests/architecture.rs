@@ -1,13 +1,15 @@
-//! The dependency rule, read from the sources: no cycle among the crate's top-level modules, and
-//! the learning core imports no adapter (ROS, DDS, bags, messages, features, the CLI).
+//! The dependency rule: the learning core (the crate apc_core) has no ROS, DDS, bags or CLI in
+//! its dependency tree, read from cargo's own resolution; and no cycle among either crate's
+//! top-level modules, read from the sources.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-/// `module -> modules it names as crate::X`, test code and comments left out.
-fn graph() -> BTreeMap<String, BTreeSet<String>> {
+/// `module -> modules it names as crate::X` in the crate whose sources are in `src` (relative to
+/// the repository), test code and comments left out.
+fn graph(src: &str) -> BTreeMap<String, BTreeSet<String>> {
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join(src);
     let mut stack = vec![src.clone()];
     while let Some(dir) = stack.pop() {
         for entry in std::fs::read_dir(&dir).unwrap() {
@@ -53,8 +55,13 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
 
 #[test]
 fn the_top_level_modules_import_each_other_without_a_cycle() {
-    let g = graph();
-    assert!(g.len() > 10, "read {} modules", g.len());
+    for (src, least) in [("src", 8), ("core/src", 10)] {
+        no_cycle(&graph(src), src, least);
+    }
+}
+
+fn no_cycle(g: &BTreeMap<String, BTreeSet<String>>, src: &str, least: usize) {
+    assert!(g.len() >= least, "read {} modules in {src}", g.len());
     // Depth-first search for a back edge.
     fn visit(
         u: &str,
@@ -77,33 +84,52 @@ fn the_top_level_modules_import_each_other_without_a_cycle() {
     let mut state = BTreeMap::new();
     for u in g.keys() {
         if !state.contains_key(u.as_str()) {
-            visit(u, &g, &mut state, &mut Vec::new());
+            visit(u, g, &mut state, &mut Vec::new());
         }
     }
 }
 
+/// Every package in apc_core's dependency tree (normal and build dependencies) with its
+/// default features, as cargo resolves it.
+fn core_tree() -> Vec<String> {
+    let out = std::process::Command::new(env!("CARGO"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["tree", "--offline", "-p", "apc_core", "-e", "normal,build"])
+        .args(["--prefix", "none", "--format", "{p}"])
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect()
+}
+
 #[test]
-fn the_learning_core_imports_no_adapter() {
-    let g = graph();
-    let core = [
-        "nn", "sac", "flow", "replay", "apc", "env", "task", "rng", "backend",
-    ];
+fn the_learning_core_builds_without_ros_dds_bags_or_the_cli() {
     let adapters = [
-        "ros",
-        "bag",
-        "msgs",
-        "features",
-        "feature_config",
-        "robot",
-        "launch",
-        "config",
-        "node_config",
+        "ros2-client",
+        "rustdds",
+        "tokio",
+        "mio",
+        "openssl",
+        "openssl-sys",
+        "clap",
+        "mcap",
+        "rusqlite",
+        "cdr-encoding",
+        "urdf-rs",
+        "indicatif",
+        "apc_rl",
     ];
-    for m in core {
-        let deps = g.get(m).unwrap_or_else(|| panic!("no module {m}"));
-        for a in adapters {
-            assert!(!deps.contains(a), "the learning core's {m} imports {a}");
-        }
+    let tree = core_tree();
+    assert!(tree.iter().any(|p| p == "burn"), "{tree:?}");
+    for a in adapters {
+        assert!(!tree.iter().any(|p| p == a), "apc_core depends on {a}");
     }
 }
 

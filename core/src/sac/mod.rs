@@ -15,17 +15,17 @@ mod own;
 pub use crate::nn::Precision;
 pub use networks::{Actor, TwinCritic};
 
-use crate::nn::Mlp;
 use crate::nn::amx;
 use crate::nn::dense::DenseNet;
 use crate::nn::fast_tanh::is_flex;
-use crate::nn::{Activation, MlpConfig, adam, from_rows, to_vec};
+use crate::nn::train::to_mlp;
+use crate::nn::{Activation, MlpConfig, from_rows, to_vec};
 use crate::replay::Batch;
 use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use infer::SacNets;
-use own::{OwnActor, OwnCritics};
+use own::{ActorNets, CriticNets, Head, OwnCritics};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -239,11 +239,12 @@ pub struct Sac {
     bound: f64,
     /// The training device (with autodiff).
     device: Device,
-    pub(crate) actor: Actor,
-    pub(crate) critic: TwinCritic,
-    pub(crate) critic_target: TwinCritic,
-    pub(crate) actor_optim: ModuleOptimizer,
-    pub(crate) critic_optim: ModuleOptimizer,
+    /// The actor's action head (width, bound, log-sigma range).
+    head: Head,
+    /// The actor and its Adam state, held once ([`own`]: burn's form or the hand-written one).
+    actor: ActorNets,
+    /// The twin critics, their Polyak targets and their Adam state, held once.
+    critics: CriticNets,
     pub(crate) log_alpha: f64,
     pub(crate) alpha_optim: ScalarAdam,
     pub(crate) updates: u64,
@@ -252,12 +253,6 @@ pub struct Sac {
     nets: std::sync::OnceLock<std::sync::Arc<SacNets>>,
     /// Whether an update may run its twin critics' passes on two cores ([`Sac::set_side_by_side`]).
     side_by_side: bool,
-    /// The hand-written update's actor (`own`): while set, the truth for the actor's weights
-    /// and Adam state, and `actor` / `actor_optim` are stale.
-    own_actor: Option<OwnActor>,
-    /// The same for the critics, their targets and `critic_optim`: while set, `critic` is
-    /// stale too, except right after [`Sac::update_actor`] copied it out for an autodiff loss.
-    own_critics: Option<OwnCritics>,
 }
 
 /// A learner's networks and optimisers as burn holds them: what a checkpoint stores.
@@ -291,19 +286,21 @@ impl Sac {
                 );
             });
         }
-        let actor = Actor {
-            net: MlpConfig::new(
+        let head = Head {
+            act_dim,
+            bound,
+            log_std_min: config.log_std_min,
+            log_std_max: config.log_std_max,
+        };
+        let actor = head.actor(
+            MlpConfig::new(
                 obs_dim,
                 config.actor_hidden.clone(),
                 2 * act_dim,
                 config.activation,
             )
             .init(&device, rng),
-            act_dim,
-            bound,
-            log_std_min: config.log_std_min,
-            log_std_max: config.log_std_max,
-        };
+        );
         let critic_config = MlpConfig::new(
             obs_dim + act_dim,
             config.critic_hidden.clone(),
@@ -314,7 +311,7 @@ impl Sac {
             q1: critic_config.init(&device, rng),
             q2: critic_config.init(&device, rng),
         };
-        let critic_target = critic.valid();
+        let (actor, critics) = own::fresh(actor, critic);
         let log_alpha = config.alpha.ln();
         Self {
             config,
@@ -322,18 +319,14 @@ impl Sac {
             act_dim,
             bound,
             device,
+            head,
             actor,
-            critic,
-            critic_target,
-            actor_optim: adam().init(),
-            critic_optim: adam().init(),
+            critics,
             log_alpha,
             alpha_optim: ScalarAdam::default(),
             updates: 0,
             nets: std::sync::OnceLock::new(),
             side_by_side: true,
-            own_actor: None,
-            own_critics: None,
         }
     }
 
@@ -382,6 +375,11 @@ impl Sac {
         self.config.target_entropy.unwrap_or(-(self.act_dim as f64))
     }
 
+    /// The plain (no autodiff) device the target critics live on in burn's form.
+    fn plain(&self) -> Device {
+        self.device.clone().inner()
+    }
+
     /// Marks the networks as changed (after an update): the acting copy is made anew when
     /// next needed.
     fn networks_changed(&mut self) {
@@ -395,51 +393,35 @@ impl Sac {
     /// # Errors
     /// Naming the optimiser and the layer that does not fit.
     pub(crate) fn check(burn: &BurnState) -> Result<(), String> {
-        OwnActor::from_burn(&burn.actor, &burn.actor_optim).map_err(|e| format!("actor: {e}"))?;
+        ActorNets::own_from(&burn.actor, &burn.actor_optim).map_err(|e| format!("actor: {e}"))?;
         OwnCritics::from_burn(&burn.critic, &burn.critic_target, &burn.critic_optim)
             .map_err(|e| format!("critics: {e}"))?;
         Ok(())
     }
 
-    /// Puts in burn's networks and optimisers (a checkpoint's, [`Sac::check`]ed), dropping the
-    /// hand-written update's state, which is built from them again at the next update.
+    /// Puts in burn's networks and optimisers (a checkpoint's, [`Sac::check`]ed); the
+    /// hand-written update takes them over at its next update.
     pub(crate) fn restore(&mut self, burn: BurnState) {
-        self.actor = burn.actor;
-        self.critic = burn.critic;
-        self.critic_target = burn.critic_target;
-        self.actor_optim = burn.actor_optim;
-        self.critic_optim = burn.critic_optim;
-        self.own_actor = None;
-        self.own_critics = None;
+        self.actor = ActorNets::Burn {
+            actor: burn.actor,
+            optim: burn.actor_optim,
+        };
+        self.critics = CriticNets::Burn {
+            critic: burn.critic,
+            target: burn.critic_target,
+            optim: burn.critic_optim,
+        };
         self.networks_changed();
     }
 
-    /// The networks and optimisers as burn holds them, written out of the hand-written
-    /// update's state where that is the truth (the learner itself is unchanged).
+    /// The networks and optimisers written out in burn's form (the learner is unchanged).
     ///
     /// # Errors
     /// Where burn cannot read the optimiser record written (a bug).
     pub(crate) fn burn_state(&self) -> Result<BurnState, String> {
-        let plain = self.device.clone().inner();
-        let (actor, actor_optim) = match &self.own_actor {
-            Some(own) => (
-                own.module(&self.actor, &self.device),
-                own.optimizer(&self.actor)?,
-            ),
-            None => (self.actor.clone(), self.actor_optim.clone()),
-        };
-        let (critic, critic_target, critic_optim) = match &self.own_critics {
-            Some(own) => (
-                own.critic(&self.critic, &self.device),
-                own.target(&self.critic_target, &plain),
-                own.optimizer(&self.critic)?,
-            ),
-            None => (
-                self.critic.clone(),
-                self.critic_target.clone(),
-                self.critic_optim.clone(),
-            ),
-        };
+        let (actor, actor_optim) = self.actor.to_burn(&self.head, &self.device)?;
+        let (critic, critic_target, critic_optim) =
+            self.critics.to_burn(&self.device, &self.plain())?;
         Ok(BurnState {
             actor,
             critic,
@@ -449,42 +431,14 @@ impl Sac {
         })
     }
 
-    /// The current policy and critics as burn's modules (for tests and references that
-    /// evaluate them with burn).
+    /// The current policy and critics as burn's modules (for checkpoints' layouts, and for
+    /// tests and references that evaluate them with burn).
     pub fn modules(&self) -> (Actor, TwinCritic) {
-        match &self.own_actor {
-            Some(own) => (own.module(&self.actor, &self.device), self.current_critic()),
-            None => (self.actor.clone(), self.current_critic()),
-        }
-    }
-
-    fn current_critic(&self) -> TwinCritic {
-        match &self.own_critics {
-            Some(own) => own.critic(&self.critic, &self.device),
-            None => self.critic.clone(),
-        }
-    }
-
-    /// Hands the actor back to burn (weights and Adam state) before an autodiff step of it.
-    fn actor_to_burn(&mut self) {
-        if let Some(own) = self.own_actor.take() {
-            self.actor = own.module(&self.actor, &self.device);
-            self.actor_optim = own
-                .optimizer(&self.actor)
-                .expect("burn reads back the optimiser record written from its own layout");
-        }
-    }
-
-    /// Hands the critics and their targets back to burn before an autodiff step of them.
-    fn critics_to_burn(&mut self) {
-        if let Some(own) = self.own_critics.take() {
-            let plain = self.device.clone().inner();
-            self.critic = own.critic(&self.critic, &self.device);
-            self.critic_target = own.target(&self.critic_target, &plain);
-            self.critic_optim = own
-                .optimizer(&self.critic)
-                .expect("burn reads back the optimiser record written from its own layout");
-        }
+        let actor = match &self.actor {
+            ActorNets::Burn { actor, .. } => actor.clone(),
+            ActorNets::Own { net, .. } => self.head.actor(to_mlp(net, &self.device)),
+        };
+        (actor, self.critics.critic(&self.device))
     }
 
     /// Whether the hand-written update runs its products on AMX tiles.
@@ -492,46 +446,25 @@ impl Sac {
         self.config.precision == Precision::Bf16 && amx::available()
     }
 
-    /// The hand-written update's actor, built from burn's when it has none.
-    fn own_actor(&mut self) -> &mut OwnActor {
-        let tiles = self.tiles();
-        let own = self.own_actor.get_or_insert_with(|| {
-            OwnActor::from_burn(&self.actor, &self.actor_optim)
-                .expect("burn's own optimiser record fits its networks (checked at restore)")
-        });
-        own.net.set_bf16(tiles);
-        own
-    }
-
-    /// The hand-written update's critics, built from burn's when it has none.
-    fn own_critics(&mut self) -> &mut OwnCritics {
-        let tiles = self.tiles();
-        let own = self.own_critics.get_or_insert_with(|| {
-            OwnCritics::from_burn(&self.critic, &self.critic_target, &self.critic_optim)
-                .expect("burn's own optimiser record fits its networks (checked at restore)")
-        });
-        own.set_bf16(tiles);
-        own
-    }
-
     /// The acting copy of the current networks.
     fn acting_nets(&self) -> SacNets {
+        use crate::nn::infer::Net;
         let precision = self.config.act_precision;
-        let critics = match &self.own_critics {
-            Some(own) => (
-                crate::nn::infer::Net::from_dense(&own.q1, precision),
-                crate::nn::infer::Net::from_dense(&own.q2, precision),
+        let actor = match &self.actor {
+            ActorNets::Burn { actor, .. } => Net::from_mlp(&actor.net, precision),
+            ActorNets::Own { net, .. } => Net::from_dense(net, precision),
+        };
+        let (q1, q2) = match &self.critics {
+            CriticNets::Burn { critic, .. } => (
+                Net::from_mlp(&critic.q1, precision),
+                Net::from_mlp(&critic.q2, precision),
             ),
-            None => (
-                crate::nn::infer::Net::from_mlp(&self.critic.q1, precision),
-                crate::nn::infer::Net::from_mlp(&self.critic.q2, precision),
+            CriticNets::Own(own) => (
+                Net::from_dense(&own.q1, precision),
+                Net::from_dense(&own.q2, precision),
             ),
         };
-        let actor = match &self.own_actor {
-            Some(own) => crate::nn::infer::Net::from_dense(&own.net, precision),
-            None => crate::nn::infer::Net::from_mlp(&self.actor.net, precision),
-        };
-        SacNets::from_nets(&self.actor, actor, critics.0, critics.1)
+        SacNets::from_nets(&self.head, actor, q1, q2)
     }
 
     /// The networks frozen for acting (the acting copy is made once per update).
@@ -556,33 +489,6 @@ impl Sac {
         self.policy().q_value(obs, action)
     }
 
-    /// The critics' TD target `r + gamma * (1 - terminated) * (min Q_target(s', a') - alpha log pi(a'|s'))`
-    /// with `a' ~ pi(s')` drawn with the noise `eps`.
-    ///
-    /// # Shapes
-    /// - returns `[batch, 1]` (no gradient)
-    fn td_target(&self, batch: &Batch, eps: Tensor<2>) -> Tensor<2> {
-        let device = self.device.clone().inner();
-        let actor = self.actor.valid();
-        let n = batch.len;
-        let next_obs = from_rows(batch.next_obs.clone(), n, self.obs_dim, &device);
-        let reward = from_rows(batch.reward.clone(), n, 1, &device); // [batch, 1]
-        let not_done = from_rows(
-            batch
-                .terminated
-                .iter()
-                .map(|&t| if t { 0.0 } else { 1.0 })
-                .collect(),
-            n,
-            1,
-            &device,
-        ); // [batch, 1]
-        let (next_action, next_log_pi) = actor.sample(next_obs.clone(), eps);
-        let min_q_next_target =
-            self.critic_target.min_q(next_obs, next_action) - next_log_pi.mul_scalar(self.alpha()); // [batch, 1]
-        reward + not_done * min_q_next_target.mul_scalar(self.config.gamma)
-    }
-
     /// One gradient step of critics, actor and (if tuned) alpha on `batch`, then a Polyak step
     /// of the target critics. `imitation` adds the IL / QFilter term to the actor loss.
     /// The same as [`Sac::update_critics`] followed by [`Sac::update_actor`].
@@ -596,23 +502,17 @@ impl Sac {
         self.update_actor(critics, imitation, rng)
     }
 
-    /// The first half of [`Sac::update`]: the critics' gradient step. Its result is the input of
-    /// the second half, which may run on another thread.
+    /// The first half of [`Sac::update`]: the critics' gradient step on the TD target
+    /// `r + gamma (1 - terminated) (min Q_target(s', a') - alpha log pi(a'|s'))`, `a' ~ pi(s')`.
+    /// Its result is the input of the second half, which may run on another thread.
     pub fn update_critics<R: Rng + ?Sized>(&mut self, batch: &Batch, rng: &mut R) -> CriticsDone {
         let n = batch.len;
         let eps_next = crate::rng::normal_vec(rng, n * self.act_dim);
         let eps_pi = crate::rng::normal_vec(rng, n * self.act_dim);
         let (q_loss, mean_q) = if self.fused(false) {
-            self.critics_step_fused(batch, &eps_next)
+            self.critic_step_fused(batch, &eps_next)
         } else {
-            self.actor_to_burn();
-            self.critics_to_burn();
-            let (loss, q_loss, mean_q) = self.critic_loss(batch, eps_next);
-            let grads = GradientsParams::from_grads(loss.backward(), &self.critic);
-            self.critic = self
-                .critic_optim
-                .step(self.config.q_lr, self.critic.clone(), grads);
-            (q_loss, mean_q)
+            self.critic_step_autodiff(batch, eps_next)
         };
         CriticsDone {
             obs: batch.obs.clone(),
@@ -623,19 +523,55 @@ impl Sac {
         }
     }
 
+    /// The second half of [`Sac::update`]: the actor's gradient step on
+    /// `mean(alpha log pi(a|s) - min Q(s, a))`, `a ~ pi(s)` (plus the imitation term), the
+    /// entropy coefficient's and the target critics' Polyak step.
+    pub fn update_actor<R: Rng + ?Sized>(
+        &mut self,
+        critics: CriticsDone,
+        imitation: Option<&Imitation>,
+        rng: &mut R,
+    ) -> UpdateStats {
+        let imitation = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0);
+        let (actor_loss, mean_log_pi, imitation_fraction) = if self.fused(imitation.is_some()) {
+            let (loss, mean_log_pi) =
+                self.actor_step_fused(&critics.obs, &critics.eps_pi, critics.len);
+            (loss, mean_log_pi, 0.0)
+        } else {
+            self.actor_step_autodiff(critics.obs, critics.eps_pi, critics.len, imitation, rng)
+        };
+
+        // Entropy coefficient: d/d(log alpha) of -(log alpha * (log pi + H_target)).mean().
+        if self.config.autotune_alpha {
+            let grad = -(f64::from(mean_log_pi) + self.target_entropy());
+            self.log_alpha = self
+                .alpha_optim
+                .step(self.log_alpha, grad, self.config.q_lr);
+        }
+        self.critics.polyak(self.config.tau);
+        self.updates += 1;
+        // The acting copy is made here, on the updating thread (in parallel with the other
+        // actors' updates), rather than on the acting path.
+        self.networks_changed();
+        let _ = self.policy();
+
+        UpdateStats {
+            q_loss: critics.q_loss,
+            actor_loss,
+            alpha: self.alpha() as f32,
+            mean_q: critics.mean_q,
+            mean_log_pi,
+            imitation_fraction,
+        }
+    }
+
     /// Whether an update takes the hand-written passes of `sac::fused` ([`UpdateEngine::Auto`]
     /// on flex; an imitation term always goes through autodiff).
     fn fused(&self, imitation: bool) -> bool {
         self.config.engine == UpdateEngine::Auto && !imitation && is_flex(&self.device)
     }
 
-    /// `mlp`'s copy for the hand-written passes, its products on AMX tiles when
-    /// [`Precision::Bf16`] asks for them and the machine has them.
-    fn dense(&self, mlp: &Mlp) -> DenseNet {
-        DenseNet::from_mlp(mlp).with_bf16(self.tiles())
-    }
-
-    fn head(&self) -> fused::Head {
+    fn fused_head(&self) -> fused::Head {
         fused::Head {
             act_dim: self.act_dim,
             bound: self.bound as f32,
@@ -644,17 +580,41 @@ impl Sac {
         }
     }
 
-    /// The critics' loss through burn's autodiff, with its value and the batch's mean
-    /// `min(Q1, Q2)`; `eps_next` is the TD target's policy noise.
-    fn critic_loss(&self, batch: &Batch, eps_next: Vec<f32>) -> (Tensor<1>, f32, f32) {
+    /// The critics' step through burn's autodiff, actor and critics in burn's form, with the
+    /// loss's value and the batch's mean `min(Q1, Q2)`; `eps_next` is the TD target's noise.
+    fn critic_step_autodiff(&mut self, batch: &Batch, eps_next: Vec<f32>) -> (f32, f32) {
+        self.actor.make_burn(&self.head, &self.device);
+        self.critics.make_burn(&self.device, &self.plain());
+        let (ActorNets::Burn { actor, .. }, CriticNets::Burn { critic, target, .. }) =
+            (&self.actor, &self.critics)
+        else {
+            unreachable!("both made burn above")
+        };
+        let (loss, q_loss, mean_q) = self.critic_loss(actor, critic, target, batch, eps_next);
+        let grads = GradientsParams::from_grads(loss.backward(), critic);
+        let lr = self.config.q_lr;
+        if let CriticNets::Burn { critic, optim, .. } = &mut self.critics {
+            *critic = optim.step(lr, critic.clone(), grads);
+        }
+        (q_loss, mean_q)
+    }
+
+    /// The critics' loss `sum_i mean((Q_i(s, a) - y)^2)` through burn's autodiff, with its
+    /// value and the batch's mean `min(Q1, Q2)`; `eps_next` is the TD target's noise.
+    fn critic_loss(
+        &self,
+        actor: &Actor,
+        critic: &TwinCritic,
+        target: &TwinCritic,
+        batch: &Batch,
+        eps_next: Vec<f32>,
+    ) -> (Tensor<1>, f32, f32) {
         let n = batch.len;
-        let device = self.device.clone();
-        let plain = device.clone().inner();
-        let eps_next = from_rows(eps_next, n, self.act_dim, &plain);
-        let next_q_value = self.td_target(batch, eps_next); // [batch, 1]
-        let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &device);
-        let actions = from_rows(batch.action.clone(), n, self.act_dim, &device);
-        let (qf1, qf2) = self.critic.forward(obs, actions);
+        let eps_next = from_rows(eps_next, n, self.act_dim, &self.plain());
+        let next_q_value = self.td_target(actor, target, batch, eps_next); // [batch, 1]
+        let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &self.device);
+        let actions = from_rows(batch.action.clone(), n, self.act_dim, &self.device);
+        let (qf1, qf2) = critic.forward(obs, actions);
         let qf1_loss = (qf1.clone() - next_q_value.clone()).powi_scalar(2).mean();
         let qf2_loss = (qf2.clone() - next_q_value).powi_scalar(2).mean();
         let qf_loss = qf1_loss + qf2_loss;
@@ -663,37 +623,64 @@ impl Sac {
         (qf_loss, q_loss, mean_q)
     }
 
-    /// The critics' gradient step by hand (`sac::fused`, `nn::train`) on the hand-written
-    /// update's own critics, with the loss's value and the batch's mean `min(Q1, Q2)`. The
-    /// actor is read from its own copy, or copied out of burn where burn trains it (an
-    /// imitation term).
-    fn critics_step_fused(&mut self, batch: &Batch, eps_next: &[f32]) -> (f32, f32) {
+    /// The critics' TD target `r + gamma * (1 - terminated) * (min Q_target(s', a') - alpha log pi(a'|s'))`
+    /// with `a' ~ pi(s')` drawn with the noise `eps`.
+    ///
+    /// # Shapes
+    /// - returns `[batch, 1]` (no gradient)
+    fn td_target(
+        &self,
+        actor: &Actor,
+        target: &TwinCritic,
+        batch: &Batch,
+        eps: Tensor<2>,
+    ) -> Tensor<2> {
+        let device = self.plain();
+        let n = batch.len;
+        let next_obs = from_rows(batch.next_obs.clone(), n, self.obs_dim, &device);
+        let reward = from_rows(batch.reward.clone(), n, 1, &device); // [batch, 1]
+        let not_done: Vec<f32> = batch
+            .terminated
+            .iter()
+            .map(|&t| if t { 0.0 } else { 1.0 })
+            .collect();
+        let not_done = from_rows(not_done, n, 1, &device); // [batch, 1]
+        let (next_action, next_log_pi) = actor.valid().sample(next_obs.clone(), eps);
+        let min_q_next_target =
+            target.min_q(next_obs, next_action) - next_log_pi.mul_scalar(self.alpha()); // [batch, 1]
+        reward + not_done * min_q_next_target.mul_scalar(self.config.gamma)
+    }
+
+    /// The critics' step by hand (`sac::fused`, `nn::train`), critics in the hand-written
+    /// form, with the loss's value and the batch's mean `min(Q1, Q2)`.
+    fn critic_step_fused(&mut self, batch: &Batch, eps_next: &[f32]) -> (f32, f32) {
         let done = self.critic_grads_fused(batch, eps_next);
         let lr = self.config.q_lr as f32;
-        let critics = self.own_critics();
+        let critics = self.critics.make_own();
         critics.adam1.step(&mut critics.q1, &done.q1, lr);
         critics.adam2.step(&mut critics.q2, &done.q2, lr);
         (done.q_loss, done.mean_q)
     }
 
-    /// The critics' gradients by hand on the hand-written update's own critics (the first
-    /// part of [`Sac::critics_step_fused`]).
+    /// The critics' gradients by hand, critics in the hand-written form. The actor is read as
+    /// it is held (copied for the pass where burn trains it, with an imitation term).
     fn critic_grads_fused(&mut self, batch: &Batch, eps_next: &[f32]) -> fused::CriticGrads {
-        let burn_actor = self
-            .own_actor
-            .is_none()
-            .then(|| self.dense(&self.actor.net));
-        let head = self.head();
+        let head = self.fused_head();
         let (alpha, gamma) = (self.alpha() as f32, self.config.gamma as f32);
-        let side_by_side = self.side_by_side;
-        self.own_critics();
-        let (Some(critics), actor) = (&self.own_critics, &self.own_actor) else {
-            unreachable!("own_critics() sets them")
+        let (side_by_side, tiles) = (self.side_by_side, self.tiles());
+        let critics = self.critics.make_own();
+        critics.set_bf16(tiles);
+        let burn_actor;
+        let actor = match &mut self.actor {
+            ActorNets::Own { net, .. } => {
+                net.set_bf16(tiles);
+                &*net
+            }
+            ActorNets::Burn { actor, .. } => {
+                burn_actor = DenseNet::from_mlp(&actor.net).with_bf16(tiles);
+                &burn_actor
+            }
         };
-        let actor = burn_actor
-            .as_ref()
-            .or(actor.as_ref().map(|a| &a.net))
-            .expect("the actor is either copied out of burn or the update's own");
         let nets = fused::Nets {
             actor,
             q1: &critics.q1,
@@ -715,133 +702,69 @@ impl Sac {
         })
     }
 
-    /// The actor's loss through burn's autodiff (imitation term included), with its value, the
-    /// mean log-probability and the imitation fraction.
+    /// The actor's step through burn's autodiff, the actor in burn's form (the critics, held as
+    /// they are, are constants here), with the loss's value, the mean log-probability and the
+    /// imitation fraction.
+    fn actor_step_autodiff<R: Rng + ?Sized>(
+        &mut self,
+        obs: Vec<f32>,
+        eps_pi: Vec<f32>,
+        n: usize,
+        imitation: Option<&Imitation>,
+        rng: &mut R,
+    ) -> (f32, f32, f32) {
+        self.actor.make_burn(&self.head, &self.device);
+        let critic = self.critics.critic(&self.device).no_grad();
+        let ActorNets::Burn { actor, .. } = &self.actor else {
+            unreachable!("made burn above")
+        };
+        let (loss, value, mean_log_pi, fraction) =
+            self.actor_loss(actor, &critic, obs, eps_pi, n, imitation, rng);
+        let grads = GradientsParams::from_grads(loss.backward(), actor);
+        let lr = self.config.policy_lr;
+        if let ActorNets::Burn { actor, optim } = &mut self.actor {
+            *actor = optim.step(lr, actor.clone(), grads);
+        }
+        (value, mean_log_pi, fraction)
+    }
+
+    /// The actor's loss `mean(alpha log pi(a|s) - min Q(s, a))`, `a ~ pi(s)` with the noise
+    /// `eps_pi`, plus the imitation term, through burn's autodiff (the critics constants), with
+    /// its value, the mean log-probability and the imitation fraction.
+    #[allow(clippy::too_many_arguments)]
     fn actor_loss<R: Rng + ?Sized>(
         &self,
+        actor: &Actor,
+        critic: &TwinCritic,
         obs: Vec<f32>,
         eps_pi: Vec<f32>,
         n: usize,
         imitation: Option<&Imitation>,
         rng: &mut R,
     ) -> (Tensor<1>, f32, f32, f32) {
-        let device = self.device.clone();
-        let obs = from_rows(obs, n, self.obs_dim, &device);
-        let eps_pi = from_rows(eps_pi, n, self.act_dim, &device);
-        // The critics are constants here; gradients flow only into the actor.
-        let critic = self.critic.clone().no_grad();
-        let (pi, log_pi) = self.actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
+        let device = &self.device;
+        let obs = from_rows(obs, n, self.obs_dim, device);
+        let eps_pi = from_rows(eps_pi, n, self.act_dim, device);
+        let (pi, log_pi) = actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
         let min_qf_pi = critic.min_q(obs, pi);
         let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
         let mut imitation_fraction = 0.0;
         if let Some(im) = imitation {
-            let (term, fraction) = self.imitation_loss(im, &critic, rng);
+            let (term, fraction) = self.imitation_loss(actor, im, critic, rng);
             actor_loss = actor_loss + term.mul_scalar(im.weight);
             imitation_fraction = fraction;
         }
-        let actor_loss_value = to_vec(actor_loss.clone().detach().unsqueeze::<2>())[0];
+        let value = to_vec(actor_loss.clone().detach().unsqueeze::<2>())[0];
         let mean_log_pi = to_vec(log_pi.detach().mean().unsqueeze::<2>())[0];
-        (
-            actor_loss,
-            actor_loss_value,
-            mean_log_pi,
-            imitation_fraction,
-        )
+        (actor_loss, value, mean_log_pi, imitation_fraction)
     }
 
-    /// The actor's gradient step by hand (`sac::fused`, `nn::train`) on the hand-written
-    /// update's own actor, with the loss's value and the mean log-probability.
-    fn actor_step_fused(&mut self, obs: &[f32], eps_pi: &[f32], n: usize) -> (f32, f32) {
-        let done = self.actor_grads_fused(obs, eps_pi, n);
-        let lr = self.config.policy_lr as f32;
-        let actor = self.own_actor();
-        actor.adam.step(&mut actor.net, &done.grads, lr);
-        (done.actor_loss, done.mean_log_pi)
-    }
-
-    /// The actor's gradients by hand on the hand-written update's own networks (the first part
-    /// of [`Sac::actor_step_fused`]).
-    fn actor_grads_fused(&mut self, obs: &[f32], eps_pi: &[f32], n: usize) -> fused::ActorGrads {
-        let head = self.head();
-        let alpha = self.alpha() as f32;
-        let side_by_side = self.side_by_side;
-        self.own_actor();
-        self.own_critics();
-        let (Some(actor), Some(critics)) = (&self.own_actor, &self.own_critics) else {
-            unreachable!("own_actor() and own_critics() set them")
-        };
-        let nets = fused::Nets {
-            actor: &actor.net,
-            q1: &critics.q1,
-            q2: &critics.q2,
-        };
-        fused::on_pool(side_by_side, || {
-            fused::actor_grads(&nets, &head, obs, eps_pi, n, alpha, side_by_side)
-        })
-    }
-
-    /// The second half of [`Sac::update`]: actor, entropy coefficient and target critics.
-    pub fn update_actor<R: Rng + ?Sized>(
-        &mut self,
-        critics: CriticsDone,
-        imitation: Option<&Imitation>,
-        rng: &mut R,
-    ) -> UpdateStats {
-        let n = critics.len;
-        let (q_loss_value, mean_q) = (critics.q_loss, critics.mean_q);
-        let imitation = imitation.filter(|im| im.mode != ImitationMode::None && im.batch.len > 0);
-        let (actor_loss_value, mean_log_pi, imitation_fraction) = if self.fused(imitation.is_some())
-        {
-            let (loss, mean_log_pi) = self.actor_step_fused(&critics.obs, &critics.eps_pi, n);
-            (loss, mean_log_pi, 0.0)
-        } else {
-            // The critics are constants of this loss: burn's copy of them is brought up to
-            // date, while the hand-written update keeps training its own.
-            self.actor_to_burn();
-            self.critic = self.current_critic();
-            let (loss, value, mean_log_pi, fraction) =
-                self.actor_loss(critics.obs, critics.eps_pi, n, imitation, rng);
-            let grads = GradientsParams::from_grads(loss.backward(), &self.actor);
-            self.actor = self
-                .actor_optim
-                .step(self.config.policy_lr, self.actor.clone(), grads);
-            (value, mean_log_pi, fraction)
-        };
-
-        // Entropy coefficient: d/d(log alpha) of -(log alpha * (log pi + H_target)).mean().
-        if self.config.autotune_alpha {
-            let grad = -(f64::from(mean_log_pi) + self.target_entropy());
-            self.log_alpha = self
-                .alpha_optim
-                .step(self.log_alpha, grad, self.config.q_lr);
-        }
-
-        let tau = self.config.tau;
-        match self.own_critics.as_mut() {
-            Some(own) => own.polyak(tau as f32),
-            None => {
-                self.critic_target = self.critic_target.clone().soft_update(&self.critic, tau);
-            }
-        }
-        self.updates += 1;
-        // The acting copy is made here, on the updating thread (in parallel with the other
-        // actors' updates), rather than on the acting path.
-        self.networks_changed();
-        let _ = self.policy();
-
-        UpdateStats {
-            q_loss: q_loss_value,
-            actor_loss: actor_loss_value,
-            alpha: self.alpha() as f32,
-            mean_q,
-            mean_log_pi,
-            imitation_fraction,
-        }
-    }
-
-    /// The imitation term (to be minimised) and the fraction of demonstrations it used.
+    /// The imitation term (to be minimised) of `actor` on `im`'s demonstrations and the
+    /// fraction of them it used: `- log pi(a_demo | s_demo)` on all (IL), or only where the
+    /// critics rate the demonstration above the policy's own action (QFilter).
     fn imitation_loss<R: Rng + ?Sized>(
         &self,
+        actor: &Actor,
         im: &Imitation,
         critic: &TwinCritic,
         rng: &mut R,
@@ -850,19 +773,15 @@ impl Sac {
         let n = im.batch.len;
         let demo_obs = from_rows(im.batch.obs.clone(), n, self.obs_dim, device);
         let demo_act = from_rows(im.batch.actions.clone(), n, self.act_dim, device);
-        let log_prob = self.actor.log_prob(demo_obs.clone(), demo_act.clone()); // [batch, 1]
+        let log_prob = actor.log_prob(demo_obs.clone(), demo_act.clone()); // [batch, 1]
         match im.mode {
             ImitationMode::QFilter => {
-                let plain = device.clone().inner();
+                let plain = self.plain();
                 let critic = critic.valid();
-                let actor = self.actor.valid();
+                let actor = actor.valid();
                 let s = demo_obs.inner();
-                let eps = from_rows(
-                    crate::rng::normal_vec(rng, n * self.act_dim),
-                    n,
-                    self.act_dim,
-                    &plain,
-                );
+                let noise = crate::rng::normal_vec(rng, n * self.act_dim);
+                let eps = from_rows(noise, n, self.act_dim, &plain);
                 let q_demo = critic.min_q(s.clone(), demo_act.inner());
                 let q_pi = critic.min_q(s.clone(), actor.sample(s, eps).0);
                 let mask = q_demo.greater(q_pi).float(); // [batch, 1]
@@ -874,6 +793,35 @@ impl Sac {
             }
             _ => (-log_prob.mean(), 1.0),
         }
+    }
+
+    /// The actor's step by hand (`sac::fused`, `nn::train`), actor and critics in the
+    /// hand-written form, with the loss's value and the mean log-probability.
+    fn actor_step_fused(&mut self, obs: &[f32], eps_pi: &[f32], n: usize) -> (f32, f32) {
+        let done = self.actor_grads_fused(obs, eps_pi, n);
+        let lr = self.config.policy_lr as f32;
+        let (net, adam) = self.actor.make_own();
+        adam.step(net, &done.grads, lr);
+        (done.actor_loss, done.mean_log_pi)
+    }
+
+    /// The actor's gradients by hand, actor and critics in the hand-written form.
+    fn actor_grads_fused(&mut self, obs: &[f32], eps_pi: &[f32], n: usize) -> fused::ActorGrads {
+        let head = self.fused_head();
+        let alpha = self.alpha() as f32;
+        let (side_by_side, tiles) = (self.side_by_side, self.tiles());
+        let critics = self.critics.make_own();
+        critics.set_bf16(tiles);
+        let (net, _) = self.actor.make_own();
+        net.set_bf16(tiles);
+        let nets = fused::Nets {
+            actor: net,
+            q1: &critics.q1,
+            q2: &critics.q2,
+        };
+        fused::on_pool(side_by_side, || {
+            fused::actor_grads(&nets, &head, obs, eps_pi, n, alpha, side_by_side)
+        })
     }
 }
 

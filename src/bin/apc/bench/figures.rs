@@ -1,20 +1,17 @@
 //! The figures `apc bench` prints: the learning core's throughput, latency and memory, each
-//! measured the way its reference (bench/torch_apc.py, bench/nalgebra_act.rs) measures it.
+//! measured the way its reference (bench/torch_apc.py, the plain nalgebra act of `nalgebra_act`) measures it.
 //!
 //! Nothing here asserts a speed: on a loaded 2-core machine timings move by tens of percent, so
 //! the figures are printed beside their references and read by a person (docs/PERFORMANCE.md).
 //! The environment is synthetic (normal observations and rewards) so that only the learning
 //! core is timed.
 
-#[path = "../../bench/nalgebra_act.rs"]
-pub mod nalgebra_act;
-pub mod roofline;
-
-use crate::apc::{ActMode, Agent, AgentError, ApcConfig, Method};
-use crate::config::Config;
-use crate::flow::{DemoSet, FitError, RealNvp, fit};
-use crate::replay::{LatentStore, SharedReplay, Transition};
-use crate::rng::{normal_vec, stream};
+use super::nalgebra_act;
+use apc_rl::apc::{ActMode, Agent, AgentError, ApcConfig, Method};
+use apc_rl::config::Config;
+use apc_rl::flow::{DemoSet, FitError, RealNvp, fit};
+use apc_rl::replay::Transition;
+use apc_rl::rng::{normal_vec, stream};
 use burn::tensor::Device;
 use std::time::{Duration, Instant};
 
@@ -256,7 +253,7 @@ pub fn flow_steps_per_s(
             .map(|x| (x * 0.4).clamp(-1.0, 1.0))
             .collect(),
     };
-    let flow_config = crate::flow::FlowConfig {
+    let flow_config = apc_rl::flow::FlowConfig {
         epochs: 1,
         min_steps: 0,
         patience: None,
@@ -271,60 +268,6 @@ pub fn flow_steps_per_s(
         |_| {},
     )?;
     Ok(steps as f64 / start.elapsed().as_secs_f64())
-}
-
-/// Replay memory of `actors` actors with reward sharing (every actor stores every step) against
-/// one plain SAC buffer of the same capacity, after `2 * capacity` steps (the ring has wrapped
-/// and the stores have been pruned).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReplayMemory {
-    /// Bytes of one SAC buffer (the shared ring alone).
-    pub one_buffer: usize,
-    /// Bytes of the shared ring plus every actor's latent store.
-    pub shared: usize,
-}
-
-impl ReplayMemory {
-    /// `shared / one_buffer`.
-    pub fn ratio(&self) -> f64 {
-        self.shared as f64 / self.one_buffer as f64
-    }
-}
-
-/// Fills the stores and measures them; see [`ReplayMemory`].
-pub fn replay_memory(obs: usize, act: usize, actors: usize, capacity: usize) -> ReplayMemory {
-    let mut replay = SharedReplay::new(obs, act, capacity);
-    let mut stores: Vec<LatentStore> = (0..actors)
-        .map(|i| {
-            if i == 0 {
-                LatentStore::actions(act)
-            } else {
-                LatentStore::new(act)
-            }
-        })
-        .collect();
-    let t = Transition {
-        obs: vec![0.0; obs],
-        action: vec![0.0; act],
-        reward: 0.0,
-        next_obs: vec![0.0; obs],
-        terminated: false,
-        truncated: false,
-    };
-    for _ in 0..2 * capacity {
-        let Ok(id) = replay.push(&t) else { break };
-        let oldest = replay.oldest_id();
-        for store in &mut stores {
-            let _ = store.push(id, &t.action, oldest);
-        }
-    }
-    replay.shrink_to_fit();
-    stores.iter_mut().for_each(LatentStore::shrink_to_fit);
-    let one_buffer = replay.memory_bytes();
-    ReplayMemory {
-        one_buffer,
-        shared: one_buffer + stores.iter().map(LatentStore::memory_bytes).sum::<usize>(),
-    }
 }
 
 #[cfg(test)]

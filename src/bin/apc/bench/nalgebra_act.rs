@@ -8,10 +8,10 @@
 //! once, `tanh` is `f32::tanh`: no framework, no graph, no allocation per call. The crate's test
 //! `nalgebra_reference_acts_like_the_burn_policy` checks that both give the same outputs.
 
-use crate::apc::{ActMode, Agent, argmax, sample_categorical, softmax};
-use crate::flow::Prior;
-use crate::nn::{Activation, Mlp, to_vec};
-use crate::sac::{Actor, TwinCritic};
+use apc_rl::apc::{ActMode, Agent, argmax, sample_categorical, softmax};
+use apc_rl::flow::Prior;
+use apc_rl::nn::{Activation, Mlp, to_vec};
+use apc_rl::sac::{Actor, TwinCritic};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use rand_distr::StandardNormal;

@@ -1,7 +1,9 @@
 //! The hand-written SAC update's own training state: [`DenseNet`] weights trained in place,
 //! Adam's moments beside them ([`Adam`]), the Polyak average of target networks ([`polyak`]),
 //! and the moves to and from burn's [`Mlp`] ([`to_mlp`]) and [`ModuleOptimizer`]
-//! ([`OptimRecord`]), which checkpoints, the acting copy and the autodiff paths read.
+//! ([`OptimRecord`]) at the edges where burn's copies are read (checkpoints, the autodiff
+//! paths). A [`DenseNet`] carries the ids of burn's parameters it came from, so a move back
+//! needs no burn network kept beside it.
 //!
 //! Why by hand: through burn, each Adam step runs a dozen tensor ops per parameter, each into a
 //! fresh buffer, the Polyak step four more per parameter, and the hand-written passes then
@@ -16,7 +18,7 @@
 
 use super::dense::{DenseNet, LayerGrad};
 use super::{ADAM_BETA_1, ADAM_BETA_2, ADAM_EPSILON, Mlp, adam};
-use burn::module::Param;
+use burn::module::{Param, ParamId};
 use burn::nn::Linear;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Bytes, DType, Device, Tensor, TensorData};
@@ -120,38 +122,33 @@ pub fn polyak(target: &mut DenseNet, online: &DenseNet, tau: f32) {
     }
 }
 
-/// A parameter from `value`, as burn's `Param::from_tensor` makes it, under the id `like` has
-/// (the optimiser's state and the gradients are keyed by it).
-fn param<const D: usize>(like: &Param<Tensor<D>>, value: Tensor<D>) -> Param<Tensor<D>> {
+/// A parameter from `value`, as burn's `Param::from_tensor` makes it, under the id `id` (the
+/// optimiser's state and the gradients are keyed by it).
+fn param<const D: usize>(id: ParamId, value: Tensor<D>) -> Param<Tensor<D>> {
     let mut p = Param::from_tensor(value);
-    p.id = like.id;
+    p.id = id;
     p
 }
 
-/// `net`'s weights as burn's `Mlp` on `device`, with `like`'s parameter ids and activation.
-///
-/// # Panics
-/// If `like` does not have `net`'s layers.
-pub fn to_mlp(net: &DenseNet, like: &Mlp, device: &Device) -> Mlp {
-    assert_eq!(like.layers.len(), net.layers.len(), "to_mlp: layers");
-    let layers = like
+/// `net`'s weights as burn's `Mlp` on `device`, under the parameter ids `net` was taken from.
+pub fn to_mlp(net: &DenseNet, device: &Device) -> Mlp {
+    let layers = net
         .layers
         .iter()
-        .zip(&net.layers)
-        .map(|(l, d)| {
+        .map(|d| {
             let w = TensorData::new(d.w.clone(), [d.fan_in, d.fan_out]);
             Linear {
-                weight: param(&l.weight, Tensor::<2>::from_data(w, device)),
-                bias: l.bias.as_ref().map(|b| {
+                weight: param(d.ids.0, Tensor::<2>::from_data(w, device)),
+                bias: d.ids.1.filter(|_| d.has_bias).map(|id| {
                     let data = TensorData::new(d.b.clone(), [d.fan_out]);
-                    param(b, Tensor::<1>::from_data(data, device))
+                    param(id, Tensor::<1>::from_data(data, device))
                 }),
             }
         })
         .collect();
     Mlp {
         layers,
-        activation: like.activation,
+        activation: net.activation(),
     }
 }
 
@@ -199,11 +196,12 @@ impl OptimRecord {
         Ok(Self { moments })
     }
 
-    /// The state of `mlp`'s parameters (fresh for those the record has not stepped).
+    /// The state of `net`'s parameters, found by the ids of burn's parameters it was taken
+    /// from (fresh for those the record has not stepped).
     ///
     /// # Errors
     /// Where a moment's length is not its parameter's.
-    pub fn adam(&self, mlp: &Mlp) -> Result<Adam, String> {
+    pub fn adam(&self, net: &DenseNet) -> Result<Adam, String> {
         let take = |id: u64, len: usize, what: &str| -> Result<Moments, String> {
             match self.moments.get(&id) {
                 Some(s) if s.time > 0 => {
@@ -219,19 +217,18 @@ impl OptimRecord {
                 _ => Ok(Moments::default()),
             }
         };
-        let layers = mlp
+        let layers = net
             .layers
             .iter()
             .enumerate()
             .map(|(i, l)| {
-                let [fan_in, fan_out] = l.weight.dims();
                 let w = take(
-                    l.weight.id.val(),
-                    fan_in * fan_out,
+                    l.ids.0.val(),
+                    l.fan_in * l.fan_out,
                     &format!("layer {i} weight"),
                 )?;
-                let b = match &l.bias {
-                    Some(b) => take(b.id.val(), fan_out, &format!("layer {i} bias"))?,
+                let b = match l.ids.1.filter(|_| l.has_bias) {
+                    Some(id) => take(id.val(), l.fan_out, &format!("layer {i} bias"))?,
                     None => Moments::default(),
                 };
                 Ok([w, b])
@@ -240,17 +237,17 @@ impl OptimRecord {
         Ok(Adam { layers })
     }
 
-    /// Burn's optimiser holding `parts`' states: each an [`Adam`], the [`Mlp`] whose ids it
-    /// belongs to and that network's path in its module (`"net."`, `"q1."`).
+    /// Burn's optimiser holding `parts`' states: each an [`Adam`], the network it steps (whose
+    /// burn ids key the state) and that network's path in its module (`"net."`, `"q1."`).
     ///
     /// # Errors
     /// Where burn cannot read the record written.
-    pub fn optimizer(parts: &[(&Adam, &Mlp, &str)]) -> Result<ModuleOptimizer, String> {
+    pub fn optimizer(parts: &[(&Adam, &DenseNet, &str)]) -> Result<ModuleOptimizer, String> {
         let mut tensors = Vec::new();
         let mut scalars = Vec::new();
         let mut paths = Vec::new();
-        for (adam, mlp, prefix) in parts {
-            for (i, (l, [mw, mb])) in mlp.layers.iter().zip(&adam.layers).enumerate() {
+        for (adam, net, prefix) in parts {
+            for (i, (l, [mw, mb])) in net.layers.iter().zip(&adam.layers).enumerate() {
                 let mut one = |id: u64, state: &Moments, dims: Vec<usize>, name: &str| {
                     if state.time == 0 {
                         return;
@@ -268,9 +265,9 @@ impl OptimRecord {
                     scalars.push((format!("{id}.{RANK}"), dims.len()));
                     paths.push((id.to_string(), format!("{prefix}layers.{i}.{name}")));
                 };
-                one(l.weight.id.val(), mw, l.weight.dims().to_vec(), "weight");
-                if let Some(b) = &l.bias {
-                    one(b.id.val(), mb, b.dims().to_vec(), "bias");
+                one(l.ids.0.val(), mw, vec![l.fan_in, l.fan_out], "weight");
+                if let Some(id) = l.ids.1.filter(|_| l.has_bias) {
+                    one(id.val(), mb, vec![l.fan_out], "bias");
                 }
             }
         }
@@ -358,7 +355,7 @@ mod tests {
         // Burn's state read into ours equals ours.
         let read = OptimRecord::read(&burn_opt)
             .unwrap()
-            .adam(&burn_mlp)
+            .adam(&DenseNet::from_mlp(&burn_mlp))
             .unwrap();
         for (a, b) in read.layers.iter().zip(&ours.layers) {
             for (x, y) in a.iter().zip(b) {
@@ -368,8 +365,8 @@ mod tests {
             }
         }
         // Ours written into a fresh burn optimiser steps on as ours does.
-        let written = to_mlp(&net, &burn_mlp, &test_device().autodiff());
-        let mut handed = OptimRecord::optimizer(&[(&ours, &written, "")]).unwrap();
+        let written = to_mlp(&net, &test_device().autodiff());
+        let mut handed = OptimRecord::optimizer(&[(&ours, &net, "")]).unwrap();
         let g = random_grads(&net, 99);
         let after = burn_step(&mut handed, written, &g, lr);
         ours.step(&mut net, &g, lr as f32);
@@ -382,9 +379,10 @@ mod tests {
         // A moment written wrong changes the next step (the record really carries them).
         let mut wrong = ours.clone();
         wrong.layers[0][0].m.iter_mut().for_each(|m| *m += 1.0);
-        let mut wrong_opt = OptimRecord::optimizer(&[(&wrong, &after, "")]).unwrap();
+        let after_net = DenseNet::from_mlp(&after);
+        let mut wrong_opt = OptimRecord::optimizer(&[(&wrong, &after_net, "")]).unwrap();
         let stepped = burn_step(&mut wrong_opt, after.clone(), &g, lr);
-        let mut right_opt = OptimRecord::optimizer(&[(&ours, &after, "")]).unwrap();
+        let mut right_opt = OptimRecord::optimizer(&[(&ours, &after_net, "")]).unwrap();
         let right = burn_step(&mut right_opt, after, &g, lr);
         assert_ne!(weights(&stepped), weights(&right));
     }
@@ -396,17 +394,21 @@ mod tests {
         m.layers[1].bias = None;
         let net = DenseNet::from_mlp(&m);
         let fresh = Adam::new(&net);
-        let opt = OptimRecord::optimizer(&[(&fresh, &m, "")]).unwrap();
-        assert_eq!(OptimRecord::read(&opt).unwrap().adam(&m).unwrap(), fresh);
+        let opt = OptimRecord::optimizer(&[(&fresh, &net, "")]).unwrap();
+        assert_eq!(OptimRecord::read(&opt).unwrap().adam(&net).unwrap(), fresh);
         // Stepping leaves the missing bias at zero and out of the record.
         let (mut net, mut state) = (net, fresh);
         let g = random_grads(&net, 3);
         state.step(&mut net, &g, 1e-2);
         assert!(net.layers[1].b.iter().all(|&b| b == 0.0));
-        let back = to_mlp(&net, &m, &device);
+        let back = to_mlp(&net, &device);
         assert!(back.layers[1].bias.is_none());
-        let opt = OptimRecord::optimizer(&[(&state, &back, "")]).unwrap();
-        assert_eq!(OptimRecord::read(&opt).unwrap().adam(&back).unwrap(), state);
+        let opt = OptimRecord::optimizer(&[(&state, &net, "")]).unwrap();
+        let back_net = DenseNet::from_mlp(&back);
+        assert_eq!(
+            OptimRecord::read(&opt).unwrap().adam(&back_net).unwrap(),
+            state
+        );
         // The same ids: burn's gradients find the parameters.
         for (a, b) in back.layers.iter().zip(&m.layers) {
             assert_eq!(a.weight.id, b.weight.id);
@@ -423,8 +425,11 @@ mod tests {
         let mut other_net = other_net;
         let g = random_grads(&other_net, 6);
         other_state.step(&mut other_net, &g, 1e-2);
-        let opt = OptimRecord::optimizer(&[(&other_state, &other, "")]).unwrap();
-        let err = OptimRecord::read(&opt).unwrap().adam(&bigger).unwrap_err();
+        let opt = OptimRecord::optimizer(&[(&other_state, &other_net, "")]).unwrap();
+        let err = OptimRecord::read(&opt)
+            .unwrap()
+            .adam(&DenseNet::from_mlp(&bigger))
+            .unwrap_err();
         assert!(err.contains("layer 0 weight"), "{err}");
     }
 

@@ -28,16 +28,22 @@ fn td_target_stops_bootstrapping_on_termination_only() {
     };
     let plain = test_device();
     let eps = vec![0.3f32, 0.3, -0.7, -0.7];
-    let y = to_vec(sac.td_target(&batch, from_rows(eps.clone(), 4, 1, &plain)));
+    let burn = sac.burn_state().unwrap();
+    let y = to_vec(sac.td_target(
+        &burn.actor,
+        &burn.critic_target,
+        &batch,
+        from_rows(eps.clone(), 4, 1, &plain),
+    ));
 
     // By hand: soft value of s' under the target critics, with the same noise.
-    let actor = sac.actor.valid();
+    let actor = burn.actor.valid();
     let (a_next, logp) = actor.sample(
         from_rows(batch.next_obs.clone(), 4, 2, &plain),
         from_rows(eps, 4, 1, &plain),
     );
     let q = to_vec(
-        sac.critic_target
+        burn.critic_target
             .min_q(from_rows(batch.next_obs.clone(), 4, 2, &plain), a_next),
     );
     let logp = to_vec(logp);
@@ -123,10 +129,9 @@ fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
     for _ in 0..300 {
         sac.update(&batch, None, &mut rng);
     }
-    // The hand-written update trained its own networks: burn's are brought up to date.
-    sac.actor_to_burn();
-    sac.critics_to_burn();
-    let critic = sac.critic.clone().no_grad();
+    // The hand-written update trained its own networks: burn's form of them is written out.
+    let burn = sac.burn_state().unwrap();
+    let critic = burn.critic.no_grad();
     let demos = |a: f32| Imitation {
         mode: ImitationMode::QFilter,
         weight: 1.0,
@@ -136,8 +141,8 @@ fn qfilter_keeps_only_demonstrations_the_critic_prefers() {
             len: 8,
         },
     };
-    let (_, good) = sac.imitation_loss(&demos(0.99), &critic, &mut rng);
-    let (_, bad) = sac.imitation_loss(&demos(-0.99), &critic, &mut rng);
+    let (_, good) = sac.imitation_loss(&burn.actor, &demos(0.99), &critic, &mut rng);
+    let (_, bad) = sac.imitation_loss(&burn.actor, &demos(-0.99), &critic, &mut rng);
     assert!(
         good > 0.7,
         "a demo better than the policy passes the filter ({good})"
@@ -280,9 +285,16 @@ fn the_hand_written_critic_gradients_are_autodiff_s() {
     for activation in [Activation::Tanh, Activation::Relu] {
         let (sac, batch) = learner_and_batch(activation, UpdateEngine::Autodiff, 33);
         let eps = crate::rng::normal_vec(&mut stream(8, "eps"), 33 * 3);
-        let (loss, q_loss, mean_q) = sac.critic_loss(&batch, eps.clone());
-        let reference = GradientsParams::from_grads(loss.backward(), &sac.critic);
-        let want = flat_grads(&reference, &[&sac.critic.q1, &sac.critic.q2]);
+        let burn = sac.burn_state().unwrap();
+        let (loss, q_loss, mean_q) = sac.critic_loss(
+            &burn.actor,
+            &burn.critic,
+            &burn.critic_target,
+            &batch,
+            eps.clone(),
+        );
+        let reference = GradientsParams::from_grads(loss.backward(), &burn.critic);
+        let want = flat_grads(&reference, &[&burn.critic.q1, &burn.critic.q2]);
         for side_by_side in [true, false] {
             let (mut sac, _) = learner_and_batch(activation, UpdateEngine::Auto, 33);
             sac.set_side_by_side(side_by_side);
@@ -315,7 +327,10 @@ fn the_hand_written_actor_gradients_are_autodiff_s() {
     for activation in [Activation::Tanh, Activation::Relu] {
         let (sac, batch) = learner_and_batch(activation, UpdateEngine::Autodiff, 29);
         let eps = crate::rng::normal_vec(&mut stream(9, "eps"), 29 * 3);
+        let burn = sac.burn_state().unwrap();
         let (loss, value, mean_log_pi, fraction) = sac.actor_loss(
+            &burn.actor,
+            &burn.critic.clone().no_grad(),
             batch.obs.clone(),
             eps.clone(),
             29,
@@ -323,8 +338,8 @@ fn the_hand_written_actor_gradients_are_autodiff_s() {
             &mut stream(1, "x"),
         );
         assert_eq!(fraction, 0.0);
-        let reference = GradientsParams::from_grads(loss.backward(), &sac.actor);
-        let want = flat_grads(&reference, &[&sac.actor.net]);
+        let reference = GradientsParams::from_grads(loss.backward(), &burn.actor);
+        let want = flat_grads(&reference, &[&burn.actor.net]);
         for side_by_side in [true, false] {
             let (mut sac, _) = learner_and_batch(activation, UpdateEngine::Auto, 29);
             sac.set_side_by_side(side_by_side);

@@ -32,6 +32,20 @@ pub struct PointMassConfig {
     pub max_steps: usize,
 }
 
+impl PointMassConfig {
+    /// The task's interface as an agent is built for it: 4 observations (position, velocity),
+    /// 2 actions in `[-1, 1]`, episodes of `max_steps`.
+    pub fn task(&self) -> crate::task::TaskConfig {
+        crate::task::TaskConfig {
+            name: "point_mass".into(),
+            obs_dim: 4,
+            action_dim: 2,
+            action_bound: 1.0,
+            max_episode_steps: self.max_steps,
+        }
+    }
+}
+
 impl Default for PointMassConfig {
     fn default() -> Self {
         Self {

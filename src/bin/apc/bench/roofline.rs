@@ -173,9 +173,9 @@ pub fn floor(matmuls: &[Matmul], threads: usize, reps: usize) -> Floor {
 /// (`nn::amx`, operands packed from their stored layouts) where [`amx::worth`] says so, the
 /// rest in f32 on one thread. `None` where this machine has no AMX tiles.
 ///
-/// [`amx::worth`]: crate::nn::amx::worth
+/// [`amx::worth`]: apc_rl::nn::amx::worth
 pub fn floor_bf16(matmuls: &[Matmul], reps: usize) -> Option<Floor> {
-    use crate::nn::amx;
+    use apc_rl::nn::amx;
     if !amx::available() {
         return None;
     }

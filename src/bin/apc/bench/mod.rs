@@ -3,15 +3,19 @@
 //! They print, they assert nothing (timings on a loaded machine move); docs/PERFORMANCE.md keeps
 //! the figures of one run with the machine and its load.
 
+mod figures;
+mod nalgebra_act;
+mod roofline;
+
 use anyhow::{Context, Result, bail};
 use apc_rl::backend::BackendKind;
-use apc_rl::bench::{self, Latency};
 use apc_rl::config::Config;
 use apc_rl::replay::Batch;
 use apc_rl::rng::stream;
 use apc_rl::sac::{Precision, Sac, SacConfig, UpdateEngine};
 use burn::tensor::Device;
 use clap::{Args, Subcommand};
+use figures::Latency;
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::PathBuf;
@@ -235,8 +239,9 @@ pub fn run(what: Bench) -> Result<()> {
             config.sac.act_precision = Precision::F32;
             let (f32_weights, na) = act_pair(&config, &common, priors, iters, gap, warm, &device)?;
             config.sac.act_precision = Precision::Bf16;
-            let mut agent = bench::agent(&config, common.obs, common.act, priors + 1, 0, &device)?;
-            let bf16_weights = bench::act_latency(&mut agent, common.obs, iters, gap, warm)?;
+            let mut agent =
+                figures::agent(&config, common.obs, common.act, priors + 1, 0, &device)?;
+            let bf16_weights = figures::act_latency(&mut agent, common.obs, iters, gap, warm)?;
             let when = match (gap.is_zero(), warm.is_zero()) {
                 (true, _) => "back to back".to_string(),
                 (false, true) => format!("each after {gap_ms} ms asleep"),
@@ -277,7 +282,7 @@ pub fn run(what: Bench) -> Result<()> {
             let (config, device) = common.load()?;
             let mut one = None;
             for k in actors {
-                let t = bench::apc_steps_per_s(
+                let t = figures::apc_steps_per_s(
                     &config, common.obs, common.act, k, warmup, steps, &device,
                 )?;
                 let rate = t.steps_per_s;
@@ -303,7 +308,7 @@ pub fn run(what: Bench) -> Result<()> {
         }
         Bench::Flow { common, steps } => {
             let (config, device) = common.load()?;
-            let rate = bench::flow_steps_per_s(&config, common.obs, common.act, steps, &device)?;
+            let rate = figures::flow_steps_per_s(&config, common.obs, common.act, steps, &device)?;
             println!(
                 "flow pretraining (batch {}, {} couplings, hidden {:?}): {rate:.1} optimiser steps/s",
                 config.flow.batch_size, config.flow.couplings, config.flow.hidden
@@ -316,7 +321,7 @@ pub fn run(what: Bench) -> Result<()> {
             capacity,
         } => {
             for n in priors {
-                let m = bench::replay_memory(common.obs, common.act, n + 1, capacity);
+                let m = apc_rl::replay::replay_memory(common.obs, common.act, n + 1, capacity);
                 println!(
                     "replay, {n} priors + prior-free actor, {capacity} steps: {:.1} MB vs {:.1} MB for one SAC buffer = {:.3}x (target <= {:.1}x)",
                     m.shared as f64 / 1e6,
@@ -386,9 +391,9 @@ fn act_pair(
     keep_warm: std::time::Duration,
     device: &Device,
 ) -> Result<(Latency, Latency)> {
-    let mut agent = bench::agent(config, common.obs, common.act, priors + 1, 0, device)?;
-    let burn = bench::act_latency(&mut agent, common.obs, iters, gap, keep_warm)?;
-    let na = bench::nalgebra_act_latency(&agent, common.obs, iters, gap);
+    let mut agent = figures::agent(config, common.obs, common.act, priors + 1, 0, device)?;
+    let burn = figures::act_latency(&mut agent, common.obs, iters, gap, keep_warm)?;
+    let na = figures::nalgebra_act_latency(&agent, common.obs, iters, gap);
     Ok((burn, na))
 }
 
@@ -460,7 +465,7 @@ fn compare(
     for k in [1usize, 2, 5] {
         eprintln!("APC with {k} actors ...");
         let rate =
-            bench::apc_steps_per_s(&config, common.obs, common.act, k, warmup, steps, &device)?
+            figures::apc_steps_per_s(&config, common.obs, common.act, k, warmup, steps, &device)?
                 .steps_per_s;
         rates.insert(k, rate);
         let theirs = torch
@@ -519,7 +524,7 @@ fn compare(
         ]);
     }
     eprintln!("flow pretraining ...");
-    let flow = bench::flow_steps_per_s(&config, common.obs, common.act, flow_steps, &device)?;
+    let flow = figures::flow_steps_per_s(&config, common.obs, common.act, flow_steps, &device)?;
     let theirs = torch.as_ref().map(|t| t.flow_steps_per_s);
     rows.push([
         "flow pretraining optimiser steps/s".into(),
@@ -529,7 +534,7 @@ fn compare(
         ">= 1".into(),
     ]);
     for n in [1usize, 4] {
-        let m = bench::replay_memory(common.obs, common.act, n + 1, 100_000);
+        let m = apc_rl::replay::replay_memory(common.obs, common.act, n + 1, 100_000);
         rows.push([
             format!("replay memory, {} actors, 100k steps (MB)", n + 1),
             format!("{:.1}", m.shared as f64 / 1e6),
@@ -665,10 +670,10 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
         None => println!("  precision bf16: not timed, this CPU or kernel offers no AMX tiles"),
     }
     // The roofline: the update's own matrix products, timed alone with gemm.
-    let matmuls = apc_rl::bench::roofline::sac_update_matmuls(obs, act, &hidden, batch);
+    let matmuls = roofline::sac_update_matmuls(obs, act, &hidden, batch);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     for threads in [1, cores] {
-        let f = apc_rl::bench::roofline::floor(&matmuls, threads, 20);
+        let f = roofline::floor(&matmuls, threads, 20);
         println!(
             "  roofline, gemm on {threads} thread(s){}: its {:.2} GFLOP of matrix products take {:.2} ms ({:.1} GFLOP/s); the update runs at {:.0}% of that ({:.1} GFLOP/s)",
             if cfg!(feature = "avx512") {
@@ -683,10 +688,7 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
             f.flops / per_update / 1e9
         );
     }
-    if let (Some(f), Some(bf16)) = (
-        apc_rl::bench::roofline::floor_bf16(&matmuls, 20),
-        per.get(2),
-    ) {
+    if let (Some(f), Some(bf16)) = (roofline::floor_bf16(&matmuls, 20), per.get(2)) {
         println!(
             "  roofline, bf16 on AMX tiles, 1 thread (products under 16 a side in f32): {:.2} ms ({:.1} GFLOP/s); the bf16 update runs at {:.0}% of that ({:.1} GFLOP/s)",
             1e3 * f.seconds,
@@ -934,7 +936,7 @@ fn node_once(set: &NodeSet, k: usize) -> Result<Vec<(String, f64)>> {
     } = *set;
     let (obs, act) = (base.task.obs_dim, base.task.action_dim);
     let device = base.backend.device()?;
-    let core = bench::apc_steps_per_s(base, obs, act, k, warmup, steps, &device)?;
+    let core = figures::apc_steps_per_s(base, obs, act, k, warmup, steps, &device)?;
     println!(
         "{k} actor(s), core (apc bench apc): {:.1} env steps/s, update {:.2} ms a step",
         core.steps_per_s, core.update_ms
@@ -948,7 +950,7 @@ fn node_once(set: &NodeSet, k: usize) -> Result<Vec<(String, f64)>> {
         apc_rl::apc::Method::Sac
     };
     // The core's own priors (bench::agent's), written where the node loads them from.
-    for (name, flow) in bench::random_priors(&config, obs, act, k - 1, &device) {
+    for (name, flow) in figures::random_priors(&config, obs, act, k - 1, &device) {
         let dir = work.join(&name);
         apc_rl::flow::store::save_prior(
             &dir,

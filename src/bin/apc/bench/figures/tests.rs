@@ -1,12 +1,12 @@
 use super::*;
-use crate::apc::{ActMode, argmax, softmax};
-use crate::backend::test_device;
-use crate::flow::Prior;
-use crate::nn::{from_rows, to_vec};
+use apc_rl::apc::{ActMode, argmax, softmax};
+use apc_rl::backend::test_device;
+use apc_rl::flow::Prior;
+use apc_rl::nn::{from_rows, to_vec};
 
 fn small_config() -> Config {
     let mut config = Config::from_yaml(
-        include_str!("../../config/franka_kitchen.yaml"),
+        include_str!("../../../../../config/franka_kitchen.yaml"),
         "franka_kitchen.yaml",
     )
     .unwrap();
@@ -99,19 +99,4 @@ fn nalgebra_reference_acts_like_the_burn_policy() {
     }
     // The comparison must have gone through at least one flow, not only the identity actor.
     assert!(chosen[1] + chosen[2] > 0, "chosen {chosen:?}");
-}
-
-#[test]
-fn replay_memory_figure_counts_the_prior_free_actor_as_free() {
-    let one = replay_memory(59, 9, 1, 500);
-    let two = replay_memory(59, 9, 2, 500);
-    // The prior-free actor alone stores one run of ids: a few bytes, not a few per step.
-    assert!(one.shared - one.one_buffer < 64, "{one:?}");
-    // One prior adds its 9 latents per step (36 bytes) and a few bytes of id runs.
-    let per_step = (two.shared - two.one_buffer) as f64 / 500.0;
-    assert!(
-        (36.0..37.0).contains(&per_step),
-        "{per_step} bytes per step"
-    );
-    assert!(two.ratio() <= 1.1, "{}", two.ratio());
 }

@@ -26,7 +26,6 @@ use burn::tensor::{Bytes, Tensor};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-#[path = "checkpoint_replay.rs"]
 mod replay;
 pub use replay::{load_replay, replay_file, save_replay};
 
@@ -504,11 +503,12 @@ pub fn load(
     // Decode everything first, then swap in: a failure leaves the agent untouched.
     let mut restored = Vec::new();
     for (i, a) in agent.actors.iter().enumerate() {
-        let s = &a.sac;
+        // The layouts the records are read into: the learner's current modules.
+        let (actor, critic) = a.sac.modules();
         let burn = BurnState {
-            actor: sections.module(&s.actor, &format!("actor{i}/actor"))?,
-            critic: sections.module(&s.critic, &format!("actor{i}/critic"))?,
-            critic_target: sections.module(&s.critic_target, &format!("actor{i}/critic_target"))?,
+            actor: sections.module(&actor, &format!("actor{i}/actor"))?,
+            critic: sections.module(&critic, &format!("actor{i}/critic"))?,
+            critic_target: sections.module(&critic.valid(), &format!("actor{i}/critic_target"))?,
             actor_optim: sections.optimizer(&format!("actor{i}/actor_optim"))?,
             critic_optim: sections.optimizer(&format!("actor{i}/critic_optim"))?,
         };
@@ -553,5 +553,44 @@ pub fn load(
 }
 
 #[cfg(test)]
-#[path = "checkpoint_tests.rs"]
-mod tests;
+mod tests {
+    use super::*;
+    use crate::apc::{AgentSpec, ApcConfig};
+    use crate::env::PointMassConfig;
+    use crate::sac::SacConfig;
+
+    #[test]
+    fn a_key_the_saved_spec_lacks_matches_while_it_has_its_default() {
+        let spec = AgentSpec {
+            task: PointMassConfig::default().task(),
+            seed: 0,
+            sac: SacConfig::default(),
+            apc: ApcConfig::default(),
+        };
+        // A checkpoint from before a key existed matches while the key has its default value.
+        let mut header_only = serde_json::to_value(&spec).unwrap();
+        header_only["apc"]
+            .as_object_mut()
+            .unwrap()
+            .remove("clip_shared_latents");
+        let defaults = serde_json::json!({"apc": ApcConfig::default()});
+        let current = serde_json::to_value(&spec).unwrap();
+        assert_eq!(
+            first_difference(&header_only, &current, Some(&defaults), ""),
+            None
+        );
+        let mut clipping = spec.clone();
+        clipping.apc.clip_shared_latents = true;
+        let (key, saved, _) = first_difference(
+            &header_only,
+            &serde_json::to_value(&clipping).unwrap(),
+            Some(&defaults),
+            "",
+        )
+        .unwrap();
+        assert_eq!(
+            (key.as_str(), saved.as_str()),
+            ("apc.clip_shared_latents", "absent")
+        );
+    }
+}

@@ -1,7 +1,9 @@
 //! The SAC learner's acting copy ([`SacNets`]: policy and twin critics for one observation,
 //! plain loops, see `nn::infer`), beside the networks it copies and checked against them.
 
+#[cfg(test)]
 use super::Actor;
+use super::own::Head;
 use crate::nn::infer::Net;
 
 /// A SAC learner's acting networks: policy and twin critics.
@@ -21,8 +23,14 @@ impl SacNets {
     /// learner copies its own networks with [`SacNets::from_nets`]).
     #[cfg(test)]
     pub fn new(actor: &Actor, critic: &super::TwinCritic, precision: crate::nn::Precision) -> Self {
+        let head = Head {
+            act_dim: actor.act_dim,
+            bound: actor.bound,
+            log_std_min: actor.log_std_min,
+            log_std_max: actor.log_std_max,
+        };
         Self::from_nets(
-            actor,
+            &head,
             Net::from_mlp(&actor.net, precision),
             Net::from_mlp(&critic.q1, precision),
             Net::from_mlp(&critic.q2, precision),
@@ -31,7 +39,7 @@ impl SacNets {
 
     /// Acting networks already copied, with `head`'s action head (its width, bound and
     /// log-sigma range).
-    pub(crate) fn from_nets(head: &Actor, actor: Net, q1: Net, q2: Net) -> Self {
+    pub(crate) fn from_nets(head: &Head, actor: Net, q1: Net, q2: Net) -> Self {
         Self {
             actor,
             q1,

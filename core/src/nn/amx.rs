@@ -15,7 +15,7 @@
 //! [`available`] asks the CPU (CPUID: AMX-TILE, AMX-BF16) and the kernel (`arch_prctl`
 //! permission for the tile data) once per process; without both, [`matmul`] is never called.
 
-pub use super::dense::Product;
+pub use super::matmul::Product;
 
 /// Whether this process may run AMX bf16 tile products (CPU support and the kernel's
 /// permission), asked once.
@@ -64,7 +64,7 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
 
 /// The plain reference of [`matmul`]: the same bf16-rounded operands, products summed in f64.
 pub fn reference(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
-    super::dense::plain_matmul(c, a, b, p, |x| from_bf16(to_bf16(x)));
+    super::matmul::plain_matmul(c, a, b, p, |x| from_bf16(to_bf16(x)));
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -555,7 +555,7 @@ mod tests {
         let a = random(m * k, &mut rng);
         let b = random(k * n, &mut rng);
         let mut exact = vec![0.0; m * n];
-        super::super::dense::matmul(&mut exact, &a, &b, Product::new(m, k, n));
+        super::super::matmul::matmul(&mut exact, &a, &b, Product::new(m, k, n));
         let mut tiles = vec![0.0; m * n];
         matmul(&mut tiles, &a, &b, Product::new(m, k, n));
         // Each operand's relative rounding is at most 2^-9; sums of k random-sign products of

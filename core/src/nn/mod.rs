@@ -9,6 +9,7 @@ pub mod amx;
 pub mod dense;
 pub mod fast_tanh;
 pub mod infer;
+pub mod matmul;
 pub mod simd;
 pub mod train;
 

@@ -421,6 +421,60 @@ impl LatentStore {
     }
 }
 
+/// Replay memory of `actors` actors with reward sharing (every actor stores every step) against
+/// one plain SAC buffer of the same capacity, after `2 * capacity` steps (the ring has wrapped
+/// and the stores have been pruned).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayMemory {
+    /// Bytes of one SAC buffer (the shared ring alone).
+    pub one_buffer: usize,
+    /// Bytes of the shared ring plus every actor's latent store.
+    pub shared: usize,
+}
+
+impl ReplayMemory {
+    /// `shared / one_buffer`.
+    pub fn ratio(&self) -> f64 {
+        self.shared as f64 / self.one_buffer as f64
+    }
+}
+
+/// Fills the stores and measures them; see [`ReplayMemory`].
+pub fn replay_memory(obs: usize, act: usize, actors: usize, capacity: usize) -> ReplayMemory {
+    let mut replay = SharedReplay::new(obs, act, capacity);
+    let mut stores: Vec<LatentStore> = (0..actors)
+        .map(|i| {
+            if i == 0 {
+                LatentStore::actions(act)
+            } else {
+                LatentStore::new(act)
+            }
+        })
+        .collect();
+    let t = Transition {
+        obs: vec![0.0; obs],
+        action: vec![0.0; act],
+        reward: 0.0,
+        next_obs: vec![0.0; obs],
+        terminated: false,
+        truncated: false,
+    };
+    for _ in 0..2 * capacity {
+        let Ok(id) = replay.push(&t) else { break };
+        let oldest = replay.oldest_id();
+        for store in &mut stores {
+            let _ = store.push(id, &t.action, oldest);
+        }
+    }
+    replay.shrink_to_fit();
+    stores.iter_mut().for_each(LatentStore::shrink_to_fit);
+    let one_buffer = replay.memory_bytes();
+    ReplayMemory {
+        one_buffer,
+        shared: one_buffer + stores.iter().map(LatentStore::memory_bytes).sum::<usize>(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -514,7 +568,7 @@ mod tests {
     fn n_priors_and_the_prior_free_actor_cost_at_most_1_plus_0_1_n_buffers() {
         // FrankaKitchen sizes: obs 59, act 9; every actor stores every step; the ring wraps.
         for priors in [1usize, 2, 4] {
-            let m = crate::bench::replay_memory(59, 9, priors + 1, 3000);
+            let m = replay_memory(59, 9, priors + 1, 3000);
             let bound = 1.0 + 0.1 * priors as f64;
             assert!(
                 m.ratio() <= bound,
@@ -577,5 +631,20 @@ mod tests {
         for k in 0..b.len {
             assert!((b.action[k] - b.obs[2 * k] * 0.1).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn replay_memory_figure_counts_the_prior_free_actor_as_free() {
+        let one = replay_memory(59, 9, 1, 500);
+        let two = replay_memory(59, 9, 2, 500);
+        // The prior-free actor alone stores one run of ids: a few bytes, not a few per step.
+        assert!(one.shared - one.one_buffer < 64, "{one:?}");
+        // One prior adds its 9 latents per step (36 bytes) and a few bytes of id runs.
+        let per_step = (two.shared - two.one_buffer) as f64 / 500.0;
+        assert!(
+            (36.0..37.0).contains(&per_step),
+            "{per_step} bytes per step"
+        );
+        assert!(two.ratio() <= 1.1, "{}", two.ratio());
     }
 }

@@ -12,157 +12,19 @@
 //! `register_grads` hands them to burn's optimisers to compare with autodiff.
 //! Both passes are tested against burn's autodiff below.
 //!
-//! - products run on the gemm crate (the crate and version the flex backend uses) on the
-//!   calling thread: at these sizes gemm's own split over two threads made a whole update
-//!   slower (19.1 against 15.0 ms, `apc bench sac-update`), so the callers run independent
-//!   networks side by side instead (the twin critics, `sac::fused`);
+//! - products run on [`matmul`](super::matmul) (the gemm crate) on the calling thread, or on AMX
+//!   tiles in bf16 ([`amx`]): at these sizes gemm's own split over two threads made a whole
+//!   update slower (docs/PERFORMANCE.md), so the callers run independent networks side by side
+//!   instead (the twin critics, `sac::fused`);
 //! - `tanh` is [`tanh_approx`](super::fast_tanh::tanh_approx), the approximation the flex path
 //!   trains and acts with, and its derivative `1 - y^2` is taken from the saved output.
 
 use super::amx;
 use super::fast_tanh::tanh_in_place;
+pub use super::matmul::Product;
+use super::matmul::matmul;
 use super::{Activation, Mlp, linear_weights};
-
-/// One matrix product `c (+)= a · b` over row-major buffers: `a` is `[m, k]` (stored `[k, m]`
-/// when `a_t`), `b` is `[k, n]` (stored `[n, k]` when `b_t`), `c` is `[m, n]`; `accumulate` adds
-/// to `c`'s values instead of overwriting them. [`matmul`] and the tiles' `amx::matmul` take it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Product {
-    pub m: usize,
-    pub k: usize,
-    pub n: usize,
-    pub a_t: bool,
-    pub b_t: bool,
-    pub accumulate: bool,
-}
-
-impl Product {
-    /// `[m, k] x [k, n]`, both operands stored as they are, overwriting `c`.
-    pub fn new(m: usize, k: usize, n: usize) -> Self {
-        Self {
-            m,
-            k,
-            n,
-            a_t: false,
-            b_t: false,
-            accumulate: false,
-        }
-    }
-
-    /// The same with `a` stored transposed (`[k, m]`) when `on`.
-    pub fn a_t(self, on: bool) -> Self {
-        Self { a_t: on, ..self }
-    }
-
-    /// The same with `b` stored transposed (`[n, k]`) when `on`.
-    pub fn b_t(self, on: bool) -> Self {
-        Self { b_t: on, ..self }
-    }
-
-    /// The same adding to `c`'s values when `on`.
-    pub fn accumulate(self, on: bool) -> Self {
-        Self {
-            accumulate: on,
-            ..self
-        }
-    }
-
-    /// Checks the buffers against the shapes and settles a product with nothing to sum (no rows
-    /// or columns, or `k == 0`); true when nothing is left to do.
-    ///
-    /// # Panics
-    /// If a buffer's length is not its shape's, naming `who`.
-    pub(super) fn settled(&self, who: &str, c: &mut [f32], a: &[f32], b: &[f32]) -> bool {
-        let Self { m, k, n, .. } = *self;
-        assert!(
-            a.len() == m * k && b.len() == k * n && c.len() == m * n,
-            "{who}: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
-            a.len(),
-            b.len(),
-            c.len()
-        );
-        if k == 0 && !self.accumulate {
-            c.fill(0.0);
-        }
-        m == 0 || n == 0 || k == 0
-    }
-}
-
-/// `c (+)= a · b` as `p` describes it, with the gemm crate on the calling thread.
-///
-/// # Panics
-/// If a buffer's length is not its shape's (a bug in the caller).
-pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
-    if p.settled("matmul", c, a, b) {
-        return;
-    }
-    let Product {
-        m,
-        k,
-        n,
-        a_t,
-        b_t,
-        accumulate,
-    } = p;
-    // (column stride, row stride) of each operand as the product reads it.
-    let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
-    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
-    // SAFETY: the three buffers hold their shapes' elements (asserted above), the strides
-    // address only those elements, and `c` is a unique borrow, so it aliases neither input.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            c.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            a.as_ptr(),
-            a_cs as isize,
-            a_rs as isize,
-            b.as_ptr(),
-            b_cs as isize,
-            b_rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
-    }
-}
-
-/// The plain triple loop of [`matmul`], sums in f64, each operand first passed through
-/// `operand` (the identity, or a rounding such as bf16's): the reference the gemm and the tile
-/// products are tested against.
-pub fn plain_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product, operand: impl Fn(f32) -> f32) {
-    let Product {
-        m,
-        k,
-        n,
-        a_t,
-        b_t,
-        accumulate,
-    } = p;
-    for i in 0..m {
-        for j in 0..n {
-            let mut s = 0.0f64;
-            for q in 0..k {
-                let av = if a_t { a[q * m + i] } else { a[i * k + q] };
-                let bv = if b_t { b[j * k + q] } else { b[q * n + j] };
-                s += f64::from(operand(av)) * f64::from(operand(bv));
-            }
-            let base = if accumulate {
-                f64::from(c[i * n + j])
-            } else {
-                0.0
-            };
-            c[i * n + j] = (base + s) as f32;
-        }
-    }
-}
+use burn::module::ParamId;
 
 /// One affine layer, weights `[fan_in, fan_out]` row-major (burn's `Linear` layout).
 #[derive(Clone, Debug)]
@@ -173,9 +35,14 @@ pub(super) struct Layer {
     pub(super) has_bias: bool,
     pub(super) fan_in: usize,
     pub(super) fan_out: usize,
+    /// The ids of burn's parameters this layer was taken from (weight, bias): what burn keys an
+    /// optimiser's state and a gradient by, so that the network can go back to burn
+    /// ([`to_mlp`](super::train::to_mlp)) without a burn copy kept beside it.
+    pub(super) ids: (ParamId, Option<ParamId>),
 }
 
-/// An [`Mlp`]'s weights, copied out of burn or trained in place (`nn::train`).
+/// An [`Mlp`]'s weights, taken out of burn and trained in place (`nn::train`), with the ids of
+/// burn's parameters they belong to.
 #[derive(Clone, Debug)]
 pub struct DenseNet {
     pub(super) layers: Vec<Layer>,
@@ -223,6 +90,7 @@ impl DenseNet {
                     has_bias: l.bias.is_some(),
                     fan_in,
                     fan_out,
+                    ids: (l.weight.id, l.bias.as_ref().map(|b| b.id)),
                 }
             })
             .collect();
@@ -441,34 +309,6 @@ mod tests {
                 (x - y).abs() <= tol * scale,
                 "{what}[{i}]: {x} vs {y} (scale {scale})"
             );
-        }
-    }
-
-    #[test]
-    fn matmul_gives_the_plain_loop_s_products_in_every_layout() {
-        let mut rng = stream(3, "matmul");
-        for &(m, k, n) in &[(7, 5, 3), (256, 200, 160), (1, 9, 4), (33, 1, 17)] {
-            let a = normal_vec(&mut rng, m * k);
-            let b = normal_vec(&mut rng, k * n);
-            for a_t in [false, true] {
-                for b_t in [false, true] {
-                    let p = Product::new(m, k, n).a_t(a_t).b_t(b_t);
-                    let mut want = vec![0.0f32; m * n];
-                    plain_matmul(&mut want, &a, &b, p, |x| x);
-                    let mut got = vec![0.0f32; m * n];
-                    matmul(&mut got, &a, &b, p);
-                    close(
-                        &got,
-                        &want,
-                        1e-5,
-                        &format!("{m}x{k}x{n} a_t {a_t} b_t {b_t}"),
-                    );
-                    let mut acc = vec![1.0f32; m * n];
-                    matmul(&mut acc, &a, &b, p.accumulate(true));
-                    let plus: Vec<f32> = want.iter().map(|v| v + 1.0).collect();
-                    close(&acc, &plus, 1e-5, "accumulated");
-                }
-            }
         }
     }
 

@@ -1,18 +1,22 @@
-use super::*;
-use crate::apc::{ActMode, Agent, SelectorConfig, SelectorKind};
-use crate::backend::test_device;
-use crate::config::Config;
-use crate::env::{PointMass, PointMassConfig};
-use crate::flow::{FlowConfig, RealNvp};
-use crate::rng::stream;
+//! Whole-agent checkpoints as the node uses them: saved and loaded under a run config's agent
+//! spec, resumed across configs, engines and precisions, with and without the replay memory.
+
+use apc_rl::apc::{ActMode, Agent, SelectorConfig, SelectorKind};
+use apc_rl::backend::test_device;
+use apc_rl::checkpoint::*;
+use apc_rl::config::Config;
+use apc_rl::env::{PointMass, PointMassConfig};
+use apc_rl::flow::{FlowConfig, RealNvp};
+use apc_rl::rng::stream;
+use std::path::Path;
 
 /// The checkpoint calls as the node makes them: with a whole run config's agent spec.
 fn save(a: &Agent, c: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
-    super::save(a, &c.agent_spec(), path)
+    apc_rl::checkpoint::save(a, &c.agent_spec(), path)
 }
 
 fn load(a: &mut Agent, c: &Config, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
-    super::load(a, &c.agent_spec(), path)
+    apc_rl::checkpoint::load(a, &c.agent_spec(), path)
 }
 
 fn config() -> Config {
@@ -51,7 +55,7 @@ fn agent(c: &Config, seed: u64) -> Agent {
 fn trained(c: &Config) -> Agent {
     let mut a = agent(c, 0);
     let mut env = PointMass::new(PointMassConfig::default(), stream(0, "env"));
-    crate::apc::train(&mut a, &mut env, 60, |_| {}).unwrap();
+    apc_rl::apc::train(&mut a, &mut env, 60, |_| {}).unwrap();
     assert!(a.actors[0].sac.updates() > 0);
     a
 }
@@ -178,12 +182,12 @@ fn a_run_resumes_under_the_other_update_engine_and_precisions() {
     save(&trained, &c, &path).unwrap();
     let mut other = c.clone();
     other.sac.engine = match c.sac.engine {
-        crate::sac::UpdateEngine::Auto => crate::sac::UpdateEngine::Autodiff,
-        crate::sac::UpdateEngine::Autodiff => crate::sac::UpdateEngine::Auto,
+        apc_rl::sac::UpdateEngine::Auto => apc_rl::sac::UpdateEngine::Autodiff,
+        apc_rl::sac::UpdateEngine::Autodiff => apc_rl::sac::UpdateEngine::Auto,
     };
     let flip = |p| match p {
-        crate::sac::Precision::F32 => crate::sac::Precision::Bf16,
-        crate::sac::Precision::Bf16 => crate::sac::Precision::F32,
+        apc_rl::sac::Precision::F32 => apc_rl::sac::Precision::Bf16,
+        apc_rl::sac::Precision::Bf16 => apc_rl::sac::Precision::F32,
     };
     other.sac.precision = flip(c.sac.precision);
     other.sac.act_precision = flip(c.sac.act_precision);
@@ -201,8 +205,8 @@ fn a_policy_trained_in_simulation_resumes_on_a_hardware_config() {
     save(&trained, &c, &path).unwrap();
     // The robot: free-running, its own topics and watchdog, another flow-fitting budget.
     let mut robot = c.clone();
-    robot.node.mode = crate::node_config::ControlMode::FreeRunning;
-    robot.node.command.kind = crate::features::command::CommandType::Twist;
+    robot.node.mode = apc_rl::node_config::ControlMode::FreeRunning;
+    robot.node.command.kind = apc_rl::features::command::CommandType::Twist;
     robot.node.watchdog_timeout_ms = 50;
     robot.node.command.topic.name = "/base/cmd_vel".into();
     robot.flow.epochs = 7;
@@ -212,31 +216,6 @@ fn a_policy_trained_in_simulation_resumes_on_a_hardware_config() {
     assert_eq!(
         trained.act(&OBS, ActMode::Deterministic).unwrap(),
         resumed.act(&OBS, ActMode::Deterministic).unwrap()
-    );
-    // A checkpoint from before a key existed matches while the key has its default value.
-    let mut header_only = serde_json::to_value(&c).unwrap();
-    header_only["apc"]
-        .as_object_mut()
-        .unwrap()
-        .remove("clip_shared_latents");
-    let defaults = serde_json::json!({"apc": crate::apc::ApcConfig::default()});
-    let current = serde_json::to_value(&c).unwrap();
-    assert_eq!(
-        first_difference(&header_only, &current, Some(&defaults), ""),
-        None
-    );
-    let mut clipping = c.clone();
-    clipping.apc.clip_shared_latents = true;
-    let (key, saved, _) = first_difference(
-        &header_only,
-        &serde_json::to_value(&clipping).unwrap(),
-        Some(&defaults),
-        "",
-    )
-    .unwrap();
-    assert_eq!(
-        (key.as_str(), saved.as_str()),
-        ("apc.clip_shared_latents", "absent")
     );
 }
 
@@ -295,7 +274,8 @@ fn a_header_claiming_absurd_lengths_is_an_error_not_a_panic() {
     let c = config();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("evil.ckpt");
-    let mut bytes = MAGIC.to_vec();
+    // The file format's magic, then a header length no file could have.
+    let mut bytes = b"APCCKPT1".to_vec();
     bytes.extend_from_slice(&u64::MAX.to_le_bytes());
     bytes.extend_from_slice(b"{}");
     std::fs::write(&path, &bytes).unwrap();
@@ -306,13 +286,13 @@ fn a_header_claiming_absurd_lengths_is_an_error_not_a_panic() {
 /// Runs `agent` on `env` for `steps` transitions as the node does: act, step, observe, and an
 /// update round when one is due.
 fn drive(agent: &mut Agent, env: &mut PointMass, obs: &mut Vec<f32>, steps: usize) {
-    use crate::env::Env;
+    use apc_rl::env::Env;
     for _ in 0..steps {
         let (action, decision) = agent.act(obs, ActMode::Explore).unwrap();
         let step = env.step(&action).unwrap();
         agent
             .observe(
-                &crate::replay::Transition {
+                &apc_rl::replay::Transition {
                     obs: obs.clone(),
                     action,
                     reward: step.reward,
@@ -335,7 +315,7 @@ fn drive(agent: &mut Agent, env: &mut PointMass, obs: &mut Vec<f32>, steps: usiz
 }
 
 fn resumed_at(k: usize, total: usize, with_replay: bool) -> (Agent, Agent) {
-    use crate::env::Env;
+    use apc_rl::env::Env;
     let mut c = config();
     c.apc.update_every = 2;
     let dir = tempfile::tempdir().unwrap();
@@ -393,7 +373,7 @@ fn a_replay_of_another_step_or_a_damaged_one_is_a_named_error_and_changes_nothin
     let replay = replay_file(&path);
     assert_eq!(replay, dir.path().join("agent.replay"));
     let mut env = PointMass::new(PointMassConfig::default(), stream(1, "env"));
-    crate::apc::train(&mut a, &mut env, 5, |_| {}).unwrap();
+    apc_rl::apc::train(&mut a, &mut env, 5, |_| {}).unwrap();
     save_replay(&a, &replay).unwrap(); // five steps newer than the checkpoint
 
     let mut fresh = agent(&c, 3);

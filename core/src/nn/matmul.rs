@@ -1,0 +1,193 @@
+//! The matrix-product layer under the hand-written passes: one product `c (+)= a · b` over
+//! row-major buffers ([`Product`]), run by the gemm crate on the calling thread ([`matmul`]),
+//! and the plain triple loop every faster product is tested against ([`plain_matmul`]).
+//! `nn::dense` and the bf16 tiles of `nn::amx` both build on it; it imports neither.
+//!
+//! Written here rather than taken whole from a crate: gemm does the multiplying; this layer is
+//! only the shape, layout and accumulation of one product, checked once.
+
+/// One matrix product `c (+)= a · b` over row-major buffers: `a` is `[m, k]` (stored `[k, m]`
+/// when `a_t`), `b` is `[k, n]` (stored `[n, k]` when `b_t`), `c` is `[m, n]`; `accumulate` adds
+/// to `c`'s values instead of overwriting them. [`matmul`] and the tiles' `amx::matmul` take it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Product {
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+    pub a_t: bool,
+    pub b_t: bool,
+    pub accumulate: bool,
+}
+
+impl Product {
+    /// `[m, k] x [k, n]`, both operands stored as they are, overwriting `c`.
+    pub fn new(m: usize, k: usize, n: usize) -> Self {
+        Self {
+            m,
+            k,
+            n,
+            a_t: false,
+            b_t: false,
+            accumulate: false,
+        }
+    }
+
+    /// The same with `a` stored transposed (`[k, m]`) when `on`.
+    pub fn a_t(self, on: bool) -> Self {
+        Self { a_t: on, ..self }
+    }
+
+    /// The same with `b` stored transposed (`[n, k]`) when `on`.
+    pub fn b_t(self, on: bool) -> Self {
+        Self { b_t: on, ..self }
+    }
+
+    /// The same adding to `c`'s values when `on`.
+    pub fn accumulate(self, on: bool) -> Self {
+        Self {
+            accumulate: on,
+            ..self
+        }
+    }
+
+    /// Checks the buffers against the shapes and settles a product with nothing to sum (no rows
+    /// or columns, or `k == 0`); true when nothing is left to do.
+    ///
+    /// # Panics
+    /// If a buffer's length is not its shape's, naming `who`.
+    pub(crate) fn settled(&self, who: &str, c: &mut [f32], a: &[f32], b: &[f32]) -> bool {
+        let Self { m, k, n, .. } = *self;
+        assert!(
+            a.len() == m * k && b.len() == k * n && c.len() == m * n,
+            "{who}: buffers {}, {}, {} for [{m}, {k}] x [{k}, {n}]",
+            a.len(),
+            b.len(),
+            c.len()
+        );
+        if k == 0 && !self.accumulate {
+            c.fill(0.0);
+        }
+        m == 0 || n == 0 || k == 0
+    }
+}
+
+/// `c (+)= a · b` as `p` describes it, with the gemm crate on the calling thread.
+///
+/// # Panics
+/// If a buffer's length is not its shape's (a bug in the caller).
+pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+    if p.settled("matmul", c, a, b) {
+        return;
+    }
+    let Product {
+        m,
+        k,
+        n,
+        a_t,
+        b_t,
+        accumulate,
+    } = p;
+    // (column stride, row stride) of each operand as the product reads it.
+    let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
+    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
+    // SAFETY: the three buffers hold their shapes' elements (asserted above), the strides
+    // address only those elements, and `c` is a unique borrow, so it aliases neither input.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.as_ptr(),
+            a_cs as isize,
+            a_rs as isize,
+            b.as_ptr(),
+            b_cs as isize,
+            b_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// The plain triple loop of [`matmul`], sums in f64, each operand first passed through
+/// `operand` (the identity, or a rounding such as bf16's): the reference the gemm and the tile
+/// products are tested against.
+pub fn plain_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product, operand: impl Fn(f32) -> f32) {
+    let Product {
+        m,
+        k,
+        n,
+        a_t,
+        b_t,
+        accumulate,
+    } = p;
+    for i in 0..m {
+        for j in 0..n {
+            let mut s = 0.0f64;
+            for q in 0..k {
+                let av = if a_t { a[q * m + i] } else { a[i * k + q] };
+                let bv = if b_t { b[j * k + q] } else { b[q * n + j] };
+                s += f64::from(operand(av)) * f64::from(operand(bv));
+            }
+            let base = if accumulate {
+                f64::from(c[i * n + j])
+            } else {
+                0.0
+            };
+            c[i * n + j] = (base + s) as f32;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{normal_vec, stream};
+
+    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        let scale = b.iter().map(|v| v.abs()).fold(0.0f32, f32::max).max(1e-3);
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= tol * scale,
+                "{what}[{i}]: {x} vs {y} (scale {scale})"
+            );
+        }
+    }
+
+    #[test]
+    fn matmul_gives_the_plain_loop_s_products_in_every_layout() {
+        let mut rng = stream(3, "matmul");
+        for &(m, k, n) in &[(7, 5, 3), (256, 200, 160), (1, 9, 4), (33, 1, 17)] {
+            let a = normal_vec(&mut rng, m * k);
+            let b = normal_vec(&mut rng, k * n);
+            for a_t in [false, true] {
+                for b_t in [false, true] {
+                    let p = Product::new(m, k, n).a_t(a_t).b_t(b_t);
+                    let mut want = vec![0.0f32; m * n];
+                    plain_matmul(&mut want, &a, &b, p, |x| x);
+                    let mut got = vec![0.0f32; m * n];
+                    matmul(&mut got, &a, &b, p);
+                    close(
+                        &got,
+                        &want,
+                        1e-5,
+                        &format!("{m}x{k}x{n} a_t {a_t} b_t {b_t}"),
+                    );
+                    let mut acc = vec![1.0f32; m * n];
+                    matmul(&mut acc, &a, &b, p.accumulate(true));
+                    let plus: Vec<f32> = want.iter().map(|v| v + 1.0).collect();
+                    close(&acc, &plus, 1e-5, "accumulated");
+                }
+            }
+        }
+    }
+}
