@@ -290,5 +290,4 @@ fn zero_last_layer(mut mlp: Mlp) -> Mlp {
 }
 
 #[cfg(test)]
-#[path = "tests.rs"]
 mod tests;
