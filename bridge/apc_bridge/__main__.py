@@ -164,6 +164,14 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_sizes(args) -> int:
+    from . import sizes
+
+    transport = "cyclonedds" if args.transport == "auto" else args.transport
+    return sizes.run(transport, [int(s) for s in args.sizes.split(",")], args.samples,
+                     args.best_effort, args.idle_s)
+
+
 def cmd_plot(args) -> int:
     import pathlib
 
@@ -247,6 +255,16 @@ def main(argv=None) -> int:
     add_task_arguments(bench)
     bench.add_argument("--steps", type=int, default=2000, help="steps to time (default 2000)")
     bench.set_defaults(func=cmd_bench)
+
+    sizes = sub.add_parser("sizes", help="the reader of `apc bench dds-sizes` (large samples)",
+                           description="Read std_msgs/UInt8MultiArray samples of each size on "
+                                       "/apc_sizes/b<size> and print one JSON report per size.")
+    sizes.add_argument("--sizes", required=True, help="comma-separated sizes in bytes")
+    sizes.add_argument("--samples", type=int, default=10, help="samples per size")
+    sizes.add_argument("--best-effort", action="store_true", help="best effort, not reliable")
+    sizes.add_argument("--idle-s", type=float, default=5.0,
+                       help="report a size once this long passed without a sample")
+    sizes.set_defaults(func=cmd_sizes)
 
     plot = sub.add_parser("plot", help="PNG plots of a run folder (success, return, selection, values)",
                           description="Write success.png, return.png, selection.png and (when "

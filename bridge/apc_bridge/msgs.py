@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import pathlib
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float64, int32, sequence, uint32
+from cyclonedds.idl.types import array, float64, int32, sequence, uint8, uint32
 
 # --- builtin_interfaces / std_msgs ------------------------------------------------------------
 
@@ -58,6 +58,14 @@ class MultiArrayLayout(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayLayou
 
     dim: sequence[MultiArrayDimension] = field(default_factory=list)
     data_offset: uint32 = 0
+
+
+@dataclass
+class UInt8MultiArray(IdlStruct, typename="std_msgs::msg::dds_::UInt8MultiArray_"):
+    """std_msgs/msg/UInt8MultiArray.msg"""
+
+    layout: MultiArrayLayout = field(default_factory=MultiArrayLayout)
+    data: sequence[uint8] = field(default_factory=list)
 
 
 @dataclass

@@ -130,6 +130,12 @@ ros_message! {
 }
 
 ros_message! {
+    /// std_msgs/msg/UInt8MultiArray.msg (the large samples of `apc bench dds-sizes`)
+    #[derive(Default)]
+    "std_msgs" / UInt8MultiArray { layout: MultiArrayLayout, data: Vec<u8> }
+}
+
+ros_message! {
     /// std_msgs/msg/Float64MultiArray.msg
     #[derive(Default)]
     "std_msgs" / Float64MultiArray { layout: MultiArrayLayout, data: Vec<f64> }

@@ -26,6 +26,11 @@ const REGISTRY: &[(&str, &str, Fields)] = &[
         Float64MultiArray::PACKAGE,
         Float64MultiArray::FIELDS,
     ),
+    (
+        "UInt8MultiArray",
+        UInt8MultiArray::PACKAGE,
+        UInt8MultiArray::FIELDS,
+    ),
     ("Point", Point::PACKAGE, Point::FIELDS),
     ("Vector3", Vector3::PACKAGE, Vector3::FIELDS),
     ("Quaternion", Quaternion::PACKAGE, Quaternion::FIELDS),
@@ -76,6 +81,7 @@ pub fn rosidl_type(rust: &str) -> Option<String> {
     let builtin = match rust.as_str() {
         "f64" => "float64",
         "f32" => "float32",
+        "u8" => "uint8",
         "u32" => "uint32",
         "u64" => "uint64",
         "i32" => "int32",

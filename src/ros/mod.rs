@@ -1,6 +1,7 @@
 //! The ROS 2 layer: the node of `apc run` ([`node`]) and what it is built from (topics and
 //! QoS on ros2-client, `--ros-args`, parameters, services, /rosout, /diagnostics, DDS Security,
-//! the learner thread, run logs), and the recorder and latency probe that share its plumbing.
+//! the learner thread, run logs), and the recorder, the latency probe and the large-sample
+//! probe that share its plumbing.
 //! Everything here speaks DDS; the learning core below it ([`crate::apc`]) does not.
 
 pub mod args;
@@ -17,6 +18,7 @@ pub mod rosout;
 pub mod run_logs;
 pub mod security;
 pub mod services;
+pub mod sizes;
 pub mod wake_latency;
 pub mod warn;
 

@@ -163,6 +163,41 @@ pub enum Bench {
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         repeat: u32,
     },
+    /// Large samples over DDS: which sizes RustDDS delivers to a reader in another process,
+    /// every sample and in order, and at what rate. This process writes `--samples`
+    /// `std_msgs/UInt8MultiArray` samples of each size in turn; the reader is `--peer`: `rustdds`
+    /// (another `apc`), `cyclonedds` or `rclpy` (Fast DDS), both from the bridge's venv
+    /// (`python -m apc_bridge sizes`). Prints one row per size: delivered, in order, MB/s.
+    DdsSizes {
+        /// The reader: rustdds, cyclonedds or rclpy.
+        #[arg(long, default_value = "rustdds", value_parser = ["rustdds", "cyclonedds", "rclpy"])]
+        peer: String,
+        /// Sample sizes (`1k`, `64k`, `4M`; powers of 1024).
+        #[arg(long, value_delimiter = ',', value_parser = apc_rl::ros::sizes::parse_size,
+              default_value = "1k,16k,64k,256k,1M,4M,8M")]
+        sizes: Vec<usize>,
+        /// Samples per size.
+        #[arg(long, default_value_t = 10)]
+        samples: u32,
+        /// Best effort instead of reliable.
+        #[arg(long)]
+        best_effort: bool,
+        /// The reader reports a size once this long passed without a sample.
+        #[arg(long, default_value_t = 5.0)]
+        idle_s: f64,
+        /// The DDS domain (default: ROS_DOMAIN_ID or 0).
+        #[arg(long)]
+        domain: Option<u16>,
+        /// The Python of the bridge's venv (for the cyclonedds and rclpy readers).
+        #[arg(long, default_value = ".venv/bin/python")]
+        python: PathBuf,
+        /// Exit with an error naming every size that lost a sample or arrived out of order.
+        #[arg(long)]
+        strict: bool,
+        /// Be the RustDDS reader (run by `--peer rustdds` in a child process).
+        #[arg(long, hide = true)]
+        receive: bool,
+    },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
     /// DDS (a child process) serving a robot stand-in played here that publishes each next
     /// observation as soon as the last command arrives (the bridge's way, with no simulator),
@@ -357,6 +392,27 @@ pub fn run(what: Bench) -> Result<()> {
             flow_steps,
             out,
         } => compare(&common, torch_python, steps, warmup, flow_steps, out),
+        Bench::DdsSizes {
+            peer,
+            sizes,
+            samples,
+            best_effort,
+            idle_s,
+            domain,
+            python,
+            strict,
+            receive,
+        } => dds_sizes(DdsSizes {
+            peer,
+            sizes,
+            samples,
+            reliable: !best_effort,
+            idle: std::time::Duration::from_secs_f64(idle_s.max(0.1)),
+            domain,
+            python,
+            strict,
+            receive,
+        }),
         Bench::Dds {
             config,
             priors,
@@ -1059,4 +1115,123 @@ fn tempfile_dir() -> Result<PathBuf> {
     let dir = std::env::temp_dir().join(format!("apc-bench-dds-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     Ok(dir)
+}
+
+/// `apc bench dds-sizes`'s settings: see [`Bench::DdsSizes`].
+struct DdsSizes {
+    peer: String,
+    sizes: Vec<usize>,
+    samples: u32,
+    reliable: bool,
+    idle: std::time::Duration,
+    domain: Option<u16>,
+    python: PathBuf,
+    strict: bool,
+    receive: bool,
+}
+
+/// `apc bench dds-sizes`: the reader in a child process, the writer here, a row per size.
+fn dds_sizes(o: DdsSizes) -> Result<()> {
+    use apc_rl::ros::sizes;
+    use std::io::BufRead as _;
+    let domain = match o.domain {
+        Some(d) => d,
+        None => apc_rl::ros::domain::domain_from_env()?.unwrap_or(0),
+    };
+    if o.receive {
+        return crate::runtime()?.block_on(sizes::receive(
+            domain, &o.sizes, o.samples, o.reliable, o.idle,
+        ));
+    }
+    let list: Vec<String> = o.sizes.iter().map(usize::to_string).collect();
+    let mut child = match o.peer.as_str() {
+        "rustdds" => {
+            let mut c = std::process::Command::new(std::env::current_exe()?);
+            c.args(["bench", "dds-sizes", "--receive"]);
+            c
+        }
+        transport => {
+            let mut c = std::process::Command::new(&o.python);
+            c.args(["-m", "apc_bridge", "--transport", transport, "sizes"]);
+            c
+        }
+    };
+    child
+        .arg("--sizes")
+        .arg(list.join(","))
+        .arg("--samples")
+        .arg(o.samples.to_string())
+        .arg("--idle-s")
+        .arg(o.idle.as_secs_f64().to_string())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(std::process::Stdio::piped());
+    if !o.reliable {
+        child.arg("--best-effort");
+    }
+    let mut child = child
+        .spawn()
+        .with_context(|| format!("cannot start the {} reader", o.peer))?;
+    let stdout = child.stdout.take().context("the reader's stdout")?;
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if line.starts_with('{') && tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    // A size's report comes once its last sample or the idle time has passed; discovery first.
+    let per_size = o.idle * 4 + std::time::Duration::from_secs(30);
+    let results = crate::runtime()?.block_on(sizes::send(
+        domain, &o.sizes, o.samples, o.reliable, per_size, &mut rx,
+    ));
+    let status = child.wait();
+    let results = results?;
+    status.context("the reader")?;
+    let qos = if o.reliable {
+        "reliable"
+    } else {
+        "best effort"
+    };
+    println!(
+        "RustDDS -> {} ({qos}, {} samples a size, domain {domain})",
+        o.peer, o.samples
+    );
+    println!(
+        "{:>10}  {:>9}  {:>8}  {:>9}  {:>10}",
+        "size", "delivered", "in order", "MB/s", "ms/sample"
+    );
+    for r in &results {
+        let rep = &r.report;
+        let per_sample = r.elapsed.as_secs_f64() * 1e3 / f64::from(rep.received.max(1));
+        println!(
+            "{:>10}  {:>4}/{:<4}  {:>8}  {:>9.1}  {:>10.2}{}",
+            rep.size,
+            rep.received,
+            rep.expected,
+            if rep.in_order { "yes" } else { "no" },
+            r.mb_per_s(),
+            per_sample,
+            rep.error
+                .as_ref()
+                .map(|e| format!("  ({e})"))
+                .unwrap_or_default()
+        );
+    }
+    let lost: Vec<String> = results
+        .iter()
+        .filter(|r| !r.complete())
+        .map(|r| r.report.size.to_string())
+        .collect();
+    if o.strict && !lost.is_empty() {
+        bail!(
+            "RustDDS -> {}: not every sample arrived, in order, of {} bytes",
+            o.peer,
+            lost.join(", ")
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,79 @@
+//! Large samples between processes over real DDS (`apc bench dds-sizes`): a RustDDS writer in
+//! one `apc` process, the reader another `apc` (RustDDS), Cyclone DDS or rclpy on Fast DDS from
+//! the bridge's venv. Each size must arrive whole, every sample, in order, on a reliable topic:
+//! the largest sizes docs/ROS.md ("Large samples") measures as delivered to each, every time.
+
+mod common;
+
+use common::root;
+
+/// A domain per test (they run in parallel on the same topic names): 200-207, beside the
+/// long runs' 230-232.
+fn domain(test: u16) -> u16 {
+    200 + (std::process::id() % 2) as u16 * 4 + test
+}
+
+fn sizes(peer: &str, sizes: &str, test: u16) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_apc"))
+        .current_dir(root())
+        .args([
+            "bench",
+            "dds-sizes",
+            "--strict",
+            "--samples",
+            "3",
+            "--idle-s",
+            "10",
+        ])
+        .args(["--peer", peer, "--sizes", sizes, "--domain"])
+        .arg(domain(test).to_string())
+        .output()
+        .expect("apc runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{peer} {sizes}: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // One row per size, each with all three samples and in order.
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.contains(" 3/3 ")).collect();
+    assert_eq!(rows.len(), sizes.split(',').count(), "{stdout}");
+    assert!(rows.iter().all(|r| r.contains(" yes ")), "{stdout}");
+}
+
+#[test]
+fn rustdds_delivers_8_mb_samples_to_rustdds() {
+    sizes("rustdds", "1k,1M,8M", 0);
+}
+
+#[test]
+fn rustdds_delivers_1_mb_samples_to_rclpy_on_fast_dds() {
+    sizes("rclpy", "1k,256k,1M", 1);
+}
+
+#[test]
+fn rustdds_delivers_samples_of_one_datagram_to_cyclone_dds() {
+    // Fragmented samples to Cyclone DDS are lost now and then and not repaired (docs/ROS.md,
+    // "Large samples"): what is delivered every time is a sample that fits one datagram.
+    sizes("cyclonedds", "256,1k", 2);
+}
+
+#[test]
+fn a_reader_that_cannot_start_is_a_named_error() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_apc"))
+        .current_dir(root())
+        .args(["bench", "dds-sizes", "--strict", "--peer", "cyclonedds"])
+        .args([
+            "--python",
+            "/nonexistent/python",
+            "--sizes",
+            "1k",
+            "--domain",
+        ])
+        .arg(domain(3).to_string())
+        .output()
+        .expect("apc runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cyclonedds reader"), "{err}");
+}
