@@ -52,10 +52,11 @@ fn rustdds_delivers_1_mb_samples_to_rclpy_on_fast_dds() {
 }
 
 #[test]
-fn rustdds_delivers_samples_of_one_datagram_to_cyclone_dds() {
-    // Fragmented samples to Cyclone DDS are lost now and then and not repaired (docs/ROS.md,
-    // "Large samples"): what is delivered every time is a sample that fits one datagram.
-    sizes("cyclonedds", "256,1k", 2);
+fn rustdds_delivers_the_samples_of_one_topic_to_cyclone_dds() {
+    // On the topics after the first, a Cyclone DDS reader often gets one sample of a reliable
+    // burst and no repair (docs/ROS.md, "Large samples"): what arrives every time is one
+    // topic's samples of up to 64 kB.
+    sizes("cyclonedds", "64k", 2);
 }
 
 #[test]

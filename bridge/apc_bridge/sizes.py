@@ -55,16 +55,31 @@ def run(transport: str, sizes: list[int], samples: int, best_effort: bool, idle_
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         threading.Thread(target=executor.spin, daemon=True).start()
+
+        def matched():
+            return all(sub.get_publisher_count() > 0 for sub in keep)
     else:
         from .transport import CycloneTransport, Qos
 
         t = CycloneTransport()
         qos = Qos(reliable=not best_effort, depth=max(samples, 1))
+        readers = []
         for size in sizes:
             q = arrivals[size]
-            t.subscribe(f"/apc_sizes/b{size}", UInt8MultiArray,
-                        lambda m, q=q: q.put((time.time_ns(), m.data)), qos)
+            readers.append(t.subscribe(f"/apc_sizes/b{size}", UInt8MultiArray,
+                                       lambda m, q=q: q.put((time.time_ns(), m.data)), qos))
         keep.append(t)
+
+        def matched():
+            return all(len(r.get_matched_publications()) > 0 for r in readers)
+    # Every subscription matched its writer before the writer sends (a volatile reader that
+    # matches late would start at the writer's newest sample).
+    deadline = time.monotonic() + 60
+    while not matched():
+        if time.monotonic() > deadline:
+            raise SystemExit("the writer of every size never matched")
+        time.sleep(0.05)
+    print(json.dumps({"ready": True}, separators=(",", ":")), flush=True)
     for size in sizes:
         report = {"size": size, "expected": samples, "received": 0, "in_order": True,
                   "first_ns": 0, "last_ns": 0, "error": None}

@@ -120,7 +120,8 @@ class CycloneTransport:
 
     def subscribe(
         self, name: str, cls: type, callback: Callable[[Any], None], qos: Qos = RELIABLE
-    ) -> None:
+    ) -> Any:
+        """Calls `callback` with each sample of `name`; returns the DataReader."""
         from cyclonedds.core import Listener
         from cyclonedds.sub import DataReader
 
@@ -142,6 +143,7 @@ class CycloneTransport:
             listener=Listener(on_data_available=on_data_available),
         )
         self._entities.append(reader)
+        return reader
 
     def close(self) -> None:
         self._entities.clear()

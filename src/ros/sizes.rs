@@ -3,8 +3,10 @@
 //! `samples` messages of `std_msgs/msg/UInt8MultiArray` whose data is `size` bytes, on a
 //! topic per size (`/apc_sizes/b{size}`); the reader, run by the peer under test (RustDDS:
 //! [`receive`] in another `apc` process; Cyclone DDS and rclpy / Fast DDS: the bridge's
-//! `python -m apc_bridge sizes`), reports on one line of JSON per size what arrived, and the
-//! writer goes on to the next size when that line comes. `apc bench dds-sizes` runs the pair.
+//! `python -m apc_bridge sizes`), says when it has matched every writer (a first line
+//! [`READY`]: a volatile reader that matches late starts at the writer's newest sample, which
+//! would count discovery as loss), then reports on one line of JSON per size what arrived, and
+//! the writer goes on to the next size when that line comes. `apc bench dds-sizes` runs the pair.
 //!
 //! Each sample's first 8 data bytes are its index (little-endian), the rest a pattern of the
 //! index, so a reader checks order and content without trusting the transport.
@@ -16,6 +18,12 @@ use anyhow::{Context as _, Result, bail};
 use futures::StreamExt;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
+
+/// The reader's first line: every subscription has matched its writer.
+pub const READY: &str = r#"{"ready":true}"#;
+
+/// How long the writer waits between the reader's [`READY`] and its first sample.
+const SETTLE: Duration = Duration::from_millis(500);
 
 /// The topic of one sample size.
 pub fn topic(size: usize) -> String {
@@ -117,9 +125,7 @@ pub async fn send(
     reports: &mut tokio::sync::mpsc::UnboundedReceiver<String>,
 ) -> Result<Vec<SizeResult>> {
     let (_context, mut node) = io::start_node(domain, "apc_sizes_writer", None)?;
-    // Every writer matched first, and then time for the reader's side of each match: a
-    // volatile reader that matches a writer late starts at the writer's newest sample, which
-    // would count discovery as loss.
+    // Every writer matched on both sides before the first sample.
     let mut publishers = Vec::new();
     for &size in sizes {
         let topic = TopicConfig {
@@ -132,7 +138,15 @@ pub async fn send(
             .with_context(|| format!("no reader subscribed to {} in {per_size:?}", topic.name))?;
         publishers.push(publisher);
     }
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    // The reader says when each of its subscriptions has matched its writer.
+    let ready = tokio::time::timeout(per_size, reports.recv())
+        .await
+        .context("the reader never matched every writer")?
+        .context("the reader ended before it matched every writer")?;
+    if ready.trim() != READY {
+        bail!("the reader's first line `{ready}` is not {READY}");
+    }
+    tokio::time::sleep(SETTLE).await;
     let mut out = Vec::new();
     for (&size, publisher) in sizes.iter().zip(&publishers) {
         let start_ns = io::wall_clock_ns();
@@ -177,6 +191,10 @@ pub async fn receive(
         };
         subscriptions.push(io::subscription::<UInt8MultiArray>(&mut node, &topic)?);
     }
+    for s in &subscriptions {
+        s.wait_for_publisher(&node).await;
+    }
+    println!("{READY}");
     for (&size, subscription) in sizes.iter().zip(&subscriptions) {
         let mut report = SizeReport {
             size,

@@ -3,6 +3,7 @@
 //! They print, they assert nothing (timings on a loaded machine move); docs/PERFORMANCE.md keeps
 //! the figures of one run with the machine and its load.
 
+mod dds_sizes;
 mod figures;
 mod nalgebra_act;
 mod roofline;
@@ -402,7 +403,7 @@ pub fn run(what: Bench) -> Result<()> {
             python,
             strict,
             receive,
-        } => dds_sizes(DdsSizes {
+        } => dds_sizes::run(dds_sizes::DdsSizes {
             peer,
             sizes,
             samples,
@@ -1115,123 +1116,4 @@ fn tempfile_dir() -> Result<PathBuf> {
     let dir = std::env::temp_dir().join(format!("apc-bench-dds-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     Ok(dir)
-}
-
-/// `apc bench dds-sizes`'s settings: see [`Bench::DdsSizes`].
-struct DdsSizes {
-    peer: String,
-    sizes: Vec<usize>,
-    samples: u32,
-    reliable: bool,
-    idle: std::time::Duration,
-    domain: Option<u16>,
-    python: PathBuf,
-    strict: bool,
-    receive: bool,
-}
-
-/// `apc bench dds-sizes`: the reader in a child process, the writer here, a row per size.
-fn dds_sizes(o: DdsSizes) -> Result<()> {
-    use apc_rl::ros::sizes;
-    use std::io::BufRead as _;
-    let domain = match o.domain {
-        Some(d) => d,
-        None => apc_rl::ros::domain::domain_from_env()?.unwrap_or(0),
-    };
-    if o.receive {
-        return crate::runtime()?.block_on(sizes::receive(
-            domain, &o.sizes, o.samples, o.reliable, o.idle,
-        ));
-    }
-    let list: Vec<String> = o.sizes.iter().map(usize::to_string).collect();
-    let mut child = match o.peer.as_str() {
-        "rustdds" => {
-            let mut c = std::process::Command::new(std::env::current_exe()?);
-            c.args(["bench", "dds-sizes", "--receive"]);
-            c
-        }
-        transport => {
-            let mut c = std::process::Command::new(&o.python);
-            c.args(["-m", "apc_bridge", "--transport", transport, "sizes"]);
-            c
-        }
-    };
-    child
-        .arg("--sizes")
-        .arg(list.join(","))
-        .arg("--samples")
-        .arg(o.samples.to_string())
-        .arg("--idle-s")
-        .arg(o.idle.as_secs_f64().to_string())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(std::process::Stdio::piped());
-    if !o.reliable {
-        child.arg("--best-effort");
-    }
-    let mut child = child
-        .spawn()
-        .with_context(|| format!("cannot start the {} reader", o.peer))?;
-    let stdout = child.stdout.take().context("the reader's stdout")?;
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if line.starts_with('{') && tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    // A size's report comes once its last sample or the idle time has passed; discovery first.
-    let per_size = o.idle * 4 + std::time::Duration::from_secs(30);
-    let results = crate::runtime()?.block_on(sizes::send(
-        domain, &o.sizes, o.samples, o.reliable, per_size, &mut rx,
-    ));
-    let status = child.wait();
-    let results = results?;
-    status.context("the reader")?;
-    let qos = if o.reliable {
-        "reliable"
-    } else {
-        "best effort"
-    };
-    println!(
-        "RustDDS -> {} ({qos}, {} samples a size, domain {domain})",
-        o.peer, o.samples
-    );
-    println!(
-        "{:>10}  {:>9}  {:>8}  {:>9}  {:>10}",
-        "size", "delivered", "in order", "MB/s", "ms/sample"
-    );
-    for r in &results {
-        let rep = &r.report;
-        let per_sample = r.elapsed.as_secs_f64() * 1e3 / f64::from(rep.received.max(1));
-        println!(
-            "{:>10}  {:>4}/{:<4}  {:>8}  {:>9.1}  {:>10.2}{}",
-            rep.size,
-            rep.received,
-            rep.expected,
-            if rep.in_order { "yes" } else { "no" },
-            r.mb_per_s(),
-            per_sample,
-            rep.error
-                .as_ref()
-                .map(|e| format!("  ({e})"))
-                .unwrap_or_default()
-        );
-    }
-    let lost: Vec<String> = results
-        .iter()
-        .filter(|r| !r.complete())
-        .map(|r| r.report.size.to_string())
-        .collect();
-    if o.strict && !lost.is_empty() {
-        bail!(
-            "RustDDS -> {}: not every sample arrived, in order, of {} bytes",
-            o.peer,
-            lost.join(", ")
-        );
-    }
-    Ok(())
 }

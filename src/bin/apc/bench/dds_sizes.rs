@@ -1,0 +1,124 @@
+//! `apc bench dds-sizes`: the reader of large samples in a child process (another `apc`, or the
+//! bridge's Cyclone DDS / rclpy reader), the writer here (`apc_rl::ros::sizes`), a row per size.
+
+use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+
+/// `apc bench dds-sizes`'s settings: see [`Bench::DdsSizes`].
+pub struct DdsSizes {
+    pub peer: String,
+    pub sizes: Vec<usize>,
+    pub samples: u32,
+    pub reliable: bool,
+    pub idle: std::time::Duration,
+    pub domain: Option<u16>,
+    pub python: PathBuf,
+    pub strict: bool,
+    pub receive: bool,
+}
+
+/// `apc bench dds-sizes`: the reader in a child process, the writer here, a row per size.
+pub fn run(o: DdsSizes) -> Result<()> {
+    use apc_rl::ros::sizes;
+    use std::io::BufRead as _;
+    let domain = match o.domain {
+        Some(d) => d,
+        None => apc_rl::ros::domain::domain_from_env()?.unwrap_or(0),
+    };
+    if o.receive {
+        return crate::runtime()?.block_on(sizes::receive(
+            domain, &o.sizes, o.samples, o.reliable, o.idle,
+        ));
+    }
+    let list: Vec<String> = o.sizes.iter().map(usize::to_string).collect();
+    let mut child = match o.peer.as_str() {
+        "rustdds" => {
+            let mut c = std::process::Command::new(std::env::current_exe()?);
+            c.args(["bench", "dds-sizes", "--receive"]);
+            c
+        }
+        transport => {
+            let mut c = std::process::Command::new(&o.python);
+            c.args(["-m", "apc_bridge", "--transport", transport, "sizes"]);
+            c
+        }
+    };
+    child
+        .arg("--sizes")
+        .arg(list.join(","))
+        .arg("--samples")
+        .arg(o.samples.to_string())
+        .arg("--idle-s")
+        .arg(o.idle.as_secs_f64().to_string())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(std::process::Stdio::piped());
+    if !o.reliable {
+        child.arg("--best-effort");
+    }
+    let mut child = child
+        .spawn()
+        .with_context(|| format!("cannot start the {} reader", o.peer))?;
+    let stdout = child.stdout.take().context("the reader's stdout")?;
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if line.starts_with('{') && tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    // A size's report comes once its last sample or the idle time has passed; discovery first.
+    let per_size = o.idle * 4 + std::time::Duration::from_secs(30);
+    let results = crate::runtime()?.block_on(sizes::send(
+        domain, &o.sizes, o.samples, o.reliable, per_size, &mut rx,
+    ));
+    let status = child.wait();
+    let results = results?;
+    status.context("the reader")?;
+    let qos = if o.reliable {
+        "reliable"
+    } else {
+        "best effort"
+    };
+    println!(
+        "RustDDS -> {} ({qos}, {} samples a size, domain {domain})",
+        o.peer, o.samples
+    );
+    println!(
+        "{:>10}  {:>9}  {:>8}  {:>9}  {:>10}",
+        "size", "delivered", "in order", "MB/s", "ms/sample"
+    );
+    for r in &results {
+        let rep = &r.report;
+        let per_sample = r.elapsed.as_secs_f64() * 1e3 / f64::from(rep.received.max(1));
+        println!(
+            "{:>10}  {:>4}/{:<4}  {:>8}  {:>9.1}  {:>10.2}{}",
+            rep.size,
+            rep.received,
+            rep.expected,
+            if rep.in_order { "yes" } else { "no" },
+            r.mb_per_s(),
+            per_sample,
+            rep.error
+                .as_ref()
+                .map(|e| format!("  ({e})"))
+                .unwrap_or_default()
+        );
+    }
+    let lost: Vec<String> = results
+        .iter()
+        .filter(|r| !r.complete())
+        .map(|r| r.report.size.to_string())
+        .collect();
+    if o.strict && !lost.is_empty() {
+        bail!(
+            "RustDDS -> {}: not every sample arrived, in order, of {} bytes",
+            o.peer,
+            lost.join(", ")
+        );
+    }
+    Ok(())
+}
