@@ -296,21 +296,11 @@ pub(crate) fn register_grads(
 mod tests {
     use super::*;
     use crate::backend::test_device;
+    use crate::nn::matmul::tests::close;
     use crate::nn::{MlpConfig, from_rows, to_vec};
     use crate::rng::{normal_vec, stream};
     use burn::module::Module;
     use burn::optim::GradientsParams;
-
-    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
-        assert_eq!(a.len(), b.len(), "{what}: lengths");
-        let scale = b.iter().map(|v| v.abs()).fold(0.0f32, f32::max).max(1e-3);
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert!(
-                (x - y).abs() <= tol * scale,
-                "{what}[{i}]: {x} vs {y} (scale {scale})"
-            );
-        }
-    }
 
     /// Forward output, parameter gradients and input gradient of a random network under the
     /// loss `sum(out * w_out)`, by hand and by burn's autodiff.

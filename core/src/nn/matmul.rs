@@ -148,11 +148,12 @@ pub fn plain_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product, operand: im
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::rng::{normal_vec, stream};
 
-    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+    /// `a` equals `b` within `tol` of `b`'s largest magnitude, element by element.
+    pub(crate) fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
         assert_eq!(a.len(), b.len(), "{what}: lengths");
         let scale = b.iter().map(|v| v.abs()).fold(0.0f32, f32::max).max(1e-3);
         for (i, (x, y)) in a.iter().zip(b).enumerate() {

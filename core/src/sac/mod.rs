@@ -235,11 +235,9 @@ pub struct Sac {
     /// Its hyper-parameters.
     pub config: SacConfig,
     obs_dim: usize,
-    act_dim: usize,
-    bound: f64,
     /// The training device (with autodiff).
     device: Device,
-    /// The actor's action head (width, bound, log-sigma range).
+    /// The actor's action head (action width, bound, log-sigma range).
     head: Head,
     /// The actor and its Adam state, held once ([`own`]: burn's form or the hand-written one).
     actor: ActorNets,
@@ -316,8 +314,6 @@ impl Sac {
         Self {
             config,
             obs_dim,
-            act_dim,
-            bound,
             device,
             head,
             actor,
@@ -358,12 +354,12 @@ impl Sac {
 
     /// Action (latent) width.
     pub fn act_dim(&self) -> usize {
-        self.act_dim
+        self.head.act_dim
     }
 
     /// Bound of the actions this learner emits.
     pub fn bound(&self) -> f64 {
-        self.bound
+        self.head.bound
     }
 
     /// The device it trains on.
@@ -372,7 +368,9 @@ impl Sac {
     }
 
     fn target_entropy(&self) -> f64 {
-        self.config.target_entropy.unwrap_or(-(self.act_dim as f64))
+        self.config
+            .target_entropy
+            .unwrap_or(-(self.head.act_dim as f64))
     }
 
     /// The plain (no autodiff) device the target critics live on in burn's form.
@@ -475,7 +473,7 @@ impl Sac {
             .clone();
         SacPolicy {
             nets,
-            act_dim: self.act_dim,
+            act_dim: self.head.act_dim,
         }
     }
 
@@ -507,8 +505,8 @@ impl Sac {
     /// Its result is the input of the second half, which may run on another thread.
     pub fn update_critics<R: Rng + ?Sized>(&mut self, batch: &Batch, rng: &mut R) -> CriticsDone {
         let n = batch.len;
-        let eps_next = crate::rng::normal_vec(rng, n * self.act_dim);
-        let eps_pi = crate::rng::normal_vec(rng, n * self.act_dim);
+        let eps_next = crate::rng::normal_vec(rng, n * self.head.act_dim);
+        let eps_pi = crate::rng::normal_vec(rng, n * self.head.act_dim);
         let (q_loss, mean_q) = if self.fused(false) {
             self.critic_step_fused(batch, &eps_next)
         } else {
@@ -573,10 +571,10 @@ impl Sac {
 
     fn fused_head(&self) -> fused::Head {
         fused::Head {
-            act_dim: self.act_dim,
-            bound: self.bound as f32,
-            log_std_min: self.config.log_std_min as f32,
-            log_std_max: self.config.log_std_max as f32,
+            act_dim: self.head.act_dim,
+            bound: self.head.bound as f32,
+            log_std_min: self.head.log_std_min as f32,
+            log_std_max: self.head.log_std_max as f32,
         }
     }
 
@@ -610,10 +608,10 @@ impl Sac {
         eps_next: Vec<f32>,
     ) -> (Tensor<1>, f32, f32) {
         let n = batch.len;
-        let eps_next = from_rows(eps_next, n, self.act_dim, &self.plain());
+        let eps_next = from_rows(eps_next, n, self.head.act_dim, &self.plain());
         let next_q_value = self.td_target(actor, target, batch, eps_next); // [batch, 1]
         let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &self.device);
-        let actions = from_rows(batch.action.clone(), n, self.act_dim, &self.device);
+        let actions = from_rows(batch.action.clone(), n, self.head.act_dim, &self.device);
         let (qf1, qf2) = critic.forward(obs, actions);
         let qf1_loss = (qf1.clone() - next_q_value.clone()).powi_scalar(2).mean();
         let qf2_loss = (qf2.clone() - next_q_value).powi_scalar(2).mean();
@@ -744,7 +742,7 @@ impl Sac {
     ) -> (Tensor<1>, f32, f32, f32) {
         let device = &self.device;
         let obs = from_rows(obs, n, self.obs_dim, device);
-        let eps_pi = from_rows(eps_pi, n, self.act_dim, device);
+        let eps_pi = from_rows(eps_pi, n, self.head.act_dim, device);
         let (pi, log_pi) = actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
         let min_qf_pi = critic.min_q(obs, pi);
         let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
@@ -772,7 +770,7 @@ impl Sac {
         let device = &self.device;
         let n = im.batch.len;
         let demo_obs = from_rows(im.batch.obs.clone(), n, self.obs_dim, device);
-        let demo_act = from_rows(im.batch.actions.clone(), n, self.act_dim, device);
+        let demo_act = from_rows(im.batch.actions.clone(), n, self.head.act_dim, device);
         let log_prob = actor.log_prob(demo_obs.clone(), demo_act.clone()); // [batch, 1]
         match im.mode {
             ImitationMode::QFilter => {
@@ -780,8 +778,8 @@ impl Sac {
                 let critic = critic.valid();
                 let actor = actor.valid();
                 let s = demo_obs.inner();
-                let noise = crate::rng::normal_vec(rng, n * self.act_dim);
-                let eps = from_rows(noise, n, self.act_dim, &plain);
+                let noise = crate::rng::normal_vec(rng, n * self.head.act_dim);
+                let eps = from_rows(noise, n, self.head.act_dim, &plain);
                 let q_demo = critic.min_q(s.clone(), demo_act.inner());
                 let q_pi = critic.min_q(s.clone(), actor.sample(s, eps).0);
                 let mask = q_demo.greater(q_pi).float(); // [batch, 1]
@@ -829,7 +827,7 @@ impl std::fmt::Debug for Sac {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Sac")
             .field("obs_dim", &self.obs_dim)
-            .field("act_dim", &self.act_dim)
+            .field("act_dim", &self.head.act_dim)
             .field("updates", &self.updates)
             .field("alpha", &self.alpha())
             .finish()

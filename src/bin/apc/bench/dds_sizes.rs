@@ -4,16 +4,36 @@
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 
-/// `apc bench dds-sizes`'s settings: see [`Bench::DdsSizes`].
+/// `apc bench dds-sizes`'s options (see `Bench::DdsSizes`).
+#[derive(clap::Args, Clone)]
 pub struct DdsSizes {
+    /// The reader: rustdds, cyclonedds or rclpy.
+    #[arg(long, default_value = "rustdds", value_parser = ["rustdds", "cyclonedds", "rclpy"])]
     pub peer: String,
+    /// Sample sizes (`1k`, `64k`, `4M`; powers of 1024).
+    #[arg(long, value_delimiter = ',', value_parser = apc_rl::ros::sizes::parse_size,
+          default_value = "1k,16k,64k,256k,1M,4M,8M")]
     pub sizes: Vec<usize>,
+    /// Samples per size.
+    #[arg(long, default_value_t = 10)]
     pub samples: u32,
-    pub reliable: bool,
-    pub idle: std::time::Duration,
+    /// Best effort instead of reliable.
+    #[arg(long)]
+    pub best_effort: bool,
+    /// The reader reports a size once this long passed without a sample.
+    #[arg(long, default_value_t = 5.0)]
+    pub idle_s: f64,
+    /// The DDS domain (default: ROS_DOMAIN_ID or 0).
+    #[arg(long)]
     pub domain: Option<u16>,
+    /// The Python of the bridge's venv (for the cyclonedds and rclpy readers).
+    #[arg(long, default_value = ".venv/bin/python")]
     pub python: PathBuf,
+    /// Exit with an error naming every size that lost a sample or arrived out of order.
+    #[arg(long)]
     pub strict: bool,
+    /// Be the RustDDS reader (run by `--peer rustdds` in a child process).
+    #[arg(long, hide = true)]
     pub receive: bool,
 }
 
@@ -21,14 +41,15 @@ pub struct DdsSizes {
 pub fn run(o: DdsSizes) -> Result<()> {
     use apc_rl::ros::sizes;
     use std::io::BufRead as _;
+    let reliable = !o.best_effort;
+    let idle = std::time::Duration::from_secs_f64(o.idle_s.max(0.1));
     let domain = match o.domain {
         Some(d) => d,
         None => apc_rl::ros::domain::domain_from_env()?.unwrap_or(0),
     };
     if o.receive {
-        return crate::runtime()?.block_on(sizes::receive(
-            domain, &o.sizes, o.samples, o.reliable, o.idle,
-        ));
+        return crate::runtime()?
+            .block_on(sizes::receive(domain, &o.sizes, o.samples, reliable, idle));
     }
     let list: Vec<String> = o.sizes.iter().map(usize::to_string).collect();
     let mut child = match o.peer.as_str() {
@@ -49,10 +70,10 @@ pub fn run(o: DdsSizes) -> Result<()> {
         .arg("--samples")
         .arg(o.samples.to_string())
         .arg("--idle-s")
-        .arg(o.idle.as_secs_f64().to_string())
+        .arg(idle.as_secs_f64().to_string())
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stdout(std::process::Stdio::piped());
-    if !o.reliable {
+    if !reliable {
         child.arg("--best-effort");
     }
     let mut child = child
@@ -71,18 +92,14 @@ pub fn run(o: DdsSizes) -> Result<()> {
         }
     });
     // A size's report comes once its last sample or the idle time has passed; discovery first.
-    let per_size = o.idle * 4 + std::time::Duration::from_secs(30);
+    let per_size = idle * 4 + std::time::Duration::from_secs(30);
     let results = crate::runtime()?.block_on(sizes::send(
-        domain, &o.sizes, o.samples, o.reliable, per_size, &mut rx,
+        domain, &o.sizes, o.samples, reliable, per_size, &mut rx,
     ));
     let status = child.wait();
     let results = results?;
     status.context("the reader")?;
-    let qos = if o.reliable {
-        "reliable"
-    } else {
-        "best effort"
-    };
+    let qos = if reliable { "reliable" } else { "best effort" };
     println!(
         "RustDDS -> {} ({qos}, {} samples a size, domain {domain})",
         o.peer, o.samples

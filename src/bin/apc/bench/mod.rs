@@ -170,34 +170,8 @@ pub enum Bench {
     /// (another `apc`), `cyclonedds` or `rclpy` (Fast DDS), both from the bridge's venv
     /// (`python -m apc_bridge sizes`). Prints one row per size: delivered, in order, MB/s.
     DdsSizes {
-        /// The reader: rustdds, cyclonedds or rclpy.
-        #[arg(long, default_value = "rustdds", value_parser = ["rustdds", "cyclonedds", "rclpy"])]
-        peer: String,
-        /// Sample sizes (`1k`, `64k`, `4M`; powers of 1024).
-        #[arg(long, value_delimiter = ',', value_parser = apc_rl::ros::sizes::parse_size,
-              default_value = "1k,16k,64k,256k,1M,4M,8M")]
-        sizes: Vec<usize>,
-        /// Samples per size.
-        #[arg(long, default_value_t = 10)]
-        samples: u32,
-        /// Best effort instead of reliable.
-        #[arg(long)]
-        best_effort: bool,
-        /// The reader reports a size once this long passed without a sample.
-        #[arg(long, default_value_t = 5.0)]
-        idle_s: f64,
-        /// The DDS domain (default: ROS_DOMAIN_ID or 0).
-        #[arg(long)]
-        domain: Option<u16>,
-        /// The Python of the bridge's venv (for the cyclonedds and rclpy readers).
-        #[arg(long, default_value = ".venv/bin/python")]
-        python: PathBuf,
-        /// Exit with an error naming every size that lost a sample or arrived out of order.
-        #[arg(long)]
-        strict: bool,
-        /// Be the RustDDS reader (run by `--peer rustdds` in a child process).
-        #[arg(long, hide = true)]
-        receive: bool,
+        #[command(flatten)]
+        args: dds_sizes::DdsSizes,
     },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
     /// DDS (a child process) serving a robot stand-in played here that publishes each next
@@ -393,27 +367,7 @@ pub fn run(what: Bench) -> Result<()> {
             flow_steps,
             out,
         } => compare(&common, torch_python, steps, warmup, flow_steps, out),
-        Bench::DdsSizes {
-            peer,
-            sizes,
-            samples,
-            best_effort,
-            idle_s,
-            domain,
-            python,
-            strict,
-            receive,
-        } => dds_sizes::run(dds_sizes::DdsSizes {
-            peer,
-            sizes,
-            samples,
-            reliable: !best_effort,
-            idle: std::time::Duration::from_secs_f64(idle_s.max(0.1)),
-            domain,
-            python,
-            strict,
-            receive,
-        }),
+        Bench::DdsSizes { args } => dds_sizes::run(args),
         Bench::Dds {
             config,
             priors,
