@@ -19,6 +19,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/StepFeedback.msg
   msg/ActorSelection.msg
   msg/TrainingStatus.msg
+  msg/Transition.msg
+  msg/PolicySnapshot.msg
+  msg/LearnerStatus.msg
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -14,6 +14,8 @@
 //!   diagnostics, DDS Security, the learner thread, run logs) and the recorder.
 //! - [`msgs`], [`bag`]: the messages as serde mirrors, rosbag2 bags read and written.
 //! - [`launch`]: `apc launch`.
+//! - [`fleet`]: what robots and a learner in another process send each other (snapshots in
+//!   chunks, numbered steps, the learner's ledger), without DDS; [`ros::fleet`] runs them.
 //!
 //! Nothing here is imported by the core: it is another crate, and its dependency tree has no
 //! ROS, DDS, bags or CLI in it.
@@ -26,6 +28,7 @@ pub mod bag;
 pub mod config;
 pub mod feature_config;
 pub mod features;
+pub mod fleet;
 pub mod launch;
 pub mod msgs;
 pub mod node_config;

@@ -8,6 +8,8 @@ use crate::task::TaskConfig;
 
 mod features;
 pub use features::{FeaturesConfig, InputConfig};
+mod remote;
+pub use remote::{Encoding, LearnerPlace, OnLearnerLost, RemoteConfig, RemoteTopics};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -427,6 +429,10 @@ pub struct NodeConfig {
     /// `use_sim_time` parameter asks (`--ros-args -p use_sim_time:=true` sets this); 0 until the
     /// first `/clock` arrives. Otherwise the wall clock.
     pub use_sim_time: bool,
+    /// Where the agent learns: here, or in an `apc learn` process (`remote`).
+    pub learner: LearnerPlace,
+    /// The link to a remote learner (`learner: remote`), and `apc learn`'s settings.
+    pub remote: RemoteConfig,
 }
 
 impl Default for NodeConfig {
@@ -455,6 +461,8 @@ impl Default for NodeConfig {
             enable: EnableConfig::default(),
             acting: ActingConfig::default(),
             use_sim_time: false,
+            learner: LearnerPlace::Local,
+            remote: RemoteConfig::default(),
         }
     }
 }
@@ -516,6 +524,7 @@ impl NodeConfig {
             self.watchdog_timeout_ms >= 1,
             "must be at least 1",
         );
+        self.remote.validate(check);
         check(
             "node.snapshot_every",
             self.snapshot_every >= 1,

@@ -317,6 +317,61 @@ ros_message! {
     }
 }
 
+ros_message! {
+    /// msg/Transition.msg: one executed step of a robot acting for a remote learner.
+    #[derive(Default)]
+    "apc_rl" / Transition {
+        header: Header,
+        robot_id: String,
+        seq: u64,
+        spec_hash: String,
+        obs: Vec<f32>,
+        action: Vec<f32>,
+        reward: f32,
+        next_obs: Vec<f32>,
+        terminated: bool,
+        truncated: bool,
+        chosen: u32,
+        latent: Vec<f32>,
+        blended: bool,
+        probabilities: Vec<f64>,
+        q_values: Vec<f64>,
+        warmup: bool,
+        action_clamped: bool,
+    }
+}
+
+ros_message! {
+    /// msg/PolicySnapshot.msg: one chunk of a learner's policy snapshot.
+    #[derive(Default)]
+    "apc_rl" / PolicySnapshot {
+        header: Header,
+        learner_id: String,
+        spec_hash: String,
+        version: u64,
+        learning: bool,
+        chunk: u32,
+        chunks: u32,
+        values: u32,
+        encoding: String,
+        data: Vec<u8>,
+    }
+}
+
+ros_message! {
+    /// msg/LearnerStatus.msg: a learner's heartbeat, with what it stored of each robot.
+    #[derive(Default)]
+    "apc_rl" / LearnerStatus {
+        header: Header,
+        learner_id: String,
+        spec_hash: String,
+        version: u64,
+        steps: u64,
+        robot_ids: Vec<String>,
+        stored_seq: Vec<u64>,
+    }
+}
+
 pub mod schema;
 
 #[cfg(test)]

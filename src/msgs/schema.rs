@@ -62,6 +62,17 @@ const REGISTRY: &[(&str, &str, Fields)] = &[
         TrainingStatus::PACKAGE,
         TrainingStatus::FIELDS,
     ),
+    ("Transition", Transition::PACKAGE, Transition::FIELDS),
+    (
+        "PolicySnapshot",
+        PolicySnapshot::PACKAGE,
+        PolicySnapshot::FIELDS,
+    ),
+    (
+        "LearnerStatus",
+        LearnerStatus::PACKAGE,
+        LearnerStatus::FIELDS,
+    ),
 ];
 
 fn lookup(rust: &str) -> Option<(&'static str, Fields)> {

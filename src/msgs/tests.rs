@@ -50,6 +50,9 @@ fn own_messages_match_their_msg_files_field_by_field() {
     assert_matches_msg_file::<StepFeedback>();
     assert_matches_msg_file::<ActorSelection>();
     assert_matches_msg_file::<TrainingStatus>();
+    assert_matches_msg_file::<Transition>();
+    assert_matches_msg_file::<PolicySnapshot>();
+    assert_matches_msg_file::<LearnerStatus>();
 }
 
 #[test]
@@ -60,7 +63,17 @@ fn every_msg_file_has_a_mirror() {
         .filter_map(|n| n.strip_suffix(".msg").map(str::to_string))
         .collect();
     files.sort();
-    assert_eq!(files, ["ActorSelection", "StepFeedback", "TrainingStatus"]);
+    assert_eq!(
+        files,
+        [
+            "ActorSelection",
+            "LearnerStatus",
+            "PolicySnapshot",
+            "StepFeedback",
+            "TrainingStatus",
+            "Transition"
+        ]
+    );
 }
 
 #[test]

@@ -61,6 +61,69 @@ impl Policy {
             .all(|a| a.prior.touch(go_on) && a.sac.touch(go_on))
     }
 
+    /// Every actor's latent policy and critics, in actor order ([`SacPolicy::params`]): what
+    /// the learner sends a robot. The flows are not in it (they do not change while learning;
+    /// a robot loads its own), nor is a learned selector.
+    pub fn learner_params(&self) -> Vec<f32> {
+        let mut out = Vec::with_capacity(self.learner_param_count());
+        for a in &self.actors {
+            out.extend(a.sac.params());
+        }
+        out
+    }
+
+    /// How many values [`Policy::learner_params`] gives.
+    pub fn learner_param_count(&self) -> usize {
+        self.actors.iter().map(|a| a.sac.param_count()).sum()
+    }
+
+    /// This policy (its flows, eta, bounds) acting with the learner's networks `values`
+    /// ([`Policy::learner_params`] of an agent of the same spec), its warm-up over or not
+    /// (`learning`), after `update_rounds` rounds. A learned selector cannot be carried.
+    pub fn with_learner_params(
+        &self,
+        values: &[f32],
+        learning: bool,
+        update_rounds: u64,
+    ) -> Result<Self, AgentError> {
+        if self.selector.is_some() {
+            return Err(AgentError::Setup(
+                "a policy with a learned selector cannot take a learner's snapshot".into(),
+            ));
+        }
+        let expected = self.learner_param_count();
+        if values.len() != expected {
+            return Err(AgentError::Setup(format!(
+                "the snapshot holds {} values; this agent's networks have {expected}",
+                values.len()
+            )));
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(AgentError::Setup(
+                "the snapshot holds a non-finite weight".into(),
+            ));
+        }
+        let mut rest = values;
+        let mut actors = Vec::with_capacity(self.actors.len());
+        for a in &self.actors {
+            let (sac, tail) = a
+                .sac
+                .with_params(rest)
+                .ok_or_else(|| AgentError::Setup("the snapshot ends early".into()))?;
+            rest = tail;
+            actors.push(PolicyActor {
+                sac,
+                ..a.clone()
+            });
+        }
+        Ok(Self {
+            actors,
+            learning,
+            update_rounds,
+            ..self.clone()
+        })
+    }
+
     /// Chooses an actor and returns the action to execute with the decision behind it.
     pub fn act<R: Rng + ?Sized>(
         &self,

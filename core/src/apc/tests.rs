@@ -852,3 +852,45 @@ fn only_a_lone_learner_at_normal_priority_runs_its_passes_side_by_side() {
     apc.update();
     assert!(apc.actors.iter().all(|a| !a.sac.side_by_side()));
 }
+
+#[test]
+fn a_fresh_agent_given_a_trained_one_s_networks_acts_as_the_trained_one() {
+    let priors = || vec![("a".into(), random_prior(1)), ("b".into(), random_prior(2))];
+    let config = ApcConfig {
+        learning_starts: 40,
+        ..ApcConfig::default()
+    };
+    let (_, trained) = tiny_trained(config.clone(), priors(), 5, 120);
+    // The robot's agent: same spec and flows, never trained, another seed.
+    let (_, fresh) = tiny_trained(config, priors(), 9, 0);
+    let snapshot = trained.policy();
+    let values = snapshot.learner_params();
+    assert_eq!(values.len(), fresh.policy().learner_param_count());
+    let robot = fresh
+        .policy()
+        .with_learner_params(&values, true, snapshot.update_rounds)
+        .unwrap();
+    assert!(robot.learning && robot.update_rounds == snapshot.update_rounds);
+    for obs in [[0.3, -0.2, 0.1, 0.0], [-0.5, 0.4, 0.0, 0.2]] {
+        let a = snapshot.act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap();
+        let b = robot.act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap();
+        assert_eq!(a, b, "same networks, same decision");
+        // Sampled acting draws the same noise from the same stream.
+        let a = snapshot.act(&obs, ActMode::Explore, &mut stream(1, "t")).unwrap();
+        let b = robot.act(&obs, ActMode::Explore, &mut stream(1, "t")).unwrap();
+        assert_eq!(a, b);
+    }
+    // The untrained robot acted otherwise.
+    let obs = [0.3, -0.2, 0.1, 0.0];
+    assert_ne!(
+        fresh.policy().act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap().1.q_values,
+        robot.act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap().1.q_values
+    );
+    // A snapshot of another shape, or with a non-finite weight, is a named error.
+    let short = fresh.policy().with_learner_params(&values[1..], true, 1).unwrap_err();
+    assert!(short.to_string().contains("values"), "{short}");
+    let mut bad = values.clone();
+    bad[3] = f32::NAN;
+    let nan = fresh.policy().with_learner_params(&bad, true, 1).unwrap_err();
+    assert!(nan.to_string().contains("non-finite"), "{nan}");
+}

@@ -196,6 +196,58 @@ impl Net {
         }
     }
 
+    /// Every weight and bias as f32, layer by layer (each layer's `[fan_in, fan_out]` weights,
+    /// then its bias): what a policy snapshot carries to a robot (`Policy::learner_params`).
+    /// A bf16 copy gives its rounded values.
+    pub fn params(&self) -> Vec<f32> {
+        let mut out = Vec::with_capacity(self.param_count());
+        for layer in &self.layers {
+            match &layer.w {
+                Weights::F32(w) => out.extend_from_slice(w),
+                Weights::Bf16(w) => out.extend(w.iter().map(|&h| f32::from_bits(u32::from(h) << 16))),
+            }
+            out.extend_from_slice(&layer.b);
+        }
+        out
+    }
+
+    /// How many values [`Net::params`] gives.
+    pub fn param_count(&self) -> usize {
+        self.layers
+            .iter()
+            .map(|l| l.fan_in() * l.b.len() + l.b.len())
+            .sum()
+    }
+
+    /// This network's shapes, activation and precision with the values of [`Net::params`]'s
+    /// layout, read from the front of `values`; returns the network and what is left of
+    /// `values`, or `None` if they are fewer than [`Net::param_count`].
+    pub fn with_params<'a>(&self, values: &'a [f32]) -> Option<(Self, &'a [f32])> {
+        let mut rest = values;
+        let mut layers = Vec::with_capacity(self.layers.len());
+        for layer in &self.layers {
+            let (n_w, n_b) = (layer.fan_in() * layer.b.len(), layer.b.len());
+            if rest.len() < n_w + n_b {
+                return None;
+            }
+            let (w, tail) = rest.split_at(n_w);
+            let (b, tail) = tail.split_at(n_b);
+            let w = match &layer.w {
+                Weights::F32(_) => Weights::F32(w.to_vec()),
+                Weights::Bf16(_) => Weights::Bf16(w.iter().map(|&x| to_bf16(x)).collect()),
+            };
+            layers.push(Layer { w, b: b.to_vec() });
+            rest = tail;
+        }
+        Some((
+            Self {
+                layers,
+                activation: self.activation,
+            },
+            rest,
+        ))
+    }
+
     /// Reads one value of every cache line of the weights and biases, so that the next
     /// [`Net::forward`] finds them in the caches (the learner's keep-warm pass,
     /// `Agent::warm_acting`), a layer at a time while `go_on()` says so; `false` if it

@@ -77,6 +77,39 @@ impl SacNets {
         self.actor.touch(go_on) && self.q1.touch(go_on) && self.q2.touch(go_on)
     }
 
+    /// The policy's, then both critics' [`Net::params`].
+    pub fn params(&self) -> Vec<f32> {
+        let mut out = self.actor.params();
+        out.extend(self.q1.params());
+        out.extend(self.q2.params());
+        out
+    }
+
+    /// How many values [`SacNets::params`] gives.
+    pub fn param_count(&self) -> usize {
+        self.actor.param_count() + self.q1.param_count() + self.q2.param_count()
+    }
+
+    /// These networks with the values of [`SacNets::params`]'s layout from the front of
+    /// `values`, and what is left of them; `None` if they are too few.
+    pub fn with_params<'a>(&self, values: &'a [f32]) -> Option<(Self, &'a [f32])> {
+        let (actor, rest) = self.actor.with_params(values)?;
+        let (q1, rest) = self.q1.with_params(rest)?;
+        let (q2, rest) = self.q2.with_params(rest)?;
+        Some((
+            Self {
+                actor,
+                q1,
+                q2,
+                act_dim: self.act_dim,
+                bound: self.bound,
+                log_std_min: self.log_std_min,
+                log_std_max: self.log_std_max,
+            },
+            rest,
+        ))
+    }
+
     /// `min(Q1, Q2)(s, a)`.
     pub fn min_q(&self, obs: &[f32], action: &[f32]) -> f32 {
         let mut x = Vec::with_capacity(obs.len() + action.len());

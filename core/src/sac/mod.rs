@@ -222,6 +222,29 @@ impl SacPolicy {
         self.nets.touch(go_on)
     }
 
+    /// The policy's and both critics' weights ([`SacNets::params`]).
+    pub fn params(&self) -> Vec<f32> {
+        self.nets.params()
+    }
+
+    /// How many values [`SacPolicy::params`] gives.
+    pub fn param_count(&self) -> usize {
+        self.nets.param_count()
+    }
+
+    /// This policy's shapes with the weights of [`SacPolicy::params`]'s layout from the front
+    /// of `values`, and what is left of them; `None` if they are too few.
+    pub fn with_params<'a>(&self, values: &'a [f32]) -> Option<(Self, &'a [f32])> {
+        let (nets, rest) = self.nets.with_params(values)?;
+        Some((
+            Self {
+                nets: std::sync::Arc::new(nets),
+                act_dim: self.act_dim,
+            },
+            rest,
+        ))
+    }
+
     /// Whether this snapshot still holds `sac`'s current networks (no update or restore since).
     pub fn is_current(&self, sac: &Sac) -> bool {
         sac.nets

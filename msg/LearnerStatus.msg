@@ -1,0 +1,10 @@
+# A learner's heartbeat, published on /apc/learner every node.remote.status_period_ms: robots
+# judge the link by it and drop the transitions it says are stored.
+
+std_msgs/Header header
+string learner_id          # node.remote.learner_id
+string spec_hash           # the agent spec's hash
+uint64 version             # the newest snapshot's version (0 before the first)
+uint64 steps               # transitions stored, every robot's
+string[] robot_ids         # every robot heard from
+uint64[] stored_seq        # per robot: the highest seq stored

@@ -1,0 +1,20 @@
+# One executed step of a robot that acts for a learner in another process (node.learner:
+# remote), published on /apc/transitions. The learner stores each (robot_id, seq) once.
+
+std_msgs/Header header     # the stamp of the observation the action answered
+string robot_id            # node.remote.robot_id
+uint64 seq                 # 1, 2, ... per robot; a step sent again keeps its number
+string spec_hash           # the agent spec's hash; the learner refuses another spec's steps
+float32[] obs
+float32[] action           # the executed action
+float32 reward
+float32[] next_obs
+bool terminated            # a terminal state: no bootstrapping
+bool truncated             # cut by a time limit
+uint32 chosen              # the actor that chose the action
+float32[] latent           # that actor's latent
+bool blended               # apc.compose: blend (no actor's latent is the action's)
+float64[] probabilities    # the arbitrator's, per actor
+float64[] q_values         # min(Q1, Q2) of every actor's latent
+bool warmup                # a warm-up step
+bool action_clamped        # the flow's action was clamped to the action bound

@@ -1,0 +1,118 @@
+//! The robot's outbox: every step it sent to the learner, kept until a LearnerStatus says the
+//! learner stored it, at most `node.remote.buffer` of them (the oldest dropped, and counted,
+//! when the learner stays away longer than that). A step unconfirmed for `resend_after` is
+//! sent again, in order: after a learner restart, or samples lost on a cut link. The learner's
+//! ledger drops what it stored before.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// A step waiting for the learner.
+struct Held<T> {
+    seq: u64,
+    item: T,
+    sent: Instant,
+}
+
+/// Steps sent and not yet confirmed.
+pub struct Outbox<T> {
+    held: VecDeque<Held<T>>,
+    capacity: usize,
+    resend_after: Duration,
+    next_seq: u64,
+    /// Steps dropped unconfirmed because the outbox was full.
+    pub dropped: u64,
+    /// Steps sent again.
+    pub resent: u64,
+}
+
+impl<T: Clone> Outbox<T> {
+    /// An empty outbox of `capacity` steps (at least 1); the first step is number 1.
+    pub fn new(capacity: usize, resend_after: Duration) -> Self {
+        Self {
+            held: VecDeque::new(),
+            capacity: capacity.max(1),
+            resend_after,
+            next_seq: 1,
+            dropped: 0,
+            resent: 0,
+        }
+    }
+
+    /// Numbers a new step and keeps it (sent `now`); its sequence number.
+    pub fn push(&mut self, item: T, now: Instant) -> u64 {
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        if self.held.len() == self.capacity {
+            self.held.pop_front();
+            self.dropped += 1;
+        }
+        self.held.push_back(Held {
+            seq,
+            item,
+            sent: now,
+        });
+        seq
+    }
+
+    /// The learner stored every step up to `seq`.
+    pub fn confirm(&mut self, seq: u64) {
+        while self.held.front().is_some_and(|h| h.seq <= seq) {
+            self.held.pop_front();
+        }
+    }
+
+    /// The steps unconfirmed for `resend_after` since they were last sent, oldest first, with
+    /// their numbers; they count as sent again `now`.
+    pub fn due(&mut self, now: Instant) -> Vec<(u64, T)> {
+        let mut out = Vec::new();
+        for h in &mut self.held {
+            if now.saturating_duration_since(h.sent) >= self.resend_after {
+                h.sent = now;
+                out.push((h.seq, h.item.clone()));
+            }
+        }
+        self.resent += out.len() as u64;
+        out
+    }
+
+    /// Steps held.
+    pub fn len(&self) -> usize {
+        self.held.len()
+    }
+
+    /// No step is held.
+    pub fn is_empty(&self) -> bool {
+        self.held.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unconfirmed_steps_are_sent_again_in_order_and_a_full_outbox_drops_the_oldest() {
+        let t0 = Instant::now();
+        let later = |ms| t0 + Duration::from_millis(ms);
+        let mut o = Outbox::new(3, Duration::from_millis(100));
+        assert_eq!(o.push('a', t0), 1);
+        assert_eq!(o.push('b', later(50)), 2);
+        assert!(o.due(later(60)).is_empty(), "sent just now");
+        assert_eq!(o.due(later(120)), vec![(1, 'a')], "only a waited 100 ms");
+        o.confirm(1);
+        assert_eq!(o.due(later(160)), vec![(2, 'b')]);
+        // The learner is gone: the outbox fills and drops the oldest.
+        for (c, ms) in [('c', 200), ('d', 210), ('e', 220)] {
+            o.push(c, later(ms));
+        }
+        assert_eq!((o.len(), o.dropped), (3, 1));
+        // It comes back having stored 2: c, d, e go again, in order.
+        o.confirm(2);
+        let again: Vec<u64> = o.due(later(500)).into_iter().map(|(s, _)| s).collect();
+        assert_eq!(again, [3, 4, 5]);
+        assert_eq!(o.resent, 5);
+        o.confirm(5);
+        assert!(o.is_empty());
+    }
+}
