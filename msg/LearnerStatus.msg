@@ -1,5 +1,6 @@
 # A learner's heartbeat, published on /apc/learner every node.remote.status_period_ms: robots
-# judge the link by it and drop the transitions it says are stored.
+# judge the link by it, send again what it has not received, and drop what its newest
+# checkpoint holds.
 
 std_msgs/Header header
 string learner_id          # node.remote.learner_id
@@ -8,3 +9,4 @@ uint64 version             # the newest snapshot's version (0 before the first)
 uint64 steps               # transitions stored, every robot's
 string[] robot_ids         # every robot heard from
 uint64[] stored_seq        # per robot: the highest seq stored
+uint64[] saved_seq         # per robot: the highest seq in the newest checkpoint

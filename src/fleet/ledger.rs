@@ -1,7 +1,8 @@
 //! The learner's ledger of every robot's steps: the highest sequence number stored per robot,
 //! so that a step sent again (after a lost link, or to a learner resumed from a checkpoint)
 //! is stored once, and the counts `apc learn --summary` reports. It is saved beside the
-//! checkpoint (`robots.json`) and restored with it.
+//! checkpoint (`robots.json`) and restored with it: a robot keeps each step until a checkpoint
+//! holds it, so a learner killed between two checkpoints loses none.
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -20,6 +21,8 @@ pub enum Admit {
 pub struct RobotCounts {
     /// The highest sequence number stored.
     pub stored_seq: u64,
+    /// The highest sequence number in the newest checkpoint.
+    pub saved_seq: u64,
     /// Steps received (stored or not).
     pub received: u64,
     /// Steps stored.
@@ -58,12 +61,21 @@ impl Ledger {
         r.stored_seq = r.stored_seq.max(seq);
     }
 
-    /// Robot ids and their highest stored sequence numbers (LearnerStatus's two lists).
-    pub fn acks(&self) -> (Vec<String>, Vec<u64>) {
-        self.robots
-            .iter()
-            .map(|(id, r)| (id.clone(), r.stored_seq))
-            .unzip()
+    /// A checkpoint now holds every step stored so far.
+    pub fn saved(&mut self) {
+        self.robots.values_mut().for_each(|r| r.saved_seq = r.stored_seq);
+    }
+
+    /// Robot ids with their highest stored and highest checkpointed sequence numbers
+    /// (LearnerStatus's three lists).
+    pub fn acks(&self) -> (Vec<String>, Vec<u64>, Vec<u64>) {
+        let mut out = (Vec::new(), Vec::new(), Vec::new());
+        for (id, r) in &self.robots {
+            out.0.push(id.clone());
+            out.1.push(r.stored_seq);
+            out.2.push(r.saved_seq);
+        }
+        out
     }
 }
 
@@ -95,7 +107,12 @@ mod tests {
             (a.received, a.stored, a.duplicates, a.missing, a.stored_seq),
             (7, 5, 2, 2, 7)
         );
-        assert_eq!(l.acks(), (vec!["a".to_string(), "b".into()], vec![7, 0]));
+        assert_eq!(
+            l.acks(),
+            (vec!["a".to_string(), "b".into()], vec![7, 0], vec![0, 0])
+        );
+        l.saved();
+        assert_eq!(l.acks().2, vec![7, 0]);
         // Saved and restored with the checkpoint, it still knows what it stored.
         let mut back: Ledger = serde_json::from_str(&serde_json::to_string(&l).unwrap()).unwrap();
         assert_eq!(back.admit("a", 7), Admit::Duplicate);

@@ -1,8 +1,9 @@
 //! The robot's outbox: every step it sent to the learner, kept until a LearnerStatus says the
-//! learner stored it, at most `node.remote.buffer` of them (the oldest dropped, and counted,
-//! when the learner stays away longer than that). A step unconfirmed for `resend_after` is
-//! sent again, in order: after a learner restart, or samples lost on a cut link. The learner's
-//! ledger drops what it stored before.
+//! learner's newest checkpoint holds it, at most `node.remote.buffer` of them (the oldest
+//! dropped, and counted, when the learner stays away longer than that). A step the learner
+//! says it has not received, sent `resend_after` ago or longer, is sent again, in order: after
+//! a learner restart (which received only what its checkpoint held), or samples lost on a cut
+//! link. The learner's ledger drops what it stored before.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -39,34 +40,37 @@ impl<T: Clone> Outbox<T> {
         }
     }
 
-    /// Numbers a new step and keeps it (sent `now`); its sequence number.
-    pub fn push(&mut self, item: T, now: Instant) -> u64 {
+    /// Numbers a new step, made by `make` from its sequence number, and keeps it (sent
+    /// `now`); a copy of it, to send.
+    pub fn push(&mut self, make: impl FnOnce(u64) -> T, now: Instant) -> T {
         let seq = self.next_seq;
         self.next_seq += 1;
+        let item = make(seq);
         if self.held.len() == self.capacity {
             self.held.pop_front();
             self.dropped += 1;
         }
         self.held.push_back(Held {
             seq,
-            item,
+            item: item.clone(),
             sent: now,
         });
-        seq
+        item
     }
 
-    /// The learner stored every step up to `seq`.
+    /// The learner's checkpoint holds every step up to `seq`.
     pub fn confirm(&mut self, seq: u64) {
         while self.held.front().is_some_and(|h| h.seq <= seq) {
             self.held.pop_front();
         }
     }
 
-    /// The steps unconfirmed for `resend_after` since they were last sent, oldest first, with
-    /// their numbers; they count as sent again `now`.
-    pub fn due(&mut self, now: Instant) -> Vec<(u64, T)> {
+    /// The steps after `received` (the highest the learner says it stored) last sent
+    /// `resend_after` ago or longer, oldest first, with their numbers; they count as sent
+    /// again `now`.
+    pub fn due(&mut self, now: Instant, received: u64) -> Vec<(u64, T)> {
         let mut out = Vec::new();
-        for h in &mut self.held {
+        for h in self.held.iter_mut().filter(|h| h.seq > received) {
             if now.saturating_duration_since(h.sent) >= self.resend_after {
                 h.sent = now;
                 out.push((h.seq, h.item.clone()));
@@ -74,6 +78,11 @@ impl<T: Clone> Outbox<T> {
         }
         self.resent += out.len() as u64;
         out
+    }
+
+    /// The number of the newest step (0 before the first).
+    pub fn last_seq(&self) -> u64 {
+        self.next_seq - 1
     }
 
     /// Steps held.
@@ -96,20 +105,21 @@ mod tests {
         let t0 = Instant::now();
         let later = |ms| t0 + Duration::from_millis(ms);
         let mut o = Outbox::new(3, Duration::from_millis(100));
-        assert_eq!(o.push('a', t0), 1);
-        assert_eq!(o.push('b', later(50)), 2);
-        assert!(o.due(later(60)).is_empty(), "sent just now");
-        assert_eq!(o.due(later(120)), vec![(1, 'a')], "only a waited 100 ms");
+        assert_eq!(o.push(|s| (s, 'a'), t0), (1, 'a'));
+        assert_eq!(o.push(|s| (s, 'b'), later(50)), (2, 'b'));
+        assert!(o.due(later(60), 0).is_empty(), "sent just now");
+        assert_eq!(o.due(later(120), 0), vec![(1, (1, 'a'))], "only a waited 100 ms");
+        assert!(o.due(later(400), 2).is_empty(), "received, not yet saved: kept, not sent");
         o.confirm(1);
-        assert_eq!(o.due(later(160)), vec![(2, 'b')]);
+        assert_eq!(o.due(later(600), 1), vec![(2, (2, 'b'))]);
         // The learner is gone: the outbox fills and drops the oldest.
         for (c, ms) in [('c', 200), ('d', 210), ('e', 220)] {
-            o.push(c, later(ms));
+            o.push(|s| (s, c), later(ms));
         }
         assert_eq!((o.len(), o.dropped), (3, 1));
-        // It comes back having stored 2: c, d, e go again, in order.
+        // It comes back from a checkpoint that holds 2: c, d, e go again, in order.
         o.confirm(2);
-        let again: Vec<u64> = o.due(later(500)).into_iter().map(|(s, _)| s).collect();
+        let again: Vec<u64> = o.due(later(800), 2).into_iter().map(|(s, _)| s).collect();
         assert_eq!(again, [3, 4, 5]);
         assert_eq!(o.resent, 5);
         o.confirm(5);

@@ -369,6 +369,7 @@ ros_message! {
         steps: u64,
         robot_ids: Vec<String>,
         stored_seq: Vec<u64>,
+        saved_seq: Vec<u64>,
     }
 }
 

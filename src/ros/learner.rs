@@ -138,6 +138,8 @@ pub struct LearnerStats {
     pub learning_starts: u64,
     /// Transitions the agent refused.
     pub refused: u64,
+    /// `node.learner: remote`: the link to the learner.
+    pub remote: Option<super::fleet::robot::RemoteStats>,
 }
 
 /// A running learner thread.
@@ -155,15 +157,28 @@ pub struct Learner {
 
 impl Learner {
     /// Builds the agent (priors from `config.apc.priors`, resumed from `resume` if given) on a
-    /// new thread; replies go through `reply`.
+    /// new thread; replies go through `reply`. With `link` (`node.learner: remote`) the thread
+    /// acts for the learner at the link's other end instead of learning
+    /// ([`super::fleet::robot`]).
     pub fn start(
         config: Config,
         resume: Option<PathBuf>,
         demos: Option<crate::flow::DemoSet>,
         fault: Option<u64>,
         windows_csv: Option<PathBuf>,
+        link: Option<super::fleet::robot::RobotLink>,
         reply: impl Fn(Reply) + Send + 'static,
     ) -> Result<Self> {
+        if link.is_some() && config.apc.selector == crate::apc::SelectorKind::Learned {
+            anyhow::bail!(
+                "node.learner: remote needs apc.selector: arbitrator (a learned selector is not in \
+                 a policy snapshot)"
+            );
+        }
+        let spec_hash = match &link {
+            Some(_) => Some(crate::fleet::spec::spec_hash(&config)?),
+            None => None,
+        };
         // Opened here, so that a folder that cannot be written is an error before anything
         // starts.
         let windows_csv = windows_csv
@@ -181,6 +196,26 @@ impl Learner {
                         return;
                     }
                 };
+                if let (Some(link), Some(hash)) = (link, spec_hash) {
+                    let stats = Arc::new(Mutex::new(LearnerStats {
+                        actor_names: agent.actor_names(),
+                        learning_starts: agent.config().learning_starts,
+                        ..LearnerStats::default()
+                    }));
+                    let base = agent.policy();
+                    let policy = Arc::new(Mutex::new(base.clone()));
+                    let mut worker = super::fleet::robot::RobotWorker::new(
+                        link,
+                        config,
+                        hash,
+                        base,
+                        stats.clone(),
+                        policy.clone(),
+                    );
+                    let _ = ready_tx.send(Ok((stats, policy, 0)));
+                    worker.run(rx, reply);
+                    return;
+                }
                 let update_priority = config
                     .node
                     .update_priority
@@ -270,7 +305,7 @@ impl Drop for Learner {
     }
 }
 
-fn build_agent(
+pub(crate) fn build_agent(
     config: &Config,
     resume: Option<&PathBuf>,
     demos: Option<crate::flow::DemoSet>,

@@ -7,6 +7,7 @@
 pub mod args;
 pub mod diagnostics;
 pub mod domain;
+pub mod fleet;
 pub mod io;
 pub mod latency;
 pub mod learner;
@@ -142,6 +143,10 @@ pub struct RunSummary {
     /// Mean wall time of this run's update rounds (one update of every actor), milliseconds.
     #[serde(default)]
     pub update_round_ms: Option<f64>,
+    /// `node.learner: remote`: the link to the learner (snapshots received, the newest
+    /// version, the intervals without a learner, steps sent, resent and dropped).
+    #[serde(default)]
+    pub remote: Option<fleet::robot::RemoteStats>,
 }
 
 /// The checkpoint file inside a checkpoint directory.

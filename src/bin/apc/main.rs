@@ -20,6 +20,7 @@ mod bags;
 mod bench;
 mod demo;
 mod experiment;
+mod learn;
 mod node;
 mod samples;
 mod sim;
@@ -120,6 +121,11 @@ enum Command {
     /// --log-level debug [--]`. A parameter is a config value under its dotted key; the result
     /// is validated like the config file (docs/ROS.md).
     Run(node::RunArgs),
+    /// The learner for robots in remote mode (`apc run --learner remote`), in a process of its
+    /// own, on this machine or another: it takes every robot's steps over DDS (each stored
+    /// once), runs the update rounds, publishes policy snapshots and a heartbeat, and writes
+    /// checkpoints with the replay memory and what it holds of each robot (docs/FLEET.md).
+    Learn(learn::LearnArgs),
     /// Check configuration files: parse, reject unknown keys, range-check every value.
     Check(CheckArgs),
     /// Train on the built-in point-mass task (pure Rust, no ROS): a quick look at the learning core.
@@ -240,6 +246,7 @@ fn run(cli: Cli, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
         } => bags::encode(&prior, &state, &action),
         Command::Record(args) => node::record(args),
         Command::Run(args) => node::run_node(args, ros_args),
+        Command::Learn(args) => learn::learn(args),
         Command::Check(args) => check(&args),
         Command::Sim(args) => sim::sim(args),
         Command::Bench { what } => bench::run(what),

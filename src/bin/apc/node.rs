@@ -35,6 +35,18 @@ pub struct RunArgs {
     /// Show a progress bar.
     #[arg(long)]
     progress: bool,
+    /// Where the agent learns (overrides node.learner): `local`, on this node's learner
+    /// thread, or `remote`, in an `apc learn` process that this node sends its steps to and
+    /// takes policy snapshots from (docs/FLEET.md).
+    #[arg(long, value_enum)]
+    learner: Option<Learner>,
+}
+
+/// `--learner`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Learner {
+    Local,
+    Remote,
 }
 
 pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
@@ -47,8 +59,14 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
         windows_csv,
         summary: summary_json,
         progress,
+        learner,
     } = args;
     let mut config = Config::load(&config_path)?;
+    match learner {
+        Some(Learner::Local) => config.node.learner = apc_rl::node_config::LearnerPlace::Local,
+        Some(Learner::Remote) => config.node.learner = apc_rl::node_config::LearnerPlace::Remote,
+        None => {}
+    }
     // The ROS arguments apply before anything starts; a bad one is an error naming it.
     let applied = ros_args.apply(&mut config)?;
     let stderr = ros_args.stdout_logs != Some(false); // --disable-stdout-logs: /rosout only

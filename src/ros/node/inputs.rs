@@ -13,6 +13,7 @@ use crate::features::command::CommandMapping;
 use crate::features::spec::{InputRef, Value};
 use crate::msgs::{Header, Time};
 use crate::node_config::ControlMode;
+use crate::ros::fleet::robot::Acting;
 use anyhow::Result;
 use std::time::{Duration, Instant};
 
@@ -311,7 +312,11 @@ impl Controller {
 
     /// Free-running control tick: act on the newest observation of every environment.
     pub(super) fn control_tick(&mut self, learner: &Learner, timeout: Duration) -> bool {
-        let rounds = learner::lock(&learner.stats).update_rounds;
+        let (rounds, acting) = {
+            let s = learner::lock(&learner.stats);
+            let acting = s.remote.as_ref().map(|r| r.acting).unwrap_or_default();
+            (s.update_rounds, acting)
+        };
         if self.policy.is_none() || rounds != self.policy_rounds {
             self.policy = Some(learner::lock(&learner.policy).clone());
             self.policy_rounds = rounds;
@@ -369,9 +374,16 @@ impl Controller {
                 continue;
             };
             let started = Instant::now();
-            let result = policy
-                .act(&obs, self.act_mode, &mut self.rng)
-                .map_err(|e| e.to_string());
+            // node.remote.on_learner_lost, while the learner is lost
+            let result = match acting {
+                Acting::Zero => Err(crate::ros::fleet::ZERO_WHILE_LOST.to_string()),
+                Acting::Deterministic => policy
+                    .act(&obs, crate::apc::ActMode::Deterministic, &mut self.rng)
+                    .map_err(|e| e.to_string()),
+                Acting::Normal => policy
+                    .act(&obs, self.act_mode, &mut self.rng)
+                    .map_err(|e| e.to_string()),
+            };
             self.answer(env, &header, obs, result);
             self.latencies.tick.record(started.elapsed());
         }

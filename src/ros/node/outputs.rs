@@ -49,6 +49,10 @@ impl Controller {
                     self.envs[env].steps.acted(obs, action, decision);
                 }
             }
+            // node.remote.on_learner_lost: zero (logged when the link was lost)
+            Err(err) if err == crate::ros::fleet::ZERO_WHILE_LOST => {
+                self.publish_zero(env, header);
+            }
             Err(err) => {
                 self.reject(env, "non_finite_action", &format!("no action: {err}"));
                 self.publish_zero(env, header);

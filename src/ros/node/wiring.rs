@@ -44,6 +44,20 @@ pub(super) async fn control_loop(
         .clone()
         .or_else(|| options.resume.clone())
         .or_else(|| nc.checkpoint.dir.as_ref().map(PathBuf::from));
+    let remote = nc.learner == crate::node_config::LearnerPlace::Remote;
+    if remote && options.resume.is_some() {
+        bail!("--resume: node.learner is remote, and the learner (apc learn --resume) resumes");
+    }
+    let checkpoint_dir = if remote {
+        if checkpoint_dir.is_some() {
+            tracing::info!(
+                "node.learner is remote: the learner writes the checkpoints; none are written here"
+            );
+        }
+        None
+    } else {
+        checkpoint_dir
+    };
     let resume = match &options.resume {
         Some(dir) => {
             let f = checkpoint_file(dir);
@@ -79,19 +93,6 @@ pub(super) async fn control_loop(
         }
     });
     let (tx, mut rx) = unbounded_channel::<Event>();
-    let reply_tx = tx.clone();
-    let mut learner = Learner::start(
-        config.clone(),
-        resume,
-        options.demos.clone(),
-        options.inject_learner_panic_at,
-        options.windows_csv.clone(),
-        move |r| {
-            // Fails only once the control loop is gone (shutting down): nothing to tell.
-            let _ = reply_tx.send(Event::Learner(r));
-        },
-    )?;
-    let actor_names = learner::lock(&learner.stats).actor_names.clone();
 
     if let Some(e) = &options.enclave {
         tracing::info!(
@@ -160,6 +161,29 @@ pub(super) async fn control_loop(
             tracing::warn!("node spinner stopped: {e:?}");
         }
     });
+
+    // node.learner: remote: the learner's topics on this node, read and written on the
+    // learner thread's place
+    let link = match nc.learner {
+        crate::node_config::LearnerPlace::Local => None,
+        crate::node_config::LearnerPlace::Remote => Some(
+            super::super::fleet::robot::RobotLink::new(&mut node, &config)?,
+        ),
+    };
+    let reply_tx = tx.clone();
+    let mut learner = Learner::start(
+        config.clone(),
+        resume,
+        options.demos.clone(),
+        options.inject_learner_panic_at,
+        options.windows_csv.clone(),
+        link,
+        move |r| {
+            // Fails only once the control loop is gone (shutting down): nothing to tell.
+            let _ = reply_tx.send(Event::Learner(r));
+        },
+    )?;
+    let actor_names = learner::lock(&learner.stats).actor_names.clone();
 
     let mut envs = Vec::new();
     let env_namespaces: Vec<String> = nc
@@ -363,6 +387,7 @@ pub(super) async fn control_loop(
         let stats = learner::lock(&learner.stats);
         ctl.summary.agent_steps = stats.steps;
         ctl.summary.update_rounds = stats.update_rounds;
+        ctl.summary.remote = stats.remote.clone();
         (stats.last_round_end, stats.round_time)
     };
     ctl.summary.latency = ctl.latencies.summary();

@@ -1,0 +1,459 @@
+//! The robot's side of a remote learner (`node.learner: remote`), on the node's learner thread
+//! in place of the agent's updates: it acts on the newest policy snapshot it holds and never
+//! waits for the learner; it numbers every executed step and sends it on
+//! `node.remote.topics.transitions`, keeping it in its [`Outbox`] until the learner's
+//! checkpoint holds it; it puts snapshot chunks together, refusing another spec's or another
+//! learner's (named, once), and judges the link by the learner's heartbeat
+//! (`node.remote.link_timeout_ms`): a lost link is logged once, and while it lasts, or while
+//! the snapshot is older than `node.remote.max_snapshot_age_s`, acting follows
+//! `node.remote.on_learner_lost`.
+
+use super::ZERO_WHILE_LOST;
+use crate::apc::{ActMode, Policy};
+use crate::config::Config;
+use crate::fleet::outbox::Outbox;
+use crate::fleet::snapshot::Assembler;
+use crate::fleet::transition::to_msg;
+use crate::msgs::{Header, LearnerStatus, PolicySnapshot, Time, Transition as TransitionMsg};
+use crate::node_config::OnLearnerLost;
+use crate::ros::learner::{LearnerStats, Reply, Request, lock};
+use anyhow::Result;
+use ros2_client::{Publisher, Subscription};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The robot's DDS entities for its learner, made on the node.
+pub struct RobotLink {
+    /// Steps out.
+    pub transitions: Publisher<TransitionMsg>,
+    /// Snapshot chunks in.
+    pub snapshots: Subscription<PolicySnapshot>,
+    /// The learner's heartbeat in.
+    pub status: Subscription<LearnerStatus>,
+}
+
+impl RobotLink {
+    /// The three topics of `config.node.remote` on `node`.
+    pub fn new(node: &mut ros2_client::Node, config: &Config) -> Result<Self> {
+        let t = &config.node.remote.topics;
+        Ok(Self {
+            transitions: crate::ros::io::publisher(node, &t.transitions)?,
+            snapshots: crate::ros::io::subscription(node, &t.snapshot)?,
+            status: crate::ros::io::subscription(node, &t.learner)?,
+        })
+    }
+}
+
+/// The link's state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkState {
+    /// No heartbeat from the learner yet.
+    #[default]
+    Waiting,
+    /// Heartbeats come.
+    Up,
+    /// None for `link_timeout_ms`.
+    Lost,
+}
+
+/// How acting goes now.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Acting {
+    /// As the node's acting mode says.
+    #[default]
+    Normal,
+    /// Deterministically.
+    Deterministic,
+    /// The zero command.
+    Zero,
+}
+
+/// The remote link as the node reports it (TrainingStatus, /diagnostics, summary.json).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RemoteStats {
+    /// The learner followed.
+    pub learner_id: String,
+    /// This robot's id in its steps.
+    pub robot_id: String,
+    /// The link.
+    pub link: LinkState,
+    /// Snapshots taken (whole, of this spec and learner).
+    pub snapshots: u64,
+    /// The version (update rounds) acted with; 0 before the first snapshot.
+    pub version: u64,
+    /// Seconds since the snapshot acted with arrived (None before the first).
+    pub snapshot_age_s: Option<f64>,
+    /// Snapshots refused (another spec, a bad chunk, weights that do not fit).
+    pub refused_snapshots: u64,
+    /// Steps sent (each once; resent ones in `resent`).
+    pub sent: u64,
+    /// Steps sent again.
+    pub resent: u64,
+    /// Steps waiting for the learner's checkpoint.
+    pub held: u64,
+    /// Steps dropped from the full outbox before the learner had them.
+    pub dropped: u64,
+    /// Each interval without a learner, in seconds (the last one may still be open).
+    pub lost_intervals_s: Vec<f64>,
+    /// How acting goes while the link is lost or the snapshot too old.
+    #[serde(skip)]
+    pub acting: Acting,
+}
+
+/// The robot side's thread (see the module docs).
+pub(crate) struct RobotWorker {
+    link: RobotLink,
+    config: Config,
+    spec_hash: String,
+    robot_id: String,
+    /// The robot's own agent's policy: its flows, with untrained networks; a snapshot's
+    /// networks go into it.
+    base: Policy,
+    current: Policy,
+    assembler: Assembler,
+    outbox: Outbox<TransitionMsg>,
+    /// What the learner says it received of this robot.
+    received: u64,
+    last_heartbeat: Option<Instant>,
+    snapshot_at: Option<Instant>,
+    lost_since: Option<Instant>,
+    stats: Arc<Mutex<LearnerStats>>,
+    policy: Arc<Mutex<Policy>>,
+    act_mode: ActMode,
+    rng: rand_chacha::ChaCha8Rng,
+    warned: BTreeSet<String>,
+    remote: RemoteStats,
+}
+
+impl RobotWorker {
+    pub(crate) fn new(
+        link: RobotLink,
+        config: Config,
+        spec_hash: String,
+        base: Policy,
+        stats: Arc<Mutex<LearnerStats>>,
+        policy: Arc<Mutex<Policy>>,
+    ) -> Self {
+        let r = &config.node.remote;
+        let robot_id = if r.robot_id.is_empty() {
+            config.node.fully_qualified_name()
+        } else {
+            r.robot_id.clone()
+        };
+        tracing::info!(
+            "learner: remote (`{}`), this robot `{robot_id}`, agent spec {spec_hash}; acting on \
+             its own untrained networks until the first snapshot",
+            r.learner_id
+        );
+        let remote = RemoteStats {
+            learner_id: r.learner_id.clone(),
+            robot_id: robot_id.clone(),
+            ..RemoteStats::default()
+        };
+        Self {
+            outbox: Outbox::new(r.buffer, Duration::from_millis(r.resend_after_ms)),
+            link,
+            spec_hash,
+            robot_id,
+            current: base.clone(),
+            base,
+            assembler: Assembler::default(),
+            received: 0,
+            last_heartbeat: None,
+            snapshot_at: None,
+            lost_since: None,
+            stats,
+            policy,
+            act_mode: config.node.acting.mode,
+            rng: crate::rng::stream(config.seed, "node/remote-act"),
+            warned: BTreeSet::new(),
+            remote,
+            config,
+        }
+    }
+
+    pub(crate) fn run(&mut self, rx: Receiver<Request>, reply: impl Fn(Reply)) {
+        loop {
+            match rx.recv_timeout(Duration::from_millis(5)) {
+                Ok(Request::Stop(_)) | Err(RecvTimeoutError::Disconnected) => {
+                    self.flush();
+                    return;
+                }
+                Ok(request) => self.serve(request, &reply),
+                Err(RecvTimeoutError::Timeout) => {}
+            }
+            self.poll(Instant::now());
+        }
+    }
+
+    /// Before the node stops: waits, while the learner is there and for at most twice
+    /// `node.remote.resend_after_ms`, until it says it received every step sent (the last
+    /// ones are still on their way), sending again what it lacks; what it never confirms is
+    /// named in the log.
+    fn flush(&mut self) {
+        let r = &self.config.node.remote;
+        let until = Instant::now() + 2 * Duration::from_millis(r.resend_after_ms);
+        let last = self.outbox.last_seq();
+        while self.remote.link == LinkState::Up && self.received < last && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(5));
+            self.poll(Instant::now());
+        }
+        if self.received < last {
+            tracing::warn!(
+                "stopping with {} step(s) the learner has not confirmed (it received up to {} of {last})",
+                last - self.received,
+                self.received
+            );
+        }
+        self.publish_stats();
+    }
+
+    fn serve(&mut self, request: Request, reply: &impl Fn(Reply)) {
+        match request {
+            Request::Act {
+                env,
+                stamp,
+                obs,
+                sent,
+            } => {
+                let started = Instant::now();
+                let result = match self.acting() {
+                    Acting::Zero => Err(ZERO_WHILE_LOST.to_string()),
+                    acting => {
+                        let mode = if acting == Acting::Deterministic {
+                            ActMode::Deterministic
+                        } else {
+                            self.act_mode
+                        };
+                        self.current
+                            .act(&obs, mode, &mut self.rng)
+                            .map_err(|e| e.to_string())
+                    }
+                };
+                reply(Reply::Acted {
+                    env,
+                    stamp,
+                    obs,
+                    result,
+                    sent,
+                    started,
+                    acted: Instant::now(),
+                });
+            }
+            Request::Observe {
+                transition,
+                decision,
+            } => {
+                let now = Instant::now();
+                let header = Header {
+                    stamp: Time::from_nanos(crate::ros::io::wall_clock_ns()),
+                    frame_id: String::new(),
+                };
+                let (robot, spec) = (&self.robot_id, &self.spec_hash);
+                let msg = self.outbox.push(
+                    |seq| to_msg(header, robot, seq, spec, &transition, &decision),
+                    now,
+                );
+                if let Err(e) = self.link.transitions.publish(msg) {
+                    self.warn_once("publish", &format!("a step could not be sent ({e:?}); it stays in the outbox"));
+                }
+                self.remote.sent += 1;
+                self.publish_stats();
+            }
+            Request::Checkpoint(path) => reply(Reply::Checkpointed {
+                path,
+                result: Err("node.learner is remote: the learner (apc learn) writes the checkpoints".into()),
+            }),
+            Request::SetEta(eta) => {
+                self.base.eta = eta;
+                self.current.eta = eta;
+                *lock(&self.policy) = self.current.clone();
+            }
+            Request::SetLearning(_) => tracing::warn!(
+                "~/set_learning: node.learner is remote; the learner's updates are its own"
+            ),
+            Request::SetExplore(on) => {
+                self.act_mode = if on {
+                    ActMode::Explore
+                } else {
+                    ActMode::Deterministic
+                };
+            }
+            Request::Stop(_) => {}
+        }
+    }
+
+    fn acting(&self) -> Acting {
+        let r = &self.config.node.remote;
+        let too_old = r.max_snapshot_age_s > 0.0
+            && self
+                .snapshot_at
+                .is_some_and(|t| t.elapsed().as_secs_f64() > r.max_snapshot_age_s);
+        if self.remote.link != LinkState::Lost && !too_old {
+            return Acting::Normal;
+        }
+        match r.on_learner_lost.resolve(self.config.node.mode) {
+            OnLearnerLost::Deterministic => Acting::Deterministic,
+            OnLearnerLost::Zero => Acting::Zero,
+            _ => Acting::Normal,
+        }
+    }
+
+    /// Snapshot chunks, heartbeats, the link's state and the steps to send again.
+    fn poll(&mut self, now: Instant) {
+        while let Ok(Some((chunk, _))) = self.link.snapshots.take() {
+            self.take_chunk(chunk);
+        }
+        while let Ok(Some((status, _))) = self.link.status.take() {
+            self.take_status(status, now);
+        }
+        let timeout = Duration::from_millis(self.config.node.remote.link_timeout_ms);
+        let alive = self
+            .last_heartbeat
+            .is_some_and(|t| now.saturating_duration_since(t) < timeout);
+        match (self.remote.link, alive) {
+            (LinkState::Up, false) => {
+                tracing::error!(
+                    "learner `{}` lost: no heartbeat for {} ms; acting on snapshot {} ({:?}), \
+                     keeping up to {} steps for it",
+                    self.remote.learner_id,
+                    timeout.as_millis(),
+                    self.remote.version,
+                    self.config.node.remote.on_learner_lost.resolve(self.config.node.mode),
+                    self.config.node.remote.buffer
+                );
+                self.remote.link = LinkState::Lost;
+                self.lost_since = Some(now);
+                self.remote.lost_intervals_s.push(0.0);
+            }
+            (LinkState::Lost, true) | (LinkState::Waiting, true) => {
+                if let Some(since) = self.lost_since.take() {
+                    tracing::warn!(
+                        "learner `{}` back after {:.1} s; sending it the steps it lacks",
+                        self.remote.learner_id,
+                        now.duration_since(since).as_secs_f64()
+                    );
+                } else {
+                    tracing::info!("learner `{}` found", self.remote.learner_id);
+                }
+                self.remote.link = LinkState::Up;
+            }
+            _ => {}
+        }
+        if let (Some(since), Some(last)) = (self.lost_since, self.remote.lost_intervals_s.last_mut())
+        {
+            *last = now.duration_since(since).as_secs_f64();
+        }
+        if self.remote.link == LinkState::Up {
+            for (_, msg) in self.outbox.due(now, self.received) {
+                if self.link.transitions.publish(msg).is_err() {
+                    break;
+                }
+            }
+        }
+        self.publish_stats();
+    }
+
+    fn take_status(&mut self, s: LearnerStatus, now: Instant) {
+        if s.learner_id != self.remote.learner_id {
+            self.warn_once(
+                &format!("learner {}", s.learner_id),
+                &format!(
+                    "another learner `{}` is on this domain; following `{}` (node.remote.learner_id)",
+                    s.learner_id, self.remote.learner_id
+                ),
+            );
+            return;
+        }
+        if s.spec_hash != self.spec_hash {
+            self.warn_once(
+                &format!("spec {}", s.spec_hash),
+                &format!(
+                    "learner `{}` learns agent spec {}, this robot's is {}: its snapshots are refused \
+                     (start both from the same config and priors)",
+                    s.learner_id, s.spec_hash, self.spec_hash
+                ),
+            );
+            return;
+        }
+        self.last_heartbeat = Some(now);
+        let mine = s.robot_ids.iter().position(|id| *id == self.robot_id);
+        let (received, saved) = mine.map_or((0, 0), |i| {
+            (
+                s.stored_seq.get(i).copied().unwrap_or(0),
+                s.saved_seq.get(i).copied().unwrap_or(0),
+            )
+        });
+        self.received = received;
+        self.outbox.confirm(saved);
+    }
+
+    fn take_chunk(&mut self, chunk: PolicySnapshot) {
+        if chunk.learner_id != self.remote.learner_id {
+            return; // warned about by its heartbeat
+        }
+        if chunk.spec_hash != self.spec_hash {
+            self.remote.refused_snapshots += u64::from(chunk.chunk == 0);
+            return; // named by the heartbeat's check
+        }
+        let whole = match self.assembler.offer(chunk) {
+            Ok(Some(whole)) => whole,
+            Ok(None) => return,
+            Err(e) => {
+                self.remote.refused_snapshots += 1;
+                self.warn_once("chunk", &format!("a snapshot chunk refused: {e}"));
+                return;
+            }
+        };
+        let (info, values) = whole;
+        match self
+            .base
+            .with_learner_params(&values, info.learning, info.version)
+        {
+            Ok(p) => {
+                if self.remote.snapshots == 0 {
+                    tracing::info!(
+                        "first snapshot from `{}`: version {}, {} weights",
+                        info.learner_id,
+                        info.version,
+                        values.len()
+                    );
+                }
+                self.current = p;
+                self.snapshot_at = Some(Instant::now());
+                self.remote.snapshots += 1;
+                self.remote.version = info.version;
+                *lock(&self.policy) = self.current.clone();
+                lock(&self.stats).update_rounds = info.version;
+            }
+            Err(e) => {
+                self.remote.refused_snapshots += 1;
+                self.warn_once(
+                    "fit",
+                    &format!("snapshot {} refused, acting on the last good one: {e}", info.version),
+                );
+            }
+        }
+    }
+
+    fn warn_once(&mut self, key: &str, message: &str) {
+        if self.warned.insert(key.to_string()) {
+            tracing::error!("{message}");
+        }
+    }
+
+    fn publish_stats(&mut self) {
+        self.remote.held = self.outbox.len() as u64;
+        self.remote.dropped = self.outbox.dropped;
+        self.remote.resent = self.outbox.resent;
+        self.remote.snapshot_age_s = self.snapshot_at.map(|t| t.elapsed().as_secs_f64());
+        self.remote.acting = self.acting();
+        let mut s = lock(&self.stats);
+        s.steps = self.remote.sent;
+        s.remote = Some(self.remote.clone());
+    }
+}
