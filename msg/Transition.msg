@@ -4,6 +4,7 @@
 std_msgs/Header header     # the stamp of the observation the action answered
 string robot_id            # node.remote.robot_id
 uint64 seq                 # 1, 2, ... per robot; a step sent again keeps its number
+uint64 oldest_seq          # the oldest step the robot still holds: none before it will come
 string spec_hash           # the agent spec's hash; the learner refuses another spec's steps
 float32[] obs
 float32[] action           # the executed action

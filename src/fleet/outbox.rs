@@ -65,12 +65,18 @@ impl<T: Clone> Outbox<T> {
         }
     }
 
-    /// The steps after `received` (the highest the learner says it stored) last sent
-    /// `resend_after` ago or longer, oldest first, with their numbers; they count as sent
-    /// again `now`.
-    pub fn due(&mut self, now: Instant, received: u64) -> Vec<(u64, T)> {
+    /// The steps after `received` (the highest the learner says it stored), at most `window`
+    /// of them, last sent `resend_after` ago or longer, oldest first, with their numbers; they
+    /// count as sent again `now`. The window keeps a burst within what the learner's reader
+    /// holds; the next steps go once `received` moves past these.
+    pub fn due(&mut self, now: Instant, received: u64, window: usize) -> Vec<(u64, T)> {
         let mut out = Vec::new();
-        for h in self.held.iter_mut().filter(|h| h.seq > received) {
+        for h in self
+            .held
+            .iter_mut()
+            .filter(|h| h.seq > received)
+            .take(window)
+        {
             if now.saturating_duration_since(h.sent) >= self.resend_after {
                 h.sent = now;
                 out.push((h.seq, h.item.clone()));
@@ -78,6 +84,11 @@ impl<T: Clone> Outbox<T> {
         }
         self.resent += out.len() as u64;
         out
+    }
+
+    /// The number of the oldest step held (the next one's when none is).
+    pub fn oldest_seq(&self) -> u64 {
+        self.held.front().map_or(self.next_seq, |h| h.seq)
     }
 
     /// The number of the newest step (0 before the first).
@@ -107,11 +118,18 @@ mod tests {
         let mut o = Outbox::new(3, Duration::from_millis(100));
         assert_eq!(o.push(|s| (s, 'a'), t0), (1, 'a'));
         assert_eq!(o.push(|s| (s, 'b'), later(50)), (2, 'b'));
-        assert!(o.due(later(60), 0).is_empty(), "sent just now");
-        assert_eq!(o.due(later(120), 0), vec![(1, (1, 'a'))], "only a waited 100 ms");
-        assert!(o.due(later(400), 2).is_empty(), "received, not yet saved: kept, not sent");
+        assert!(o.due(later(60), 0, 10).is_empty(), "sent just now");
+        assert_eq!(
+            o.due(later(120), 0, 10),
+            vec![(1, (1, 'a'))],
+            "only a waited 100 ms"
+        );
+        assert!(
+            o.due(later(400), 2, 10).is_empty(),
+            "received, not yet saved: kept, not sent"
+        );
         o.confirm(1);
-        assert_eq!(o.due(later(600), 1), vec![(2, (2, 'b'))]);
+        assert_eq!(o.due(later(600), 1, 10), vec![(2, (2, 'b'))]);
         // The learner is gone: the outbox fills and drops the oldest.
         for (c, ms) in [('c', 200), ('d', 210), ('e', 220)] {
             o.push(|s| (s, c), later(ms));
@@ -119,10 +137,17 @@ mod tests {
         assert_eq!((o.len(), o.dropped), (3, 1));
         // It comes back from a checkpoint that holds 2: c, d, e go again, in order.
         o.confirm(2);
-        let again: Vec<u64> = o.due(later(800), 2).into_iter().map(|(s, _)| s).collect();
-        assert_eq!(again, [3, 4, 5]);
+        let again: Vec<u64> = o
+            .due(later(800), 2, 2)
+            .into_iter()
+            .map(|(s, _)| s)
+            .collect();
+        assert_eq!(again, [3, 4], "a window of two");
+        assert_eq!(o.due(later(801), 4, 2)[0].0, 5, "then the next");
         assert_eq!(o.resent, 5);
+        assert_eq!(o.oldest_seq(), 3);
         o.confirm(5);
         assert!(o.is_empty());
+        assert_eq!((o.oldest_seq(), o.last_seq()), (6, 5));
     }
 }

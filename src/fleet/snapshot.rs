@@ -241,6 +241,10 @@ mod tests {
         assert!(a.offer(bad.clone()).unwrap_err().contains("chunk 9 of 5"));
         let mut short = encode(&info(6), &values, Encoding::F32, 1000);
         short[0].data.truncate(10);
-        assert!(a.offer(short.remove(0)).unwrap_err().contains("10 bytes for 20"));
+        assert!(
+            a.offer(short.remove(0))
+                .unwrap_err()
+                .contains("10 bytes for 20")
+        );
     }
 }

@@ -53,12 +53,20 @@ mod tests {
     #[test]
     fn the_hash_follows_settings_and_weights_but_not_where_a_prior_lies() {
         let tmp = tempfile::tempdir().unwrap();
-        let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+        let (a, b, c) = (
+            tmp.path().join("a"),
+            tmp.path().join("b"),
+            tmp.path().join("c"),
+        );
         prior(&a, b"weights");
         prior(&b, b"weights");
         prior(&c, b"other weights");
         let shipped = || {
-            Config::load(concat!(env!("CARGO_MANIFEST_DIR"), "/config/pointmaze.yaml")).unwrap()
+            Config::load(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/config/pointmaze.yaml"
+            ))
+            .unwrap()
         };
         let with = |dir: &Path, seed: u64| {
             let mut config = shipped();
@@ -85,6 +93,9 @@ mod tests {
             path: tmp.path().join("none").to_string_lossy().into_owned(),
         }];
         let e = format!("{:#}", spec_hash(&config).unwrap_err());
-        assert!(e.contains("prior `gone`") && e.contains("prior.yaml"), "{e}");
+        assert!(
+            e.contains("prior `gone`") && e.contains("prior.yaml"),
+            "{e}"
+        );
     }
 }

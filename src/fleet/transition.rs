@@ -6,11 +6,12 @@ use crate::apc::Decision;
 use crate::msgs::{Header, Transition as Msg};
 use crate::replay::Transition;
 
-/// The message of `robot_id`'s step `seq`.
+/// The message of `robot_id`'s step `seq` (`oldest_seq`: the oldest it still holds).
 pub fn to_msg(
     header: Header,
     robot_id: &str,
     seq: u64,
+    oldest_seq: u64,
     spec_hash: &str,
     t: &Transition,
     d: &Decision,
@@ -19,6 +20,7 @@ pub fn to_msg(
         header,
         robot_id: robot_id.to_string(),
         seq,
+        oldest_seq,
         spec_hash: spec_hash.to_string(),
         obs: t.obs.clone(),
         action: t.action.clone(),
@@ -82,11 +84,14 @@ mod tests {
             action_clamped: true,
             blended: false,
         };
-        let m = to_msg(Header::default(), "r1", 7, "abc", &t, &d);
+        let m = to_msg(Header::default(), "r1", 7, 3, "abc", &t, &d);
         let bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&m).unwrap();
         let (back, _): (Msg, _) =
             cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&bytes).unwrap();
-        assert_eq!((back.robot_id.as_str(), back.seq), ("r1", 7));
+        assert_eq!(
+            (back.robot_id.as_str(), back.seq, back.oldest_seq),
+            ("r1", 7, 3)
+        );
         assert_eq!(from_msg(back), (t, d));
     }
 }

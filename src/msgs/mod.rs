@@ -324,6 +324,7 @@ ros_message! {
         header: Header,
         robot_id: String,
         seq: u64,
+        oldest_seq: u64,
         spec_hash: String,
         obs: Vec<f32>,
         action: Vec<f32>,

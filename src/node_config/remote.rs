@@ -87,7 +87,11 @@ impl OnLearnerLost {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RemoteTopics {
-    /// apc_rl/Transition, every robot to the learner.
+    /// apc_rl/Transition, every robot to the learner: best effort, because the steps carry
+    /// their own delivery (numbered, kept by the robot until the learner's checkpoint holds
+    /// them, sent again when the heartbeat says they are missing), and a reliable DDS writer
+    /// would hold its send window for a killed learner's reader until the participant's
+    /// lease ran out (a minute of no steps reaching a restarted learner).
     pub transitions: TopicConfig,
     /// apc_rl/PolicySnapshot chunks, the learner to every robot.
     pub snapshot: TopicConfig,
@@ -109,7 +113,14 @@ fn reliable(name: &str, depth: usize) -> TopicConfig {
 impl Default for RemoteTopics {
     fn default() -> Self {
         Self {
-            transitions: reliable("/apc/transitions", 1000),
+            transitions: TopicConfig {
+                name: "/apc/transitions".into(),
+                qos: QosConfig {
+                    reliability: Reliability::BestEffort,
+                    durability: Durability::Volatile,
+                    depth: 5000,
+                },
+            },
             snapshot: reliable("/apc/snapshot", 64),
             learner: reliable("/apc/learner", 1),
         }
@@ -191,7 +202,11 @@ impl RemoteConfig {
             ("node.remote.status_period_ms", self.status_period_ms),
             ("node.remote.snapshot_period_ms", self.snapshot_period_ms),
         ] {
-            check(key, (1..=3_600_000).contains(&v), "must be in [1, 3600000] ms");
+            check(
+                key,
+                (1..=3_600_000).contains(&v),
+                "must be in [1, 3600000] ms",
+            );
         }
         check(
             "node.remote.link_timeout_ms",

@@ -91,6 +91,23 @@ pub fn publisher<M: RosMessage + Serialize>(
         .with_context(|| format!("cannot publish on {}", topic.name))
 }
 
+/// A publisher of `M` on `topic` whose reliable `publish` never waits: with its send window
+/// full of samples no reader has acknowledged (a reader gone, or far behind) it fails at once
+/// ([`ros2_client::WriteError::WouldBlock`]) instead of blocking for 100 ms. For writers on a
+/// control path that keep what they could not send (the fleet's steps).
+pub fn publisher_never_waiting<M: RosMessage + Serialize>(
+    node: &mut Node,
+    topic: &TopicConfig,
+) -> Result<Publisher<M>> {
+    let t = create_topic::<M>(node, topic)?;
+    let mut profile = qos_profile(&topic.qos);
+    if topic.qos.reliability == Reliability::Reliable {
+        profile = profile.reliability_reliable(WhenFull::Fail);
+    }
+    node.create_publisher(&t, Some(profile))
+        .with_context(|| format!("cannot publish on {}", topic.name))
+}
+
 /// A plain subscription to `M` on `topic` (its name fully resolved; for the latency probe: the
 /// node's own inputs go through [`subscribe`]).
 pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(

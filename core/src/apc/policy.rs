@@ -111,10 +111,7 @@ impl Policy {
                 .with_params(rest)
                 .ok_or_else(|| AgentError::Setup("the snapshot ends early".into()))?;
             rest = tail;
-            actors.push(PolicyActor {
-                sac,
-                ..a.clone()
-            });
+            actors.push(PolicyActor { sac, ..a.clone() });
         }
         Ok(Self {
             actors,

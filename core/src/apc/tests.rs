@@ -872,25 +872,48 @@ fn a_fresh_agent_given_a_trained_one_s_networks_acts_as_the_trained_one() {
         .unwrap();
     assert!(robot.learning && robot.update_rounds == snapshot.update_rounds);
     for obs in [[0.3, -0.2, 0.1, 0.0], [-0.5, 0.4, 0.0, 0.2]] {
-        let a = snapshot.act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap();
-        let b = robot.act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap();
+        let a = snapshot
+            .act(&obs, ActMode::Deterministic, &mut stream(0, "t"))
+            .unwrap();
+        let b = robot
+            .act(&obs, ActMode::Deterministic, &mut stream(0, "t"))
+            .unwrap();
         assert_eq!(a, b, "same networks, same decision");
         // Sampled acting draws the same noise from the same stream.
-        let a = snapshot.act(&obs, ActMode::Explore, &mut stream(1, "t")).unwrap();
-        let b = robot.act(&obs, ActMode::Explore, &mut stream(1, "t")).unwrap();
+        let a = snapshot
+            .act(&obs, ActMode::Explore, &mut stream(1, "t"))
+            .unwrap();
+        let b = robot
+            .act(&obs, ActMode::Explore, &mut stream(1, "t"))
+            .unwrap();
         assert_eq!(a, b);
     }
     // The untrained robot acted otherwise.
     let obs = [0.3, -0.2, 0.1, 0.0];
     assert_ne!(
-        fresh.policy().act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap().1.q_values,
-        robot.act(&obs, ActMode::Deterministic, &mut stream(0, "t")).unwrap().1.q_values
+        fresh
+            .policy()
+            .act(&obs, ActMode::Deterministic, &mut stream(0, "t"))
+            .unwrap()
+            .1
+            .q_values,
+        robot
+            .act(&obs, ActMode::Deterministic, &mut stream(0, "t"))
+            .unwrap()
+            .1
+            .q_values
     );
     // A snapshot of another shape, or with a non-finite weight, is a named error.
-    let short = fresh.policy().with_learner_params(&values[1..], true, 1).unwrap_err();
+    let short = fresh
+        .policy()
+        .with_learner_params(&values[1..], true, 1)
+        .unwrap_err();
     assert!(short.to_string().contains("values"), "{short}");
     let mut bad = values.clone();
     bad[3] = f32::NAN;
-    let nan = fresh.policy().with_learner_params(&bad, true, 1).unwrap_err();
+    let nan = fresh
+        .policy()
+        .with_learner_params(&bad, true, 1)
+        .unwrap_err();
     assert!(nan.to_string().contains("non-finite"), "{nan}");
 }

@@ -204,7 +204,9 @@ impl Net {
         for layer in &self.layers {
             match &layer.w {
                 Weights::F32(w) => out.extend_from_slice(w),
-                Weights::Bf16(w) => out.extend(w.iter().map(|&h| f32::from_bits(u32::from(h) << 16))),
+                Weights::Bf16(w) => {
+                    out.extend(w.iter().map(|&h| f32::from_bits(u32::from(h) << 16)))
+                }
             }
             out.extend_from_slice(&layer.b);
         }

@@ -80,7 +80,11 @@ pub fn learn(args: LearnArgs) -> Result<()> {
         summary.snapshot_bytes,
         summary.snapshot_chunks,
         summary.refused,
-        if stop.load(Ordering::Relaxed) { " (stopped by a signal)" } else { "" }
+        if stop.load(Ordering::Relaxed) {
+            " (stopped by a signal)"
+        } else {
+            ""
+        }
     );
     for (id, r) in &summary.robots.robots {
         println!(

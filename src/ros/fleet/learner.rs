@@ -12,7 +12,7 @@
 
 use crate::checkpoint;
 use crate::config::Config;
-use crate::fleet::ledger::{Admit, Ledger};
+use crate::fleet::ledger::{Admit, Ledger, Reorder};
 use crate::fleet::snapshot::{SnapshotInfo, encode};
 use crate::fleet::transition::from_msg;
 use crate::msgs::{Header, LearnerStatus, PolicySnapshot, Time, Transition as TransitionMsg};
@@ -24,6 +24,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Early steps held per robot (a resend's worth many times over).
+const REORDER_LIMIT: usize = 20_000;
 
 /// The ledger's file beside the checkpoint.
 pub fn ledger_file(dir: &Path) -> PathBuf {
@@ -76,17 +79,22 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     let config = options.config;
     let r = config.node.remote.clone();
     if config.apc.selector == crate::apc::SelectorKind::Learned {
-        bail!("apc learn needs apc.selector: arbitrator (a learned selector is not in a policy snapshot)");
+        bail!(
+            "apc learn needs apc.selector: arbitrator (a learned selector is not in a policy snapshot)"
+        );
     }
     let spec_hash = crate::fleet::spec::spec_hash(&config)?;
-    std::fs::create_dir_all(&options.checkpoint_dir).with_context(|| {
-        format!("cannot create {}", options.checkpoint_dir.display())
-    })?;
+    std::fs::create_dir_all(&options.checkpoint_dir)
+        .with_context(|| format!("cannot create {}", options.checkpoint_dir.display()))?;
     let resume = match &options.resume {
         Some(dir) => {
             let f = checkpoint_file(dir);
             if !f.exists() {
-                bail!("--resume {}: no checkpoint at {}", dir.display(), f.display());
+                bail!(
+                    "--resume {}: no checkpoint at {}",
+                    dir.display(),
+                    f.display()
+                );
             }
             Some(f)
         }
@@ -121,8 +129,11 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     let (_context, mut node) =
         io::start_node(options.domain_id, "apc_learner", options.enclave.as_ref())?;
     let transitions = io::subscription::<TransitionMsg>(&mut node, &r.topics.transitions)?;
-    let snapshots = io::publisher::<PolicySnapshot>(&mut node, &r.topics.snapshot)?;
-    let status = io::publisher::<LearnerStatus>(&mut node, &r.topics.learner)?;
+    // A robot killed keeps its readers matched until its lease runs out: these writers never
+    // wait for them (a snapshot not sent whole is replaced by the next one, a heartbeat by
+    // the next one).
+    let snapshots = io::publisher_never_waiting::<PolicySnapshot>(&mut node, &r.topics.snapshot)?;
+    let status = io::publisher_never_waiting::<LearnerStatus>(&mut node, &r.topics.learner)?;
     tracing::info!(
         "learner `{}` on domain {}: agent spec {spec_hash}, actors {:?}, {} steps stored{}; \
          steps on {}, snapshots on {}, heartbeat on {}",
@@ -130,7 +141,11 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         options.domain_id,
         agent.actor_names(),
         agent.counters().steps,
-        if options.resume.is_some() { " (resumed)" } else { "" },
+        if options.resume.is_some() {
+            " (resumed)"
+        } else {
+            ""
+        },
         r.topics.transitions.name,
         r.topics.snapshot.name,
         r.topics.learner.name
@@ -148,7 +163,12 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
             &ledger_file(&options.checkpoint_dir),
             &serde_json::to_vec_pretty(&saved)?,
         )
-        .with_context(|| format!("cannot write {}", ledger_file(&options.checkpoint_dir).display()))?;
+        .with_context(|| {
+            format!(
+                "cannot write {}",
+                ledger_file(&options.checkpoint_dir).display()
+            )
+        })?;
         *ledger = saved;
         Ok(())
     };
@@ -164,6 +184,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     let mut rounds_since_snapshot = 0u64;
     let mut since_checkpoint = 0u64;
     let mut warned = BTreeSet::new();
+    let mut reorder = Reorder::new(REORDER_LIMIT);
     let every = config.node.checkpoint.every_steps;
     let header = || Header {
         stamp: Time::from_nanos(io::wall_clock_ns()),
@@ -191,25 +212,39 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 continue;
             }
             let (robot, seq) = (m.robot_id.clone(), m.seq);
-            if ledger.admit(&robot, seq) == Admit::Duplicate {
-                continue;
+            match ledger.admit(&robot, seq, m.oldest_seq) {
+                Admit::Duplicate => continue,
+                Admit::Early => {
+                    // held until the steps before it come (the robot sends them again)
+                    reorder.hold(&robot, seq, m);
+                    continue;
+                }
+                Admit::Store => {}
             }
             if warned.insert(format!("robot {robot}")) {
                 tracing::info!("robot `{robot}`: first step (number {seq})");
             }
-            let (t, d) = from_msg(m);
-            if let Err(e) = agent.observe(&t, &d) {
-                summary.refused += 1;
-                tracing::warn!("robot `{robot}` step {seq} refused by the agent: {e}");
-                continue;
-            }
-            ledger.stored(&robot, seq);
-            since_checkpoint += 1;
-            if agent.update_due() {
-                for _ in 0..config.node.updates_per_step {
-                    agent.update();
-                    rounds_since_snapshot += 1;
+            // this step, then any held ones it lets through
+            let mut next = Some((seq, m));
+            while let Some((seq, m)) = next.take() {
+                let (t, d) = from_msg(m);
+                // stored or refused, it is done with: the robot need not send it again
+                match agent.observe(&t, &d) {
+                    Ok(()) => ledger.stored(&robot, seq),
+                    Err(e) => {
+                        summary.refused += 1;
+                        ledger.refused(&robot, seq);
+                        tracing::warn!("robot `{robot}` step {seq} refused by the agent: {e}");
+                    }
                 }
+                since_checkpoint += 1;
+                if agent.update_due() {
+                    for _ in 0..config.node.updates_per_step {
+                        agent.update();
+                        rounds_since_snapshot += 1;
+                    }
+                }
+                next = reorder.next(&robot, seq);
             }
             if every > 0 && since_checkpoint >= every {
                 save(&agent, &mut ledger)?;
@@ -226,7 +261,12 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 learning: agent.learning(),
                 header: header(),
             };
-            let chunks = encode(&info, &policy.learner_params(), r.encoding, r.chunk_kib << 10);
+            let chunks = encode(
+                &info,
+                &policy.learner_params(),
+                r.encoding,
+                r.chunk_kib << 10,
+            );
             summary.snapshot_chunks = chunks.len() as u64;
             summary.snapshot_bytes = chunks.iter().map(|c| c.data.len() as u64).sum();
             for c in chunks {

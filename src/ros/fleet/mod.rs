@@ -7,4 +7,5 @@ pub mod robot;
 
 /// What a robot in remote mode says instead of an action while it has no learner and
 /// `node.remote.on_learner_lost` is `zero`: the node publishes the zero command for it.
-pub const ZERO_WHILE_LOST: &str = "no learner: the zero command (node.remote.on_learner_lost: zero)";
+pub const ZERO_WHILE_LOST: &str =
+    "no learner: the zero command (node.remote.on_learner_lost: zero)";

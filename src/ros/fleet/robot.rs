@@ -25,6 +25,9 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// Steps sent again at most per poll (every 5 ms): a burst that fits a socket's buffer.
+const RESEND_WINDOW: usize = 256;
+
 /// The robot's DDS entities for its learner, made on the node.
 pub struct RobotLink {
     /// Steps out.
@@ -40,7 +43,7 @@ impl RobotLink {
     pub fn new(node: &mut ros2_client::Node, config: &Config) -> Result<Self> {
         let t = &config.node.remote.topics;
         Ok(Self {
-            transitions: crate::ros::io::publisher(node, &t.transitions)?,
+            transitions: crate::ros::io::publisher_never_waiting(node, &t.transitions)?,
             snapshots: crate::ros::io::subscription(node, &t.snapshot)?,
             status: crate::ros::io::subscription(node, &t.learner)?,
         })
@@ -93,6 +96,9 @@ pub struct RemoteStats {
     pub sent: u64,
     /// Steps sent again.
     pub resent: u64,
+    /// Steps not sent when they were made (the send window full: the learner gone or far
+    /// behind); they went from the outbox later, or are in `held`.
+    pub unsent: u64,
     /// Steps waiting for the learner's checkpoint.
     pub held: u64,
     /// Steps dropped from the full outbox before the learner had them.
@@ -190,17 +196,22 @@ impl RobotWorker {
         }
     }
 
-    /// Before the node stops: waits, while the learner is there and for at most twice
-    /// `node.remote.resend_after_ms`, until it says it received every step sent (the last
-    /// ones are still on their way), sending again what it lacks; what it never confirms is
-    /// named in the log.
+    /// Before the node stops: waits, while the learner is there and its count of this
+    /// robot's steps moved within twice `node.remote.resend_after_ms`, until it says it
+    /// received every step sent (the last ones are still on their way), sending again what
+    /// it lacks; what it never confirms is named in the log.
     fn flush(&mut self) {
-        let r = &self.config.node.remote;
-        let until = Instant::now() + 2 * Duration::from_millis(r.resend_after_ms);
+        let patience = 2 * Duration::from_millis(self.config.node.remote.resend_after_ms);
+        let mut until = Instant::now() + patience;
         let last = self.outbox.last_seq();
+        let mut seen = self.received;
         while self.remote.link == LinkState::Up && self.received < last && Instant::now() < until {
             std::thread::sleep(Duration::from_millis(5));
             self.poll(Instant::now());
+            if self.received > seen {
+                seen = self.received;
+                until = Instant::now() + patience;
+            }
         }
         if self.received < last {
             tracing::warn!(
@@ -254,19 +265,39 @@ impl RobotWorker {
                     frame_id: String::new(),
                 };
                 let (robot, spec) = (&self.robot_id, &self.spec_hash);
+                // the oldest held once this one is in (a full outbox drops one first)
+                let oldest = if self.outbox.len() == self.config.node.remote.buffer {
+                    self.outbox.oldest_seq() + 1
+                } else {
+                    self.outbox.oldest_seq()
+                };
                 let msg = self.outbox.push(
-                    |seq| to_msg(header, robot, seq, spec, &transition, &decision),
+                    |seq| {
+                        to_msg(
+                            header,
+                            robot,
+                            seq,
+                            oldest.min(seq),
+                            spec,
+                            &transition,
+                            &decision,
+                        )
+                    },
                     now,
                 );
-                if let Err(e) = self.link.transitions.publish(msg) {
-                    self.warn_once("publish", &format!("a step could not be sent ({e:?}); it stays in the outbox"));
+                // With the send window full (the learner gone or far behind) the step is not
+                // sent now; it stays in the outbox and goes once the learner asks for it.
+                if self.link.transitions.publish(msg).is_err() {
+                    self.remote.unsent += 1;
                 }
                 self.remote.sent += 1;
                 self.publish_stats();
             }
             Request::Checkpoint(path) => reply(Reply::Checkpointed {
                 path,
-                result: Err("node.learner is remote: the learner (apc learn) writes the checkpoints".into()),
+                result: Err(
+                    "node.learner is remote: the learner (apc learn) writes the checkpoints".into(),
+                ),
             }),
             Request::SetEta(eta) => {
                 self.base.eta = eta;
@@ -323,7 +354,11 @@ impl RobotWorker {
                     self.remote.learner_id,
                     timeout.as_millis(),
                     self.remote.version,
-                    self.config.node.remote.on_learner_lost.resolve(self.config.node.mode),
+                    self.config
+                        .node
+                        .remote
+                        .on_learner_lost
+                        .resolve(self.config.node.mode),
                     self.config.node.remote.buffer
                 );
                 self.remote.link = LinkState::Lost;
@@ -344,12 +379,15 @@ impl RobotWorker {
             }
             _ => {}
         }
-        if let (Some(since), Some(last)) = (self.lost_since, self.remote.lost_intervals_s.last_mut())
+        if let (Some(since), Some(last)) =
+            (self.lost_since, self.remote.lost_intervals_s.last_mut())
         {
             *last = now.duration_since(since).as_secs_f64();
         }
         if self.remote.link == LinkState::Up {
-            for (_, msg) in self.outbox.due(now, self.received) {
+            let oldest = self.outbox.oldest_seq();
+            for (_, mut msg) in self.outbox.due(now, self.received, RESEND_WINDOW) {
+                msg.oldest_seq = oldest;
                 if self.link.transitions.publish(msg).is_err() {
                     break;
                 }
@@ -434,7 +472,10 @@ impl RobotWorker {
                 self.remote.refused_snapshots += 1;
                 self.warn_once(
                     "fit",
-                    &format!("snapshot {} refused, acting on the last good one: {e}", info.version),
+                    &format!(
+                        "snapshot {} refused, acting on the last good one: {e}",
+                        info.version
+                    ),
                 );
             }
         }

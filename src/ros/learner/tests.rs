@@ -22,7 +22,7 @@ fn learner_with(edit: impl FnOnce(&mut Config)) -> (Learner, std::sync::mpsc::Re
     c.node.update_priority = UpdatePriority::Normal;
     edit(&mut c);
     let (tx, rx) = std::sync::mpsc::channel();
-    let l = Learner::start(c, None, None, None, None, move |r| {
+    let l = Learner::start(c, None, None, None, None, None, move |r| {
         let _ = tx.send(r);
     })
     .unwrap();

@@ -1,0 +1,244 @@
+//! The fleet across processes over real DDS on loopback: the PointMaze bridge (MuJoCo, Cyclone
+//! DDS) as the robot's body, `apc run --learner remote` as the robot's node (RustDDS), and
+//! `apc learn` as the learner, each its own process. Needs the bridge's virtual environment
+//! (`make venv`, which `make test` runs first).
+
+use apc_rl::ros::RunSummary;
+use apc_rl::ros::fleet::learner::LearnSummary;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::{Guard, bridge_sim, root, wait};
+
+/// Each test its own domain (the test threads run side by side).
+fn domain(offset: u16) -> u16 {
+    190 + offset
+}
+
+/// The shipped PointMaze config with small networks, checkpoints every `every` steps, and
+/// `extra` replacements.
+fn config(dir: &Path, every: u64, extra: &[(&str, &str)]) -> PathBuf {
+    let every = format!("every_steps: {every}");
+    let mut all = vec![("every_steps: 10000", every.as_str())];
+    all.extend_from_slice(extra);
+    common::small_config("config/pointmaze.yaml", dir, &all)
+}
+
+fn learner(config: &Path, dir: &Path, domain: u16, resume: bool, log: &str) -> Guard {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
+    c.current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["learn", "--config", config.to_str().unwrap()])
+        .args(["--checkpoint-dir", dir.join("ck").to_str().unwrap()])
+        .args([
+            "--summary",
+            dir.join(format!("{log}.json")).to_str().unwrap(),
+        ]);
+    if resume {
+        c.args(["--resume", dir.join("ck").to_str().unwrap()]);
+    }
+    Guard(
+        c.stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join(format!("{log}.log"))).unwrap())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+fn robot(config: &Path, dir: &Path, domain: u16, steps: usize) -> Guard {
+    Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["run", "--config", config.to_str().unwrap()])
+            .args(["--learner", "remote", "--steps", &steps.to_string()])
+            .args(["--summary", dir.join("robot.json").to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join("robot.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+fn body(dir: &Path, domain: u16, episodes: usize, steps: usize) -> Guard {
+    Guard(
+        bridge_sim("pointmaze", domain)
+            .args(["--episodes", &episodes.to_string()])
+            .args(["--max-steps", &steps.to_string(), "--command-timeout", "5"])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join("bridge.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// Ctrl-C (the learner checkpoints and stops), then its exit.
+fn interrupt(child: &mut Child, what: &str) {
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let status = wait(child, Duration::from_secs(30), what);
+    assert!(status.success(), "{what}: {status}");
+}
+
+fn read(dir: &Path, name: &str) -> String {
+    std::fs::read_to_string(dir.join(name)).unwrap_or_default()
+}
+
+/// The bridge answered every step in time with an accepted command.
+fn every_step_answered(dir: &Path, steps: usize, episodes: usize) {
+    let log = read(dir, "bridge.log");
+    let line = log
+        .lines()
+        .find(|l| l.contains(" episodes, ") && l.contains("timeouts"))
+        .unwrap_or_else(|| panic!("no summary in:\n{log}"));
+    assert!(
+        line.contains(&format!(
+            "{steps} steps, {episodes} episodes, 0 timeouts, 0 late, 0 rejected"
+        )),
+        "{line}"
+    );
+}
+
+fn summaries(dir: &Path, learn: &str) -> (RunSummary, LearnSummary) {
+    let robot: RunSummary = serde_json::from_str(&read(dir, "robot.json")).unwrap();
+    let learner: LearnSummary = serde_json::from_str(&read(dir, &format!("{learn}.json")))
+        .unwrap_or_else(|e| panic!("{e}: {}", read(dir, &format!("{learn}.log"))));
+    (robot, learner)
+}
+
+#[test]
+fn a_robot_acts_on_the_learner_s_snapshots_and_the_learner_stores_each_step_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(0);
+    let config = config(d, 10_000, &[]);
+    let mut learn = learner(&config, d, domain, false, "learner");
+    let (episodes, length) = (6, 50);
+    let steps = episodes * length;
+    let mut sim = body(d, domain, episodes, length);
+    let mut node = robot(&config, d, domain, steps);
+    assert!(
+        wait(&mut node, Duration::from_secs(120), "apc run").success(),
+        "{}",
+        read(d, "robot.log")
+    );
+    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
+    interrupt(&mut learn, "apc learn");
+    every_step_answered(d, steps, episodes);
+    let (robot, learner) = summaries(d, "learner");
+    let remote = robot.remote.expect("the robot's link in its summary");
+    assert_eq!(remote.sent, steps as u64);
+    assert!(remote.snapshots >= 1 && remote.version > 0, "{remote:?}");
+    assert!(remote.lost_intervals_s.is_empty(), "{remote:?}");
+    assert_eq!(remote.refused_snapshots, 0);
+    assert_eq!(
+        robot.update_rounds, remote.version,
+        "the robot reports the version it acts with"
+    );
+    let counts = &learner.robots.robots["/apc"];
+    assert_eq!(
+        (
+            counts.received,
+            counts.stored,
+            counts.duplicates,
+            counts.missing
+        ),
+        (steps as u64, steps as u64, 0, 0),
+        "{counts:?}"
+    );
+    assert_eq!(learner.steps, steps as u64);
+    assert!(learner.update_rounds >= remote.version && learner.snapshots >= 1);
+    // The robot's node wrote no checkpoint: the learner's is the run's.
+    assert!(robot.checkpoint.is_none());
+    assert!(d.join("ck/agent.ckpt").exists() && d.join("ck/robots.json").exists());
+}
+
+#[test]
+fn a_learner_killed_and_resumed_loses_no_step_and_stores_none_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(2);
+    let config = config(d, 100, &[]);
+    let mut first = learner(&config, d, domain, false, "first");
+    let (episodes, length) = (60, 100);
+    let steps = episodes * length;
+    let mut sim = body(d, domain, episodes, length);
+    let mut node = robot(&config, d, domain, steps);
+    // Killed once its first checkpoint is on disk.
+    let start = Instant::now();
+    while !d.join("ck/robots.json").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint: {}",
+            read(d, "first.log")
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // The robot notices (its heartbeat timeout, 1 s) and goes on acting.
+    std::thread::sleep(Duration::from_millis(1800));
+    assert!(
+        node.try_wait().unwrap().is_none(),
+        "the robot finished before the learner came back: make the run longer"
+    );
+    let mut second = learner(&config, d, domain, true, "second");
+    assert!(
+        wait(&mut node, Duration::from_secs(180), "apc run").success(),
+        "{}",
+        read(d, "robot.log")
+    );
+    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
+    interrupt(&mut second, "the resumed apc learn");
+    // Every step was commanded in time while the learner was gone.
+    every_step_answered(d, steps, episodes);
+    let log = read(d, "robot.log");
+    assert_eq!(
+        log.matches("learner `apc_learner` lost").count(),
+        1,
+        "{log}"
+    );
+    assert!(log.contains("learner `apc_learner` back after"), "{log}");
+    let (robot, learner) = summaries(d, "second");
+    let remote = robot.remote.unwrap();
+    assert_eq!(remote.lost_intervals_s.len(), 1, "{remote:?}");
+    assert!(remote.lost_intervals_s[0] >= 0.5, "{remote:?}");
+    assert!(remote.resent > 0 && remote.dropped == 0, "{remote:?}");
+    // Each of the robot's steps stored exactly once across the two learners: the resumed one
+    // holds them all, numbers 1..=steps with none missing.
+    let counts = &learner.robots.robots["/apc"];
+    assert_eq!(counts.stored_seq, steps as u64, "{counts:?}");
+    assert_eq!(counts.missing, 0, "{counts:?}");
+    assert_eq!(learner.steps, steps as u64, "{counts:?}");
+    assert!(read(d, "second.log").contains("resumed"));
+}
+
+#[test]
+fn a_learner_of_another_spec_is_refused_by_name_on_both_sides() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(4);
+    let robot_config = config(d, 10_000, &[]);
+    let other = d.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let learner_config = config(&other, 10_000, &[("seed: 0", "seed: 7")]);
+    let mut learn = learner(&learner_config, d, domain, false, "learner");
+    let (episodes, length) = (2, 50);
+    let mut sim = body(d, domain, episodes, length);
+    let mut node = robot(&robot_config, d, domain, episodes * length);
+    assert!(wait(&mut node, Duration::from_secs(120), "apc run").success());
+    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
+    interrupt(&mut learn, "apc learn");
+    let log = read(d, "robot.log");
+    assert!(log.contains("its snapshots are refused"), "{log}");
+    let learn_log = read(d, "learner.log");
+    assert!(learn_log.contains("its steps are refused"), "{learn_log}");
+    let (robot, learner) = summaries(d, "learner");
+    let remote = robot.remote.unwrap();
+    assert_eq!((remote.snapshots, remote.version), (0, 0), "{remote:?}");
+    assert_eq!(learner.steps, 0);
+    assert!(learner.refused > 0);
+}
