@@ -3,7 +3,10 @@
 
 std_msgs/Header header     # the stamp of the observation the action answered
 string robot_id            # node.remote.robot_id
-uint64 seq                 # 1, 2, ... per robot; a step sent again keeps its number
+string learner_id          # the learner it is for (node.remote.learner_id); others ignore it
+uint64 seq                 # per robot, one more each step; a step sent again keeps its number
+uint64 first_seq           # this run's first number, the robot's start time in microseconds:
+                           # a restarted robot numbers on past its last run
 uint64 oldest_seq          # the oldest step the robot still holds: none before it will come
 string spec_hash           # the agent spec's hash; the learner refuses another spec's steps
 float32[] obs

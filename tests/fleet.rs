@@ -48,27 +48,50 @@ fn learner(config: &Path, dir: &Path, domain: u16, resume: bool, log: &str) -> G
 }
 
 fn robot(config: &Path, dir: &Path, domain: u16, steps: usize) -> Guard {
+    robot_in(config, dir, domain, steps, "", "robot")
+}
+
+/// `apc run --learner remote` under namespace `ns` (`""`: the root), logging to `name`.log and
+/// `name`.json.
+fn robot_in(config: &Path, dir: &Path, domain: u16, steps: usize, ns: &str, name: &str) -> Guard {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
+    c.current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["run", "--config", config.to_str().unwrap()])
+        .args(["--learner", "remote", "--steps", &steps.to_string()])
+        .args([
+            "--summary",
+            dir.join(format!("{name}.json")).to_str().unwrap(),
+        ]);
+    if !ns.is_empty() {
+        c.args(["--ros-args", "-r", &format!("__ns:=/{ns}")]);
+    }
     Guard(
-        Command::new(env!("CARGO_BIN_EXE_apc"))
-            .current_dir(root())
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .args(["run", "--config", config.to_str().unwrap()])
-            .args(["--learner", "remote", "--steps", &steps.to_string()])
-            .args(["--summary", dir.join("robot.json").to_str().unwrap()])
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.join("robot.log")).unwrap())
+        c.stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap())
             .spawn()
             .unwrap(),
     )
 }
 
 fn body(dir: &Path, domain: u16, episodes: usize, steps: usize) -> Guard {
+    body_in(dir, domain, episodes, steps, "", "bridge")
+}
+
+fn body_in(dir: &Path, domain: u16, episodes: usize, steps: usize, ns: &str, name: &str) -> Guard {
+    let mut c = bridge_sim("pointmaze", domain);
+    c.args(["--episodes", &episodes.to_string()]).args([
+        "--max-steps",
+        &steps.to_string(),
+        "--command-timeout",
+        "5",
+    ]);
+    if !ns.is_empty() {
+        c.args(["--namespace", ns]);
+    }
     Guard(
-        bridge_sim("pointmaze", domain)
-            .args(["--episodes", &episodes.to_string()])
-            .args(["--max-steps", &steps.to_string(), "--command-timeout", "5"])
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.join("bridge.log")).unwrap())
+        c.stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap())
             .spawn()
             .unwrap(),
     )
@@ -89,7 +112,11 @@ fn read(dir: &Path, name: &str) -> String {
 
 /// The bridge answered every step in time with an accepted command.
 fn every_step_answered(dir: &Path, steps: usize, episodes: usize) {
-    let log = read(dir, "bridge.log");
+    every_step_answered_in(dir, "bridge", steps, episodes);
+}
+
+fn every_step_answered_in(dir: &Path, name: &str, steps: usize, episodes: usize) {
+    let log = read(dir, &format!("{name}.log"));
     let line = log
         .lines()
         .find(|l| l.contains(" episodes, ") && l.contains("timeouts"))
@@ -208,9 +235,9 @@ fn a_learner_killed_and_resumed_loses_no_step_and_stores_none_twice() {
     assert!(remote.lost_intervals_s[0] >= 0.5, "{remote:?}");
     assert!(remote.resent > 0 && remote.dropped == 0, "{remote:?}");
     // Each of the robot's steps stored exactly once across the two learners: the resumed one
-    // holds them all, numbers 1..=steps with none missing.
+    // holds them all (its ledger counts on from the checkpoint's), none missing.
     let counts = &learner.robots.robots["/apc"];
-    assert_eq!(counts.stored_seq, steps as u64, "{counts:?}");
+    assert_eq!(counts.stored, steps as u64, "{counts:?}");
     assert_eq!(counts.missing, 0, "{counts:?}");
     assert_eq!(learner.steps, steps as u64, "{counts:?}");
     assert!(read(d, "second.log").contains("resumed"));
@@ -241,4 +268,94 @@ fn a_learner_of_another_spec_is_refused_by_name_on_both_sides() {
     assert_eq!((remote.snapshots, remote.version), (0, 0), "{remote:?}");
     assert_eq!(learner.steps, 0);
     assert!(learner.refused > 0);
+}
+
+#[test]
+fn two_robots_feed_one_learner_one_restarted_and_another_learner_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(6);
+    let config = config(d, 10_000, &[]);
+    // Another learner on the domain, under another id: the robots follow theirs.
+    let other = d.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let other_config = config_with_learner(&other, "other");
+    let mut other_learn = learner(&other_config, d, domain, false, "other");
+    let mut learn = learner(&config, d, domain, false, "learner");
+    let (episodes, length) = (30, 100);
+    let mut sim1 = body_in(d, domain, episodes, length, "r1", "bridge1");
+    let mut r1 = robot_in(&config, d, domain, episodes * length, "r1", "r1");
+    // r2 runs a while, is killed with its body, and starts again.
+    let mut sim2 = body_in(d, domain, 100, 100, "r2", "bridge2a");
+    let mut r2 = robot_in(&config, d, domain, 10_000, "r2", "r2a");
+    std::thread::sleep(Duration::from_secs(3));
+    r2.kill().unwrap();
+    r2.wait().unwrap();
+    sim2.kill().unwrap();
+    sim2.wait().unwrap();
+    assert!(
+        r1.try_wait().unwrap().is_none(),
+        "r1 finished too soon: make it longer"
+    );
+    let mut sim2 = body_in(d, domain, 2, 50, "r2", "bridge2b");
+    let mut r2 = robot_in(&config, d, domain, 100, "r2", "r2b");
+    assert!(
+        wait(&mut r2, Duration::from_secs(120), "r2 again").success(),
+        "{}",
+        read(d, "r2b.log")
+    );
+    assert!(wait(&mut sim2, Duration::from_secs(30), "r2's bridge").success());
+    assert!(
+        wait(&mut r1, Duration::from_secs(180), "r1").success(),
+        "{}",
+        read(d, "r1.log")
+    );
+    assert!(wait(&mut sim1, Duration::from_secs(30), "r1's bridge").success());
+    interrupt(&mut learn, "apc learn");
+    interrupt(&mut other_learn, "the other apc learn");
+    // r1 was commanded in time all along, whatever happened to r2.
+    every_step_answered_in(d, "bridge1", episodes * length, episodes);
+    every_step_answered_in(d, "bridge2b", 100, 2);
+    let log = read(d, "r1.log");
+    assert_eq!(log.matches("another learner `other`").count(), 1, "{log}");
+    let r1_summary: RunSummary = serde_json::from_str(&read(d, "r1.json")).unwrap();
+    let remote = r1_summary.remote.unwrap();
+    assert!(
+        remote.snapshots >= 1 && remote.lost_intervals_s.is_empty(),
+        "{remote:?}"
+    );
+    let learner: LearnSummary = serde_json::from_str(&read(d, "learner.json")).unwrap();
+    let r1_counts = &learner.robots.robots["/r1/apc"];
+    assert_eq!(
+        r1_counts.stored,
+        (episodes * length) as u64,
+        "{r1_counts:?}"
+    );
+    // r2's two runs: the second's 100 steps stored after the first's, nothing counted
+    // missing between them (the new run numbers on past the old one), none twice.
+    let r2_counts = &learner.robots.robots["/r2/apc"];
+    assert!(r2_counts.stored > 100, "{r2_counts:?}");
+    assert_eq!(
+        (r2_counts.missing, r2_counts.duplicates),
+        (0, 0),
+        "{r2_counts:?}"
+    );
+    assert_eq!(learner.steps, r1_counts.stored + r2_counts.stored);
+    // The other learner stored nothing: every step named the robots' learner.
+    let other: LearnSummary = serde_json::from_str(&read(d, "other.json")).unwrap();
+    assert_eq!(other.steps, 0, "{:?}", other.robots);
+}
+
+/// `config` with `node.remote.learner_id: id`.
+fn config_with_learner(dir: &Path, id: &str) -> PathBuf {
+    let path = config(dir, 10_000, &[]);
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "node:                    # apc run: the ROS 2 node\n",
+        &format!(
+            "node:                    # apc run: the ROS 2 node\n  remote: {{learner_id: {id}}}\n"
+        ),
+    );
+    assert!(text.contains("learner_id: other"), "the node section moved");
+    std::fs::write(&path, text).unwrap();
+    path
 }

@@ -46,19 +46,20 @@ pub struct Ledger {
 }
 
 impl Ledger {
-    /// Whether step `seq` of `robot` is to be stored, `oldest` being the oldest step the robot
-    /// still holds; counts it. Steps are stored in their order: one at or below the highest
-    /// stored is a duplicate; one after a gap waits for the gap's steps while the robot holds
-    /// them (a reader that fell behind lost them; the robot sends them again), and is stored
-    /// over the gap, counted missing, once the robot has dropped them.
-    pub fn admit(&mut self, robot: &str, seq: u64, oldest: u64) -> Admit {
+    /// Whether step `seq` of `robot` is to be stored, `first` being its run's first number and
+    /// `oldest` the oldest step the robot still holds; counts it. Steps are stored in their
+    /// order: one at or below the highest stored is a duplicate; one after a gap waits for the
+    /// gap's steps while the robot holds them (a reader that fell behind lost them; the robot
+    /// sends them again), and is stored over the gap, counted missing, once the robot has
+    /// dropped them. Numbers between the last run's and a new run's first were never used.
+    pub fn admit(&mut self, robot: &str, seq: u64, first: u64, oldest: u64) -> Admit {
         let r = self.robots.entry(robot.to_string()).or_default();
         r.received += 1;
         if seq <= r.stored_seq {
             r.duplicates += 1;
             return Admit::Duplicate;
         }
-        let next = r.stored_seq + 1;
+        let next = (r.stored_seq + 1).max(first);
         if seq > next && oldest <= next {
             r.early += 1;
             return Admit::Early;
@@ -162,7 +163,7 @@ mod tests {
     fn each_step_is_stored_once_and_gaps_and_repeats_are_counted() {
         let mut l = Ledger::default();
         for seq in [1, 2, 3] {
-            assert_eq!(l.admit("a", seq, 1), Admit::Store);
+            assert_eq!(l.admit("a", seq, 1, 1), Admit::Store);
             l.stored("a", seq);
         }
         // Sent again after a lost link: 2 and 3 are stored already, 4 is new.
@@ -171,18 +172,18 @@ mod tests {
             (3, Admit::Duplicate),
             (4, Admit::Store),
         ] {
-            assert_eq!(l.admit("a", seq, 2), want);
+            assert_eq!(l.admit("a", seq, 1, 2), want);
             if want == Admit::Store {
                 l.stored("a", seq);
             }
         }
         // 5 and 6 were lost on the way while the robot holds them: 7 waits for them.
-        assert_eq!(l.admit("a", 7, 5), Admit::Early);
+        assert_eq!(l.admit("a", 7, 1, 5), Admit::Early);
         // The robot then dropped 5 and 6 from its full buffer: 7 is stored over the gap.
-        assert_eq!(l.admit("a", 7, 7), Admit::Store);
+        assert_eq!(l.admit("a", 7, 1, 7), Admit::Store);
         l.stored("a", 7);
         // Another robot counts on its own.
-        assert_eq!(l.admit("b", 1, 1), Admit::Store);
+        assert_eq!(l.admit("b", 1, 1, 1), Admit::Store);
         let a = &l.robots["a"];
         assert_eq!(
             (
@@ -201,6 +202,10 @@ mod tests {
         );
         l.saved();
         assert_eq!(l.acks().2, vec![7, 0]);
+        // The robot restarted: its new run numbers on from 1000; 8..999 were never used.
+        assert_eq!(l.admit("a", 1000, 1000, 1000), Admit::Store);
+        l.stored("a", 1000);
+        assert_eq!(l.robots["a"].missing, 2, "still only the two it dropped");
         // Early steps wait in order until the gap fills; a full hold refuses more.
         let mut r = Reorder::new(2);
         assert!(r.hold("a", 10, 'x') && r.hold("a", 9, 'y') && !r.hold("a", 11, 'z'));
@@ -210,6 +215,6 @@ mod tests {
         assert!(r.is_empty() && r.next("b", 0).is_none());
         // Saved and restored with the checkpoint, it still knows what it stored.
         let mut back: Ledger = serde_json::from_str(&serde_json::to_string(&l).unwrap()).unwrap();
-        assert_eq!(back.admit("a", 7, 1), Admit::Duplicate);
+        assert_eq!(back.admit("a", 7, 1, 1), Admit::Duplicate);
     }
 }

@@ -28,13 +28,14 @@ pub struct Outbox<T> {
 }
 
 impl<T: Clone> Outbox<T> {
-    /// An empty outbox of `capacity` steps (at least 1); the first step is number 1.
-    pub fn new(capacity: usize, resend_after: Duration) -> Self {
+    /// An empty outbox of `capacity` steps (at least 1) whose first step is number `first`
+    /// (at least 1).
+    pub fn new(capacity: usize, resend_after: Duration, first: u64) -> Self {
         Self {
             held: VecDeque::new(),
             capacity: capacity.max(1),
             resend_after,
-            next_seq: 1,
+            next_seq: first.max(1),
             dropped: 0,
             resent: 0,
         }
@@ -115,7 +116,7 @@ mod tests {
     fn unconfirmed_steps_are_sent_again_in_order_and_a_full_outbox_drops_the_oldest() {
         let t0 = Instant::now();
         let later = |ms| t0 + Duration::from_millis(ms);
-        let mut o = Outbox::new(3, Duration::from_millis(100));
+        let mut o = Outbox::new(3, Duration::from_millis(100), 1);
         assert_eq!(o.push(|s| (s, 'a'), t0), (1, 'a'));
         assert_eq!(o.push(|s| (s, 'b'), later(50)), (2, 'b'));
         assert!(o.due(later(60), 0, 10).is_empty(), "sent just now");

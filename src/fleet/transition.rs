@@ -6,11 +6,15 @@ use crate::apc::Decision;
 use crate::msgs::{Header, Transition as Msg};
 use crate::replay::Transition;
 
-/// The message of `robot_id`'s step `seq` (`oldest_seq`: the oldest it still holds).
+/// The message of `robot_id`'s step `seq` (for no learner in particular until its
+/// `learner_id` is set) (`first_seq`: its run's first; `oldest_seq`: the
+/// oldest it still holds).
+#[allow(clippy::too_many_arguments)]
 pub fn to_msg(
     header: Header,
     robot_id: &str,
     seq: u64,
+    first_seq: u64,
     oldest_seq: u64,
     spec_hash: &str,
     t: &Transition,
@@ -19,7 +23,9 @@ pub fn to_msg(
     Msg {
         header,
         robot_id: robot_id.to_string(),
+        learner_id: String::new(),
         seq,
+        first_seq,
         oldest_seq,
         spec_hash: spec_hash.to_string(),
         obs: t.obs.clone(),
@@ -84,7 +90,7 @@ mod tests {
             action_clamped: true,
             blended: false,
         };
-        let m = to_msg(Header::default(), "r1", 7, 3, "abc", &t, &d);
+        let m = to_msg(Header::default(), "r1", 7, 2, 3, "abc", &t, &d);
         let bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&m).unwrap();
         let (back, _): (Msg, _) =
             cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&bytes).unwrap();

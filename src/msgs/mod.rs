@@ -323,7 +323,9 @@ ros_message! {
     "apc_rl" / Transition {
         header: Header,
         robot_id: String,
+        learner_id: String,
         seq: u64,
+        first_seq: u64,
         oldest_seq: u64,
         spec_hash: String,
         obs: Vec<f32>,

@@ -199,6 +199,9 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 break;
             };
             got += 1;
+            if m.learner_id != r.learner_id {
+                continue; // another learner's robot
+            }
             if m.spec_hash != spec_hash {
                 summary.refused += 1;
                 if warned.insert(format!("spec {}", m.robot_id)) {
@@ -212,7 +215,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 continue;
             }
             let (robot, seq) = (m.robot_id.clone(), m.seq);
-            match ledger.admit(&robot, seq, m.oldest_seq) {
+            match ledger.admit(&robot, seq, m.first_seq, m.oldest_seq) {
                 Admit::Duplicate => continue,
                 Admit::Early => {
                     // held until the steps before it come (the robot sends them again)

@@ -122,6 +122,8 @@ pub(crate) struct RobotWorker {
     current: Policy,
     assembler: Assembler,
     outbox: Outbox<TransitionMsg>,
+    /// This run's first step number.
+    first_seq: u64,
     /// What the learner says it received of this robot.
     received: u64,
     last_heartbeat: Option<Instant>,
@@ -155,13 +157,21 @@ impl RobotWorker {
              its own untrained networks until the first snapshot",
             r.learner_id
         );
+        // A run numbers its steps on from its start time in microseconds, so that a restarted
+        // robot's steps come after its last run's at the learner.
+        let first_seq = (crate::ros::io::wall_clock_ns() / 1000).max(1) as u64;
         let remote = RemoteStats {
             learner_id: r.learner_id.clone(),
             robot_id: robot_id.clone(),
             ..RemoteStats::default()
         };
         Self {
-            outbox: Outbox::new(r.buffer, Duration::from_millis(r.resend_after_ms)),
+            outbox: Outbox::new(
+                r.buffer,
+                Duration::from_millis(r.resend_after_ms),
+                first_seq,
+            ),
+            first_seq,
             link,
             spec_hash,
             robot_id,
@@ -264,24 +274,28 @@ impl RobotWorker {
                     stamp: Time::from_nanos(crate::ros::io::wall_clock_ns()),
                     frame_id: String::new(),
                 };
-                let (robot, spec) = (&self.robot_id, &self.spec_hash);
+                let (robot, spec, first) = (&self.robot_id, &self.spec_hash, self.first_seq);
                 // the oldest held once this one is in (a full outbox drops one first)
                 let oldest = if self.outbox.len() == self.config.node.remote.buffer {
                     self.outbox.oldest_seq() + 1
                 } else {
                     self.outbox.oldest_seq()
                 };
+                let learner = &self.remote.learner_id;
                 let msg = self.outbox.push(
                     |seq| {
-                        to_msg(
+                        let mut m = to_msg(
                             header,
                             robot,
                             seq,
+                            first,
                             oldest.min(seq),
                             spec,
                             &transition,
                             &decision,
-                        )
+                        );
+                        m.learner_id = learner.clone();
+                        m
                     },
                     now,
                 );
