@@ -10,3 +10,6 @@ uint64 steps               # transitions stored, every robot's
 string[] robot_ids         # every robot heard from
 uint64[] stored_seq        # per robot: the highest seq stored
 uint64[] saved_seq         # per robot: the highest seq in the newest checkpoint
+uint64[] taken_seq         # per robot: the highest seq taken off the wire, waiting to be stored
+                           # (stored_seq when a gap waits for lost steps): a robot sends again
+                           # only what comes after it

@@ -16,3 +16,6 @@ uint64 rejected_inputs     # messages rejected (non-finite, wrong length, unknow
 uint64 zero_commands       # zero commands published by the watchdog or after a rejection
 uint64 stale_inputs        # times the newest observation was older than the watchdog timeout
 uint64 limited_commands    # commands cut to node.command limits (planar speed / acceleration, joint position / velocity / acceleration)
+string learner_link        # node.learner: remote: up, waiting or lost ("" with a local learner)
+uint64 snapshot_version    # remote: the learner's update rounds in the snapshot acted with (0 before the first)
+float64 snapshot_age_s     # remote: seconds since that snapshot came (NaN before the first)

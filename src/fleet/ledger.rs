@@ -144,6 +144,15 @@ impl<T> Reorder<T> {
         None
     }
 
+    /// The robots with steps held (each a gap waiting for lost steps).
+    pub fn robots(&self) -> std::collections::BTreeSet<String> {
+        self.held
+            .iter()
+            .filter(|(_, h)| !h.is_empty())
+            .map(|(id, _)| id.clone())
+            .collect()
+    }
+
     /// Steps held, every robot's.
     pub fn len(&self) -> usize {
         self.held.values().map(BTreeMap::len).sum()

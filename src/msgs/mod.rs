@@ -314,6 +314,9 @@ ros_message! {
         zero_commands: u64,
         stale_inputs: u64,
         limited_commands: u64,
+        learner_link: String,
+        snapshot_version: u64,
+        snapshot_age_s: f64,
     }
 }
 
@@ -373,6 +376,7 @@ ros_message! {
         robot_ids: Vec<String>,
         stored_seq: Vec<u64>,
         saved_seq: Vec<u64>,
+        taken_seq: Vec<u64>,
     }
 }
 

@@ -5,8 +5,12 @@
 //! - `<node>: inputs`: WARN when inputs were rejected or went stale since the last report (with
 //!   the zero and limited command counts).
 //! - `<node>: learner`: OK (warm-up / learning / paused), ERROR once the learner has died.
+//! - `<node>: learner link` (`node.learner: remote` only): OK while the learner's heartbeat
+//!   comes, WARN before the first, ERROR while it is lost; the snapshot's version and age, the
+//!   steps held for the learner and dropped.
 
 use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue};
+use crate::ros::fleet::robot::{LinkState, RemoteStats};
 
 /// diagnostic_msgs/DiagnosticStatus levels.
 pub const OK: u8 = 0;
@@ -38,6 +42,8 @@ pub struct Health {
     pub paused: bool,
     /// Why the learner died, if it has.
     pub learner_failure: Option<String>,
+    /// `node.learner: remote`: the link to the learner.
+    pub remote: Option<RemoteStats>,
 }
 
 /// The DiagnosticArray of node `fqn` (e.g. `/apc`) stamped `header`.
@@ -102,9 +108,34 @@ pub fn report(fqn: &str, header: Header, h: &Health) -> DiagnosticArray {
             ],
         ),
     };
+    let mut statuses = vec![stop, inputs, learner];
+    if let Some(r) = &h.remote {
+        let (level, message) = match r.link {
+            LinkState::Up => (OK, format!("learner `{}`: connected", r.learner_id)),
+            LinkState::Waiting => (WARN, format!("learner `{}`: not heard yet", r.learner_id)),
+            LinkState::Lost => (ERROR, format!("learner `{}`: lost", r.learner_id)),
+        };
+        statuses.push(status(
+            level,
+            "learner link",
+            message,
+            vec![
+                kv("snapshot_version", r.version.to_string()),
+                kv(
+                    "snapshot_age_s",
+                    r.snapshot_age_s
+                        .map_or("none".into(), |a| format!("{a:.2}")),
+                ),
+                kv("snapshots", r.snapshots.to_string()),
+                kv("steps_held", r.held.to_string()),
+                kv("steps_dropped", r.dropped.to_string()),
+                kv("times_lost", r.lost_intervals_s.len().to_string()),
+            ],
+        ));
+    }
     DiagnosticArray {
         header,
-        status: vec![stop, inputs, learner],
+        status: statuses,
     }
 }
 
@@ -141,5 +172,48 @@ mod tests {
         );
         assert_eq!(r.status[1].values[0].value, "7");
         assert!(r.status[2].message.contains("boom"));
+    }
+
+    #[test]
+    fn a_remote_robot_reports_its_learner_link() {
+        let mut h = Health {
+            enabled: true,
+            remote: Some(RemoteStats {
+                learner_id: "apc_learner".into(),
+                link: LinkState::Lost,
+                version: 42,
+                snapshot_age_s: Some(3.5),
+                ..RemoteStats::default()
+            }),
+            ..Health::default()
+        };
+        let r = report("/apc", Header::default(), &h);
+        assert_eq!(r.status.len(), 4);
+        let link = &r.status[3];
+        assert_eq!(
+            (link.level, link.name.as_str()),
+            (ERROR, "apc: learner link")
+        );
+        assert!(link.message.contains("lost"));
+        let value = |k: &str| {
+            link.values
+                .iter()
+                .find(|v| v.key == k)
+                .unwrap()
+                .value
+                .clone()
+        };
+        assert_eq!(
+            (value("snapshot_version"), value("snapshot_age_s")),
+            ("42".into(), "3.50".into())
+        );
+        h.remote.as_mut().unwrap().link = LinkState::Up;
+        assert_eq!(report("/apc", Header::default(), &h).status[3].level, OK);
+        h.remote = None;
+        assert_eq!(
+            report("/apc", Header::default(), &h).status.len(),
+            3,
+            "local: no link"
+        );
     }
 }

@@ -16,13 +16,14 @@ use crate::fleet::ledger::{Admit, Ledger, Reorder};
 use crate::fleet::snapshot::{SnapshotInfo, encode};
 use crate::fleet::transition::from_msg;
 use crate::msgs::{Header, LearnerStatus, PolicySnapshot, Time, Transition as TransitionMsg};
+use crate::ros::learner::lock;
 use crate::ros::{checkpoint_file, io};
 use anyhow::{Context as _, Result, bail};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Early steps held per robot (a resend's worth many times over).
@@ -72,6 +73,43 @@ pub struct LearnSummary {
     pub robots: Ledger,
     /// The last checkpoint.
     pub checkpoint: Option<PathBuf>,
+}
+
+/// What the learner thread tells the link thread for the heartbeat.
+#[derive(Clone)]
+struct Shared {
+    /// The heartbeat but for its stamp and `taken_seq`.
+    status: LearnerStatus,
+    /// Robots whose early steps wait for lost ones.
+    gaps: BTreeSet<String>,
+}
+
+fn header() -> Header {
+    Header {
+        stamp: Time::from_nanos(io::wall_clock_ns()),
+        frame_id: String::new(),
+    }
+}
+
+fn reorder_empty() -> BTreeSet<String> {
+    BTreeSet::new()
+}
+
+/// The ledger's acknowledgements and the agent's counters into the next heartbeat.
+fn publish_acks(
+    shared: &Mutex<Shared>,
+    ledger: &Ledger,
+    agent: &crate::apc::Agent,
+    gaps: &BTreeSet<String>,
+) {
+    let (robot_ids, stored_seq, saved_seq) = ledger.acks();
+    let mut s = lock(shared);
+    s.status.version = agent.counters().update_rounds;
+    s.status.steps = agent.counters().steps;
+    s.status.robot_ids = robot_ids;
+    s.status.stored_seq = stored_seq;
+    s.status.saved_seq = saved_seq;
+    s.gaps.clone_from(gaps);
 }
 
 /// Runs the learner until `stop` is set or `max_steps` are stored; a last checkpoint then.
@@ -177,31 +215,103 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         spec_hash: spec_hash.clone(),
         ..LearnSummary::default()
     };
-    let status_period = Duration::from_millis(r.status_period_ms);
+    // The link thread: steps off the wire into `inbox`, the heartbeat every period, snapshots
+    // out; so that neither waits for an update round.
+    let shared = Arc::new(Mutex::new(Shared {
+        status: LearnerStatus {
+            learner_id: r.learner_id.clone(),
+            spec_hash: spec_hash.clone(),
+            version: agent.counters().update_rounds,
+            steps: agent.counters().steps,
+            ..LearnerStatus::default()
+        },
+        gaps: BTreeSet::new(),
+    }));
+    publish_acks(&shared, &ledger, &agent, &reorder_empty());
+    let (inbox_tx, inbox) = std::sync::mpsc::channel::<TransitionMsg>();
+    let (outbox, snapshot_rx) = std::sync::mpsc::channel::<(SnapshotInfo, Vec<f32>)>();
+    let link_stop = Arc::new(AtomicBool::new(false));
+    let link = {
+        let (shared, link_stop, r) = (shared.clone(), link_stop.clone(), r.clone());
+        let learner_id = r.learner_id.clone();
+        std::thread::Builder::new()
+            .name("apc-learner-link".into())
+            .spawn(move || {
+                let status_period = Duration::from_millis(r.status_period_ms);
+                let mut last_status: Option<Instant> = None;
+                let mut taken: BTreeMap<String, u64> = BTreeMap::new();
+                let mut sizes = (0u64, 0u64);
+                while !link_stop.load(Ordering::Relaxed) {
+                    let mut got = 0;
+                    while let Ok(Some((m, _))) = transitions.take() {
+                        got += 1;
+                        if m.learner_id != learner_id {
+                            continue; // another learner's robot
+                        }
+                        let t = taken.entry(m.robot_id.clone()).or_default();
+                        *t = (*t).max(m.seq);
+                        if inbox_tx.send(m).is_err() {
+                            return sizes;
+                        }
+                    }
+                    while let Ok((info, values)) = snapshot_rx.try_recv() {
+                        let chunks = encode(&info, &values, r.encoding, r.chunk_kib << 10);
+                        sizes = (
+                            chunks.iter().map(|c| c.data.len() as u64).sum(),
+                            chunks.len() as u64,
+                        );
+                        for c in chunks {
+                            if let Err(e) = snapshots.publish(c) {
+                                tracing::warn!("a snapshot chunk could not be sent: {e:?}");
+                                break;
+                            }
+                        }
+                    }
+                    let now = Instant::now();
+                    if last_status.is_none_or(|t| now - t >= status_period) {
+                        let mut s = lock(&shared).clone();
+                        s.status.header = header();
+                        s.status.taken_seq = s
+                            .status
+                            .robot_ids
+                            .iter()
+                            .zip(&s.status.stored_seq)
+                            .map(|(id, &stored)| {
+                                // a gap waits for lost steps: ask from what is stored
+                                if s.gaps.contains(id) {
+                                    stored
+                                } else {
+                                    taken.get(id).copied().unwrap_or(0).max(stored)
+                                }
+                            })
+                            .collect();
+                        let _ = status.publish(s.status);
+                        last_status = Some(now);
+                    }
+                    if got == 0 {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                }
+                sizes
+            })
+            .context("cannot start the learner's link thread")?
+    };
     let snapshot_period = Duration::from_millis(r.snapshot_period_ms);
-    let mut last_status = Instant::now() - status_period;
     let mut last_snapshot: Option<Instant> = None;
     let mut rounds_since_snapshot = 0u64;
     let mut since_checkpoint = 0u64;
     let mut warned = BTreeSet::new();
     let mut reorder = Reorder::new(REORDER_LIMIT);
     let every = config.node.checkpoint.every_steps;
-    let header = || Header {
-        stamp: Time::from_nanos(io::wall_clock_ns()),
-        frame_id: String::new(),
-    };
     while !stop.load(Ordering::Relaxed)
         && options.max_steps.is_none_or(|m| agent.counters().steps < m)
     {
         let mut got = 0;
-        while got < 256 {
-            let Ok(Some((m, _))) = transitions.take() else {
+        while got < 64 {
+            let Ok(m) = inbox.try_recv() else {
                 break;
             };
             got += 1;
-            if m.learner_id != r.learner_id {
-                continue; // another learner's robot
-            }
             if m.spec_hash != spec_hash {
                 summary.refused += 1;
                 if warned.insert(format!("spec {}", m.robot_id)) {
@@ -241,6 +351,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                     }
                 }
                 since_checkpoint += 1;
+                publish_acks(&shared, &ledger, &agent, &reorder.robots());
                 if agent.update_due() {
                     for _ in 0..config.node.updates_per_step {
                         agent.update();
@@ -254,9 +365,10 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 since_checkpoint = 0;
             }
         }
+        // the gaps still open once the inbox is empty wait for steps that were lost
+        publish_acks(&shared, &ledger, &agent, &reorder.robots());
         let now = Instant::now();
         if rounds_since_snapshot > 0 && last_snapshot.is_none_or(|t| now - t >= snapshot_period) {
-            let policy = agent.policy();
             let info = SnapshotInfo {
                 learner_id: r.learner_id.clone(),
                 spec_hash: spec_hash.clone(),
@@ -264,42 +376,26 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 learning: agent.learning(),
                 header: header(),
             };
-            let chunks = encode(
-                &info,
-                &policy.learner_params(),
-                r.encoding,
-                r.chunk_kib << 10,
-            );
-            summary.snapshot_chunks = chunks.len() as u64;
-            summary.snapshot_bytes = chunks.iter().map(|c| c.data.len() as u64).sum();
-            for c in chunks {
-                if let Err(e) = snapshots.publish(c) {
-                    tracing::warn!("a snapshot chunk could not be sent: {e:?}");
-                    break;
-                }
+            if outbox
+                .send((info, agent.policy().learner_params()))
+                .is_err()
+            {
+                bail!("the learner's link thread ended");
             }
             summary.snapshots += 1;
             rounds_since_snapshot = 0;
             last_snapshot = Some(now);
         }
-        if now - last_status >= status_period {
-            let (robot_ids, stored_seq, saved_seq) = ledger.acks();
-            let _ = status.publish(LearnerStatus {
-                header: header(),
-                learner_id: r.learner_id.clone(),
-                spec_hash: spec_hash.clone(),
-                version: agent.counters().update_rounds,
-                steps: agent.counters().steps,
-                robot_ids,
-                stored_seq,
-                saved_seq,
-            });
-            last_status = now;
-        }
         if got == 0 {
             std::thread::sleep(Duration::from_millis(1));
         }
     }
+    link_stop.store(true, Ordering::Relaxed);
+    let (bytes, chunks) = link
+        .join()
+        .map_err(|_| anyhow::anyhow!("the learner's link thread panicked"))?;
+    summary.snapshot_bytes = bytes;
+    summary.snapshot_chunks = chunks;
     save(&agent, &mut ledger).context("the last checkpoint")?;
     summary.checkpoint = Some(ckpt);
     summary.steps = agent.counters().steps;

@@ -63,6 +63,17 @@ pub enum LinkState {
     Lost,
 }
 
+impl LinkState {
+    /// As TrainingStatus and the logs name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Waiting => "waiting",
+            Self::Up => "up",
+            Self::Lost => "lost",
+        }
+    }
+}
+
 /// How acting goes now.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Acting {
@@ -105,6 +116,10 @@ pub struct RemoteStats {
     pub dropped: u64,
     /// Each interval without a learner, in seconds (the last one may still be open).
     pub lost_intervals_s: Vec<f64>,
+    /// From a snapshot's stamp (the learner's clock, just after its update round) to this
+    /// robot acting with it (this robot's clock: the two must agree, as on one machine or
+    /// under PTP / chrony).
+    pub snapshot_delay: Option<crate::ros::latency::LatencyReport>,
     /// How acting goes while the link is lost or the snapshot too old.
     #[serde(skip)]
     pub acting: Acting,
@@ -124,7 +139,8 @@ pub(crate) struct RobotWorker {
     outbox: Outbox<TransitionMsg>,
     /// This run's first step number.
     first_seq: u64,
-    /// What the learner says it received of this robot.
+    /// What the learner says it has of this robot, stored or in hand (LearnerStatus's
+    /// `taken_seq`); steps after it are sent again.
     received: u64,
     last_heartbeat: Option<Instant>,
     snapshot_at: Option<Instant>,
@@ -135,6 +151,7 @@ pub(crate) struct RobotWorker {
     rng: rand_chacha::ChaCha8Rng,
     warned: BTreeSet<String>,
     remote: RemoteStats,
+    delay: crate::ros::latency::Latency,
 }
 
 impl RobotWorker {
@@ -188,6 +205,7 @@ impl RobotWorker {
             rng: crate::rng::stream(config.seed, "node/remote-act"),
             warned: BTreeSet::new(),
             remote,
+            delay: Default::default(),
             config,
         }
     }
@@ -434,13 +452,16 @@ impl RobotWorker {
         }
         self.last_heartbeat = Some(now);
         let mine = s.robot_ids.iter().position(|id| *id == self.robot_id);
-        let (received, saved) = mine.map_or((0, 0), |i| {
+        let at = |v: &[u64], i: usize| v.get(i).copied().unwrap_or(0);
+        let (stored, saved, taken) = mine.map_or((0, 0, 0), |i| {
             (
-                s.stored_seq.get(i).copied().unwrap_or(0),
-                s.saved_seq.get(i).copied().unwrap_or(0),
+                at(&s.stored_seq, i),
+                at(&s.saved_seq, i),
+                at(&s.taken_seq, i),
             )
         });
-        self.received = received;
+        // what the learner has, or has in hand to store: only what comes after goes again
+        self.received = stored.max(taken);
         self.outbox.confirm(saved);
     }
 
@@ -462,6 +483,7 @@ impl RobotWorker {
             }
         };
         let (info, values) = whole;
+        let taken = info.header.stamp.as_nanos();
         match self
             .base
             .with_learner_params(&values, info.learning, info.version)
@@ -477,6 +499,10 @@ impl RobotWorker {
                 }
                 self.current = p;
                 self.snapshot_at = Some(Instant::now());
+                let delay_ns = crate::ros::io::wall_clock_ns() - taken;
+                self.delay
+                    .record(Duration::from_nanos(delay_ns.max(0) as u64));
+                self.remote.snapshot_delay = self.delay.report();
                 self.remote.snapshots += 1;
                 self.remote.version = info.version;
                 *lock(&self.policy) = self.current.clone();

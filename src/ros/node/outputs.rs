@@ -214,6 +214,7 @@ impl Controller {
             learning: s.steps >= s.learning_starts,
             paused: self.learning_paused,
             learner_failure: failure.map(String::from),
+            remote: s.remote.clone(),
         };
         self.reported = (rejected, stale);
         let header = Header {
@@ -260,6 +261,16 @@ impl Controller {
             zero_commands: self.summary.zero_commands,
             stale_inputs: self.summary.stale,
             limited_commands: self.summary.limited,
+            learner_link: s
+                .remote
+                .as_ref()
+                .map_or(String::new(), |r| r.link.name().into()),
+            snapshot_version: s.remote.as_ref().map_or(0, |r| r.version),
+            snapshot_age_s: s
+                .remote
+                .as_ref()
+                .and_then(|r| r.snapshot_age_s)
+                .unwrap_or(f64::NAN),
         };
         tracing::debug!(
             "status: steps {} episodes {} success {:.2} rejected {} zero {}",
