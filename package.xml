@@ -7,7 +7,7 @@
     Adaptive Policy Composition (APC) for ROS 2 robots: flow priors pre-trained from rosbag2
     demonstrations, SAC actors in each prior's latent space, a learning-free arbitrator, online
     learning. The package generates apc_rl's interfaces (msg/: StepFeedback, ActorSelection,
-    TrainingStatus) and builds the Rust node `apc` with cargo (CMakeLists.txt says how).
+    TrainingStatus, and the fleet's Transition, PolicySnapshot, LearnerStatus) and builds the Rust node `apc` with cargo (CMakeLists.txt says how).
   </description>
   <maintainer email="apc_rl@users.noreply.github.com">apc_rl maintainers</maintainer>
   <license>MIT OR Apache-2.0</license>
