@@ -2,7 +2,8 @@
 //! in place of the agent's updates: it acts on the newest policy snapshot it holds and never
 //! waits for the learner; it numbers every executed step and sends it on
 //! `node.remote.topics.transitions`, keeping it in its [`Outbox`] until the learner's
-//! checkpoint holds it; it puts snapshot chunks together, refusing another spec's or another
+//! checkpoint holds it; a thread of its own puts snapshot chunks together (the acting thread
+//! only swaps the finished policy in), refusing another spec's or another
 //! learner's (named, once), and judges the link by the learner's heartbeat
 //! (`node.remote.link_timeout_ms`): a lost link is logged once, and while it lasts, or while
 //! the snapshot is older than `node.remote.max_snapshot_age_s`, acting follows
@@ -125,9 +126,92 @@ pub struct RemoteStats {
     pub acting: Acting,
 }
 
+/// What the assembling thread hands the acting thread.
+enum Taken {
+    /// A whole snapshot of this spec and learner, as a policy to act with.
+    Policy {
+        policy: Box<Policy>,
+        version: u64,
+        stamp_ns: i64,
+        weights: usize,
+    },
+    /// A chunk or snapshot refused: logged once per `key` (`""`: counted only).
+    Refused { key: String, message: String },
+    /// Nothing came (the acting thread being gone ends the assembling one).
+    Nothing,
+}
+
+/// Puts snapshot chunks together and makes each whole one a policy, on a thread of its own,
+/// so that the thread that acts only swaps it in.
+fn assemble(
+    chunks: Subscription<PolicySnapshot>,
+    base: Policy,
+    learner_id: String,
+    spec_hash: String,
+    out: std::sync::mpsc::Sender<Taken>,
+) {
+    let mut assembler = Assembler::default();
+    let mut idle = 0u32;
+    loop {
+        let Ok(Some((chunk, _))) = chunks.take() else {
+            std::thread::sleep(Duration::from_millis(2));
+            // once a second: is the acting thread still there?
+            idle += 1;
+            if idle.is_multiple_of(500) && out.send(Taken::Nothing).is_err() {
+                return;
+            }
+            continue;
+        };
+        if chunk.learner_id != learner_id {
+            continue; // warned about by its heartbeat
+        }
+        if chunk.spec_hash != spec_hash {
+            if chunk.chunk == 0 {
+                // named by the heartbeat's check
+                let _ = out.send(Taken::Refused {
+                    key: String::new(),
+                    message: String::new(),
+                });
+            }
+            continue;
+        }
+        let (info, values) = match assembler.offer(chunk) {
+            Ok(Some(whole)) => whole,
+            Ok(None) => continue,
+            Err(e) => {
+                let _ = out.send(Taken::Refused {
+                    key: "chunk".into(),
+                    message: format!("a snapshot chunk refused: {e}"),
+                });
+                continue;
+            }
+        };
+        let taken = match base.with_learner_params(&values, info.learning, info.version) {
+            Ok(policy) => Taken::Policy {
+                policy: Box::new(policy),
+                version: info.version,
+                stamp_ns: info.header.stamp.as_nanos(),
+                weights: values.len(),
+            },
+            Err(e) => Taken::Refused {
+                key: "fit".into(),
+                message: format!(
+                    "snapshot {} refused, acting on the last good one: {e}",
+                    info.version
+                ),
+            },
+        };
+        if out.send(taken).is_err() {
+            return;
+        }
+    }
+}
+
 /// The robot side's thread (see the module docs).
 pub(crate) struct RobotWorker {
-    link: RobotLink,
+    transitions: Publisher<TransitionMsg>,
+    status: Subscription<LearnerStatus>,
+    snapshots: std::sync::mpsc::Receiver<Taken>,
     config: Config,
     spec_hash: String,
     robot_id: String,
@@ -135,7 +219,6 @@ pub(crate) struct RobotWorker {
     /// networks go into it.
     base: Policy,
     current: Policy,
-    assembler: Assembler,
     outbox: Outbox<TransitionMsg>,
     /// This run's first step number.
     first_seq: u64,
@@ -177,6 +260,23 @@ impl RobotWorker {
         // A run numbers its steps on from its start time in microseconds, so that a restarted
         // robot's steps come after its last run's at the learner.
         let first_seq = (crate::ros::io::wall_clock_ns() / 1000).max(1) as u64;
+        let (taken_tx, snapshots) = std::sync::mpsc::channel();
+        {
+            let (chunks, base, id, hash) = (
+                link.snapshots,
+                base.clone(),
+                r.learner_id.clone(),
+                spec_hash.clone(),
+            );
+            if let Err(e) = std::thread::Builder::new()
+                .name("apc-snapshots".into())
+                .spawn(move || assemble(chunks, base, id, hash, taken_tx))
+            {
+                tracing::error!(
+                    "cannot start the snapshot thread ({e}): acting on the untrained networks"
+                );
+            }
+        }
         let remote = RemoteStats {
             learner_id: r.learner_id.clone(),
             robot_id: robot_id.clone(),
@@ -189,12 +289,13 @@ impl RobotWorker {
                 first_seq,
             ),
             first_seq,
-            link,
+            transitions: link.transitions,
+            status: link.status,
+            snapshots,
             spec_hash,
             robot_id,
             current: base.clone(),
             base,
-            assembler: Assembler::default(),
             received: 0,
             last_heartbeat: None,
             snapshot_at: None,
@@ -319,7 +420,7 @@ impl RobotWorker {
                 );
                 // With the send window full (the learner gone or far behind) the step is not
                 // sent now; it stays in the outbox and goes once the learner asks for it.
-                if self.link.transitions.publish(msg).is_err() {
+                if self.transitions.publish(msg).is_err() {
                     self.remote.unsent += 1;
                 }
                 self.remote.sent += 1;
@@ -368,10 +469,10 @@ impl RobotWorker {
 
     /// Snapshot chunks, heartbeats, the link's state and the steps to send again.
     fn poll(&mut self, now: Instant) {
-        while let Ok(Some((chunk, _))) = self.link.snapshots.take() {
-            self.take_chunk(chunk);
+        while let Ok(taken) = self.snapshots.try_recv() {
+            self.take_snapshot(taken);
         }
-        while let Ok(Some((status, _))) = self.link.status.take() {
+        while let Ok(Some((status, _))) = self.status.take() {
             self.take_status(status, now);
         }
         let timeout = Duration::from_millis(self.config.node.remote.link_timeout_ms);
@@ -420,7 +521,7 @@ impl RobotWorker {
             let oldest = self.outbox.oldest_seq();
             for (_, mut msg) in self.outbox.due(now, self.received, RESEND_WINDOW) {
                 msg.oldest_seq = oldest;
-                if self.link.transitions.publish(msg).is_err() {
+                if self.transitions.publish(msg).is_err() {
                     break;
                 }
             }
@@ -465,58 +566,38 @@ impl RobotWorker {
         self.outbox.confirm(saved);
     }
 
-    fn take_chunk(&mut self, chunk: PolicySnapshot) {
-        if chunk.learner_id != self.remote.learner_id {
-            return; // warned about by its heartbeat
-        }
-        if chunk.spec_hash != self.spec_hash {
-            self.remote.refused_snapshots += u64::from(chunk.chunk == 0);
-            return; // named by the heartbeat's check
-        }
-        let whole = match self.assembler.offer(chunk) {
-            Ok(Some(whole)) => whole,
-            Ok(None) => return,
-            Err(e) => {
+    /// A snapshot the assembling thread finished (or refused).
+    fn take_snapshot(&mut self, taken: Taken) {
+        match taken {
+            Taken::Nothing => {}
+            Taken::Refused { key, message } => {
                 self.remote.refused_snapshots += 1;
-                self.warn_once("chunk", &format!("a snapshot chunk refused: {e}"));
-                return;
+                if !key.is_empty() {
+                    self.warn_once(&key, &message);
+                }
             }
-        };
-        let (info, values) = whole;
-        let taken = info.header.stamp.as_nanos();
-        match self
-            .base
-            .with_learner_params(&values, info.learning, info.version)
-        {
-            Ok(p) => {
+            Taken::Policy {
+                policy,
+                version,
+                stamp_ns,
+                weights,
+            } => {
                 if self.remote.snapshots == 0 {
                     tracing::info!(
-                        "first snapshot from `{}`: version {}, {} weights",
-                        info.learner_id,
-                        info.version,
-                        values.len()
+                        "first snapshot from `{}`: version {version}, {weights} weights",
+                        self.remote.learner_id
                     );
                 }
-                self.current = p;
+                self.current = *policy;
                 self.snapshot_at = Some(Instant::now());
-                let delay_ns = crate::ros::io::wall_clock_ns() - taken;
+                let delay_ns = crate::ros::io::wall_clock_ns() - stamp_ns;
                 self.delay
                     .record(Duration::from_nanos(delay_ns.max(0) as u64));
                 self.remote.snapshot_delay = self.delay.report();
                 self.remote.snapshots += 1;
-                self.remote.version = info.version;
+                self.remote.version = version;
                 *lock(&self.policy) = self.current.clone();
-                lock(&self.stats).update_rounds = info.version;
-            }
-            Err(e) => {
-                self.remote.refused_snapshots += 1;
-                self.warn_once(
-                    "fit",
-                    &format!(
-                        "snapshot {} refused, acting on the last good one: {e}",
-                        info.version
-                    ),
-                );
+                lock(&self.stats).update_rounds = version;
             }
         }
     }
