@@ -359,3 +359,63 @@ fn config_with_learner(dir: &Path, id: &str) -> PathBuf {
     std::fs::write(&path, text).unwrap();
     path
 }
+
+#[test]
+fn the_fleet_launch_file_starts_a_learner_and_two_robots_with_one_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let config = config(d, 10_000, &[]);
+    // The shipped file, in a folder of the test's, on its own domain, the first robot stopping
+    // after 2,000 steps (which ends the launch).
+    let out = d.join("fleet");
+    let text = std::fs::read_to_string(root().join("launch/fleet_pointmaze.yaml"))
+        .unwrap()
+        .replace(
+            "ROS_DOMAIN_ID: \"0\"",
+            &format!("ROS_DOMAIN_ID: \"{}\"", domain(8)),
+        )
+        .replace("config/pointmaze.yaml", config.to_str().unwrap())
+        .replace("runs/fleet", out.to_str().unwrap())
+        .replace("--episodes-csv, ", "--steps, \"2000\", --episodes-csv, ")
+        .replace(
+            "r1-episodes.csv, --ros-args, -r, \"__ns:=/r1\"]\n    delay_s: 1",
+            "r1-episodes.csv, --ros-args, -r, \"__ns:=/r1\"]\n    delay_s: 1\n    until_exit: true",
+        );
+    assert!(
+        text.contains("until_exit: true"),
+        "the launch file's robot1 moved:\n{text}"
+    );
+    let file = d.join("fleet.yaml");
+    std::fs::write(&file, text).unwrap();
+    let mut launch = Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .args(["launch", file.to_str().unwrap()])
+            .stdout(std::fs::File::create(d.join("launch.log")).unwrap())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let status = wait(&mut launch, Duration::from_secs(180), "apc launch");
+    let log = read(d, "launch.log");
+    assert!(status.success(), "{status}\n{log}");
+    let learner: LearnSummary = serde_json::from_str(
+        &std::fs::read_to_string(out.join("learn.json"))
+            .unwrap_or_else(|e| panic!("no learn.json ({e}):\n{log}")),
+    )
+    .unwrap();
+    // Both robots fed the one learner, each step once.
+    for robot in ["/r1/apc", "/r2/apc"] {
+        let c = learner
+            .robots
+            .robots
+            .get(robot)
+            .unwrap_or_else(|| panic!("{robot} sent nothing: {:?}\n{log}", learner.robots));
+        assert!(
+            c.stored > 0 && c.duplicates == 0 && c.missing == 0,
+            "{robot}: {c:?}"
+        );
+    }
+    assert_eq!(learner.robots.robots["/r1/apc"].stored, 2000);
+    assert!(out.join("learner/agent.ckpt").exists());
+}
