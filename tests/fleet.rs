@@ -348,18 +348,68 @@ fn two_robots_feed_one_learner_one_restarted_and_another_learner_ignored() {
 
 /// `config` with `node.remote.learner_id: id`.
 fn config_with_learner(dir: &Path, id: &str) -> PathBuf {
+    config_with_remote(dir, &format!("{{learner_id: {id}}}"))
+}
+
+/// `config` with `node.remote: remote` (a YAML flow mapping).
+fn config_with_remote(dir: &Path, remote: &str) -> PathBuf {
     let path = config(dir, 10_000, &[]);
-    let text = std::fs::read_to_string(&path).unwrap().replace(
-        "node:                    # apc run: the ROS 2 node\n",
-        &format!(
-            "node:                    # apc run: the ROS 2 node\n  remote: {{learner_id: {id}}}\n"
-        ),
-    );
-    assert!(text.contains("learner_id: other"), "the node section moved");
+    let section = "node:                    # apc run: the ROS 2 node\n";
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains(section), "the node section moved");
+    let text = text.replace(section, &format!("{section}  remote: {remote}\n"));
     std::fs::write(&path, text).unwrap();
     path
 }
 
+#[test]
+fn a_snapshot_older_than_its_limit_gives_the_zero_command_when_so_configured() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(10);
+    // One snapshot only (the next would come in an hour), too old after half a second.
+    let config = config_with_remote(
+        d,
+        "{max_snapshot_age_s: 0.5, on_learner_lost: zero, snapshot_period_ms: 3600000}",
+    );
+    let mut learn = learner(&config, d, domain, false, "learner");
+    let (episodes, length) = (20, 100);
+    let steps = episodes * length;
+    let mut sim = body(d, domain, episodes, length);
+    let mut node = robot(&config, d, domain, steps);
+    assert!(
+        wait(&mut sim, Duration::from_secs(120), "the bridge").success(),
+        "{}",
+        read(d, "bridge.log")
+    );
+    // Zero commands close no step: the node has fewer than `steps` and is stopped here.
+    interrupt(&mut node, "apc run");
+    interrupt(&mut learn, "apc learn");
+    // Every step still got a command in time; those after the snapshot aged were zero.
+    let log = read(d, "bridge.log");
+    let line = log
+        .lines()
+        .find(|l| l.contains("timeouts"))
+        .unwrap_or_default()
+        .to_string();
+    assert!(line.contains("0 timeouts, 0 late"), "{line}");
+    let robot: RunSummary = serde_json::from_str(&read(d, "robot.json")).unwrap();
+    let remote = robot.remote.unwrap();
+    assert_eq!(remote.snapshots, 1, "{remote:?}");
+    assert!(
+        remote.lost_intervals_s.is_empty(),
+        "the learner was there: {remote:?}"
+    );
+    assert!(
+        robot.zero_commands > 100,
+        "{} zero commands",
+        robot.zero_commands
+    );
+    assert!(robot.commands > 0, "it acted before the snapshot aged");
+    // The learner stored what was acted on, nothing for the zero commands.
+    let learner: LearnSummary = serde_json::from_str(&read(d, "learner.json")).unwrap();
+    assert_eq!(learner.steps, remote.sent, "{remote:?}");
+}
 #[test]
 fn the_fleet_launch_file_starts_a_learner_and_two_robots_with_one_command() {
     let dir = tempfile::tempdir().unwrap();
