@@ -469,3 +469,199 @@ fn the_fleet_launch_file_starts_a_learner_and_two_robots_with_one_command() {
     assert_eq!(learner.robots.robots["/r1/apc"].stored, 2000);
     assert!(out.join("learner/agent.ckpt").exists());
 }
+
+/// Two Linux network namespaces joined by a veth pair (10.231.0.1 and .2), deleted when
+/// dropped; `None`, with the reason, where they cannot be made (not root, no `ip netns`).
+struct Namespaces {
+    learner: String,
+    robot: String,
+    learner_link: String,
+}
+
+impl Namespaces {
+    fn new() -> Result<Self, String> {
+        let id = std::process::id();
+        let ns = Self {
+            learner: format!("apcfl{id}"),
+            robot: format!("apcfr{id}"),
+            learner_link: format!("afl{id}"),
+        };
+        let robot_link = format!("afr{id}");
+        let ip = |args: &[&str]| -> Result<(), String> {
+            let out = Command::new("ip")
+                .args(args)
+                .output()
+                .map_err(|e| format!("ip: {e}"))?;
+            if out.status.success() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "ip {}: {}",
+                    args.join(" "),
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ))
+            }
+        };
+        ip(&["netns", "add", &ns.learner])?;
+        ip(&["netns", "add", &ns.robot])?;
+        let (l, r) = (ns.learner.as_str(), ns.robot.as_str());
+        let (vl, vr) = (ns.learner_link.as_str(), robot_link.as_str());
+        ip(&["link", "add", vl, "type", "veth", "peer", "name", vr])?;
+        ip(&["link", "set", vl, "netns", l])?;
+        ip(&["link", "set", vr, "netns", r])?;
+        for (n, v, addr) in [(l, vl, "10.231.0.1/24"), (r, vr, "10.231.0.2/24")] {
+            ip(&["-n", n, "addr", "add", addr, "dev", v])?;
+            ip(&["-n", n, "link", "set", "lo", "up"])?;
+            ip(&["-n", n, "link", "set", v, "up", "multicast", "on"])?;
+            // DDS discovery is multicast
+            ip(&["-n", n, "route", "add", "224.0.0.0/4", "dev", v])?;
+        }
+        Ok(ns)
+    }
+
+    /// `cmd` run inside namespace `ns`.
+    fn exec(ns: &str, cmd: &Command) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", ns])
+            .arg(cmd.get_program())
+            .args(cmd.get_args());
+        if let Some(dir) = cmd.get_current_dir() {
+            c.current_dir(dir);
+        }
+        for (k, v) in cmd.get_envs() {
+            if let Some(v) = v {
+                c.env(k, v);
+            }
+        }
+        c
+    }
+
+    /// The learner's end of the link down (`false`) or up.
+    fn link(&self, up: bool) {
+        let state = if up { "up" } else { "down" };
+        let ok = Command::new("ip")
+            .args([
+                "-n",
+                &self.learner,
+                "link",
+                "set",
+                &self.learner_link,
+                state,
+            ])
+            .status()
+            .unwrap();
+        assert!(ok.success(), "cannot set the link {state}");
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        for ns in [&self.learner, &self.robot] {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
+
+#[test]
+fn across_two_network_namespaces_a_cut_link_loses_no_step() {
+    let ns = match Namespaces::new() {
+        Ok(ns) => ns,
+        Err(why) => {
+            eprintln!("skipped: no network namespaces on this machine ({why})");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(12);
+    let config = config(d, 10_000, &[]);
+    // The learner alone in one namespace; the robot and its body in the other: every sample
+    // between them crosses the veth pair.
+    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
+    c.current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["learn", "--config", config.to_str().unwrap()])
+        .args(["--checkpoint-dir", d.join("ck").to_str().unwrap()])
+        .args(["--summary", d.join("learner.json").to_str().unwrap()]);
+    let mut learn = Guard(
+        Namespaces::exec(&ns.learner, &c)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(d.join("learner.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let (episodes, length) = (40, 100);
+    let steps = episodes * length;
+    let mut b = bridge_sim("pointmaze", domain);
+    b.args(["--episodes", &episodes.to_string()]).args([
+        "--max-steps",
+        &length.to_string(),
+        "--command-timeout",
+        "5",
+    ]);
+    let mut sim = Guard(
+        Namespaces::exec(&ns.robot, &b)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(d.join("bridge.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let mut r = Command::new(env!("CARGO_BIN_EXE_apc"));
+    r.current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["run", "--config", config.to_str().unwrap()])
+        .args(["--learner", "remote", "--steps", &steps.to_string()])
+        .args(["--summary", d.join("robot.json").to_str().unwrap()]);
+    let mut node = Guard(
+        Namespaces::exec(&ns.robot, &r)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(d.join("robot.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    // Cut for 2.5 s once the robot has its first snapshot from across the link.
+    let start = Instant::now();
+    while !read(d, "robot.log").contains("first snapshot from") {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no snapshot crossed:\n{}",
+            read(d, "robot.log")
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    ns.link(false);
+    std::thread::sleep(Duration::from_millis(2500));
+    assert!(
+        node.try_wait().unwrap().is_none(),
+        "the robot finished during the cut: make it longer"
+    );
+    ns.link(true);
+    assert!(
+        wait(&mut node, Duration::from_secs(120), "apc run").success(),
+        "{}",
+        read(d, "robot.log")
+    );
+    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
+    interrupt(&mut learn, "apc learn");
+    every_step_answered(d, steps, episodes);
+    let log = read(d, "robot.log");
+    assert_eq!(
+        log.matches("learner `apc_learner` lost").count(),
+        1,
+        "{log}"
+    );
+    assert!(log.contains("back after"), "{log}");
+    let (robot, learner) = summaries(d, "learner");
+    let remote = robot.remote.unwrap();
+    assert_eq!(remote.lost_intervals_s.len(), 1, "{remote:?}");
+    assert!(
+        remote.snapshots >= 2,
+        "snapshots before and after the cut: {remote:?}"
+    );
+    let counts = &learner.robots.robots["/apc"];
+    assert_eq!(
+        (counts.stored, counts.missing),
+        (steps as u64, 0),
+        "{counts:?}"
+    );
+}
