@@ -8,14 +8,20 @@
 //! `node.remote.snapshot_period_ms`, the policy goes out in chunks; every
 //! `node.remote.status_period_ms` a heartbeat says, per robot, what is stored and what the
 //! newest checkpoint holds. Checkpoints (with the replay memory and the ledger, `robots.json`)
-//! are written every `node.checkpoint.every_steps` stored steps and at the end.
+//! are written every `node.checkpoint.every_steps` stored steps and at the end. Every
+//! `node.status_period_s` the learner publishes its own TrainingStatus on `/apc_learner/status`
+//! and its health on `/diagnostics` (one status for itself, one per robot).
 
 use crate::checkpoint;
 use crate::config::Config;
 use crate::fleet::ledger::{Admit, Ledger, Reorder};
 use crate::fleet::snapshot::{SnapshotInfo, encode};
 use crate::fleet::transition::from_msg;
-use crate::msgs::{Header, LearnerStatus, PolicySnapshot, Time, Transition as TransitionMsg};
+use crate::msgs::{
+    DiagnosticArray, DiagnosticStatus, Header, KeyValue, LearnerStatus, PolicySnapshot, Time,
+    TrainingStatus, Transition as TransitionMsg,
+};
+use crate::node_config::TopicConfig;
 use crate::ros::learner::lock;
 use crate::ros::{checkpoint_file, io};
 use anyhow::{Context as _, Result, bail};
@@ -82,6 +88,10 @@ struct Shared {
     status: LearnerStatus,
     /// Robots whose early steps wait for lost ones.
     gaps: BTreeSet<String>,
+    /// The learner's TrainingStatus but for its stamp (on `/apc_learner/status`).
+    training: TrainingStatus,
+    /// Every robot's counts, for /diagnostics.
+    robots: Ledger,
 }
 
 fn header() -> Header {
@@ -110,6 +120,87 @@ fn publish_acks(
     s.status.stored_seq = stored_seq;
     s.status.saved_seq = saved_seq;
     s.gaps.clone_from(gaps);
+    s.robots.clone_from(ledger);
+    let t = &mut s.training;
+    t.steps = agent.counters().steps;
+    t.actor_names = agent.actor_names();
+    t.updates = agent.actors.iter().map(|a| a.sac.updates()).collect();
+    t.alpha = agent.actors.iter().map(|a| a.sac.alpha()).collect();
+    t.latents_out_of_bound = agent
+        .actors
+        .iter()
+        .map(|a| a.out_of_bound_fraction())
+        .collect();
+}
+
+/// The newest losses of each actor's update into the learner's TrainingStatus.
+fn note_losses(shared: &Mutex<Shared>, stats: &[Option<crate::sac::UpdateStats>]) {
+    let mut s = lock(shared);
+    let t = &mut s.training;
+    t.critic_loss.resize(stats.len(), f64::NAN);
+    t.actor_loss.resize(stats.len(), f64::NAN);
+    for (i, u) in stats.iter().enumerate() {
+        if let Some(u) = u {
+            t.critic_loss[i] = f64::from(u.q_loss);
+            t.actor_loss[i] = f64::from(u.actor_loss);
+        }
+    }
+}
+
+/// The learner's /diagnostics: `apc_learner: learner` (OK; warm-up or learning, steps, update
+/// rounds, snapshot version) and one `apc_learner: robot <id>` per robot (OK; received, stored,
+/// duplicates, early, missing; WARN once steps went missing).
+fn diagnostics(s: &Shared, learning: bool) -> DiagnosticArray {
+    let kv = |k: &str, v: String| KeyValue {
+        key: k.into(),
+        value: v,
+    };
+    let mut status = vec![DiagnosticStatus {
+        level: crate::ros::diagnostics::OK,
+        name: "apc_learner: learner".into(),
+        message: format!(
+            "`{}` {}",
+            s.status.learner_id,
+            if learning { "learning" } else { "warm-up" }
+        ),
+        hardware_id: "/apc_learner".into(),
+        values: vec![
+            kv("steps", s.status.steps.to_string()),
+            kv("update_rounds", s.status.version.to_string()),
+            kv("robots", s.robots.robots.len().to_string()),
+            kv("spec_hash", s.status.spec_hash.clone()),
+        ],
+    }];
+    for (id, r) in &s.robots.robots {
+        status.push(DiagnosticStatus {
+            level: if r.missing > 0 {
+                crate::ros::diagnostics::WARN
+            } else {
+                crate::ros::diagnostics::OK
+            },
+            name: format!("apc_learner: robot {id}"),
+            message: if r.missing > 0 {
+                format!(
+                    "{} steps missing (dropped by the robot's full outbox)",
+                    r.missing
+                )
+            } else {
+                "ok".into()
+            },
+            hardware_id: id.clone(),
+            values: vec![
+                kv("received", r.received.to_string()),
+                kv("stored", r.stored.to_string()),
+                kv("duplicates", r.duplicates.to_string()),
+                kv("early", r.early.to_string()),
+                kv("missing", r.missing.to_string()),
+            ],
+        });
+    }
+    DiagnosticArray {
+        header: header(),
+        status,
+    }
 }
 
 /// Runs the learner until `stop` is set or `max_steps` are stored; a last checkpoint then.
@@ -172,6 +263,23 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     // the next one).
     let snapshots = io::publisher_never_waiting::<PolicySnapshot>(&mut node, &r.topics.snapshot)?;
     let status = io::publisher_never_waiting::<LearnerStatus>(&mut node, &r.topics.learner)?;
+    // The learner's own TrainingStatus (as a node's, on its private topic) and /diagnostics.
+    let training = io::publisher::<TrainingStatus>(
+        &mut node,
+        &TopicConfig {
+            name: "/apc_learner/status".into(),
+            qos: Default::default(),
+        },
+    )?;
+    let diagnostics_pub = io::publisher::<DiagnosticArray>(
+        &mut node,
+        &TopicConfig {
+            name: "/diagnostics".into(),
+            qos: Default::default(),
+        },
+    )?;
+    let report_period = Duration::from_secs_f64(config.node.status_period_s);
+    let learning_starts = config.apc.learning_starts;
     tracing::info!(
         "learner `{}` on domain {}: agent spec {spec_hash}, actors {:?}, {} steps stored{}; \
          steps on {}, snapshots on {}, heartbeat on {}",
@@ -226,6 +334,8 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
             ..LearnerStatus::default()
         },
         gaps: BTreeSet::new(),
+        training: TrainingStatus::default(),
+        robots: Ledger::default(),
     }));
     publish_acks(&shared, &ledger, &agent, &reorder_empty());
     let (inbox_tx, inbox) = std::sync::mpsc::channel::<TransitionMsg>();
@@ -239,6 +349,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
             .spawn(move || {
                 let status_period = Duration::from_millis(r.status_period_ms);
                 let mut last_status: Option<Instant> = None;
+                let mut last_report: Option<Instant> = None;
                 let mut taken: BTreeMap<String, u64> = BTreeMap::new();
                 let mut sizes = (0u64, 0u64);
                 while !link_stop.load(Ordering::Relaxed) {
@@ -285,6 +396,14 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                                 }
                             })
                             .collect();
+                        if last_report.is_none_or(|t| now - t >= report_period) {
+                            let learning = s.status.steps >= learning_starts;
+                            let _ = diagnostics_pub.publish(diagnostics(&s, learning));
+                            let mut t = s.training.clone();
+                            t.header = header();
+                            let _ = training.publish(t);
+                            last_report = Some(now);
+                        }
                         let _ = status.publish(s.status);
                         last_status = Some(now);
                     }
@@ -354,7 +473,8 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 publish_acks(&shared, &ledger, &agent, &reorder.robots());
                 if agent.update_due() {
                     for _ in 0..config.node.updates_per_step {
-                        agent.update();
+                        let stats = agent.update();
+                        note_losses(&shared, &stats);
                         rounds_since_snapshot += 1;
                     }
                 }
@@ -411,4 +531,48 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     drop(node);
     runtime.shutdown_timeout(Duration::from_secs(1));
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_learner_s_diagnostics_name_each_robot_and_warn_of_missing_steps() {
+        let mut robots = Ledger::default();
+        for (robot, seq) in [
+            ("/r1/apc", 1),
+            ("/r1/apc", 2),
+            ("/r2/apc", 1),
+            ("/r2/apc", 5),
+        ] {
+            robots.admit(robot, seq, 1, seq);
+            robots.stored(robot, seq);
+        }
+        let s = Shared {
+            status: LearnerStatus {
+                learner_id: "apc_learner".into(),
+                steps: 4,
+                ..LearnerStatus::default()
+            },
+            gaps: BTreeSet::new(),
+            training: TrainingStatus::default(),
+            robots,
+        };
+        let d = diagnostics(&s, false);
+        let names: Vec<&str> = d.status.iter().map(|x| x.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "apc_learner: learner",
+                "apc_learner: robot /r1/apc",
+                "apc_learner: robot /r2/apc"
+            ]
+        );
+        assert!(d.status[0].message.contains("warm-up"));
+        let levels: Vec<u8> = d.status.iter().map(|x| x.level).collect();
+        use crate::ros::diagnostics::{OK, WARN};
+        assert_eq!(levels, [OK, OK, WARN], "r2 skipped 2, 3 and 4");
+        assert!(d.status[2].message.contains("3 steps missing"));
+    }
 }
