@@ -251,6 +251,12 @@ impl Config {
                 || self.has_prior_actors(),
             "`priors` needs a prior actor: list one in apc.priors with method apc or parrot",
         );
+        v.check(
+            "node.learner",
+            self.node.learner == crate::node_config::LearnerPlace::Local
+                || self.apc.selector != crate::apc::SelectorKind::Learned,
+            "`remote` needs apc.selector: arbitrator (a learned selector is not in a policy snapshot)",
+        );
         match v.error {
             Some(e) => Err(e),
             None => Ok(()),
@@ -432,6 +438,33 @@ mod tests {
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
         assert!(
             err.contains("node.after_act_delay_us") && err.contains("2000000"),
+            "{err}"
+        );
+        // The fleet's settings: a bad one, and a remote learner with a learned selector.
+        let node = "node:                    # apc run: the ROS 2 node\n";
+        let remote = |section: &str| base().replace(node, &format!("{node}  {section}\n"));
+        let err = Config::from_yaml(&remote("remote: {chunk_kib: 4096}"), "x.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("node.remote.chunk_kib"), "{err}");
+        let err = Config::from_yaml(
+            &remote("remote: {link_timeout_ms: 50, status_period_ms: 100}"),
+            "x.yaml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("node.remote.link_timeout_ms"), "{err}");
+        let learned =
+            remote("learner: remote").replace("selector: arbitrator", "selector: learned");
+        assert!(
+            learned.contains("selector: learned"),
+            "the apc section moved"
+        );
+        let err = Config::from_yaml(&learned, "x.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("node.learner") && err.contains("arbitrator"),
             "{err}"
         );
         let off = base().replace("keep_warm_us: 2000", "keep_warm_us: 0");
