@@ -117,6 +117,55 @@ fn run_explains_itself_and_refuses_a_config_that_cannot_work() {
     assert!(err.contains("node.command.type"), "{err}");
 }
 
+#[test]
+fn learn_explains_itself_and_refuses_what_cannot_work() {
+    let help = apc().args(["learn", "--help"]).output().unwrap();
+    let text = String::from_utf8_lossy(&help.stdout);
+    for flag in [
+        "--config",
+        "--checkpoint-dir",
+        "--resume",
+        "--steps",
+        "--summary",
+        "--enclave",
+    ] {
+        assert!(text.contains(flag), "{flag} missing from:\n{text}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/pointmaze.yaml");
+    // --resume from a folder without a checkpoint, and a robot's --resume in remote mode.
+    let out = apc()
+        .args(["learn", "--config", config.to_str().unwrap()])
+        .args(["--checkpoint-dir", dir.path().to_str().unwrap()])
+        .args(["--resume", dir.path().join("none").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--resume") && err.contains("no checkpoint"),
+        "{err}"
+    );
+    let out = apc()
+        .env("ROS_DOMAIN_ID", "199")
+        .args([
+            "run",
+            "--config",
+            config.to_str().unwrap(),
+            "--learner",
+            "remote",
+        ])
+        .args(["--resume", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--resume") && err.contains("apc learn"),
+        "{err}"
+    );
+}
+
 /// A small config for the benchmark commands (the paper's sizes would take minutes).
 fn small_bench_config(dir: &std::path::Path) -> std::path::PathBuf {
     let text = std::fs::read_to_string("config/franka_kitchen.yaml")
