@@ -153,3 +153,16 @@ pub struct RunSummary {
 pub fn checkpoint_file(dir: &std::path::Path) -> PathBuf {
     dir.join("agent.ckpt")
 }
+
+/// The checkpoint `--resume DIR` names, or an error saying there is none.
+pub fn resume_file(dir: &std::path::Path) -> anyhow::Result<PathBuf> {
+    let f = checkpoint_file(dir);
+    if !f.exists() {
+        anyhow::bail!(
+            "--resume {}: no checkpoint at {}",
+            dir.display(),
+            f.display()
+        );
+    }
+    Ok(f)
+}

@@ -101,10 +101,6 @@ fn header() -> Header {
     }
 }
 
-fn reorder_empty() -> BTreeSet<String> {
-    BTreeSet::new()
-}
-
 /// The ledger's acknowledgements and the agent's counters into the next heartbeat.
 fn publish_acks(
     shared: &Mutex<Shared>,
@@ -215,20 +211,11 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     let spec_hash = crate::fleet::spec::spec_hash(&config)?;
     std::fs::create_dir_all(&options.checkpoint_dir)
         .with_context(|| format!("cannot create {}", options.checkpoint_dir.display()))?;
-    let resume = match &options.resume {
-        Some(dir) => {
-            let f = checkpoint_file(dir);
-            if !f.exists() {
-                bail!(
-                    "--resume {}: no checkpoint at {}",
-                    dir.display(),
-                    f.display()
-                );
-            }
-            Some(f)
-        }
-        None => None,
-    };
+    let resume = options
+        .resume
+        .as_deref()
+        .map(crate::ros::resume_file)
+        .transpose()?;
     let mut ledger = match &options.resume {
         Some(dir) => {
             let f = ledger_file(dir);
@@ -337,7 +324,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         training: TrainingStatus::default(),
         robots: Ledger::default(),
     }));
-    publish_acks(&shared, &ledger, &agent, &reorder_empty());
+    publish_acks(&shared, &ledger, &agent, &BTreeSet::new());
     let (inbox_tx, inbox) = std::sync::mpsc::channel::<TransitionMsg>();
     let (outbox, snapshot_rx) = std::sync::mpsc::channel::<(SnapshotInfo, Vec<f32>)>();
     let link_stop = Arc::new(AtomicBool::new(false));
@@ -470,7 +457,6 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                     }
                 }
                 since_checkpoint += 1;
-                publish_acks(&shared, &ledger, &agent, &reorder.robots());
                 if agent.update_due() {
                     for _ in 0..config.node.updates_per_step {
                         let stats = agent.update();
@@ -485,7 +471,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 since_checkpoint = 0;
             }
         }
-        // the gaps still open once the inbox is empty wait for steps that were lost
+        // once per batch: the acks, and the gaps still open (they wait for lost steps)
         publish_acks(&shared, &ledger, &agent, &reorder.robots());
         let now = Instant::now();
         if rounds_since_snapshot > 0 && last_snapshot.is_none_or(|t| now - t >= snapshot_period) {

@@ -5,8 +5,8 @@
 use super::super::io;
 use super::super::learner::{self, Learner, Reply};
 use super::super::{
-    RunOptions, RunSummary, checkpoint_file, latency, params, rosout, run_logs, security, services,
-    wake_latency,
+    RunOptions, RunSummary, checkpoint_file, latency, params, resume_file, rosout, run_logs,
+    security, services, wake_latency,
 };
 use super::env::{EnvState, command_mapping};
 use super::{Controller, Event, acting_summary};
@@ -58,20 +58,7 @@ pub(super) async fn control_loop(
     } else {
         checkpoint_dir
     };
-    let resume = match &options.resume {
-        Some(dir) => {
-            let f = checkpoint_file(dir);
-            if !f.exists() {
-                bail!(
-                    "--resume {}: no checkpoint at {}",
-                    dir.display(),
-                    f.display()
-                );
-            }
-            Some(f)
-        }
-        None => None,
-    };
+    let resume = options.resume.as_deref().map(resume_file).transpose()?;
 
     // held until the node returns; a request that cannot be made is said, and the node runs on
     let _wake_latency = nc.cpu_dma_latency_us.and_then(|us| {
