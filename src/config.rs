@@ -3,7 +3,7 @@
 //! Unknown keys are rejected (a typo must not silently fall back to a default) and every value
 //! is range-checked; errors name the file, the key and the reason.
 
-use crate::apc::{AgentSpec, ApcConfig, Method, SelectorKind};
+use crate::apc::{AgentSpec, ApcConfig, CriticKind, Method, SelectorKind};
 use crate::backend::BackendKind;
 use crate::flow::FlowConfig;
 use crate::node_config::NodeConfig;
@@ -203,6 +203,11 @@ impl Config {
             "apc.imitation_weight",
             a.imitation_weight >= 0.0 && a.imitation_weight.is_finite(),
             "must be finite and >= 0",
+        );
+        v.check(
+            "apc.critic",
+            !(a.critic == CriticKind::Shared && a.method == Method::Parrot),
+            "`shared` is the prior-free actor's critic over actions, which PARROT does not have",
         );
         if a.method == Method::Parrot {
             v.check(
@@ -428,6 +433,17 @@ mod tests {
         let text = base().replace("  eta: 1.0", "  eta: 0");
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err();
         assert!(err.to_string().contains("apc.eta"), "{err}");
+        let text = base().replace("  method: apc ", "  critic: shared\n  method: parrot ");
+        let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+        assert!(
+            err.contains("apc.critic") && err.contains("PARROT"),
+            "{err}"
+        );
+        let text = base().replace("  method: apc ", "  critic: shared\n  method: apc ");
+        assert_eq!(
+            Config::from_yaml(&text, "x.yaml").unwrap().apc.critic,
+            CriticKind::Shared
+        );
         let text = base().replace("keep_warm_us: 2000", "keep_warm_us: 50");
         let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
         assert!(

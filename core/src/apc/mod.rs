@@ -13,6 +13,7 @@
 
 mod policy;
 mod selector;
+mod shared_critic;
 mod train;
 pub mod windows;
 
@@ -70,6 +71,21 @@ pub enum Compose {
     Blend,
 }
 
+/// Whose critics judge an actor (`apc.critic`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CriticKind {
+    /// Every actor has its own twin critics over its latent space, and every round updates
+    /// every actor's critics and policy (the paper's APC).
+    #[default]
+    PerActor,
+    /// One central critic: the prior-free actor's twin critics, over actions, score every
+    /// actor (`min Q(s, T_l(z_l; s))`) and learn once per round; only the actor that made the
+    /// latest decision updates its policy, through its flow (the paper's future work). A
+    /// round then costs one critic and one policy step whatever the number of actors.
+    Shared,
+}
+
 /// A prior named in the config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -94,6 +110,8 @@ pub struct ApcConfig {
     pub selector: SelectorKind,
     /// One actor per step, or a blend of every actor's action.
     pub compose: Compose,
+    /// Critics per actor, or one shared critic over actions.
+    pub critic: CriticKind,
     /// Transitions of random actions (random actor, latent from the base distribution) before
     /// learning; with N environments a vector step is N transitions (the authors' 10,000 vector
     /// steps of 5 PointMaze environments are 50,000).
@@ -129,6 +147,7 @@ impl Default for ApcConfig {
             reward_sharing: true,
             selector: SelectorKind::Arbitrator,
             compose: Compose::Select,
+            critic: CriticKind::PerActor,
             learning_starts: 1000,
             update_every: 1,
             buffer_size: 1_000_000,
@@ -302,6 +321,8 @@ pub struct Agent {
     side_by_side: bool,
     /// The arbitrator's figures per window of decisions ([`windows`]).
     windows: windows::WindowLog,
+    /// The actor of the latest decision observed: the one a shared critic's round updates.
+    last_chosen: usize,
 }
 
 impl Agent {
@@ -337,6 +358,11 @@ impl Agent {
             }
         }
         let use_prior_free = config.method != Method::Parrot;
+        if config.critic == CriticKind::Shared && !use_prior_free {
+            return Err(AgentError::Setup(
+                "apc.critic: shared needs the prior-free actor (its critics, over actions, are the shared ones); PARROT has none".into(),
+            ));
+        }
         let prior_actors: Vec<(String, RealNvp)> = match config.method {
             Method::Apc => priors,
             Method::Parrot => {
@@ -436,6 +462,7 @@ impl Agent {
             acting: None,
             warmup: Warmup::Random,
             side_by_side: true,
+            last_chosen: 0,
         })
     }
 
@@ -565,6 +592,7 @@ impl Agent {
             selector: self.selector.as_ref().map(LearnedSelector::policy),
             eta: self.config.eta,
             compose: self.config.compose,
+            critic: self.config.critic,
             action_bound: self.action_bound,
             obs_dim: self.obs_dim,
             learning: self.learning(),
@@ -686,6 +714,7 @@ impl Agent {
                 .push(id, &[decision.chosen as f32], oldest)?;
         }
         self.counters.steps += 1;
+        self.last_chosen = decision.chosen;
         self.windows.decision(
             windows::DecisionRecord {
                 chosen: decision.chosen,
@@ -708,6 +737,10 @@ impl Agent {
     pub fn update(&mut self) -> Vec<Option<UpdateStats>> {
         if !self.learning() {
             return vec![None; self.actors.len()];
+        }
+        if self.config.critic == CriticKind::Shared && self.actors.len() > 1 {
+            let out = shared_critic::round(self);
+            return self.round_done(out);
         }
         let batch_size = self.sac_config.batch_size;
         let imitation_mode = match self.config.method {
@@ -767,10 +800,18 @@ impl Agent {
                 })
                 .collect()
         };
+        self.round_done(out)
+    }
+
+    /// The end of an update round: the learned selector's update, the round counted, its
+    /// figures logged, the next act's snapshot made.
+    fn round_done(&mut self, out: Vec<Option<UpdateStats>>) -> Vec<Option<UpdateStats>> {
         if let Some(selector) = &mut self.selector
-            && let Some(batch) =
-                self.replay
-                    .sample(&self.selector_store, batch_size, &mut self.update_rng)
+            && let Some(batch) = self.replay.sample(
+                &self.selector_store,
+                self.sac_config.batch_size,
+                &mut self.update_rng,
+            )
         {
             selector.update(&batch);
         }

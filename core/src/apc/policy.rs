@@ -7,8 +7,8 @@
 //! step. Both run this one code path.
 
 use super::{
-    ActMode, AgentError, Compose, Decision, SelectorPolicy, Warmup, argmax, sample_categorical,
-    softmax,
+    ActMode, AgentError, Compose, CriticKind, Decision, SelectorPolicy, Warmup, argmax,
+    sample_categorical, softmax,
 };
 use crate::flow::Prior;
 use crate::replay::ReplayError;
@@ -39,6 +39,8 @@ pub struct Policy {
     pub eta: f64,
     /// One actor per step, or the probability-weighted blend of every actor's action.
     pub compose: Compose,
+    /// Whose critics score an actor: its own, or the prior-free actor's (shared, over actions).
+    pub critic: CriticKind,
     /// Actions are clamped to `[-action_bound, action_bound]`.
     pub action_bound: f32,
     /// Observation width.
@@ -276,7 +278,14 @@ impl Policy {
         let mut q_values = Vec::with_capacity(k);
         for actor in &self.actors {
             let z = actor.sac.act(obs, deterministic, rng);
-            q_values.push(f64::from(actor.sac.q_value(obs, &z)));
+            let q = match self.critic {
+                CriticKind::PerActor => actor.sac.q_value(obs, &z),
+                // The shared critics are the prior-free actor's (actor 0), over actions.
+                CriticKind::Shared => self.actors[0]
+                    .sac
+                    .q_value(obs, &actor.prior.forward(&z, obs).0),
+            };
+            q_values.push(f64::from(q));
             latents.push(z);
         }
         let probabilities = match &self.selector {

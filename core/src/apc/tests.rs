@@ -4,7 +4,7 @@ use crate::env::{Env, PointMass, PointMassConfig};
 use crate::flow::{FlowConfig, fit};
 use crate::sac::SacConfig;
 
-fn small_sac() -> SacConfig {
+pub(super) fn small_sac() -> SacConfig {
     SacConfig {
         actor_hidden: vec![64, 64],
         critic_hidden: vec![64, 64],
@@ -14,7 +14,7 @@ fn small_sac() -> SacConfig {
     }
 }
 
-fn random_prior(seed: u64) -> RealNvp {
+pub(super) fn random_prior(seed: u64) -> RealNvp {
     let config = FlowConfig {
         couplings: 3,
         hidden: vec![16],
@@ -23,7 +23,7 @@ fn random_prior(seed: u64) -> RealNvp {
     RealNvp::new_random(&config, 4, 2, &test_device(), &mut stream(seed, "prior"))
 }
 
-fn agent_with(config: ApcConfig, priors: Vec<(String, RealNvp)>) -> Agent {
+pub(super) fn agent_with(config: ApcConfig, priors: Vec<(String, RealNvp)>) -> Agent {
     Agent::new(
         config,
         small_sac(),

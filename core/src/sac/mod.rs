@@ -11,9 +11,11 @@ mod fused;
 pub mod infer;
 mod networks;
 mod own;
+mod shared;
 
 pub use crate::nn::Precision;
 pub use networks::{Actor, TwinCritic};
+pub use shared::ToAction;
 
 use crate::nn::amx;
 use crate::nn::dense::DenseNet;
@@ -633,6 +635,18 @@ impl Sac {
         let n = batch.len;
         let eps_next = from_rows(eps_next, n, self.head.act_dim, &self.plain());
         let next_q_value = self.td_target(actor, target, batch, eps_next); // [batch, 1]
+        self.regression_loss(critic, batch, next_q_value)
+    }
+
+    /// `sum_i mean((Q_i(s, a) - y)^2)` over `batch`'s observations and actions, `y`
+    /// (`[batch, 1]`) a constant, with its value and the batch's mean `min(Q1, Q2)`.
+    fn regression_loss(
+        &self,
+        critic: &TwinCritic,
+        batch: &Batch,
+        next_q_value: Tensor<2>,
+    ) -> (Tensor<1>, f32, f32) {
+        let n = batch.len;
         let obs = from_rows(batch.obs.clone(), n, self.obs_dim, &self.device);
         let actions = from_rows(batch.action.clone(), n, self.head.act_dim, &self.device);
         let (qf1, qf2) = critic.forward(obs, actions);

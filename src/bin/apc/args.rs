@@ -121,6 +121,44 @@ impl From<PrecisionArg> for apc_rl::sac::Precision {
     }
 }
 
+/// `--critic`: whose critics judge an actor (`apc.critic`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum CriticArg {
+    /// Every actor its own twin critics; every round updates every actor (the paper's APC).
+    PerActor,
+    /// One central critic over actions; a round updates it and the latest decision's actor.
+    Shared,
+}
+
+impl From<CriticArg> for apc_rl::apc::CriticKind {
+    fn from(c: CriticArg) -> Self {
+        match c {
+            CriticArg::PerActor => Self::PerActor,
+            CriticArg::Shared => Self::Shared,
+        }
+    }
+}
+
+/// `--compose`: how the arbitrator's probabilities become the executed action (`apc.compose`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum ComposeArg {
+    /// One actor per step, drawn from the probabilities (the paper's APC).
+    Select,
+    /// Every actor's action, weighted by the probabilities.
+    Blend,
+}
+
+impl From<ComposeArg> for apc_rl::apc::Compose {
+    fn from(c: ComposeArg) -> Self {
+        match c {
+            ComposeArg::Select => Self::Select,
+            ComposeArg::Blend => Self::Blend,
+        }
+    }
+}
+
 impl From<UpdateTimingArg> for apc_rl::node_config::UpdateTiming {
     fn from(t: UpdateTimingArg) -> Self {
         match t {

@@ -77,6 +77,14 @@ pub struct TrainingArgs {
     /// bf16 (half the bytes an act reads; f32 sums, any CPU; docs/CONFIG.md).
     #[arg(long, value_enum)]
     pub act_precision: Option<crate::args::PrecisionArg>,
+    /// Override apc.critic: every actor its own critics (per_actor) or one shared critic over
+    /// actions, a round updating it and only the latest decision's actor (docs/CONFIG.md).
+    #[arg(long, value_enum)]
+    pub critic: Option<crate::args::CriticArg>,
+    /// Override apc.compose: one actor per step (select) or every actor's action weighted by
+    /// the arbitrator's probabilities (blend).
+    #[arg(long, value_enum)]
+    pub compose: Option<crate::args::ComposeArg>,
     /// Folder for cached priors.
     #[arg(long, default_value = "priors")]
     pub priors: PathBuf,
@@ -263,6 +271,12 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
             bail!("--eta {eta}: the temperature must be a positive number");
         }
         config.apc.eta = eta;
+    }
+    if let Some(c) = o.training.critic {
+        config.apc.critic = c.into();
+    }
+    if let Some(c) = o.training.compose {
+        config.apc.compose = c.into();
     }
     if let Some(m) = o.method {
         config.apc.method = m;

@@ -99,6 +99,10 @@ pub enum Bench {
         /// Numbers of actors (1 = plain SAC).
         #[arg(long, value_delimiter = ',', default_value = "1,2,5")]
         actors: Vec<usize>,
+        /// Each of these critic layouts at every actor count, side by side (`apc.critic`:
+        /// per_actor, shared).
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "per_actor")]
+        critic: Vec<crate::args::CriticArg>,
         /// Timed steps per actor count.
         #[arg(long, default_value_t = 200)]
         steps: u64,
@@ -286,33 +290,41 @@ pub fn run(what: Bench) -> Result<()> {
         Bench::Apc {
             common,
             actors,
+            critic,
             steps,
             warmup,
         } => {
-            let (config, device) = common.load()?;
-            let mut one = None;
-            for k in actors {
-                let t = figures::apc_steps_per_s(
-                    &config, common.obs, common.act, k, warmup, steps, &device,
-                )?;
-                let rate = t.steps_per_s;
-                if k == 1 {
-                    one = Some(rate);
+            let (mut config, device) = common.load()?;
+            for c in critic {
+                config.apc.critic = c.into();
+                let name = match c {
+                    crate::args::CriticArg::PerActor => "per-actor critics",
+                    crate::args::CriticArg::Shared => "a shared critic",
+                };
+                let mut one = None;
+                for &k in &actors {
+                    let t = figures::apc_steps_per_s(
+                        &config, common.obs, common.act, k, warmup, steps, &device,
+                    )?;
+                    let rate = t.steps_per_s;
+                    if k == 1 {
+                        one = Some(rate);
+                    }
+                    let cost = one
+                        .filter(|_| k > 1)
+                        .map(|r1| {
+                            format!(
+                                ", cost {:.2} x {k} single-actor steps",
+                                r1 / rate / k as f64
+                            )
+                        })
+                        .unwrap_or_default();
+                    println!(
+                        "APC with {k} actors, {name}: {rate:.1} env steps/s{cost} (per step: act {:.2} ms, store {:.2} ms, update {:.2} ms)",
+                        t.act_ms, t.observe_ms, t.update_ms
+                    );
+                    std::io::stdout().flush().ok();
                 }
-                let cost = one
-                    .filter(|_| k > 1)
-                    .map(|r1| {
-                        format!(
-                            ", cost {:.2} x {k} single-actor steps",
-                            r1 / rate / k as f64
-                        )
-                    })
-                    .unwrap_or_default();
-                println!(
-                    "APC with {k} actors: {rate:.1} env steps/s{cost} (per step: act {:.2} ms, store {:.2} ms, update {:.2} ms)",
-                    t.act_ms, t.observe_ms, t.update_ms
-                );
-                std::io::stdout().flush().ok();
             }
             Ok(())
         }
