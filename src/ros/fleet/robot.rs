@@ -126,24 +126,34 @@ pub struct RemoteStats {
     pub acting: Acting,
 }
 
-/// What the assembling thread hands the acting thread.
-enum Taken {
+/// What the assembling thread ([`assemble`]) hands the acting thread.
+pub enum Taken {
     /// A whole snapshot of this spec and learner, as a policy to act with.
     Policy {
+        /// The policy with the snapshot's networks.
         policy: Box<Policy>,
+        /// Its version (the learner's update rounds).
         version: u64,
+        /// Its stamp (the learner's clock, ns).
         stamp_ns: i64,
+        /// Weights in it.
         weights: usize,
     },
     /// A chunk or snapshot refused: logged once per `key` (`""`: counted only).
-    Refused { key: String, message: String },
+    Refused {
+        /// What it is logged once under.
+        key: String,
+        /// What was wrong.
+        message: String,
+    },
     /// Nothing came (the acting thread being gone ends the assembling one).
     Nothing,
 }
 
-/// Puts snapshot chunks together and makes each whole one a policy, on a thread of its own,
-/// so that the thread that acts only swaps it in.
-fn assemble(
+/// Puts snapshot chunks together and makes each whole one a policy (`base`'s flows with the
+/// snapshot's networks), to be run on a thread of its own, so that the thread that acts only
+/// swaps it in; returns once `out`'s receiver is gone.
+pub fn assemble(
     chunks: Subscription<PolicySnapshot>,
     base: Policy,
     learner_id: String,

@@ -5,6 +5,7 @@
 
 mod dds_sizes;
 mod figures;
+mod fleet;
 mod nalgebra_act;
 mod roofline;
 
@@ -176,6 +177,14 @@ pub enum Bench {
     DdsSizes {
         #[command(flatten)]
         args: dds_sizes::DdsSizes,
+    },
+    /// A policy snapshot from a learner to a robot over DDS, as `apc learn` sends it and `apc
+    /// run --learner remote` puts it together (two participants in this process, loopback):
+    /// its bytes and chunks per encoding, and the time from its stamp to the robot holding the
+    /// policy (median, p99, max) beside the 100 ms reference.
+    Fleet {
+        #[command(flatten)]
+        args: fleet::Fleet,
     },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
     /// DDS (a child process) serving a robot stand-in played here that publishes each next
@@ -380,6 +389,7 @@ pub fn run(what: Bench) -> Result<()> {
             out,
         } => compare(&common, torch_python, steps, warmup, flow_steps, out),
         Bench::DdsSizes { args } => dds_sizes::run(args),
+        Bench::Fleet { args } => fleet::run(args),
         Bench::Dds {
             config,
             priors,
