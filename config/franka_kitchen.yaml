@@ -109,3 +109,5 @@ node:                    # apc run: the ROS 2 node
     dir: null            # directory for agent.ckpt; null = none
     every_steps: 10000   # and on shutdown (0 = only on shutdown)
     replay: true         # save the replay memory beside it (agent.replay): a resumed run continues exactly
+  remote:                # with node.learner: remote and apc learn (docs/FLEET.md)
+    encoding: bf16       # half the bytes: a snapshot of this agent reaches a robot within 100 ms (docs/FLEET.md, "Figures")

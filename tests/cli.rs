@@ -277,6 +277,43 @@ fn bench_dds(offset: u32, args: &[&str]) -> String {
 }
 
 #[test]
+fn bench_fleet_delivers_every_snapshot_and_prints_each_encoding_beside_its_floor() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_bench_config(dir.path());
+    // Another domain than the bench dds and node tests', which may run beside this one.
+    let domain = 180 + ((std::process::id() + 20) % 40) as u16;
+    let out = apc()
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["bench", "fleet", "--actors", "2", "--snapshots", "3"])
+        .args(["--period-ms", "100", "--chunk-kib", "1"])
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    let text = succeeded(&out);
+    for encoding in ["f32", "bf16"] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("snapshot {encoding}:")))
+            .unwrap_or_else(|| panic!("no {encoding} line in {text}"));
+        // Chunks of 1 KiB: a snapshot of several, every one held, timed beside the reference.
+        assert!(
+            line.contains("0 of 3 never held")
+                && line.contains("reference 100 ms")
+                && line.contains("without DDS"),
+            "{line}"
+        );
+        let chunks: usize = line
+            .split(" chunks")
+            .next()
+            .and_then(|l| l.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"));
+        assert!(chunks > 1, "{line}");
+    }
+}
+
+#[test]
 fn bench_dds_times_every_observation_through_a_node_in_another_process() {
     let text = bench_dds(0, &["--steps", "30", "--update-timing", "after_act"]);
     // The probe timed 30 answers (3 episodes of 10, each last observation needing none), none

@@ -147,7 +147,11 @@ impl Assembler {
             return Ok(None);
         };
         self.done = Some(p.info.version);
-        let bytes: Vec<u8> = p.parts.into_iter().flatten().flatten().collect();
+        let mut bytes = Vec::with_capacity(p.parts.iter().flatten().map(Vec::len).sum());
+        p.parts
+            .iter()
+            .flatten()
+            .for_each(|part| bytes.extend_from_slice(part));
         let w = p.encoding.width();
         if bytes.len() != p.values as usize * w {
             return Err(format!(

@@ -4,11 +4,12 @@
 //! [`assemble`] on a thread of its own, the policy built from the chunks). Two DDS participants
 //! in this process, over loopback. Prints, per encoding, the snapshot's bytes and chunks and
 //! the time from its stamp to the robot holding the policy (median, p99, max) beside the
-//! 100 ms reference, and the snapshots that never arrived.
+//! 100 ms reference, the snapshots that never arrived, and the same work without DDS (encode,
+//! put together, build the policy in this thread): the floor the wire adds to.
 
 use super::Common;
 use anyhow::{Result, bail};
-use apc_rl::fleet::snapshot::{Encoding, SnapshotInfo, encode};
+use apc_rl::fleet::snapshot::{Assembler, Encoding, SnapshotInfo, encode};
 use apc_rl::msgs::{Header, PolicySnapshot, Time};
 use apc_rl::ros::fleet::robot::{Taken, assemble};
 use apc_rl::ros::io;
@@ -69,6 +70,7 @@ pub fn run(o: Fleet) -> Result<()> {
     };
     let values = agent("the learner's agent")?.policy().learner_params();
     let base = agent("the robot's agent")?.policy();
+    let floor_base = base.clone();
     let (learner_id, spec_hash) = (r.learner_id.clone(), "bench".to_string());
 
     let rt = crate::runtime()?;
@@ -93,11 +95,80 @@ pub fn run(o: Fleet) -> Result<()> {
         r.topics.snapshot.name
     );
     let mut version = 0u64;
+    // One snapshot: stamped now, encoded, its chunks handed to the writer (those it could not
+    // take counted in `unsent`); its bytes and chunks.
+    let send = |version: u64, encoding: Encoding, unsent: &mut u64| {
+        let info = SnapshotInfo {
+            learner_id: learner_id.clone(),
+            spec_hash: spec_hash.clone(),
+            version,
+            learning: true,
+            header: Header {
+                stamp: Time::from_nanos(io::wall_clock_ns()),
+                frame_id: String::new(),
+            },
+        };
+        let out = encode(&info, &values, encoding, chunk_bytes);
+        let sizes = (out.iter().map(|c| c.data.len()).sum::<usize>(), out.len());
+        for c in out {
+            if writer.publish(c).is_err() {
+                *unsent += 1;
+            }
+        }
+        sizes
+    };
+    // The robot holding `version` within `wait`: its stamp; snapshots of other versions are
+    // passed over, a refused one is an error.
+    let held = |version: u64, wait: Duration| -> Result<Option<i64>> {
+        let started = Instant::now();
+        loop {
+            match rx.recv_timeout(wait.saturating_sub(started.elapsed())) {
+                Ok(Taken::Policy {
+                    version: v,
+                    stamp_ns,
+                    ..
+                }) if v == version => return Ok(Some(stamp_ns)),
+                Ok(Taken::Refused { message, .. }) if !message.is_empty() => {
+                    bail!("the robot refused a snapshot: {message}")
+                }
+                Ok(_) => {}
+                Err(_) => return Ok(None),
+            }
+        }
+    };
+    // Untimed: snapshots once a second until one arrives (samples written before the writer
+    // has matched the reader are not delivered).
+    let mut matched = false;
+    for _ in 0..30 {
+        version += 1;
+        send(version, Encoding::F32, &mut 0);
+        if held(version, Duration::from_secs(1))?.is_some() {
+            matched = true;
+            break;
+        }
+    }
+    if !matched {
+        bail!("no snapshot reached the robot within 30 s (DDS discovery on domain {domain})");
+    }
     for encoding in encodings {
         let mut delay = Latency::default();
         let (mut lost, mut unsent, mut bytes, mut pieces) = (0u64, 0u64, 0usize, 0usize);
-        // The first snapshot of the first encoding also waits for the two to match.
-        for i in 0..=o.snapshots {
+        for _ in 0..o.snapshots {
+            version += 1;
+            let started = Instant::now();
+            (bytes, pieces) = send(version, encoding, &mut unsent);
+            match held(version, 5 * period)? {
+                None => lost += 1,
+                Some(stamp_ns) => {
+                    let ns = (io::wall_clock_ns() - stamp_ns).max(0) as u64;
+                    delay.record(Duration::from_nanos(ns));
+                }
+            }
+            std::thread::sleep(period.saturating_sub(started.elapsed()));
+        }
+        // The same snapshot without DDS: encoded, put together, made a policy, here.
+        let mut floor = Latency::default();
+        for _ in 0..o.snapshots.clamp(1, 10) {
             version += 1;
             let started = Instant::now();
             let info = SnapshotInfo {
@@ -105,51 +176,24 @@ pub fn run(o: Fleet) -> Result<()> {
                 spec_hash: spec_hash.clone(),
                 version,
                 learning: true,
-                header: Header {
-                    stamp: Time::from_nanos(io::wall_clock_ns()),
-                    frame_id: String::new(),
-                },
+                header: Header::default(),
             };
-            let out = encode(&info, &values, encoding, chunk_bytes);
-            (bytes, pieces) = (out.iter().map(|c| c.data.len()).sum(), out.len());
-            for c in out {
-                if writer.publish(c).is_err() {
-                    unsent += 1;
-                }
+            let mut assembler = Assembler::default();
+            let mut whole = None;
+            for c in encode(&info, &values, encoding, chunk_bytes) {
+                whole = assembler.offer(c).map_err(anyhow::Error::msg)?.or(whole);
             }
-            let wait = if i == 0 {
-                Duration::from_secs(30)
-            } else {
-                5 * period
+            let Some((info, got)) = whole else {
+                bail!("the snapshot's chunks did not make a whole one")
             };
-            let held = loop {
-                match rx.recv_timeout(wait.saturating_sub(started.elapsed())) {
-                    Ok(Taken::Policy {
-                        version: v,
-                        stamp_ns,
-                        ..
-                    }) if v == version => break Some(stamp_ns),
-                    Ok(Taken::Refused { message, .. }) if !message.is_empty() => {
-                        bail!("the robot refused a snapshot: {message}")
-                    }
-                    Ok(_) => {}
-                    Err(_) => break None,
-                }
-            };
-            match (held, i) {
-                (None, 0) => bail!(
-                    "no snapshot reached the robot within 30 s (DDS discovery on domain {})",
-                    domain
-                ),
-                (None, _) => lost += 1,
-                (Some(_), 0) => {}
-                (Some(stamp_ns), _) => {
-                    let ns = (io::wall_clock_ns() - stamp_ns).max(0) as u64;
-                    delay.record(Duration::from_nanos(ns));
-                }
-            }
-            std::thread::sleep(period.saturating_sub(started.elapsed()));
+            floor_base
+                .with_learner_params(&got, info.learning, info.version)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            floor.record(started.elapsed());
         }
+        let floor = floor
+            .report()
+            .map_or("-".into(), |f| format!("{:.1} ms", f.p50_us as f64 / 1e3));
         let line = match delay.report() {
             Some(d) => format!(
                 "median {:.1} ms, p99 {:.1} ms, max {:.1} ms (reference {REFERENCE_MS:.0} ms; median {:.2}x it)",
@@ -161,7 +205,7 @@ pub fn run(o: Fleet) -> Result<()> {
             None => "none held".into(),
         };
         println!(
-            "snapshot {}: {bytes} bytes in {pieces} chunks; stamp -> robot holds it: {line}; {} of {} never held, {unsent} chunks not sent (window full)",
+            "snapshot {}: {bytes} bytes in {pieces} chunks; stamp -> robot holds it: {line}; {} of {} never held, {unsent} chunks not sent (window full); without DDS (encode, put together, policy built): median {floor}",
             encoding.name(),
             lost,
             o.snapshots
