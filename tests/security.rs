@@ -1,13 +1,17 @@
 //! DDS Security over real DDS traffic: a keystore made by scripts/make_keystore.sh (openssl, in
 //! SROS2's layout), the node secured with one enclave, and three robots: one with an enclave of
 //! the same keystore (it drives the node), one unsecured and one from a foreign CA (the node
-//! takes nothing from them and they read none of its commands). And `apc run` under
+//! takes nothing from them and they read none of its commands). The fleet secured: `apc learn`
+//! and `apc run --learner remote` with enclaves of one keystore, and an unsecured stranger that
+//! can neither hand the learner steps nor read its snapshots. And `apc run` under
 //! `ROS_SECURITY_STRATEGY=Enforce` without a usable keystore refuses to start.
 
 mod common;
 
 use apc_rl::config::Config;
-use apc_rl::msgs::{Header, Odometry, StepFeedback, Time, TwistStamped};
+use apc_rl::msgs::{
+    Header, Odometry, PolicySnapshot, StepFeedback, Time, Transition as TransitionMsg, TwistStamped,
+};
 use apc_rl::ros::security::{Enclave, SecuritySettings, context_options};
 use apc_rl::ros::{RunOptions, RunSummary, run};
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -129,14 +133,16 @@ impl Robot {
     }
 }
 
-fn node_config() -> Config {
-    let yaml = "task: {name: pointmaze, obs_dim: 4, action_dim: 2, max_episode_steps: 200}
+const NODE_CONFIG: &str =
+    "task: {name: pointmaze, obs_dim: 4, action_dim: 2, max_episode_steps: 200}
 seed: 1
 sac: {actor_hidden: [16, 16], critic_hidden: [16, 16], batch_size: 4}
 apc: {learning_starts: 3}
 node: {watchdog_timeout_ms: 5000}
 ";
-    Config::from_yaml(yaml, "security test").unwrap()
+
+fn node_config() -> Config {
+    Config::from_yaml(NODE_CONFIG, "security test").unwrap()
 }
 
 /// Ends the test process with a message if the test is still running after `limit`: RustDDS
@@ -232,6 +238,207 @@ async fn a_secured_node_serves_its_keystore_s_robot_and_shuts_strangers_out() {
         .unwrap();
     assert_eq!(summary.commands, answered, "{summary:?}");
     assert!(summary.rejected.is_empty(), "{summary:?}");
+}
+
+/// `apc ARGS` secured with `keystore` (Enforce), on `domain`, its stderr to `log`.
+fn secured(keystore: &Path, domain: u16, args: &[&str], log: &Path) -> common::Guard {
+    common::Guard(
+        common::apc()
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_SECURITY_ENABLE", "true")
+            .env("ROS_SECURITY_STRATEGY", "Enforce")
+            .env("ROS_SECURITY_KEYSTORE", keystore)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_secured_fleet_learns_from_its_keystore_s_robot_and_shuts_strangers_out() {
+    fail_if_stuck(Duration::from_secs(300));
+    // Another domain than the test above's, which runs beside this one.
+    let d = 224 + ((std::process::id() + 3) % 6) as u16;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let ours = p.join("keystore");
+    keystore(&ours, &["/apc_learner", "/robot", "/body"]);
+    let config = p.join("config.yaml");
+    std::fs::write(&config, NODE_CONFIG).unwrap();
+    let (config_s, path) = (config.to_str().unwrap(), |n: &str| p.join(n));
+    let text = |n: &str| std::fs::read_to_string(p.join(n)).unwrap_or_default();
+
+    let mut learner = secured(
+        &ours,
+        d,
+        &[
+            "learn",
+            "--config",
+            config_s,
+            "--checkpoint-dir",
+            path("ck").to_str().unwrap(),
+            "--summary",
+            path("learner.json").to_str().unwrap(),
+            "--enclave",
+            "/apc_learner",
+        ],
+        &path("learner.log"),
+    );
+    let steps = 40u32;
+    let mut node = secured(
+        &ours,
+        d,
+        &[
+            "run",
+            "--config",
+            config_s,
+            "--learner",
+            "remote",
+            "--steps",
+            &steps.to_string(),
+            "--summary",
+            path("robot.json").to_str().unwrap(),
+            "--ros-args",
+            "--enclave",
+            "/robot",
+        ],
+        &path("robot.log"),
+    );
+    // The stranger: no certificate, the learner's own topics, a step that would fit its spec.
+    let config_v = node_config();
+    let remote = &config_v.node.remote;
+    let context = Context::with_options(context_options(d, None)).unwrap();
+    let mut stranger = context
+        .new_node(NodeName::new("/", "intruder").unwrap(), NodeOptions::new())
+        .unwrap();
+    let spinner = stranger.spinner().unwrap();
+    tokio::spawn(async move {
+        let _ = spinner.spin().await;
+    });
+    let steps_out =
+        apc_rl::ros::io::publisher::<TransitionMsg>(&mut stranger, &remote.topics.transitions)
+            .unwrap();
+    let snapshots_in =
+        apc_rl::ros::io::subscription::<PolicySnapshot>(&mut stranger, &remote.topics.snapshot)
+            .unwrap();
+    let spec_hash = apc_rl::fleet::spec::spec_hash(&config_v).unwrap();
+
+    // The robot's body, with the keystore's third enclave, drives it in lock-step.
+    let body = Robot::new(d, Some(&enclave(&ours, "/body")), "body");
+    timeout(
+        Duration::from_secs(60),
+        body.odom.wait_for_subscription(&body.node),
+    )
+    .await
+    .expect("the secured robot never matched its body");
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let t0 = 1_000_000_000i64;
+    // One observation more than the steps: the last one ends the last step.
+    for k in 0..=steps {
+        let stamp = t0 + i64::from(k) * 10_000_000;
+        let mut got = None;
+        for _ in 0..10 {
+            body.send(stamp, k);
+            got = body.command(Duration::from_secs(2)).await;
+            if got.is_some() {
+                break;
+            }
+        }
+        assert!(
+            got.is_some(),
+            "no command for step {k}: {}",
+            text("robot.log")
+        );
+        // Meanwhile the stranger offers the learner a step of its own.
+        let t = apc_rl::replay::Transition {
+            obs: vec![0.1; 4],
+            action: vec![0.0; 2],
+            reward: 1.0,
+            next_obs: vec![0.1; 4],
+            terminated: false,
+            truncated: false,
+        };
+        let decision = apc_rl::apc::Decision {
+            chosen: 0,
+            probabilities: vec![1.0],
+            q_values: vec![0.0],
+            latent: vec![0.0; 2],
+            warmup: false,
+            action_clamped: false,
+            blended: false,
+        };
+        let seq = u64::from(k) + 1;
+        let mut m = apc_rl::fleet::transition::to_msg(
+            Header::default(),
+            "/intruder",
+            seq,
+            1,
+            1,
+            &spec_hash,
+            &t,
+            &decision,
+        );
+        m.learner_id = remote.learner_id.clone();
+        let _ = steps_out.publish(m);
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    // It stops once the learner's checkpoint holds its last steps.
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(status) = node.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "apc run did not stop within 60 s:\n{}\nthe learner:\n{}",
+            text("robot.log"),
+            text("learner.log")
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    assert!(status.success(), "{}", text("robot.log"));
+    unsafe {
+        libc::kill(learner.id() as i32, libc::SIGINT);
+    }
+    assert!(
+        common::wait(&mut learner, Duration::from_secs(30), "apc learn").success(),
+        "{}",
+        text("learner.log")
+    );
+    let robot: RunSummary = serde_json::from_str(&text("robot.json")).unwrap();
+    let learned: apc_rl::ros::fleet::learner::LearnSummary =
+        serde_json::from_str(&text("learner.json")).unwrap();
+    let link = robot.remote.expect("the robot's link in its summary");
+    // Our robot: its steps stored, the learner's snapshots taken.
+    assert_eq!(link.sent, u64::from(steps), "{link:?}");
+    assert!(
+        link.snapshots >= 1 && link.version > 0,
+        "{link:?}\n{}\n{learned:?}\nthe robot:\n{}",
+        text("learner.log")
+            .lines()
+            .filter(|l| !l.contains("rustdds"))
+            .collect::<Vec<_>>()
+            .join("\n"),
+        text("robot.log")
+            .lines()
+            .filter(|l| !l.contains("incompatible security") && !l.contains("unprotected"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    let ours = &learned.robots.robots["/apc"];
+    assert_eq!(ours.stored, u64::from(steps), "{:?}", learned.robots);
+    // The stranger: nothing stored, nothing read.
+    assert!(
+        !learned.robots.robots.contains_key("/intruder"),
+        "the learner took a stranger's steps: {:?}",
+        learned.robots
+    );
+    assert!(
+        matches!(snapshots_in.take(), Ok(None)),
+        "a stranger read a snapshot"
+    );
 }
 
 #[test]
