@@ -26,7 +26,25 @@ fn config(dir: &Path, every: u64, extra: &[(&str, &str)]) -> PathBuf {
     common::small_config("config/pointmaze.yaml", dir, &all)
 }
 
+/// `c` started, its output to `log` (stdout dropped).
+fn spawn(mut c: Command, log: &Path) -> Guard {
+    Guard(
+        c.stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .unwrap(),
+    )
+}
+
 fn learner(config: &Path, dir: &Path, domain: u16, resume: bool, log: &str) -> Guard {
+    spawn(
+        learner_command(config, dir, domain, resume, log),
+        &dir.join(format!("{log}.log")),
+    )
+}
+
+/// `apc learn` with its checkpoints in `dir`/ck and its summary in `dir`/`log`.json.
+fn learner_command(config: &Path, dir: &Path, domain: u16, resume: bool, log: &str) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
     c.current_dir(root())
         .env("ROS_DOMAIN_ID", domain.to_string())
@@ -39,12 +57,7 @@ fn learner(config: &Path, dir: &Path, domain: u16, resume: bool, log: &str) -> G
     if resume {
         c.args(["--resume", dir.join("ck").to_str().unwrap()]);
     }
-    Guard(
-        c.stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.join(format!("{log}.log"))).unwrap())
-            .spawn()
-            .unwrap(),
-    )
+    c
 }
 
 fn robot(config: &Path, dir: &Path, domain: u16, steps: usize) -> Guard {
@@ -54,6 +67,21 @@ fn robot(config: &Path, dir: &Path, domain: u16, steps: usize) -> Guard {
 /// `apc run --learner remote` under namespace `ns` (`""`: the root), logging to `name`.log and
 /// `name`.json.
 fn robot_in(config: &Path, dir: &Path, domain: u16, steps: usize, ns: &str, name: &str) -> Guard {
+    spawn(
+        robot_command(config, dir, domain, steps, ns, name),
+        &dir.join(format!("{name}.log")),
+    )
+}
+
+/// `apc run --learner remote` for `steps` steps under `ns`, its summary in `dir`/`name`.json.
+fn robot_command(
+    config: &Path,
+    dir: &Path,
+    domain: u16,
+    steps: usize,
+    ns: &str,
+    name: &str,
+) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
     c.current_dir(root())
         .env("ROS_DOMAIN_ID", domain.to_string())
@@ -66,12 +94,7 @@ fn robot_in(config: &Path, dir: &Path, domain: u16, steps: usize, ns: &str, name
     if !ns.is_empty() {
         c.args(["--ros-args", "-r", &format!("__ns:=/{ns}")]);
     }
-    Guard(
-        c.stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap())
-            .spawn()
-            .unwrap(),
-    )
+    c
 }
 
 fn body(dir: &Path, domain: u16, episodes: usize, steps: usize) -> Guard {
@@ -79,6 +102,14 @@ fn body(dir: &Path, domain: u16, episodes: usize, steps: usize) -> Guard {
 }
 
 fn body_in(dir: &Path, domain: u16, episodes: usize, steps: usize, ns: &str, name: &str) -> Guard {
+    spawn(
+        body_command(domain, episodes, steps, ns),
+        &dir.join(format!("{name}.log")),
+    )
+}
+
+/// The PointMaze bridge in lock-step for `episodes` of `steps`, under `ns`.
+fn body_command(domain: u16, episodes: usize, steps: usize, ns: &str) -> Command {
     let mut c = bridge_sim("pointmaze", domain);
     c.args(["--episodes", &episodes.to_string()]).args([
         "--max-steps",
@@ -89,12 +120,7 @@ fn body_in(dir: &Path, domain: u16, episodes: usize, steps: usize, ns: &str, nam
     if !ns.is_empty() {
         c.args(["--namespace", ns]);
     }
-    Guard(
-        c.stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap())
-            .spawn()
-            .unwrap(),
-    )
+    c
 }
 
 /// Ctrl-C (the learner checkpoints and stops), then its exit.
@@ -577,47 +603,25 @@ fn across_two_network_namespaces_a_cut_link_loses_no_step() {
     let config = config(d, 10_000, &[]);
     // The learner alone in one namespace; the robot and its body in the other: every sample
     // between them crosses the veth pair.
-    let mut c = Command::new(env!("CARGO_BIN_EXE_apc"));
-    c.current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args(["learn", "--config", config.to_str().unwrap()])
-        .args(["--checkpoint-dir", d.join("ck").to_str().unwrap()])
-        .args(["--summary", d.join("learner.json").to_str().unwrap()]);
-    let mut learn = Guard(
-        Namespaces::exec(&ns.learner, &c)
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(d.join("learner.log")).unwrap())
-            .spawn()
-            .unwrap(),
-    );
     let (episodes, length) = (40, 100);
     let steps = episodes * length;
-    let mut b = bridge_sim("pointmaze", domain);
-    b.args(["--episodes", &episodes.to_string()]).args([
-        "--max-steps",
-        &length.to_string(),
-        "--command-timeout",
-        "5",
-    ]);
-    let mut sim = Guard(
-        Namespaces::exec(&ns.robot, &b)
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(d.join("bridge.log")).unwrap())
-            .spawn()
-            .unwrap(),
+    let mut learn = spawn(
+        Namespaces::exec(
+            &ns.learner,
+            &learner_command(&config, d, domain, false, "learner"),
+        ),
+        &d.join("learner.log"),
     );
-    let mut r = Command::new(env!("CARGO_BIN_EXE_apc"));
-    r.current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args(["run", "--config", config.to_str().unwrap()])
-        .args(["--learner", "remote", "--steps", &steps.to_string()])
-        .args(["--summary", d.join("robot.json").to_str().unwrap()]);
-    let mut node = Guard(
-        Namespaces::exec(&ns.robot, &r)
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(d.join("robot.log")).unwrap())
-            .spawn()
-            .unwrap(),
+    let mut sim = spawn(
+        Namespaces::exec(&ns.robot, &body_command(domain, episodes, length, "")),
+        &d.join("bridge.log"),
+    );
+    let mut node = spawn(
+        Namespaces::exec(
+            &ns.robot,
+            &robot_command(&config, d, domain, steps, "", "robot"),
+        ),
+        &d.join("robot.log"),
     );
     // Cut for 2.5 s once the robot has its first snapshot from across the link.
     let start = Instant::now();

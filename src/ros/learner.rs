@@ -500,13 +500,7 @@ impl Worker {
                 }
                 // the control loop logs both switches when it sends them
                 Request::SetLearning(on) => self.paused = !on,
-                Request::SetExplore(on) => {
-                    self.act_mode = if on {
-                        ActMode::Explore
-                    } else {
-                        ActMode::Deterministic
-                    };
-                }
+                Request::SetExplore(on) => self.act_mode = ActMode::explore(on),
                 Request::SetEta(eta) => match self.agent.set_eta(eta) {
                     // the acting snapshot follows, so free-running acts with it too
                     Ok(()) => self.refresh_policy(),

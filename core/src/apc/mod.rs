@@ -190,6 +190,18 @@ pub enum ActMode {
     Deterministic,
 }
 
+impl ActMode {
+    /// [`ActMode::Explore`] when `on`, else [`ActMode::Deterministic`] (the node's
+    /// `~/set_explore`).
+    pub fn explore(on: bool) -> Self {
+        if on {
+            Self::Explore
+        } else {
+            Self::Deterministic
+        }
+    }
+}
+
 /// What an agent is built from, and all its weights depend on: the task's interface, the seed,
 /// the SAC and agent settings. A checkpoint stores it and is resumed only under an equal one,
 /// so the rest of a run config (the node's section, the backend) may change between the two.

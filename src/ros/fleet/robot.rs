@@ -450,13 +450,7 @@ impl RobotWorker {
             Request::SetLearning(_) => tracing::warn!(
                 "~/set_learning: node.learner is remote; the learner's updates are its own"
             ),
-            Request::SetExplore(on) => {
-                self.act_mode = if on {
-                    ActMode::Explore
-                } else {
-                    ActMode::Deterministic
-                };
-            }
+            Request::SetExplore(on) => self.act_mode = ActMode::explore(on),
             Request::Stop(_) => {}
         }
     }
