@@ -5,6 +5,7 @@
 //! Everything here speaks DDS; the learning core below it ([`crate::apc`]) does not.
 
 pub mod args;
+pub mod cpu;
 pub mod diagnostics;
 pub mod domain;
 pub mod fleet;
@@ -147,6 +148,10 @@ pub struct RunSummary {
     /// version, the intervals without a learner, steps sent, resent and dropped).
     #[serde(default)]
     pub remote: Option<fleet::robot::RemoteStats>,
+    /// The process's CPU time against the run's wall time (all threads: acting, DDS, learning
+    /// when local).
+    #[serde(default)]
+    pub cpu: Option<cpu::CpuUse>,
 }
 
 /// The checkpoint file inside a checkpoint directory.

@@ -79,6 +79,9 @@ pub struct LearnSummary {
     pub robots: Ledger,
     /// The last checkpoint.
     pub checkpoint: Option<PathBuf>,
+    /// The process's CPU time against its wall time.
+    #[serde(default)]
+    pub cpu: Option<crate::ros::cpu::CpuUse>,
 }
 
 /// What the learner thread tells the link thread for the heartbeat.
@@ -305,6 +308,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         *ledger = saved;
         Ok(())
     };
+    let clock = crate::ros::cpu::CpuClock::start();
     let mut summary = LearnSummary {
         learner_id: r.learner_id.clone(),
         spec_hash: spec_hash.clone(),
@@ -507,6 +511,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     summary.steps = agent.counters().steps;
     summary.update_rounds = agent.counters().update_rounds;
     summary.robots = ledger;
+    summary.cpu = Some(clock.used());
     tracing::info!(
         "learner stops: {} steps stored, {} update rounds, {} snapshots, checkpoint {}",
         summary.steps,

@@ -261,6 +261,7 @@ pub(super) async fn control_loop(
         envs,
         actor_names,
         summary: RunSummary::default(),
+        cpu: crate::ros::cpu::CpuClock::start(),
         latencies: latency::Latencies::default(),
         learning_clock: None,
         last_store: None,
@@ -386,6 +387,7 @@ pub(super) async fn control_loop(
         ctl.summary.learning_steps_per_s = (secs > 0.0 && n > 0).then(|| n as f64 / secs);
     }
     ctl.summary.update_round_ms = (rounds > 0).then(|| 1e3 * secs / rounds as f64);
+    ctl.summary.cpu = Some(ctl.cpu.used());
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
