@@ -26,7 +26,7 @@ read -r -a priors_used <<< "${PRIORS:-${goals[*]}}"
 for p in "${priors_used[@]+"${priors_used[@]}"}"; do
   if [ ! -f "$priors/pointmaze_$p/weights.bpk" ]; then
     "$apc" pretrain --config config/paper/pointmaze.yaml --bag "bags/pointmaze_$p" \
-      --out "$priors" > "$out/pretrain_$p.log" 2>&1
+      --out "$priors/pointmaze_$p" > "$out/pretrain_$p.log" 2>&1
   fi
 done
 
@@ -50,10 +50,15 @@ PY
     --goal "$goal" --lockstep --instances 5 --max-steps 400 \
     --trajectory-csv "$dir/trajectory.csv" > "$dir/bridge.log" 2>&1 &
   local bridge=$!
+  local status=0
   ROS_DOMAIN_ID=$domain "$apc" run --config "$dir/config.yaml" --steps "$steps" \
-    --episodes-csv "$dir/episodes.csv" > "$dir/node.log" 2>&1
+    --episodes-csv "$dir/episodes.csv" > "$dir/node.log" 2>&1 || status=$?
   kill -INT "$bridge" 2>/dev/null || true
   wait "$bridge" || true
+  if [ "$status" != 0 ]; then
+    echo "$name: apc run failed ($status), see $dir/node.log" >&2
+    return "$status"
+  fi
   touch "$dir/done"
 }
 
