@@ -314,6 +314,47 @@ fn bench_fleet_delivers_every_snapshot_and_prints_each_encoding_beside_its_floor
 }
 
 #[test]
+fn bench_learner_feeds_one_learner_from_each_number_of_robots_and_splits_its_intake() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = common::small_config(
+        "config/pointmaze.yaml",
+        dir.path(),
+        &[("learning_starts: 30", "learning_starts: 20")],
+    );
+    // Another domain than the other bench tests', which may run beside this one.
+    let domain = 180 + ((std::process::id() + 30) % 40) as u16;
+    let out = apc()
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["bench", "learner", "--robots", "1,2", "--seconds", "2"])
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    let text = succeeded(&out);
+    for (n, parts) in [(1, 1), (2, 2)] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("{n} robot(s): the learner stored ")))
+            .unwrap_or_else(|| panic!("no line for {n} robot(s) in {text}"));
+        let rate: f64 = line
+            .split("stored ")
+            .nth(1)
+            .and_then(|l| l.split(' ').next())
+            .and_then(|r| r.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"));
+        assert!(rate > 0.0, "{line}");
+        // One figure per robot, each of them storing.
+        let split = line
+            .rsplit_once(" (")
+            .and_then(|(_, l)| l.split(';').next())
+            .unwrap();
+        let each: Vec<f64> = split.split(" + ").map(|x| x.parse().unwrap()).collect();
+        assert_eq!(each.len(), parts, "{line}");
+        assert!(each.iter().all(|&x| x > 0.0), "{line}");
+    }
+}
+
+#[test]
 fn bench_dds_times_every_observation_through_a_node_in_another_process() {
     let text = bench_dds(0, &["--steps", "30", "--update-timing", "after_act"]);
     // The probe timed 30 answers (3 episodes of 10, each last observation needing none), none

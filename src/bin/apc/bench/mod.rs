@@ -6,6 +6,7 @@
 mod dds_sizes;
 mod figures;
 mod fleet;
+mod learner;
 mod nalgebra_act;
 mod roofline;
 
@@ -185,6 +186,13 @@ pub enum Bench {
     Fleet {
         #[command(flatten)]
         args: fleet::Fleet,
+    },
+    /// The steps per second one learner (`apc learn`, a child process) stores from 1, 2, 4, ...
+    /// stand-in robots here, each its own DDS participant sending steps the way a robot does,
+    /// as fast as the learner takes them: in all and per robot, beside one robot's.
+    Learner {
+        #[command(flatten)]
+        args: learner::LearnerBench,
     },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
     /// DDS (a child process) serving a robot stand-in played here that publishes each next
@@ -390,6 +398,7 @@ pub fn run(what: Bench) -> Result<()> {
         } => compare(&common, torch_python, steps, warmup, flow_steps, out),
         Bench::DdsSizes { args } => dds_sizes::run(args),
         Bench::Fleet { args } => fleet::run(args),
+        Bench::Learner { args } => learner::run(args),
         Bench::Dds {
             config,
             priors,
