@@ -75,6 +75,23 @@ fn ros_args_rename_and_namespace_the_node_remap_its_topics_and_set_parameters() 
         "{graph}"
     );
     assert!(topics.get("/cmd_vel").is_none() && topics.get("/robot1/cmd_vel").is_none());
+    // The node's own endpoints and services, with their ROS types, as `ros2 node info` shows.
+    let own = &graph["node"];
+    assert_eq!(
+        own["publishers"]["/base/cmd_vel"][0], "geometry_msgs/msg/TwistStamped",
+        "{graph}"
+    );
+    assert_eq!(
+        own["subscriptions"]["/robot1/odom"][0], "nav_msgs/msg/Odometry",
+        "{graph}"
+    );
+    for (service, ty) in [
+        ("/robot1/learner/list_parameters", "rcl_interfaces/srv/ListParameters"),
+        ("/robot1/learner/save_checkpoint", "std_srvs/srv/Trigger"),
+        ("/robot1/learner/set_explore", "std_srvs/srv/SetBool"),
+    ] {
+        assert_eq!(own["services"][service][0], ty, "{service}: {graph}");
+    }
     assert!(
         stderr.contains("--ros-args: parameter apc.eta = 0.5 (-p)"),
         "{stderr}"

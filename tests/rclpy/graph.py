@@ -1,6 +1,7 @@
 """What a real rclpy node (PyPI's ROS 2 Jazzy, Fast DDS) sees of the ROS graph: the nodes with
-their namespaces and the topics with their types, once `--node` has appeared (or after
-`--timeout` seconds). Prints one JSON object. Used by tests/rclpy.rs."""
+their namespaces, the topics with their types, and `--node`'s own publishers, subscriptions
+and services with their types (as `ros2 node info` lists them), once `--node` has appeared (or
+after `--timeout` seconds). Prints one JSON object. Used by tests/rclpy.rs."""
 
 import argparse
 import json
@@ -25,7 +26,20 @@ def main() -> None:
         topics = dict(node.get_topic_names_and_types())
         if args.node in nodes and all(t in topics for t in args.topic):
             break
-    print(json.dumps({"nodes": sorted(nodes), "topics": {k: v for k, v in sorted(topics.items())}}))
+    ns, _, name = args.node.rpartition("/")
+    ns = ns or "/"
+    by_node = {}
+    if args.node in nodes:
+        # the node's endpoints arrive with discovery: give them a moment once the node is seen
+        for _ in range(20):
+            rclpy.spin_once(node, timeout_sec=0.1)
+        by_node = {
+            "publishers": dict(node.get_publisher_names_and_types_by_node(name, ns)),
+            "subscriptions": dict(node.get_subscriber_names_and_types_by_node(name, ns)),
+            "services": dict(node.get_service_names_and_types_by_node(name, ns)),
+        }
+    print(json.dumps({"nodes": sorted(nodes), "topics": {k: v for k, v in sorted(topics.items())},
+                      "node": by_node}))
     node.destroy_node()
     rclpy.try_shutdown()
 
