@@ -217,6 +217,27 @@ pub fn assemble(
     }
 }
 
+/// How acting goes with the link in `link` and the snapshot acted with `age_s` old (`None`
+/// before the first): normally while the link is up and the snapshot within
+/// `max_snapshot_age_s`, else as `on_learner_lost` says for the control `mode`.
+fn acting_for(
+    link: LinkState,
+    age_s: Option<f64>,
+    remote: &crate::node_config::RemoteConfig,
+    mode: crate::node_config::ControlMode,
+) -> Acting {
+    let too_old =
+        remote.max_snapshot_age_s > 0.0 && age_s.is_some_and(|age| age > remote.max_snapshot_age_s);
+    if link != LinkState::Lost && !too_old {
+        return Acting::Normal;
+    }
+    match remote.on_learner_lost.resolve(mode) {
+        OnLearnerLost::Deterministic => Acting::Deterministic,
+        OnLearnerLost::Zero => Acting::Zero,
+        _ => Acting::Normal,
+    }
+}
+
 /// The robot side's thread (see the module docs).
 pub(crate) struct RobotWorker {
     transitions: Publisher<TransitionMsg>,
@@ -456,19 +477,12 @@ impl RobotWorker {
     }
 
     fn acting(&self) -> Acting {
-        let r = &self.config.node.remote;
-        let too_old = r.max_snapshot_age_s > 0.0
-            && self
-                .snapshot_at
-                .is_some_and(|t| t.elapsed().as_secs_f64() > r.max_snapshot_age_s);
-        if self.remote.link != LinkState::Lost && !too_old {
-            return Acting::Normal;
-        }
-        match r.on_learner_lost.resolve(self.config.node.mode) {
-            OnLearnerLost::Deterministic => Acting::Deterministic,
-            OnLearnerLost::Zero => Acting::Zero,
-            _ => Acting::Normal,
-        }
+        acting_for(
+            self.remote.link,
+            self.snapshot_at.map(|t| t.elapsed().as_secs_f64()),
+            &self.config.node.remote,
+            self.config.node.mode,
+        )
     }
 
     /// Snapshot chunks, heartbeats, the link's state and the steps to send again.
@@ -621,5 +635,63 @@ impl RobotWorker {
         let mut s = lock(&self.stats);
         s.steps = self.remote.sent;
         s.remote = Some(self.remote.clone());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node_config::{ControlMode, RemoteConfig};
+
+    #[test]
+    fn a_lost_learner_or_a_stale_snapshot_acts_as_on_learner_lost_says_for_the_mode() {
+        let with = |lost: OnLearnerLost, max_age: f64| RemoteConfig {
+            on_learner_lost: lost,
+            max_snapshot_age_s: max_age,
+            ..RemoteConfig::default()
+        };
+        let (lock, free) = (ControlMode::Lockstep, ControlMode::FreeRunning);
+        let fresh = Some(0.1);
+        // Up (or not heard yet) with a fresh snapshot, or no age limit: as the node acts.
+        for lost in [
+            OnLearnerLost::Keep,
+            OnLearnerLost::Deterministic,
+            OnLearnerLost::Zero,
+            OnLearnerLost::Auto,
+        ] {
+            for link in [LinkState::Up, LinkState::Waiting] {
+                assert_eq!(
+                    acting_for(link, fresh, &with(lost, 0.0), free),
+                    Acting::Normal
+                );
+                assert_eq!(
+                    acting_for(link, Some(99.0), &with(lost, 0.0), free),
+                    Acting::Normal
+                );
+                assert_eq!(
+                    acting_for(link, None, &with(lost, 1.0), free),
+                    Acting::Normal
+                );
+            }
+        }
+        // Lost, or the snapshot past its age: each choice, and auto by the control mode.
+        for (lost, mode, expected) in [
+            (OnLearnerLost::Keep, free, Acting::Normal),
+            (OnLearnerLost::Deterministic, lock, Acting::Deterministic),
+            (OnLearnerLost::Zero, lock, Acting::Zero),
+            (OnLearnerLost::Auto, lock, Acting::Normal),
+            (OnLearnerLost::Auto, free, Acting::Deterministic),
+        ] {
+            assert_eq!(
+                acting_for(LinkState::Lost, fresh, &with(lost, 0.0), mode),
+                expected,
+                "{lost:?} lost, {mode:?}"
+            );
+            assert_eq!(
+                acting_for(LinkState::Up, Some(2.0), &with(lost, 1.0), mode),
+                expected,
+                "{lost:?} past the age limit, {mode:?}"
+            );
+        }
     }
 }
