@@ -669,3 +669,61 @@ fn across_two_network_namespaces_a_cut_link_loses_no_step() {
         "{counts:?}"
     );
 }
+
+#[test]
+fn the_learner_reports_itself_and_each_robot_to_rclpy() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(14);
+    let config = config(d, 10_000, &[]);
+    let mut learn = learner(&config, d, domain, false, "learner");
+    let (episodes, length) = (4, 50);
+    let steps = episodes * length;
+    let mut sim = body(d, domain, episodes, length);
+    let mut node = robot(&config, d, domain, steps);
+    // rclpy (Fast DDS) reads the learner's TrainingStatus and /diagnostics meanwhile.
+    let out = Command::new(common::python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["tests/rclpy/learner_status.py", "--robot", "/apc"])
+        .output()
+        .unwrap();
+    assert!(
+        wait(&mut node, Duration::from_secs(120), "apc run").success(),
+        "{}",
+        read(d, "robot.log")
+    );
+    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
+    interrupt(&mut learn, "apc learn");
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        read(d, "learner.log")
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let status = &report["status"];
+    assert!(status["steps"].as_u64().unwrap() > 0, "{report}");
+    assert_eq!(status["actor_names"][0], "prior_free", "{report}");
+    let statuses = report["diagnostics"].as_array().unwrap();
+    let learner = statuses
+        .iter()
+        .find(|s| s["name"] == "apc_learner: learner")
+        .unwrap_or_else(|| panic!("{report}"));
+    assert_eq!(learner["hardware_id"], "/apc_learner");
+    assert_eq!(learner["level"], 0, "{report}");
+    let robot = statuses
+        .iter()
+        .find(|s| s["name"] == "apc_learner: robot /apc")
+        .unwrap_or_else(|| panic!("{report}"));
+    assert_eq!(robot["level"], 0, "{report}");
+    assert!(
+        robot["values"]["received"]
+            .as_str()
+            .unwrap()
+            .parse::<u64>()
+            .unwrap()
+            > 0,
+        "{report}"
+    );
+}

@@ -86,7 +86,10 @@ fn ros_args_rename_and_namespace_the_node_remap_its_topics_and_set_parameters() 
         "{graph}"
     );
     for (service, ty) in [
-        ("/robot1/learner/list_parameters", "rcl_interfaces/srv/ListParameters"),
+        (
+            "/robot1/learner/list_parameters",
+            "rcl_interfaces/srv/ListParameters",
+        ),
         ("/robot1/learner/save_checkpoint", "std_srvs/srv/Trigger"),
         ("/robot1/learner/set_explore", "std_srvs/srv/SetBool"),
     ] {
