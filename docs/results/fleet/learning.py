@@ -35,6 +35,12 @@ def main() -> None:
     print("|---|---|---|")
     for (end, ln, ls), (_, rn, rs) in zip(lw, rw):
         print(f"| {end:,} | {ln}, {100 * ls:.0f} % | {rn}, {100 * rs:.0f} % |")
+    import json
+
+    learner = json.load(open(d / "learner.json"))
+    print(f"the learner stored {learner['steps']:,} steps in {learner['update_rounds']:,} update rounds")
+    local_summary = json.load(open(d / "local.json"))
+    print(f"the local node: {local_summary['agent_steps']:,} steps, {local_summary['update_rounds']:,} update rounds")
     for name, eps in [("local", local), ("2 robots", remote)]:
         last = sorted(eps)[-50:]
         print(f"{name}: {len(eps)} episodes, last 50 {100 * sum(s for _, s in last) / max(1, len(last)):.0f} % success")

@@ -6,7 +6,13 @@
 # S and S+1). Remote: `apc learn`, and per robot a bridge (seed S, S+1) and `apc run --learner
 # remote` under /r1 and /r2, each robot half the steps. Episodes in OUT/SEED/.
 #
+# In lock-step the robots step as fast as their simulators and do not wait for the learner
+# (remote mode never pauses for update rounds), so they outrun a learner that does one round
+# per step; RATE=HZ runs both conditions free-running at HZ per environment instead (the
+# bridges' --rate, node.mode free_running), as robots run, at a rate the learner keeps up with.
+#
 #   docs/results/fleet/learning.sh [STEPS] [SEED]     # defaults: 40,000 steps in all, seed 0
+#   RATE=40 OUT=runs/fleet-learning-40hz docs/results/fleet/learning.sh
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 steps=${1:-40000}
@@ -15,7 +21,16 @@ apc=${APC:-target/debug/apc}
 py=.venv/bin/python
 out=${OUT:-runs/fleet-learning}/$seed
 domain=${ROS_DOMAIN_ID:-220}
-prior=${OUT:-runs/fleet-learning}/prior_top_left
+prior=${PRIOR:-runs/fleet-learning/prior_top_left}
+rate=${RATE:-}
+if [ -n "$rate" ]; then
+  pace=(--rate "$rate")
+  mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /"
+        -e "s/  update_priority: auto /  update_priority: normal /")
+else
+  pace=(--lockstep)
+  mode=(-e "s/^x//")
+fi
 mkdir -p "$out"
 if [ ! -f "$prior/weights.bpk" ]; then
   "$apc" pretrain --config config/pointmaze.yaml --bag bags/pointmaze_top_left --out "$prior" \
@@ -26,7 +41,7 @@ base() {  # base ENVIRONMENTS: the shared settings, and the node's environments
       -e 's/critic_hidden: \[512, 256\]/critic_hidden: [64, 64]/' \
       -e "s|  priors: \[\] .*|  priors: [{name: top_left, path: $prior}]|" \
       -e "s/^seed: .*/seed: $seed/" \
-      -e "s|  environments: \[\"\"\] .*|  environments: $1|" config/pointmaze.yaml
+      -e "s|  environments: \[\"\"\] .*|  environments: $1|" "${mode[@]}" config/pointmaze.yaml
 }
 base '[/env0, /env1]' > "$out/local.yaml"
 base '[""]' > "$out/remote.yaml"
@@ -34,7 +49,7 @@ grep -q "path: $prior" "$out/local.yaml" || { echo "the prior did not go into th
 
 if [ ! -f "$out/local.done" ]; then
   ROS_DOMAIN_ID=$domain "$py" -m apc_bridge --transport cyclonedds sim --task pointmaze \
-    --goal top_left --lockstep --instances 2 --seed "$seed" > "$out/local-bridge.log" 2>&1 &
+    --goal top_left "${pace[@]}" --instances 2 --seed "$seed" > "$out/local-bridge.log" 2>&1 &
   b=$!
   ROS_DOMAIN_ID=$domain "$apc" run --config "$out/local.yaml" --steps "$steps" \
     --episodes-csv "$out/local-episodes.csv" --summary "$out/local.json" > "$out/local.log" 2>&1
@@ -50,7 +65,7 @@ if [ ! -f "$out/remote.done" ]; then
   pids=()
   for i in 1 2; do
     ROS_DOMAIN_ID=$domain "$py" -m apc_bridge --transport cyclonedds sim --task pointmaze \
-      --goal top_left --lockstep --namespace "r$i" --seed $((seed + i - 1)) \
+      --goal top_left "${pace[@]}" --namespace "r$i" --seed $((seed + i - 1)) \
       > "$out/r$i-bridge.log" 2>&1 &
     pids+=($!)
   done
@@ -63,6 +78,8 @@ if [ ! -f "$out/remote.done" ]; then
   done
   for r in "${robots[@]}"; do wait "$r"; done
   for b in "${pids[@]}"; do kill -INT "$b"; wait "$b" || true; done
+  # the learner stores what it holds of the robots' last steps before it is stopped
+  sleep "${DRAIN_S:-20}"
   kill -INT "$l"; wait "$l" || true
   rm -rf "$out/learner"   # run state: a checkpoint and replay memory
   touch "$out/remote.done"
