@@ -25,8 +25,7 @@ prior=${PRIOR:-runs/fleet-learning/prior_top_left}
 rate=${RATE:-}
 if [ -n "$rate" ]; then
   pace=(--rate "$rate")
-  mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /"
-        -e "s/  update_priority: auto /  update_priority: normal /")
+  mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /")
 else
   pace=(--lockstep)
   mode=(-e "s/^x//")
