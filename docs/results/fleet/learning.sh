@@ -8,10 +8,12 @@
 #
 # In lock-step the robots step as fast as their simulators and do not wait for the learner
 # (remote mode never pauses for update rounds), so they outrun a learner that does one round
-# per step; RATE=HZ runs both conditions free-running at HZ per environment instead (the
-# bridges' --rate, node.mode free_running), as robots run, at a rate the learner keeps up with.
+# per step. PACE=HZ keeps both conditions in lock-step with every simulator paced to at most HZ
+# steps a second (the bridge's --lockstep --rate: a robot's pace), a rate the learner keeps up
+# with; RATE=HZ runs both free-running at HZ per environment instead (node.mode free_running).
 #
 #   docs/results/fleet/learning.sh [STEPS] [SEED]     # defaults: 40,000 steps in all, seed 0
+#   PACE=40 OUT=runs/fleet-learning-paced docs/results/fleet/learning.sh
 #   RATE=40 OUT=runs/fleet-learning-40hz docs/results/fleet/learning.sh
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
@@ -23,7 +25,10 @@ out=${OUT:-runs/fleet-learning}/$seed
 domain=${ROS_DOMAIN_ID:-220}
 prior=${PRIOR:-runs/fleet-learning/prior_top_left}
 rate=${RATE:-}
-if [ -n "$rate" ]; then
+if [ -n "${PACE:-}" ]; then
+  pace=(--lockstep --rate "$PACE")
+  mode=(-e "s/^x//")
+elif [ -n "$rate" ]; then
   pace=(--rate "$rate")
   mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /")
 else
