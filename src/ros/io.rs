@@ -21,6 +21,14 @@ pub fn wall_clock_ns() -> i64 {
         .map_or(0, |d| d.as_nanos() as i64)
 }
 
+/// A header stamped with the wall clock now, without a frame (the fleet's messages).
+pub fn wall_header() -> crate::msgs::Header {
+    crate::msgs::Header {
+        stamp: crate::msgs::Time::from_nanos(wall_clock_ns()),
+        frame_id: String::new(),
+    }
+}
+
 /// The ros2-client QoS profile of a configured one.
 pub fn qos_profile(c: &QosConfig) -> QosProfile {
     let q = QosProfile::publisher_default();

@@ -18,8 +18,8 @@ use crate::fleet::ledger::{Admit, Ledger, Reorder};
 use crate::fleet::snapshot::{SnapshotInfo, encode};
 use crate::fleet::transition::from_msg;
 use crate::msgs::{
-    DiagnosticArray, DiagnosticStatus, Header, KeyValue, LearnerStatus, PolicySnapshot, Time,
-    TrainingStatus, Transition as TransitionMsg,
+    DiagnosticArray, DiagnosticStatus, KeyValue, LearnerStatus, PolicySnapshot, TrainingStatus,
+    Transition as TransitionMsg,
 };
 use crate::node_config::TopicConfig;
 use crate::ros::learner::lock;
@@ -95,13 +95,6 @@ struct Shared {
     training: TrainingStatus,
     /// Every robot's counts, for /diagnostics.
     robots: Ledger,
-}
-
-fn header() -> Header {
-    Header {
-        stamp: Time::from_nanos(io::wall_clock_ns()),
-        frame_id: String::new(),
-    }
 }
 
 /// The ledger's acknowledgements and the agent's counters into the next heartbeat.
@@ -197,7 +190,7 @@ fn diagnostics(s: &Shared, learning: bool) -> DiagnosticArray {
         });
     }
     DiagnosticArray {
-        header: header(),
+        header: io::wall_header(),
         status,
     }
 }
@@ -372,7 +365,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                     let now = Instant::now();
                     if last_status.is_none_or(|t| now - t >= status_period) {
                         let mut s = lock(&shared).clone();
-                        s.status.header = header();
+                        s.status.header = io::wall_header();
                         s.status.taken_seq = s
                             .status
                             .robot_ids
@@ -391,7 +384,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                             let learning = s.status.steps >= learning_starts;
                             let _ = diagnostics_pub.publish(diagnostics(&s, learning));
                             let mut t = s.training.clone();
-                            t.header = header();
+                            t.header = io::wall_header();
                             let _ = training.publish(t);
                             last_report = Some(now);
                         }
@@ -484,7 +477,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 spec_hash: spec_hash.clone(),
                 version: agent.counters().update_rounds,
                 learning: agent.learning(),
-                header: header(),
+                header: io::wall_header(),
             };
             if outbox
                 .send((info, agent.policy().learner_params()))

@@ -15,7 +15,7 @@ use crate::config::Config;
 use crate::fleet::outbox::Outbox;
 use crate::fleet::snapshot::Assembler;
 use crate::fleet::transition::to_msg;
-use crate::msgs::{Header, LearnerStatus, PolicySnapshot, Time, Transition as TransitionMsg};
+use crate::msgs::{LearnerStatus, PolicySnapshot, Transition as TransitionMsg};
 use crate::node_config::OnLearnerLost;
 use crate::ros::learner::{LearnerStats, Reply, Request, lock};
 use anyhow::Result;
@@ -420,10 +420,7 @@ impl RobotWorker {
                 decision,
             } => {
                 let now = Instant::now();
-                let header = Header {
-                    stamp: Time::from_nanos(crate::ros::io::wall_clock_ns()),
-                    frame_id: String::new(),
-                };
+                let header = crate::ros::io::wall_header();
                 let (robot, spec, first) = (&self.robot_id, &self.spec_hash, self.first_seq);
                 // the oldest held once this one is in (a full outbox drops one first)
                 let oldest = if self.outbox.len() == self.config.node.remote.buffer {

@@ -10,7 +10,7 @@
 use super::Common;
 use anyhow::{Result, bail};
 use apc_rl::fleet::snapshot::{Assembler, Encoding, SnapshotInfo, encode};
-use apc_rl::msgs::{Header, PolicySnapshot, Time};
+use apc_rl::msgs::{Header, PolicySnapshot};
 use apc_rl::ros::fleet::robot::{Taken, assemble};
 use apc_rl::ros::io;
 use apc_rl::ros::latency::Latency;
@@ -103,10 +103,7 @@ pub fn run(o: Fleet) -> Result<()> {
             spec_hash: spec_hash.clone(),
             version,
             learning: true,
-            header: Header {
-                stamp: Time::from_nanos(io::wall_clock_ns()),
-                frame_id: String::new(),
-            },
+            header: io::wall_header(),
         };
         let out = encode(&info, &values, encoding, chunk_bytes);
         let sizes = (out.iter().map(|c| c.data.len()).sum::<usize>(), out.len());

@@ -11,7 +11,7 @@ use apc_rl::apc::Decision;
 use apc_rl::config::Config;
 use apc_rl::fleet::outbox::Outbox;
 use apc_rl::fleet::transition::to_msg;
-use apc_rl::msgs::{Header, LearnerStatus, Time, Transition as TransitionMsg};
+use apc_rl::msgs::{LearnerStatus, Transition as TransitionMsg};
 use apc_rl::replay::Transition;
 use apc_rl::rng::{normal_vec, stream};
 use apc_rl::ros::io;
@@ -227,10 +227,7 @@ fn intake(
                     latent: t.action.clone(),
                     ..decision.clone()
                 };
-                let header = Header {
-                    stamp: Time::from_nanos(io::wall_clock_ns()),
-                    frame_id: String::new(),
-                };
+                let header = io::wall_header();
                 let oldest = robot.outbox.oldest_seq();
                 let msg = robot.outbox.push(
                     |seq| {
