@@ -88,8 +88,6 @@ struct Controller {
     envs: Vec<EnvState>,
     actor_names: Vec<String>,
     summary: RunSummary,
-    /// The process's CPU from the node's start ([`RunSummary::cpu`]).
-    cpu: crate::ros::cpu::CpuClock,
     warn: Warner,
     checkpoint_dir: Option<PathBuf>,
     csv: Option<CsvLog>,

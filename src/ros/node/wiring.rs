@@ -59,6 +59,8 @@ pub(super) async fn control_loop(
         checkpoint_dir
     };
     let resume = options.resume.as_deref().map(resume_file).transpose()?;
+    // the process's CPU from here to the end (RunSummary::cpu)
+    let cpu = crate::ros::cpu::CpuClock::start();
 
     // held until the node returns; a request that cannot be made is said, and the node runs on
     let _wake_latency = nc.cpu_dma_latency_us.and_then(|us| {
@@ -261,7 +263,6 @@ pub(super) async fn control_loop(
         envs,
         actor_names,
         summary: RunSummary::default(),
-        cpu: crate::ros::cpu::CpuClock::start(),
         latencies: latency::Latencies::default(),
         learning_clock: None,
         last_store: None,
@@ -387,7 +388,7 @@ pub(super) async fn control_loop(
         ctl.summary.learning_steps_per_s = (secs > 0.0 && n > 0).then(|| n as f64 / secs);
     }
     ctl.summary.update_round_ms = (rounds > 0).then(|| 1e3 * secs / rounds as f64);
-    ctl.summary.cpu = Some(ctl.cpu.used());
+    ctl.summary.cpu = Some(cpu.used());
     if let Some(pb) = &ctl.progress {
         pb.finish_and_clear();
     }
