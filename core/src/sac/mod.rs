@@ -564,13 +564,7 @@ impl Sac {
             self.actor_step_autodiff(critics.obs, critics.eps_pi, critics.len, imitation, rng)
         };
 
-        // Entropy coefficient: d/d(log alpha) of -(log alpha * (log pi + H_target)).mean().
-        if self.config.autotune_alpha {
-            let grad = -(f64::from(mean_log_pi) + self.target_entropy());
-            self.log_alpha = self
-                .alpha_optim
-                .step(self.log_alpha, grad, self.config.q_lr);
-        }
+        self.alpha_step(mean_log_pi);
         self.critics.polyak(self.config.tau);
         self.updates += 1;
         // The acting copy is made here, on the updating thread (in parallel with the other
@@ -585,6 +579,17 @@ impl Sac {
             mean_q: critics.mean_q,
             mean_log_pi,
             imitation_fraction,
+        }
+    }
+
+    /// The entropy coefficient's step when it is tuned: d/d(log alpha) of
+    /// `-(log alpha * (log pi + H_target)).mean()`, given the batch's mean `log pi`.
+    fn alpha_step(&mut self, mean_log_pi: f32) {
+        if self.config.autotune_alpha {
+            let grad = -(f64::from(mean_log_pi) + self.target_entropy());
+            self.log_alpha = self
+                .alpha_optim
+                .step(self.log_alpha, grad, self.config.q_lr);
         }
     }
 
@@ -615,11 +620,24 @@ impl Sac {
         };
         let (loss, q_loss, mean_q) = self.critic_loss(actor, critic, target, batch, eps_next);
         let grads = GradientsParams::from_grads(loss.backward(), critic);
+        self.apply_critic_grads(grads);
+        (q_loss, mean_q)
+    }
+
+    /// Adam's step of the critics (in burn's form) on `grads`.
+    fn apply_critic_grads(&mut self, grads: GradientsParams) {
         let lr = self.config.q_lr;
         if let CriticNets::Burn { critic, optim, .. } = &mut self.critics {
             *critic = optim.step(lr, critic.clone(), grads);
         }
-        (q_loss, mean_q)
+    }
+
+    /// Adam's step of the policy (in burn's form) on `grads`.
+    fn apply_actor_grads(&mut self, grads: GradientsParams) {
+        let lr = self.config.policy_lr;
+        if let ActorNets::Burn { actor, optim } = &mut self.actor {
+            *actor = optim.step(lr, actor.clone(), grads);
+        }
     }
 
     /// The critics' loss `sum_i mean((Q_i(s, a) - y)^2)` through burn's autodiff, with its
@@ -756,11 +774,33 @@ impl Sac {
         let (loss, value, mean_log_pi, fraction) =
             self.actor_loss(actor, &critic, obs, eps_pi, n, imitation, rng);
         let grads = GradientsParams::from_grads(loss.backward(), actor);
-        let lr = self.config.policy_lr;
-        if let ActorNets::Burn { actor, optim } = &mut self.actor {
-            *actor = optim.step(lr, actor.clone(), grads);
-        }
+        self.apply_actor_grads(grads);
         (value, mean_log_pi, fraction)
+    }
+
+    /// `mean(alpha log pi(z|s) - min Q(s, T(z; s)))` over `obs` (`[n, obs_dim]`), `z ~ pi(s)`
+    /// drawn with `eps`, `critic` and `T` (`to_action`, the identity when `None`) constants,
+    /// through burn's autodiff; the loss and `log pi` per row.
+    fn policy_loss(
+        &self,
+        actor: &Actor,
+        critic: &TwinCritic,
+        obs: Vec<f32>,
+        eps: Vec<f32>,
+        n: usize,
+        to_action: ToAction<'_>,
+    ) -> (Tensor<1>, Tensor<2>) {
+        let device = &self.device;
+        let obs = from_rows(obs, n, self.obs_dim, device);
+        let eps = from_rows(eps, n, self.head.act_dim, device);
+        let (z, log_pi) = actor.sample(obs.clone(), eps); // [batch, act], [batch, 1]
+        let action = match to_action {
+            Some(t) => t(z, obs.clone()),
+            None => z,
+        };
+        let min_qf_pi = critic.min_q(obs, action);
+        let loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
+        (loss, log_pi)
     }
 
     /// The actor's loss `mean(alpha log pi(a|s) - min Q(s, a))`, `a ~ pi(s)` with the noise
@@ -777,12 +817,7 @@ impl Sac {
         imitation: Option<&Imitation>,
         rng: &mut R,
     ) -> (Tensor<1>, f32, f32, f32) {
-        let device = &self.device;
-        let obs = from_rows(obs, n, self.obs_dim, device);
-        let eps_pi = from_rows(eps_pi, n, self.head.act_dim, device);
-        let (pi, log_pi) = actor.sample(obs.clone(), eps_pi); // [batch, act], [batch, 1]
-        let min_qf_pi = critic.min_q(obs, pi);
-        let mut actor_loss = (log_pi.clone().mul_scalar(self.alpha()) - min_qf_pi).mean();
+        let (mut actor_loss, log_pi) = self.policy_loss(actor, critic, obs, eps_pi, n, None);
         let mut imitation_fraction = 0.0;
         if let Some(im) = imitation {
             let (term, fraction) = self.imitation_loss(actor, im, critic, rng);

@@ -82,10 +82,7 @@ impl Sac {
         let y = from_rows(y, n, 1, &self.plain());
         let (loss, q_loss, mean_q) = self.regression_loss(critic, batch, y);
         let grads = GradientsParams::from_grads(loss.backward(), critic);
-        let lr = self.config.q_lr;
-        if let CriticNets::Burn { critic, optim, .. } = &mut self.critics {
-            *critic = optim.step(lr, critic.clone(), grads);
-        }
+        self.apply_critic_grads(grads);
         self.critics.polyak(self.config.tau);
         self.networks_changed();
         (q_loss, mean_q)
@@ -107,27 +104,12 @@ impl Sac {
         let ActorNets::Burn { actor, .. } = &self.actor else {
             unreachable!("made burn above")
         };
-        let obs = from_rows(obs, n, self.obs_dim, &self.device);
-        let eps = from_rows(eps, n, self.head.act_dim, &self.device);
-        let (z, log_pi) = actor.sample(obs.clone(), eps);
-        let action = match to_action {
-            Some(t) => t(z, obs.clone()),
-            None => z,
-        };
-        let loss = (log_pi.clone().mul_scalar(self.alpha()) - critic.min_q(obs, action)).mean();
+        let (loss, log_pi) = self.policy_loss(actor, critic, obs, eps, n, to_action);
         let value = to_vec(loss.clone().detach().unsqueeze::<2>())[0];
         let mean_log_pi = to_vec(log_pi.detach().mean().unsqueeze::<2>())[0];
         let grads = GradientsParams::from_grads(loss.backward(), actor);
-        let lr = self.config.policy_lr;
-        if let ActorNets::Burn { actor, optim } = &mut self.actor {
-            *actor = optim.step(lr, actor.clone(), grads);
-        }
-        if self.config.autotune_alpha {
-            let grad = -(f64::from(mean_log_pi) + self.target_entropy());
-            self.log_alpha = self
-                .alpha_optim
-                .step(self.log_alpha, grad, self.config.q_lr);
-        }
+        self.apply_actor_grads(grads);
+        self.alpha_step(mean_log_pi);
         self.updates += 1;
         self.networks_changed();
         (value, mean_log_pi)
