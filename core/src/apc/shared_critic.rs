@@ -27,6 +27,14 @@ fn flow_of(prior: &Prior) -> Option<&RealNvp> {
     }
 }
 
+/// `f` with `flow`'s `T(z; s)` as the map from latents to actions (the identity without one).
+fn through<R>(flow: Option<&RealNvp>, f: impl FnOnce(crate::sac::ToAction<'_>) -> R) -> R {
+    match flow {
+        Some(flow) => f(Some(&|z: Tensor<2>, s: Tensor<2>| flow.forward(z, s).0)),
+        None => f(None),
+    }
+}
+
 /// The TD target of step 1 for the batch given (its noise `eps`, `[len, act_dim]`), the next
 /// action from actor `k`: what [`round`] regresses the shared critics on.
 pub(super) fn td_target(
@@ -38,15 +46,11 @@ pub(super) fn td_target(
     let target = agent.actors[0].sac.target_critic();
     let gamma = agent.sac_config.gamma;
     let actor = &agent.actors[k];
-    let flow = flow_of(&actor.prior);
-    let to_action = flow.map(|f| move |z: Tensor<2>, s: Tensor<2>| f.forward(z, s).0);
-    let to_action: crate::sac::ToAction<'_> = match &to_action {
-        Some(t) => Some(t),
-        None => None,
-    };
-    actor
-        .sac
-        .td_target_through(&target, batch, eps, to_action, gamma)
+    through(flow_of(&actor.prior), |to_action| {
+        actor
+            .sac
+            .td_target_through(&target, batch, eps, to_action, gamma)
+    })
 }
 
 /// One round (see the module docs); one entry per actor, `Some` for actor `k` alone (`None`
@@ -68,18 +72,14 @@ pub(super) fn round(agent: &mut Agent) -> Vec<Option<UpdateStats>> {
     let (q_loss, mean_q) = agent.actors[0].sac.critic_step_towards(&batch, y);
     let critic = agent.actors[0].sac.critic_constant();
     let actor = &mut agent.actors[k];
-    // The flow as a constant on the training device, so that the gradient passes through it.
+    // The flow as a constant on the training device, so that the gradient passes through it
+    // (made per round: keeping one per actor measured no faster, `apc bench apc --critic shared`).
     let flow = flow_of(&actor.prior).map(|f| f.clone().fork(actor.sac.device()));
-    let to_action = flow
-        .as_ref()
-        .map(|f| move |z: Tensor<2>, s: Tensor<2>| f.forward(z, s).0);
-    let to_action: crate::sac::ToAction<'_> = match &to_action {
-        Some(t) => Some(t),
-        None => None,
-    };
-    let (actor_loss, mean_log_pi) = actor
-        .sac
-        .actor_step_through(batch.obs, eps_pi, batch.len, &critic, to_action);
+    let (actor_loss, mean_log_pi) = through(flow.as_ref(), |to_action| {
+        actor
+            .sac
+            .actor_step_through(batch.obs, eps_pi, batch.len, &critic, to_action)
+    });
     out[k] = Some(UpdateStats {
         q_loss,
         actor_loss,
