@@ -146,6 +146,8 @@ impl Policy {
         let uniform = vec![1.0 / k as f64; k];
         // `apc.compose: blend`: the executed action, every actor's weighted.
         let mut blended = None;
+        // The chosen actor's action, where arbitrating already computed it (a shared critic).
+        let mut known = None;
         let (chosen, latent, probabilities, q_values) = match (warmup, self.warmup) {
             (true, Warmup::Random) => {
                 let chosen = rng.random_range(0..k);
@@ -192,7 +194,7 @@ impl Policy {
                 (chosen, z, uniform, vec![0.0; k])
             }
             _ => {
-                let (mut latents, probabilities, q_values) =
+                let (mut latents, mut actions, probabilities, q_values) =
                     self.arbitrate(obs, mode == ActMode::Deterministic, rng);
                 let blend = self.compose == Compose::Blend;
                 // A blend names the actor with the most weight; nothing is drawn for it.
@@ -202,8 +204,9 @@ impl Policy {
                     sample_categorical(&probabilities, rng)
                 };
                 if blend {
-                    blended = Some(self.blend(obs, &latents, &probabilities)?);
+                    blended = Some(self.blend(obs, &latents, &actions, &probabilities)?);
                 }
+                known = actions.swap_remove(chosen);
                 (chosen, latents.swap_remove(chosen), probabilities, q_values)
             }
         };
@@ -212,7 +215,7 @@ impl Policy {
             Some(action) => action,
             None => {
                 let actor = &self.actors[chosen];
-                let (mut action, _) = actor.prior.forward(&latent, obs);
+                let mut action = known.unwrap_or_else(|| actor.prior.forward(&latent, obs).0);
                 if warmup && self.warmup == Warmup::Zero {
                     action.iter_mut().for_each(|x| *x = 0.0);
                 }
@@ -244,54 +247,74 @@ impl Policy {
     }
 
     /// `sum_l p_l T_l(z_l; s)`: every actor's action weighted by its selection probability
-    /// (`apc.compose: blend`).
+    /// (`apc.compose: blend`); `actions` holds those arbitrating computed already.
     fn blend(
         &self,
         obs: &[f32],
         latents: &[Vec<f32>],
+        actions: &[Option<Vec<f32>>],
         probabilities: &[f64],
     ) -> Result<Vec<f32>, AgentError> {
         let mut action = vec![0.0f64; self.actors.first().map_or(0, |a| a.prior.dim())];
-        for ((actor, z), &p) in self.actors.iter().zip(latents).zip(probabilities) {
-            let (a, _) = actor.prior.forward(z, obs);
+        for (((actor, z), known), &p) in self
+            .actors
+            .iter()
+            .zip(latents)
+            .zip(actions)
+            .zip(probabilities)
+        {
+            let computed;
+            let a: &[f32] = match known {
+                Some(a) => a,
+                None => {
+                    computed = actor.prior.forward(z, obs).0;
+                    &computed
+                }
+            };
             if a.iter().any(|x| !x.is_finite()) {
                 return Err(AgentError::NonFiniteAction {
                     actor: actor.name.clone(),
                 });
             }
-            for (sum, x) in action.iter_mut().zip(&a) {
+            for (sum, x) in action.iter_mut().zip(a) {
                 *sum += p * f64::from(*x);
             }
         }
         Ok(action.into_iter().map(|x| x as f32).collect())
     }
 
-    /// Every actor's latent and Q estimate, and the selection probabilities.
+    /// Every actor's latent, its action where scoring needed it (a shared critic scores
+    /// `T_l(z_l; s)`; per-actor critics score the latent and leave it `None`), its Q estimate,
+    /// and the selection probabilities.
+    #[allow(clippy::type_complexity)]
     fn arbitrate<R: Rng + ?Sized>(
         &self,
         obs: &[f32],
         deterministic: bool,
         rng: &mut R,
-    ) -> (Vec<Vec<f32>>, Vec<f64>, Vec<f64>) {
+    ) -> (Vec<Vec<f32>>, Vec<Option<Vec<f32>>>, Vec<f64>, Vec<f64>) {
         let k = self.actors.len();
         let mut latents = Vec::with_capacity(k);
+        let mut actions = Vec::with_capacity(k);
         let mut q_values = Vec::with_capacity(k);
         for actor in &self.actors {
             let z = actor.sac.act(obs, deterministic, rng);
-            let q = match self.critic {
-                CriticKind::PerActor => actor.sac.q_value(obs, &z),
+            let (q, action) = match self.critic {
+                CriticKind::PerActor => (actor.sac.q_value(obs, &z), None),
                 // The shared critics are the prior-free actor's (actor 0), over actions.
-                CriticKind::Shared => self.actors[0]
-                    .sac
-                    .q_value(obs, &actor.prior.forward(&z, obs).0),
+                CriticKind::Shared => {
+                    let a = actor.prior.forward(&z, obs).0;
+                    (self.actors[0].sac.q_value(obs, &a), Some(a))
+                }
             };
             q_values.push(f64::from(q));
             latents.push(z);
+            actions.push(action);
         }
         let probabilities = match &self.selector {
             Some(sel) => sel.probabilities(obs),
             None => softmax(&q_values, self.eta),
         };
-        (latents, probabilities, q_values)
+        (latents, actions, probabilities, q_values)
     }
 }
