@@ -10,10 +10,13 @@
 //!   number once);
 //! - [`outbox`]: the robot's bounded buffer of steps the learner has not yet said it stored,
 //!   sent again when they stay unconfirmed;
+//! - [`sender`]: the robot's side of its steps' delivery (numbering, the learner's acks, what
+//!   goes again), over the outbox;
 //! - [`transition`]: a step as `apc_rl/msg/Transition` and back.
 
 pub mod ledger;
 pub mod outbox;
+pub mod sender;
 pub mod snapshot;
 pub mod spec;
 pub mod transition;

@@ -1,7 +1,7 @@
 //! The robot's side of a remote learner (`node.learner: remote`), on the node's learner thread
 //! in place of the agent's updates: it acts on the newest policy snapshot it holds and never
 //! waits for the learner; it numbers every executed step and sends it on
-//! `node.remote.topics.transitions`, keeping it in its [`Outbox`] until the learner's
+//! `node.remote.topics.transitions`, keeping it in its [`Sender`]'s outbox until the learner's
 //! checkpoint holds it; a thread of its own puts snapshot chunks together (the acting thread
 //! only swaps the finished policy in), refusing another spec's or another
 //! learner's (named, once), and judges the link by the learner's heartbeat
@@ -12,9 +12,8 @@
 use super::ZERO_WHILE_LOST;
 use crate::apc::{ActMode, Policy};
 use crate::config::Config;
-use crate::fleet::outbox::Outbox;
+use crate::fleet::sender::Sender;
 use crate::fleet::snapshot::Assembler;
-use crate::fleet::transition::to_msg;
 use crate::msgs::{LearnerStatus, PolicySnapshot, Transition as TransitionMsg};
 use crate::node_config::OnLearnerLost;
 use crate::ros::learner::{LearnerStats, Reply, Request, lock};
@@ -245,17 +244,12 @@ pub(crate) struct RobotWorker {
     snapshots: std::sync::mpsc::Receiver<Taken>,
     config: Config,
     spec_hash: String,
-    robot_id: String,
     /// The robot's own agent's policy: its flows, with untrained networks; a snapshot's
     /// networks go into it.
     base: Policy,
     current: Policy,
-    outbox: Outbox<TransitionMsg>,
-    /// This run's first step number.
-    first_seq: u64,
-    /// What the learner says it has of this robot, stored or in hand (LearnerStatus's
-    /// `taken_seq`); steps after it are sent again.
-    received: u64,
+    /// Its steps on their way: numbered, held until the learner's checkpoint has them.
+    sender: Sender,
     last_heartbeat: Option<Instant>,
     snapshot_at: Option<Instant>,
     lost_since: Option<Instant>,
@@ -314,20 +308,20 @@ impl RobotWorker {
             ..RemoteStats::default()
         };
         Self {
-            outbox: Outbox::new(
+            sender: Sender::new(
+                &robot_id,
+                &r.learner_id,
+                &spec_hash,
+                first_seq,
                 r.buffer,
                 Duration::from_millis(r.resend_after_ms),
-                first_seq,
             ),
-            first_seq,
             transitions: link.transitions,
             status: link.status,
             snapshots,
             spec_hash,
-            robot_id,
             current: base.clone(),
             base,
-            received: 0,
             last_heartbeat: None,
             snapshot_at: None,
             lost_since: None,
@@ -363,21 +357,25 @@ impl RobotWorker {
     fn flush(&mut self) {
         let patience = 2 * Duration::from_millis(self.config.node.remote.resend_after_ms);
         let mut until = Instant::now() + patience;
-        let last = self.outbox.last_seq();
-        let mut seen = self.received;
-        while self.remote.link == LinkState::Up && self.received < last && Instant::now() < until {
+        let last = self.sender.last_seq();
+        let mut seen = self.sender.received();
+        while self.remote.link == LinkState::Up
+            && self.sender.received() < last
+            && Instant::now() < until
+        {
             std::thread::sleep(Duration::from_millis(5));
             self.poll(Instant::now());
-            if self.received > seen {
-                seen = self.received;
+            if self.sender.received() > seen {
+                seen = self.sender.received();
                 until = Instant::now() + patience;
             }
         }
-        if self.received < last {
+        let received = self.sender.received();
+        if received < last {
             tracing::warn!(
                 "stopping with {} step(s) the learner has not confirmed (it received up to {} of {last})",
-                last - self.received,
-                self.received
+                last - received,
+                received
             );
         }
         self.publish_stats();
@@ -419,32 +417,11 @@ impl RobotWorker {
                 transition,
                 decision,
             } => {
-                let now = Instant::now();
-                let header = crate::ros::io::wall_header();
-                let (robot, spec, first) = (&self.robot_id, &self.spec_hash, self.first_seq);
-                // the oldest held once this one is in (a full outbox drops one first)
-                let oldest = if self.outbox.len() == self.config.node.remote.buffer {
-                    self.outbox.oldest_seq() + 1
-                } else {
-                    self.outbox.oldest_seq()
-                };
-                let learner = &self.remote.learner_id;
-                let msg = self.outbox.push(
-                    |seq| {
-                        let mut m = to_msg(
-                            header,
-                            robot,
-                            seq,
-                            first,
-                            oldest.min(seq),
-                            spec,
-                            &transition,
-                            &decision,
-                        );
-                        m.learner_id = learner.clone();
-                        m
-                    },
-                    now,
+                let msg = self.sender.step(
+                    crate::ros::io::wall_header(),
+                    &transition,
+                    &decision,
+                    Instant::now(),
                 );
                 // With the send window full (the learner gone or far behind) the step is not
                 // sent now; it stays in the outbox and goes once the learner asks for it.
@@ -533,9 +510,7 @@ impl RobotWorker {
             *last = now.duration_since(since).as_secs_f64();
         }
         if self.remote.link == LinkState::Up {
-            let oldest = self.outbox.oldest_seq();
-            for (_, mut msg) in self.outbox.due(now, self.received, RESEND_WINDOW) {
-                msg.oldest_seq = oldest;
+            for msg in self.sender.resends(now, RESEND_WINDOW) {
                 if self.transitions.publish(msg).is_err() {
                     break;
                 }
@@ -567,18 +542,7 @@ impl RobotWorker {
             return;
         }
         self.last_heartbeat = Some(now);
-        let mine = s.robot_ids.iter().position(|id| *id == self.robot_id);
-        let at = |v: &[u64], i: usize| v.get(i).copied().unwrap_or(0);
-        let (stored, saved, taken) = mine.map_or((0, 0, 0), |i| {
-            (
-                at(&s.stored_seq, i),
-                at(&s.saved_seq, i),
-                at(&s.taken_seq, i),
-            )
-        });
-        // what the learner has, or has in hand to store: only what comes after goes again
-        self.received = stored.max(taken);
-        self.outbox.confirm(saved);
+        self.sender.heard(&s);
     }
 
     /// A snapshot the assembling thread finished (or refused).
@@ -624,9 +588,10 @@ impl RobotWorker {
     }
 
     fn publish_stats(&mut self) {
-        self.remote.held = self.outbox.len() as u64;
-        self.remote.dropped = self.outbox.dropped;
-        self.remote.resent = self.outbox.resent;
+        let outbox = self.sender.outbox();
+        self.remote.held = outbox.len() as u64;
+        self.remote.dropped = outbox.dropped;
+        self.remote.resent = outbox.resent;
         self.remote.snapshot_age_s = self.snapshot_at.map(|t| t.elapsed().as_secs_f64());
         self.remote.acting = self.acting();
         let mut s = lock(&self.stats);

@@ -1,16 +1,15 @@
 //! `apc bench learner`: the steps per second one learner stores from 1, 2, 4, ... robots.
 //! `apc learn` runs in a child process on `--config`; the robots are stand-ins here, each its
 //! own DDS participant, sending random steps of the config's shape as fast as the learner
-//! takes them (at most `--burst` every 2 ms) and the way a robot sends them (numbered, held in the robot's own
-//! [`Outbox`], at most `--window` ahead of what the learner's heartbeat says it has, missing
-//! ones sent again). Per robot count: the learner's stored steps per second over `--seconds`
-//! (from its heartbeat), in all and per robot, beside one robot's.
+//! takes them (at most `--burst` every 2 ms) and the way a robot sends them (through the
+//! robot's own [`Sender`]: numbered, held, at most `--window` ahead of what the learner's
+//! heartbeat says it has, missing ones sent again). Per robot count: the learner's stored steps
+//! per second over `--seconds` (from its heartbeat), in all and per robot, beside one robot's.
 
 use anyhow::{Context as _, Result, bail};
 use apc_rl::apc::Decision;
 use apc_rl::config::Config;
-use apc_rl::fleet::outbox::Outbox;
-use apc_rl::fleet::transition::to_msg;
+use apc_rl::fleet::sender::Sender;
 use apc_rl::msgs::{LearnerStatus, Transition as TransitionMsg};
 use apc_rl::replay::Transition;
 use apc_rl::rng::{normal_vec, stream};
@@ -42,16 +41,12 @@ pub struct LearnerBench {
     domain: Option<u16>,
 }
 
-/// One stand-in robot.
+/// One stand-in robot: its steps go through the robot's own [`Sender`].
 struct Robot {
-    id: String,
     _context: ros2_client::Context,
     _node: ros2_client::Node,
     steps: ros2_client::Publisher<TransitionMsg>,
-    outbox: Outbox<TransitionMsg>,
-    /// What the learner stored of it, or has in hand (its heartbeat's).
-    received: u64,
-    stored: u64,
+    sender: Sender,
 }
 
 pub fn run(o: LearnerBench) -> Result<()> {
@@ -139,13 +134,17 @@ fn intake(
         let (context, mut node) = io::start_node(domain, &name, None)?;
         let steps = io::publisher_never_waiting::<TransitionMsg>(&mut node, &r.topics.transitions)?;
         robots.push(Robot {
-            id: format!("/{name}"),
             _context: context,
             _node: node,
             steps,
-            outbox: Outbox::new(r.buffer, Duration::from_millis(r.resend_after_ms), 1),
-            received: 0,
-            stored: 0,
+            sender: Sender::new(
+                &format!("/{name}"),
+                &r.learner_id,
+                hash,
+                1,
+                r.buffer,
+                Duration::from_millis(r.resend_after_ms),
+            ),
         });
     }
     let (_sc, mut status_node) = io::start_node(domain, "bench_robots_status", None)?;
@@ -176,16 +175,11 @@ fn intake(
             }
             heard = true;
             for robot in &mut robots {
-                if let Some(i) = s.robot_ids.iter().position(|id| *id == robot.id) {
-                    let at = |v: &[u64]| v.get(i).copied().unwrap_or(0);
-                    robot.stored = at(&s.stored_seq);
-                    robot.received = robot.stored.max(at(&s.taken_seq));
-                    robot.outbox.confirm(at(&s.saved_seq));
-                }
+                robot.sender.heard(&s);
             }
-            let total: u64 = robots.iter().map(|r| r.stored).sum();
+            let total: u64 = robots.iter().map(|r| r.sender.stored()).sum();
             if timed.is_none() && total >= config.apc.learning_starts + 100 {
-                timed = Some((now, robots.iter().map(|r| r.stored).collect()));
+                timed = Some((now, robots.iter().map(|r| r.sender.stored()).collect()));
             }
         }
         if !heard {
@@ -202,14 +196,19 @@ fn intake(
             let per: Vec<f64> = robots
                 .iter()
                 .zip(stored0)
-                .map(|(r, s0)| (r.stored - s0) as f64 / secs)
+                .map(|(r, s0)| (r.sender.stored() - s0) as f64 / secs)
                 .collect();
             return Ok((per.iter().sum(), per));
         }
         for robot in &mut robots {
             // New steps while the robot is less than a window ahead of the learner.
             for _ in 0..o.burst {
-                if robot.outbox.last_seq().saturating_sub(robot.received) >= o.window as u64 {
+                if robot
+                    .sender
+                    .last_seq()
+                    .saturating_sub(robot.sender.received())
+                    >= o.window as u64
+                {
                     break;
                 }
                 let t = Transition {
@@ -227,23 +226,12 @@ fn intake(
                     latent: t.action.clone(),
                     ..decision.clone()
                 };
-                let header = io::wall_header();
-                let oldest = robot.outbox.oldest_seq();
-                let msg = robot.outbox.push(
-                    |seq| {
-                        let mut m = to_msg(header, &robot.id, seq, 1, oldest.max(1), hash, &t, &d);
-                        m.learner_id = r.learner_id.clone();
-                        m
-                    },
-                    now,
-                );
+                let msg = robot.sender.step(io::wall_header(), &t, &d, now);
                 if robot.steps.publish(msg).is_err() {
                     break;
                 }
             }
-            let oldest = robot.outbox.oldest_seq();
-            for (_, mut msg) in robot.outbox.due(now, robot.received, o.window) {
-                msg.oldest_seq = oldest;
+            for msg in robot.sender.resends(now, o.window) {
                 if robot.steps.publish(msg).is_err() {
                     break;
                 }
