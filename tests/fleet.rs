@@ -162,17 +162,21 @@ fn summaries(dir: &Path, learn: &str) -> (RunSummary, LearnSummary) {
     (robot, learner)
 }
 
-#[test]
-fn a_robot_acts_on_the_learner_s_snapshots_and_the_learner_stores_each_step_once() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let domain = domain(0);
+/// One learner, one body and one robot of `episodes` episodes of `length` steps in `d` on
+/// `domain`, `during` run while they work; then the robot's and the body's ends, and the
+/// learner stopped by Ctrl-C (it writes its checkpoint and summary). `during`'s result.
+fn one_robot<T>(
+    d: &Path,
+    domain: u16,
+    episodes: usize,
+    length: usize,
+    during: impl FnOnce() -> T,
+) -> T {
     let config = config(d, 10_000, &[]);
     let mut learn = learner(&config, d, domain, false, "learner");
-    let (episodes, length) = (6, 50);
-    let steps = episodes * length;
     let mut sim = body(d, domain, episodes, length);
-    let mut node = robot(&config, d, domain, steps);
+    let mut node = robot(&config, d, domain, episodes * length);
+    let out = during();
     assert!(
         wait(&mut node, Duration::from_secs(120), "apc run").success(),
         "{}",
@@ -180,6 +184,16 @@ fn a_robot_acts_on_the_learner_s_snapshots_and_the_learner_stores_each_step_once
     );
     assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
     interrupt(&mut learn, "apc learn");
+    out
+}
+
+#[test]
+fn a_robot_acts_on_the_learner_s_snapshots_and_the_learner_stores_each_step_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (episodes, length) = (6, 50);
+    let steps = episodes * length;
+    one_robot(d, domain(0), episodes, length, || ());
     every_step_answered(d, steps, episodes);
     let (robot, learner) = summaries(d, "learner");
     let remote = robot.remote.expect("the robot's link in its summary");
@@ -675,26 +689,15 @@ fn the_learner_reports_itself_and_each_robot_to_rclpy() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let domain = domain(14);
-    let config = config(d, 10_000, &[]);
-    let mut learn = learner(&config, d, domain, false, "learner");
-    let (episodes, length) = (4, 50);
-    let steps = episodes * length;
-    let mut sim = body(d, domain, episodes, length);
-    let mut node = robot(&config, d, domain, steps);
     // rclpy (Fast DDS) reads the learner's TrainingStatus and /diagnostics meanwhile.
-    let out = Command::new(common::python())
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args(["tests/rclpy/learner_status.py", "--robot", "/apc"])
-        .output()
-        .unwrap();
-    assert!(
-        wait(&mut node, Duration::from_secs(120), "apc run").success(),
-        "{}",
-        read(d, "robot.log")
-    );
-    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
-    interrupt(&mut learn, "apc learn");
+    let out = one_robot(d, domain, 4, 50, || {
+        Command::new(common::python())
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["tests/rclpy/learner_status.py", "--robot", "/apc"])
+            .output()
+            .unwrap()
+    });
     assert!(
         out.status.success(),
         "{}\n{}",

@@ -125,6 +125,19 @@ impl Robot {
             .unwrap();
     }
 
+    /// Step `step`'s observation stamped `stamp`, and its command: sent again until one comes
+    /// (a reliable sample sent before the node's reader matched our writer may be missed), at
+    /// most 10 times.
+    async fn step(&self, stamp: i64, step: u32) -> Option<TwistStamped> {
+        for _ in 0..10 {
+            self.send(stamp, step);
+            if let Some(c) = self.command(Duration::from_secs(2)).await {
+                return Some(c);
+            }
+        }
+        None
+    }
+
     async fn command(&self, within: Duration) -> Option<TwistStamped> {
         match timeout(within, self.cmd.async_take()).await {
             Ok(Ok((m, _))) => Some(m),
@@ -192,17 +205,10 @@ async fn a_secured_node_serves_its_keystore_s_robot_and_shuts_strangers_out() {
     let mut answered = 0;
     for k in 0..5u32 {
         let stamp = t0 + i64::from(k) * 10_000_000;
-        // A reliable sample sent before the node's reader matched our writer may be missed:
-        // send again until the answer comes.
-        let mut got = None;
-        for _ in 0..10 {
-            robot.send(stamp, k);
-            got = robot.command(Duration::from_secs(2)).await;
-            if got.is_some() {
-                break;
-            }
-        }
-        let c = got.unwrap_or_else(|| panic!("no command for step {k}"));
+        let c = robot
+            .step(stamp, k)
+            .await
+            .unwrap_or_else(|| panic!("no command for step {k}"));
         assert_eq!(c.header.stamp.as_nanos(), stamp);
         answered += 1;
     }
@@ -338,16 +344,8 @@ async fn a_secured_fleet_learns_from_its_keystore_s_robot_and_shuts_strangers_ou
     // One observation more than the steps: the last one ends the last step.
     for k in 0..=steps {
         let stamp = t0 + i64::from(k) * 10_000_000;
-        let mut got = None;
-        for _ in 0..10 {
-            body.send(stamp, k);
-            got = body.command(Duration::from_secs(2)).await;
-            if got.is_some() {
-                break;
-            }
-        }
         assert!(
-            got.is_some(),
+            body.step(stamp, k).await.is_some(),
             "no command for step {k}: {}",
             text("robot.log")
         );
