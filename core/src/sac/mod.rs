@@ -11,6 +11,7 @@ mod fused;
 pub mod infer;
 mod networks;
 mod own;
+pub mod products;
 mod shared;
 
 pub use crate::nn::Precision;

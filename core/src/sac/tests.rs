@@ -587,3 +587,21 @@ fn random_return(env: &mut PointMass, rng: &mut impl rand::Rng) -> f64 {
     }
     total / 10.0
 }
+
+#[test]
+fn the_list_of_an_update_s_products_is_what_an_update_runs() {
+    // One hand-written update on this thread: the FLOPs its products ran are the list's.
+    let (widths_a, widths_c) = (vec![24, 16], vec![20, 12]);
+    let (mut sac, batch) = learner_with(
+        Activation::Tanh,
+        UpdateEngine::Auto,
+        32,
+        [widths_a.clone(), widths_c.clone()],
+    );
+    sac.set_side_by_side(false);
+    let before = crate::nn::matmul::flops_on_this_thread();
+    sac.update(&batch, None, &mut stream(8, "fused"));
+    let ran = crate::nn::matmul::flops_on_this_thread() - before;
+    let list = super::products::update_matmuls(7, 3, &widths_a, &widths_c, 32);
+    assert_eq!(ran as f64, super::products::total_flops(&list));
+}

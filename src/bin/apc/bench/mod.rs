@@ -8,9 +8,11 @@ mod figures;
 mod fleet;
 mod learner;
 mod nalgebra_act;
+mod peak;
+mod peers;
 mod roofline;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use apc_rl::backend::BackendKind;
 use apc_rl::config::Config;
 use apc_rl::replay::Batch;
@@ -59,7 +61,7 @@ impl Common {
 
 #[derive(Subcommand)]
 pub enum Bench {
-    /// SAC updates per second on random data: burn's autodiff beside the config's `sac.engine` (the hand-written passes on flex), and with bf16 products on AMX tiles where the CPU has them (`sac.precision`); the update against its matrix products' gemm floor, and against the tiles' floor.
+    /// SAC updates per second on random data: burn's autodiff beside the config's `sac.engine` (the hand-written passes on flex), and with bf16 products on AMX tiles where the CPU has them (`sac.precision`); the update against its matrix products' gemm floor, the tiles' floor, and the machine's FMA peak on each vector path (a register-only probe on 1 thread and on every thread).
     SacUpdate {
         #[command(flatten)]
         common: Common,
@@ -193,6 +195,14 @@ pub enum Bench {
     Learner {
         #[command(flatten)]
         args: learner::LearnerBench,
+    },
+    /// The learning core's env steps/s beside the strongest peers in one run: PyTorch eager
+    /// (the authors' loop), PyTorch with stacked actors, torch.compile and fused Adam, and JAX
+    /// with optax under one jit (bench/torch_apc.py, torch_stacked.py, jax_apc.py), for 1, 2
+    /// and 5 actors, with apc_rl's ratio to the fastest.
+    Peers {
+        #[command(flatten)]
+        args: peers::PeersBench,
     },
     /// The node's learning throughput against the learning core's: `apc run` in lock-step over
     /// DDS (a child process) serving a robot stand-in played here that publishes each next
@@ -399,6 +409,7 @@ pub fn run(what: Bench) -> Result<()> {
         Bench::DdsSizes { args } => dds_sizes::run(args),
         Bench::Fleet { args } => fleet::run(args),
         Bench::Learner { args } => learner::run(args),
+        Bench::Peers { args } => peers::run(args),
         Bench::Dds {
             config,
             priors,
@@ -455,35 +466,20 @@ struct TorchLatency {
     p99: f64,
 }
 
-fn run_torch(python: &PathBuf, steps: u64, warmup: u64, flow_steps: usize) -> Result<TorchFigures> {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bench/torch_apc.py");
-    eprintln!("running the PyTorch reference ({})", script.display());
-    // The reference runs as the authors run it: torch's default intra-op threads, whatever
-    // this process was started with.
-    let out = std::process::Command::new(python)
-        .env_remove("OMP_NUM_THREADS")
-        .env_remove("MKL_NUM_THREADS")
-        .arg(&script)
-        .args(["--actors", "1", "2", "5"])
-        .args([
-            "--steps",
-            &steps.to_string(),
-            "--warmup",
-            &warmup.to_string(),
-        ])
-        .args(["--flow-steps", &flow_steps.to_string()])
-        .output()
-        .with_context(|| format!("starting {}", python.display()))?;
-    if !out.status.success() {
-        bail!(
-            "the PyTorch reference failed ({}): {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or_default();
-    serde_json::from_str(line).with_context(|| format!("parsing the reference's output {line:?}"))
+fn run_torch(python: &std::path::Path, steps: u64, warmup: u64, flow_steps: usize) -> Result<TorchFigures> {
+    let args = [
+        "--actors",
+        "1",
+        "2",
+        "5",
+        "--steps",
+        &steps.to_string(),
+        "--warmup",
+        &warmup.to_string(),
+        "--flow-steps",
+        &flow_steps.to_string(),
+    ];
+    peers::run_peer(python, "torch_apc.py", &args.map(String::from))
 }
 
 fn compare(
@@ -712,7 +708,13 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
         None => println!("  precision bf16: not timed, this CPU or kernel offers no AMX tiles"),
     }
     // The roofline: the update's own matrix products, timed alone with gemm.
-    let matmuls = roofline::sac_update_matmuls(obs, act, &hidden, batch);
+    let matmuls = apc_rl::sac::products::update_matmuls(
+        obs,
+        act,
+        &config.sac.actor_hidden,
+        &config.sac.critic_hidden,
+        batch,
+    );
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     for threads in [1, cores] {
         let f = roofline::floor(&matmuls, threads, 20);
@@ -728,6 +730,24 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
             f.gflops(),
             100.0 * f.seconds / per_update,
             f.flops / per_update / 1e9
+        );
+    }
+    // The machine's limit: the FMA peak of each vector path, one thread and every thread.
+    let flops = apc_rl::sac::products::total_flops(&matmuls);
+    println!(
+        "  the update's products: {:.3} GFLOP ({} shapes); the f32 update does {:.1} GFLOP/s",
+        flops / 1e9,
+        matmuls.len(),
+        flops / per_update / 1e9
+    );
+    for width in peak::Width::available() {
+        let one = peak::gflops(width, 1, 0.3).unwrap_or(f64::NAN);
+        let all = peak::gflops(width, cores, 0.3).unwrap_or(f64::NAN);
+        println!(
+            "  FMA peak, {} registers only: {one:.1} GFLOP/s on 1 thread, {all:.1} on {cores}; the f32 update runs at {:.0}% of the {cores}-thread peak ({:.0}% of 1 thread's)",
+            width.name(),
+            100.0 * flops / per_update / 1e9 / all,
+            100.0 * flops / per_update / 1e9 / one,
         );
     }
     if let (Some(f), Some(bf16)) = (roofline::floor_bf16(&matmuls, 20), per.get(2)) {

@@ -1,87 +1,15 @@
-//! The roofline of one SAC update: the matrix products it is made of at their own shapes,
-//! timed with the gemm crate (the library the flex backend multiplies with, at the same
-//! instruction-set level), on one thread and on every thread. Their summed time is the floor an
-//! update that did nothing but multiply would reach; a measured update's time over it says how
-//! close to the machine's limit the update runs (issue: docs/PERFORMANCE.md, "Roofline").
+//! The roofline of one SAC update: the matrix products it is made of (`sac::products`) at their
+//! own shapes, timed with the gemm crate (the library the flex backend multiplies with, at the
+//! same instruction-set level), on one thread and on every thread. Their summed time is the floor
+//! an update that did nothing but multiply would reach at gemm's speed; the machine's own limit
+//! is the FMA peak (`peak`). `apc bench sac-update` reports the update against both.
 //!
 //! Written here rather than taken from a crate: what is timed is gemm itself, and the shape list
 //! is this project's SAC update.
 
 use std::time::Instant;
 
-/// One product `[m, k] x [k, n]`, `count` times per update; `a_t` / `b_t`: the operand is
-/// stored transposed in the update (a backward pass's `x^T · d` and `d · W^T`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Matmul {
-    pub m: usize,
-    pub k: usize,
-    pub n: usize,
-    pub a_t: bool,
-    pub b_t: bool,
-    pub count: usize,
-}
-
-impl Matmul {
-    /// Floating-point operations of one product.
-    pub fn flops(&self) -> f64 {
-        2.0 * (self.m * self.k * self.n) as f64
-    }
-}
-
-/// The matrix products of one SAC update at these sizes: the next action and the twin target
-/// critics (forward), the twin critics' loss (forward and backward), the actor's loss through
-/// the twin critics (forward and backward to the action, then the actor's backward).
-///
-/// # Shapes
-/// actor `obs -> hidden -> 2 act`, critics `obs + act -> hidden -> 1`, rows `batch`
-pub fn sac_update_matmuls(obs: usize, act: usize, hidden: &[usize], batch: usize) -> Vec<Matmul> {
-    let dims = |first: usize, last: usize| -> Vec<usize> {
-        std::iter::once(first)
-            .chain(hidden.iter().copied())
-            .chain(std::iter::once(last))
-            .collect()
-    };
-    let actor = dims(obs, 2 * act);
-    let critic = dims(obs + act, 1);
-    let mut out: Vec<Matmul> = Vec::new();
-    type Add<'a> = &'a mut dyn FnMut((usize, usize, usize), (bool, bool), usize);
-    let mut add = |(m, k, n), (a_t, b_t), count: usize| match out
-        .iter_mut()
-        .find(|x| (x.m, x.k, x.n, x.a_t, x.b_t) == (m, k, n, a_t, b_t))
-    {
-        Some(x) => x.count += count,
-        None => out.push(Matmul {
-            m,
-            k,
-            n,
-            a_t,
-            b_t,
-            count,
-        }),
-    };
-    // forward: [batch, in] x [in, out]
-    let forward = |add: Add, d: &[usize], count: usize| {
-        for w in d.windows(2) {
-            add((batch, w[0], w[1]), (false, false), count);
-        }
-    };
-    // backward: weight gradient [in, batch] x [batch, out]; input gradient [batch, out] x
-    // [out, in] (for the first layer only when the input's gradient is wanted)
-    let backward = |add: Add, d: &[usize], count: usize, input: bool| {
-        for (i, w) in d.windows(2).enumerate() {
-            add((w[0], batch, w[1]), (true, false), count);
-            if i > 0 || input {
-                add((batch, w[1], w[0]), (false, true), count);
-            }
-        }
-    };
-    forward(&mut add, &actor, 2); // next action; actor loss
-    forward(&mut add, &critic, 6); // twin targets, twin critics, twin critics on the new action
-    backward(&mut add, &critic, 2, false); // critic loss
-    backward(&mut add, &critic, 2, true); // actor loss, through the critics to the action
-    backward(&mut add, &actor, 1, false);
-    out
-}
+use apc_rl::sac::products::Matmul;
 
 /// `c = a b` for row-major `a` `[m, k]`, `b` `[k, n]`, `c` `[m, n]`, with gemm.
 fn multiply(a: &[f32], b: &[f32], c: &mut [f32], (m, k, n): (usize, usize, usize), threads: usize) {
@@ -212,22 +140,6 @@ pub fn floor_bf16(matmuls: &[Matmul], reps: usize) -> Option<Floor> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_paper_sized_update_is_about_one_and_a_half_gflop() {
-        let mm = sac_update_matmuls(59, 9, &[512, 256], 256);
-        let flops: f64 = mm.iter().map(|m| m.flops() * m.count as f64).sum();
-        assert!((1.4e9..1.6e9).contains(&flops), "{flops}");
-        // Each forward layer shape is there with its count: 6 critic forwards of the first layer.
-        assert!(mm.contains(&Matmul {
-            m: 256,
-            k: 68,
-            n: 512,
-            a_t: false,
-            b_t: false,
-            count: 6
-        }));
-    }
 
     #[test]
     fn gemm_multiplies_as_a_plain_loop_does() {
