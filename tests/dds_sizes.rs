@@ -78,3 +78,48 @@ fn a_reader_that_cannot_start_is_a_named_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("cyclonedds reader"), "{err}");
 }
+
+#[test]
+fn a_cyclone_dds_reader_of_another_type_neither_matches_nor_stalls_a_reliable_writer() {
+    // A Cyclone DDS reader of geometry_msgs/Twist on the writer's UInt8MultiArray topic: Cyclone
+    // does not match the two, so that reader never acknowledges. RustDDS must not match it
+    // either (vendor/README.md): a writer that counted it as a reliable reader would fill its
+    // send window of 8,192 unacknowledged samples and stop delivering to the real reader.
+    let domain = domain(3);
+    let mut stranger = std::process::Command::new(root().join(".venv/bin/python"))
+        .current_dir(root().join("bridge"))
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args([
+            "-c",
+            "import time\n\
+             from apc_bridge.msgs import Twist\n\
+             from apc_bridge.transport import CycloneTransport\n\
+             t = CycloneTransport()\n\
+             t.subscribe('/apc_sizes/b100', Twist, lambda m: None)\n\
+             time.sleep(120)\n",
+        ])
+        .spawn()
+        .expect("the bridge's venv runs");
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_apc"))
+        .current_dir(root())
+        .args(["bench", "dds-sizes", "--strict", "--peer", "rustdds"])
+        .args([
+            "--sizes",
+            "100",
+            "--samples",
+            "9000",
+            "--idle-s",
+            "10",
+            "--domain",
+        ])
+        .arg(domain.to_string())
+        .output()
+        .expect("apc runs");
+    let _ = stranger.kill();
+    let _ = stranger.wait();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains(" 9000/9000 "), "{stdout}");
+}

@@ -30,7 +30,9 @@ if [ -n "${PACE:-}" ]; then
   mode=(-e "s/^x//")
 elif [ -n "$rate" ]; then
   pace=(--rate "$rate")
-  mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /")
+  # free-running, the bridge's PointMaze takes geometry_msgs/Twist on /cmd_vel
+  mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /"
+        -e "s/    type: twist_stamped /    type: twist /")
 else
   pace=(--lockstep)
   mode=(-e "s/^x//")

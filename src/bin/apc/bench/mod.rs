@@ -466,7 +466,12 @@ struct TorchLatency {
     p99: f64,
 }
 
-fn run_torch(python: &std::path::Path, steps: u64, warmup: u64, flow_steps: usize) -> Result<TorchFigures> {
+fn run_torch(
+    python: &std::path::Path,
+    steps: u64,
+    warmup: u64,
+    flow_steps: usize,
+) -> Result<TorchFigures> {
     let args = [
         "--actors",
         "1",
