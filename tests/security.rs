@@ -4,7 +4,9 @@
 //! takes nothing from them and they read none of its commands). The fleet secured: `apc learn`
 //! and `apc run --learner remote` with enclaves of one keystore, and an unsecured stranger that
 //! can neither hand the learner steps nor read its snapshots. And `apc run` under
-//! `ROS_SECURITY_STRATEGY=Enforce` without a usable keystore refuses to start.
+//! `ROS_SECURITY_STRATEGY=Enforce` without a usable keystore refuses to start. And a secured
+//! participant started and stopped 50 times in a row while another authenticates it, each start
+//! matched, none hung.
 
 mod common;
 
@@ -460,4 +462,39 @@ fn enforce_without_a_usable_keystore_refuses_to_start_by_name() {
             && stderr.contains("Enforce"),
         "{stderr}"
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_secured_participant_starts_and_stops_50_times_in_a_row_while_another_authenticates_it() {
+    // Each start creates its topics while the long-lived participant discovers and
+    // authenticates it: where a lock-order deadlock of the security plugins would show.
+    fail_if_stuck(Duration::from_secs(400));
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let ours = dir.path().join("keystore");
+    keystore(&ours, &["/apc", "/robot"]);
+    let mut host = Robot::new(d, Some(&enclave(&ours, "/robot")), "host");
+    let t = host
+        .node
+        .create_topic(
+            &Name::new("/", "odom").unwrap(),
+            MessageTypeName::new("nav_msgs", "Odometry"),
+            &qos(),
+        )
+        .unwrap();
+    let _odom_reader = host
+        .node
+        .create_subscription::<Odometry>(&t, Some(qos()))
+        .unwrap();
+    for i in 0..50 {
+        let guest = Robot::new(d, Some(&enclave(&ours, "/apc")), "guest");
+        // matched: the two authenticated each other and exchanged the topic's keys
+        timeout(
+            Duration::from_secs(30),
+            guest.odom.wait_for_subscription(&guest.node),
+        )
+        .await
+        .unwrap_or_else(|_| panic!("start {i}: the secured guest never matched the host"));
+        drop(guest);
+    }
 }
