@@ -1,7 +1,8 @@
 //! Large samples between processes over real DDS (`apc bench dds-sizes`): a RustDDS writer in
 //! one `apc` process, the reader another `apc` (RustDDS), Cyclone DDS or rclpy on Fast DDS from
 //! the bridge's venv. Each size must arrive whole, every sample, in order, on a reliable topic:
-//! the largest sizes docs/ROS.md ("Large samples") measures as delivered to each, every time.
+//! the largest sizes docs/ROS.md ("Large samples") measures as delivered to each, every time
+//! (4 MB, about a policy snapshot's size, to every vendor).
 
 mod common;
 
@@ -47,16 +48,16 @@ fn rustdds_delivers_8_mb_samples_to_rustdds() {
 }
 
 #[test]
-fn rustdds_delivers_1_mb_samples_to_rclpy_on_fast_dds() {
-    sizes("rclpy", "1k,256k,1M", 1);
+fn rustdds_delivers_4_mb_samples_to_rclpy_on_fast_dds() {
+    sizes("rclpy", "1k,1M,4M", 1);
 }
 
 #[test]
-fn rustdds_delivers_the_samples_of_one_topic_to_cyclone_dds() {
-    // On the topics after the first, a Cyclone DDS reader often gets one sample of a reliable
-    // burst and no repair (docs/ROS.md, "Large samples"): what arrives every time is one
-    // topic's samples of up to 64 kB.
-    sizes("cyclonedds", "64k", 2);
+fn rustdds_delivers_4_mb_samples_to_cyclone_dds_on_every_topic() {
+    // A burst on each of several topics, each reader matched just before it: every sample of
+    // each arrives (a Cyclone DDS reader once dropped all but the first of a burst whose first
+    // heartbeat announced the whole burst: vendor/README.md).
+    sizes("cyclonedds", "1k,64k,1M,4M", 2);
 }
 
 #[test]
