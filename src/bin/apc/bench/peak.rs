@@ -12,8 +12,14 @@ use std::time::Instant;
 /// cores of this kind), so the loop is bound by throughput, not by a dependency chain.
 const CHAINS: usize = 12;
 
-/// `x = x * a + b` repeated `iters` times on every lane of `CHAINS` accumulators started at
-/// `seed`: the plain reference of the vector probes (each lane of theirs computes this).
+/// Where accumulator `chain` starts: each a different value, so that the compiler cannot merge
+/// the chains into one (identical chains are one computation to it).
+fn start(seed: f32, chain: usize) -> f32 {
+    seed + 0.001 * chain as f32
+}
+
+/// `x = x * a + b` repeated `iters` times from `seed`: the plain reference of one lane of one
+/// accumulator of the vector probes.
 #[cfg(test)]
 fn reference(iters: u64, seed: f32) -> f32 {
     let (a, b) = (MUL, ADD);
@@ -29,39 +35,43 @@ const ADD: f32 = 1e-7;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{ADD, CHAINS, MUL};
+    use super::{ADD, CHAINS, MUL, start};
     use std::arch::x86_64::*;
 
-    /// One lane's value after `iters` rounds on every accumulator (all lanes agree).
+    /// Each accumulator's last lane after `iters` rounds (all lanes of one agree).
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn avx2(iters: u64, seed: f32) -> f32 {
+    pub unsafe fn avx2(iters: u64, seed: f32) -> [f32; CHAINS] {
         let (a, b) = (_mm256_set1_ps(MUL), _mm256_set1_ps(ADD));
-        let mut acc = [_mm256_set1_ps(seed); CHAINS];
+        let mut acc: [__m256; CHAINS] = std::array::from_fn(|c| _mm256_set1_ps(start(seed, c)));
         for _ in 0..iters {
             for x in acc.iter_mut() {
                 *x = _mm256_fmadd_ps(*x, a, b);
             }
         }
-        let mut lanes = [0.0f32; 8];
-        // SAFETY: `lanes` holds the 8 floats the store writes.
-        unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), acc[CHAINS - 1]) };
-        lanes[7]
+        acc.map(|x| {
+            let mut lanes = [0.0f32; 8];
+            // SAFETY: `lanes` holds the 8 floats the store writes.
+            unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), x) };
+            lanes[7]
+        })
     }
 
     /// [`avx2`] on 16 lanes.
     #[target_feature(enable = "avx512f")]
-    pub unsafe fn avx512(iters: u64, seed: f32) -> f32 {
+    pub unsafe fn avx512(iters: u64, seed: f32) -> [f32; CHAINS] {
         let (a, b) = (_mm512_set1_ps(MUL), _mm512_set1_ps(ADD));
-        let mut acc = [_mm512_set1_ps(seed); CHAINS];
+        let mut acc: [__m512; CHAINS] = std::array::from_fn(|c| _mm512_set1_ps(start(seed, c)));
         for _ in 0..iters {
             for x in acc.iter_mut() {
                 *x = _mm512_fmadd_ps(*x, a, b);
             }
         }
-        let mut lanes = [0.0f32; 16];
-        // SAFETY: `lanes` holds the 16 floats the store writes.
-        unsafe { _mm512_storeu_ps(lanes.as_mut_ptr(), acc[CHAINS - 1]) };
-        lanes[15]
+        acc.map(|x| {
+            let mut lanes = [0.0f32; 16];
+            // SAFETY: `lanes` holds the 16 floats the store writes.
+            unsafe { _mm512_storeu_ps(lanes.as_mut_ptr(), x) };
+            lanes[15]
+        })
     }
 }
 
@@ -103,9 +113,9 @@ impl Width {
         out
     }
 
-    /// The probe on this path: one lane's value after `iters` rounds. `None` where the CPU
-    /// lacks the path.
-    pub fn run(self, iters: u64, seed: f32) -> Option<f32> {
+    /// The probe on this path: each accumulator's last lane after `iters` rounds. `None` where
+    /// the CPU lacks the path.
+    pub fn run(self, iters: u64, seed: f32) -> Option<[f32; CHAINS]> {
         if !Width::available().contains(&self) {
             return None;
         }
@@ -158,7 +168,10 @@ mod tests {
         for width in Width::available() {
             for (iters, seed) in [(0, 0.5), (1, 2.0), (1000, -3.0), (12_345, 1.0)] {
                 let got = width.run(iters, seed).unwrap();
-                assert_eq!(got, reference(iters, seed), "{width:?}, {iters} rounds");
+                for (c, &g) in got.iter().enumerate() {
+                    let want = reference(iters, start(seed, c));
+                    assert_eq!(g, want, "{width:?}, chain {c}, {iters} rounds");
+                }
             }
         }
     }
