@@ -761,6 +761,44 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_no_subscriber_of_their_type_hears_are_counted_and_warned_about() {
+    // The node sends TwistStamped on /cmd_vel; the robot reads Twist there. DDS does not match
+    // the two, so the commands reach no one: the node says so once a status period.
+    let d = domain();
+    let cfg = pointmaze(
+        "  mode: free_running\n  rate_hz: 50\n  watchdog_timeout_ms: 200\n  status_period_s: 0.5\n  command: {type: twist_stamped, topic: {name: /cmd_vel}, layout: holonomic}",
+    );
+    let node = Running::start(options(cfg, d));
+    let mut mock = Mock::new(d);
+    let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
+    let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
+    let cmd: Subscription<Twist> = mock.subscription("/", "cmd_vel");
+    mock.matched(&odom_pub).await;
+    mock.matched(&step_pub).await;
+    let start = Instant::now();
+    let mut k = 0u32;
+    while start.elapsed() < Duration::from_secs(3) {
+        odom_pub.publish(odom(i64::from(k), 0.0, 0.0)).unwrap();
+        step_pub
+            .publish(feedback(i64::from(k), k, -1.0, false))
+            .unwrap();
+        k += 1;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(
+        matches!(cmd.take(), Ok(None)),
+        "a Twist reader got a TwistStamped command"
+    );
+    let summary = node.finish().await;
+    assert!(summary.commands > 50, "{}", summary.commands);
+    assert!(
+        summary.unheard >= 4,
+        "{} unheard periods in 3 s",
+        summary.unheard
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn apc_record_writes_a_bag_that_rosbags_reads_whole() {
     let d = domain();
     let dir = tempfile::tempdir().unwrap();

@@ -131,6 +131,10 @@ pub struct RunSummary {
     pub disabled: u64,
     /// Commands cut by `node.command.limits` or the joint limiter.
     pub limited: u64,
+    /// Status periods (`node.status_period_s`) in which an environment was sent commands while
+    /// no subscriber of the command's type was matched on its topic (each also warned about).
+    #[serde(default)]
+    pub unheard: u64,
     /// The last checkpoint written.
     pub checkpoint: Option<PathBuf>,
     /// The node's observation -> command latency (lock-step) and control tick -> command

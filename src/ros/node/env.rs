@@ -99,6 +99,16 @@ pub(super) enum CommandPublisher {
 }
 
 impl CommandPublisher {
+    /// Subscribers matched to the command topic (of its type: another type does not match).
+    pub(super) fn subscribers(&self, node: &Node) -> usize {
+        match self {
+            Self::Twist(p) => p.get_subscription_count(node),
+            Self::TwistStamped(p) => p.get_subscription_count(node),
+            Self::Float64MultiArray(p) => p.get_subscription_count(node),
+            Self::JointState(p) => p.get_subscription_count(node),
+        }
+    }
+
     pub(super) fn publish(&self, command: Command) -> Result<(), String> {
         match (self, command) {
             (Self::Twist(p), Command::Twist(m)) => p.publish(m).map_err(|e| format!("{e:?}")),
@@ -146,6 +156,10 @@ pub(super) struct EnvState {
     pub(super) awaiting_since: Option<Instant>,
     pub(super) last_activity: Option<Instant>,
     pub(super) stale: bool,
+    /// Commands published since the last check for a subscriber ([`Controller::check_listeners`]).
+    ///
+    /// [`Controller::check_listeners`]: super::Controller::check_listeners
+    pub(super) unchecked_commands: u64,
 }
 
 impl EnvState {
@@ -255,6 +269,7 @@ impl EnvState {
             awaiting: None,
             awaiting_since: None,
             last_activity: None,
+            unchecked_commands: 0,
             stale: false,
         })
     }

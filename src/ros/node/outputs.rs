@@ -74,6 +74,7 @@ impl Controller {
         match self.mapping.command(kind, &action64, header) {
             Ok(mapped) => {
                 let e = &mut self.envs[env];
+                e.unchecked_commands += 1;
                 if let Err(err) = e.command.publish(mapped.command) {
                     tracing::error!("{}: cannot publish the command: {err}", e.namespace);
                 }
@@ -171,12 +172,34 @@ impl Controller {
                 if let Some(l) = &mut e.joint_limiter {
                     l.stopped();
                 }
+                e.unchecked_commands += 1;
                 if let Err(err) = e.command.publish(zero) {
                     tracing::error!("{}: cannot publish the zero command: {err}", e.namespace);
                 }
                 self.summary.zero_commands += 1;
             }
             Err(err) => tracing::error!("cannot build the zero command: {err}"),
+        }
+    }
+
+    /// Once a status period: an environment that was sent commands while no subscriber of the
+    /// command's type was matched on its topic is counted (`RunSummary::unheard`) and warned
+    /// about, naming the topic and the type: its commands reach no one.
+    pub(super) fn check_listeners(&mut self, node: &ros2_client::Node) {
+        let kind = self.config.node.command.kind;
+        for e in &mut self.envs {
+            let sent = std::mem::take(&mut e.unchecked_commands);
+            if sent > 0 && e.command.subscribers(node) == 0 {
+                self.summary.unheard += 1;
+                self.warn.warn(
+                    "unheard_commands",
+                    &format!(
+                        "{}: {sent} command(s) of type {kind:?} on {} reached no subscriber: none \
+                         of that type is matched there (one of another type is not)",
+                        e.namespace, e.command_topic
+                    ),
+                );
+            }
         }
     }
 

@@ -361,6 +361,7 @@ pub(super) async fn control_loop(
                 ctl.enabled = enable.update(latest, publishers);
             }
             _ = status.tick() => {
+                ctl.check_listeners(&node);
                 ctl.publish_status(&learner, &status_pub);
                 ctl.publish_diagnostics(&learner, &diagnostics_pub, None);
             }
