@@ -160,17 +160,17 @@ fn node_config() -> Config {
     Config::from_yaml(NODE_CONFIG, "security test").unwrap()
 }
 
-/// Ends the test process with a message if the test is still running after `limit`: RustDDS
-/// 0.15.1 with security can deadlock while a participant starts (a topic's creation waits for
-/// the security plugins' lock inside the participant's, discovery the other way round; seen
-/// once in this project), and a thread stuck there stops the runtime's timers too, so the
-/// test's own timeouts would never fire and the suite would hang instead of failing.
+/// Ends the test process with a message if the test is still running after `limit`: a lock-order
+/// deadlock at a secured participant's start (published RustDDS 0.15.1 had one: a reader's
+/// creation took the security plugins' lock before the participant's, a topic's the other way
+/// round; vendor/README.md) stops the runtime's timers too, so the test's own timeouts would
+/// never fire and the suite would hang instead of failing.
 fn fail_if_stuck(limit: Duration) {
     std::thread::spawn(move || {
         std::thread::sleep(limit);
         eprintln!(
-            "a_secured_node_serves_its_keystore_s_robot_and_shuts_strangers_out: still running \
-             after {limit:?} (a DDS Security deadlock at participant start?); failing"
+            "tests/security.rs: still running after {limit:?} (a DDS Security deadlock at \
+             participant start?); failing"
         );
         std::process::exit(101);
     });
