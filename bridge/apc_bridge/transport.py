@@ -126,6 +126,10 @@ class CycloneTransport:
         from cyclonedds.sub import DataReader
 
         def on_data_available(reader):
+            # Cyclone may call a listener while its reader is being deleted (the transport's
+            # close): the entity is then gone (None), and there is nothing left to take.
+            if reader is None:
+                return
             for sample in reader.take(N=64):
                 # A writer that goes away (unregister / dispose) arrives as an InvalidSample
                 # with no data: that is a lifecycle event, not a message.
