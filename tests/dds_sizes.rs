@@ -14,28 +14,28 @@ fn domain(test: u16) -> u16 {
     200 + (std::process::id() % 2) as u16 * 4 + test
 }
 
-fn sizes(peer: &str, sizes: &str, test: u16) {
+/// `apc bench dds-sizes --strict` to `peer`, `samples` samples of each of `sizes` on `domain`:
+/// its stdout, once it has exited successfully (every size whole, every sample, in order).
+fn bench_sizes(peer: &str, sizes: &str, samples: u32, domain: u16) -> String {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_apc"))
         .current_dir(root())
-        .args([
-            "bench",
-            "dds-sizes",
-            "--strict",
-            "--samples",
-            "3",
-            "--idle-s",
-            "10",
-        ])
+        .args(["bench", "dds-sizes", "--strict", "--idle-s", "10"])
+        .args(["--samples", &samples.to_string()])
         .args(["--peer", peer, "--sizes", sizes, "--domain"])
-        .arg(domain(test).to_string())
+        .arg(domain.to_string())
         .output()
         .expect("apc runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(
         out.status.success(),
         "{peer} {sizes}: {stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    stdout
+}
+
+fn sizes(peer: &str, sizes: &str, test: u16) {
+    let stdout = bench_sizes(peer, sizes, 3, domain(test));
     // One row per size, each with all three samples and in order.
     let rows: Vec<&str> = stdout.lines().filter(|l| l.contains(" 3/3 ")).collect();
     assert_eq!(rows.len(), sizes.split(',').count(), "{stdout}");
@@ -87,40 +87,24 @@ fn a_cyclone_dds_reader_of_another_type_neither_matches_nor_stalls_a_reliable_wr
     // either (vendor/README.md): a writer that counted it as a reliable reader would fill its
     // send window of 8,192 unacknowledged samples and stop delivering to the real reader.
     let domain = domain(3);
-    let mut stranger = std::process::Command::new(root().join(".venv/bin/python"))
-        .current_dir(root().join("bridge"))
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args([
-            "-c",
-            "import time\n\
+    // killed when the test ends, however it ends
+    let _stranger = common::Guard(
+        std::process::Command::new(root().join(".venv/bin/python"))
+            .current_dir(root().join("bridge"))
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args([
+                "-c",
+                "import time\n\
              from apc_bridge.msgs import Twist\n\
              from apc_bridge.transport import CycloneTransport\n\
              t = CycloneTransport()\n\
              t.subscribe('/apc_sizes/b100', Twist, lambda m: None)\n\
              time.sleep(120)\n",
-        ])
-        .spawn()
-        .expect("the bridge's venv runs");
+            ])
+            .spawn()
+            .expect("the bridge's venv runs"),
+    );
     std::thread::sleep(std::time::Duration::from_secs(3));
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_apc"))
-        .current_dir(root())
-        .args(["bench", "dds-sizes", "--strict", "--peer", "rustdds"])
-        .args([
-            "--sizes",
-            "100",
-            "--samples",
-            "9000",
-            "--idle-s",
-            "10",
-            "--domain",
-        ])
-        .arg(domain.to_string())
-        .output()
-        .expect("apc runs");
-    let _ = stranger.kill();
-    let _ = stranger.wait();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stdout}\n{stderr}");
+    let stdout = bench_sizes("rustdds", "100", 9000, domain);
     assert!(stdout.contains(" 9000/9000 "), "{stdout}");
 }

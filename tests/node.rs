@@ -708,6 +708,27 @@ async fn a_checkpoint_written_on_shutdown_resumes_with_the_same_step_count() {
     assert!(err.contains("no checkpoint"), "{err}");
 }
 
+/// A free-running robot standing still for `how_long`: an odometry and a step feedback every
+/// 10 ms, numbered from 0, and `each()` after each.
+async fn feed_at_100_hz(
+    odom_pub: &Publisher<Odometry>,
+    step_pub: &Publisher<StepFeedback>,
+    how_long: Duration,
+    mut each: impl FnMut(),
+) {
+    let start = Instant::now();
+    let mut k = 0u32;
+    while start.elapsed() < how_long {
+        odom_pub.publish(odom(i64::from(k), 0.0, 0.0)).unwrap();
+        step_pub
+            .publish(feedback(i64::from(k), k, -1.0, false))
+            .unwrap();
+        k += 1;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        each();
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     let d = domain();
@@ -723,20 +744,13 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     mock.matched(&step_pub).await;
     mock.matched_sub(&cmd).await;
     // 1 s of inputs at 100 Hz: the node commands at about 50 Hz.
-    let start = Instant::now();
     let mut got = 0;
-    let mut k = 0u32;
-    while start.elapsed() < Duration::from_secs(1) {
-        odom_pub.publish(odom(i64::from(k), 0.0, 0.0)).unwrap();
-        step_pub
-            .publish(feedback(i64::from(k), k, -1.0, false))
-            .unwrap();
-        k += 1;
-        tokio::time::sleep(Duration::from_millis(10)).await;
+    feed_at_100_hz(&odom_pub, &step_pub, Duration::from_secs(1), || {
         while let Ok(Some(_)) = cmd.take() {
             got += 1;
         }
-    }
+    })
+    .await;
     assert!((20..=70).contains(&got), "{got} commands in 1 s at 50 Hz");
     // Silence: zero commands only.
     tokio::time::sleep(Duration::from_millis(400)).await;
@@ -775,16 +789,7 @@ async fn commands_no_subscriber_of_their_type_hears_are_counted_and_warned_about
     let cmd: Subscription<Twist> = mock.subscription("/", "cmd_vel");
     mock.matched(&odom_pub).await;
     mock.matched(&step_pub).await;
-    let start = Instant::now();
-    let mut k = 0u32;
-    while start.elapsed() < Duration::from_secs(3) {
-        odom_pub.publish(odom(i64::from(k), 0.0, 0.0)).unwrap();
-        step_pub
-            .publish(feedback(i64::from(k), k, -1.0, false))
-            .unwrap();
-        k += 1;
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
+    feed_at_100_hz(&odom_pub, &step_pub, Duration::from_secs(3), || {}).await;
     assert!(
         matches!(cmd.take(), Ok(None)),
         "a Twist reader got a TwistStamped command"

@@ -67,19 +67,23 @@ impl Product {
         if k == 0 && !self.accumulate {
             c.fill(0.0);
         }
+        #[cfg(test)]
         FLOPS.with(|f| f.set(f.get() + 2 * (m * k * n) as u64));
         m == 0 || n == 0 || k == 0
     }
 }
 
+#[cfg(test)]
 thread_local! {
     static FLOPS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
 }
 
 /// Floating-point operations (2 m k n each) of the products [`matmul`] and the tiles'
-/// `amx::matmul` have run on this thread so far: how the list of an update's products
-/// (`sac::products`) is held to what an update really runs.
-pub fn flops_on_this_thread() -> u64 {
+/// `amx::matmul` have run on this thread so far, counted in test builds only (an update pays
+/// nothing for it): how the list of an update's products (`sac::products`) is held to what an
+/// update really runs.
+#[cfg(test)]
+pub(crate) fn flops_on_this_thread() -> u64 {
     FLOPS.with(std::cell::Cell::get)
 }
 

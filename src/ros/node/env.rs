@@ -163,6 +163,13 @@ pub(super) struct EnvState {
 }
 
 impl EnvState {
+    /// Publishes `command` on this environment's command topic, counted for the next check for
+    /// a subscriber.
+    pub(super) fn publish_command(&mut self, command: Command) -> Result<(), String> {
+        self.unchecked_commands += 1;
+        self.command.publish(command)
+    }
+
     /// Subscribes environment `index` (namespace `ns`) and creates its publishers, for an agent
     /// of `actors` actors.
     pub(super) fn new(

@@ -74,8 +74,7 @@ impl Controller {
         match self.mapping.command(kind, &action64, header) {
             Ok(mapped) => {
                 let e = &mut self.envs[env];
-                e.unchecked_commands += 1;
-                if let Err(err) = e.command.publish(mapped.command) {
+                if let Err(err) = e.publish_command(mapped.command) {
                     tracing::error!("{}: cannot publish the command: {err}", e.namespace);
                 }
                 self.summary.commands += 1;
@@ -172,8 +171,7 @@ impl Controller {
                 if let Some(l) = &mut e.joint_limiter {
                     l.stopped();
                 }
-                e.unchecked_commands += 1;
-                if let Err(err) = e.command.publish(zero) {
+                if let Err(err) = e.publish_command(zero) {
                     tracing::error!("{}: cannot publish the zero command: {err}", e.namespace);
                 }
                 self.summary.zero_commands += 1;

@@ -84,9 +84,8 @@ pub fn run_peer<T: serde::de::DeserializeOwned>(
 
 pub fn run(args: PeersBench) -> Result<()> {
     let (config, device) = args.common.load()?;
-    let counts: Vec<String> = args.actors.iter().map(usize::to_string).collect();
     let mut peer_args = vec!["--actors".to_string()];
-    peer_args.extend(counts.iter().cloned());
+    peer_args.extend(args.actors.iter().map(usize::to_string));
     peer_args.extend([
         "--steps".into(),
         args.steps.to_string(),
