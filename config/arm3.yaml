@@ -12,6 +12,7 @@ task:
 
 node:
   mode: free_running     # a real robot: act on the newest state at rate_hz
+  lifecycle: true        # a managed node: configure and activate it (ros2 lifecycle set), docs/ROS.md
   rate_hz: 50.0
   watchdog_timeout_ms: 100
   features:

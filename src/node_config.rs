@@ -429,6 +429,10 @@ pub struct NodeConfig {
     /// `use_sim_time` parameter asks (`--ros-args -p use_sim_time:=true` sets this); 0 until the
     /// first `/clock` arrives. Otherwise the wall clock.
     pub use_sim_time: bool,
+    /// A managed lifecycle node (rclcpp_lifecycle's states, services and transition events):
+    /// it starts unconfigured and acts only once configured and activated through
+    /// `~/change_state` (docs/ROS.md, "Lifecycle"). Off: it configures and activates itself.
+    pub lifecycle: bool,
     /// Where the agent learns: here, or in an `apc learn` process (`remote`).
     pub learner: LearnerPlace,
     /// The link to a remote learner (`learner: remote`), and `apc learn`'s settings.
@@ -461,6 +465,7 @@ impl Default for NodeConfig {
             enable: EnableConfig::default(),
             acting: ActingConfig::default(),
             use_sim_time: false,
+            lifecycle: false,
             learner: LearnerPlace::Local,
             remote: RemoteConfig::default(),
         }

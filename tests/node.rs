@@ -1461,6 +1461,8 @@ fn arm3() -> Config {
     c.apc.learning_starts = 5;
     c.node.watchdog_timeout_ms = 500;
     c.node.command.urdf = Some(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/arm3.urdf").into());
+    // acting from the start, as an unmanaged node does (tests/rclpy.rs drives the lifecycle)
+    c.node.lifecycle = false;
     c
 }
 

@@ -9,10 +9,10 @@ use std::time::Duration;
 mod common;
 use common::{Guard, python, root, wait};
 
-/// A DDS domain per test (they run in parallel; `test` 0-6): 210-223, beside bridge_e2e's
-/// 150-209 and below the long runs' 230-232.
+/// A DDS domain per test (they run in parallel; `test` 0-8): 210-227, beside bridge_e2e's
+/// 150-209 and below the long runs' 230-232 (security.rs's 224-229 run in another binary).
 fn domain(test: u16) -> u16 {
-    210 + (std::process::id() % 2) as u16 * 7 + test
+    210 + (std::process::id() % 2) as u16 * 9 + test
 }
 
 #[test]
@@ -385,8 +385,8 @@ fn the_node_s_logs_reach_rosout_under_its_logger_name() {
     );
     let log: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(log["level"], 20, "INFO: {log}");
-    // the module that logged it (the node's wiring)
-    assert_eq!(log["function"], "apc_rl::ros::node::wiring", "{log}");
+    // the module that logged it (the configured node's start)
+    assert_eq!(log["function"], "apc_rl::ros::node::configured", "{log}");
     // and stderr still has it
     assert!(
         stderr.contains("node /robot1/learner on domain"),
@@ -417,4 +417,156 @@ fn with_use_sim_time_the_node_stamps_in_the_simulated_time_on_clock() {
         "stamped {stamp}, not /clock's 1234.5"
     );
     assert!(stderr.contains("use_sim_time"), "{stderr}");
+}
+
+/// `apc run` with `node.lifecycle` set as launch_ros sets a parameter, its stderr in `log`, and
+/// the rclpy lifecycle client with `script_args`; returns the client's JSON, the node's log and
+/// how the node ended (it must end by itself, on the client's shutdown transition).
+fn lifecycle_against_rclpy(
+    domain: u16,
+    extra: &[&str],
+    log: &std::path::Path,
+    script_args: &[&str],
+) -> (serde_json::Value, String, std::process::ExitStatus) {
+    let mut node = Guard(
+        Command::new(env!("CARGO_BIN_EXE_apc"))
+            .current_dir(root())
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .args(["run", "--config", "config/pointmaze.yaml"])
+            .args(extra)
+            .args(["--ros-args", "-p", "node.lifecycle:=true"])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let out = Command::new(python())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .args(["tests/rclpy/lifecycle.py", "--node", "/apc"])
+        .args(script_args)
+        .output()
+        .unwrap();
+    let status = wait(
+        &mut node.0,
+        Duration::from_secs(20),
+        "apc run after shutdown",
+    );
+    let stderr = std::fs::read_to_string(log).unwrap();
+    assert!(
+        out.status.success(),
+        "{}\n{stderr}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let answers = serde_json::from_slice(&out.stdout).unwrap();
+    (answers, stderr, status)
+}
+
+#[test]
+fn an_rclpy_client_takes_the_lifecycle_node_through_every_transition_as_rcl_lifecycle_defines_them()
+{
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("ckpt");
+    let file = ckpt.join("agent.ckpt");
+    let (a, stderr, status) = lifecycle_against_rclpy(
+        domain(7),
+        &["--checkpoint-dir", ckpt.to_str().unwrap()],
+        &dir.path().join("apc.log"),
+        &["--checkpoint", file.to_str().unwrap()],
+    );
+    let pair = |v: &serde_json::Value| (v[0].as_u64().unwrap(), v[1].as_str().unwrap().to_string());
+    assert_eq!(pair(&a["initial"]), (1, "unconfigured".into()), "{a}");
+    // the same lists as rcl_lifecycle's own node gives, in every primary state
+    assert_eq!(a["states_same"], true, "{a}");
+    assert_eq!(a["states"].as_array().unwrap().len(), 11, "{a}");
+    assert_eq!(a["graph_same"], true, "{a}");
+    assert_eq!(a["graph_len"], 25, "{a}");
+    for state in ["unconfigured", "inactive", "active"] {
+        assert_eq!(a["available"][state]["same"], true, "{state}: {a}");
+    }
+    // a refused transition: false, and the reason in the log
+    assert_eq!(a["activate_unconfigured"], false, "{a}");
+    assert!(
+        stderr.contains("transition 3 refused: the node is unconfigured"),
+        "{stderr}"
+    );
+    for t in [
+        "configure",
+        "activate",
+        "deactivate",
+        "cleanup",
+        "configure_again",
+        "activate_again",
+        "shutdown",
+    ] {
+        assert_eq!(a[t], true, "{t}: {a}");
+    }
+    // cleanup is not a transition out of active
+    assert_eq!(a["cleanup_active"], false, "{a}");
+    assert_eq!(pair(&a["inactive"]), (2, "inactive".into()));
+    assert_eq!(pair(&a["active"]), (3, "active".into()));
+    assert_eq!(pair(&a["after_deactivate"]), (2, "inactive".into()));
+    assert_eq!(pair(&a["after_cleanup"]), (1, "unconfigured".into()));
+    // inactive holds the zero command, active lets the node act (/diagnostics says which)
+    let stop = |k: &str| a[k].as_str().unwrap_or_default().to_string();
+    assert!(stop("enabled_inactive").starts_with("inactive"), "{a}");
+    assert_eq!(stop("enabled_active"), "enabled", "{a}");
+    assert!(stop("enabled_deactivated").starts_with("inactive"), "{a}");
+    // deactivate answered once its checkpoint was on disk
+    assert_eq!(a["checkpoint_at_deactivate"], true, "{a}");
+    // every edge taken, into each transition state and out of it, in order
+    let events: Vec<(u64, String, String)> = a["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e[0].as_u64().unwrap(),
+                e[2].as_str().unwrap().to_string(),
+                e[3].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let want: Vec<(u64, &str, &str)> = vec![
+        (1, "unconfigured", "configuring"),
+        (10, "configuring", "inactive"),
+        (3, "inactive", "activating"),
+        (30, "activating", "active"),
+        (4, "active", "deactivating"),
+        (40, "deactivating", "inactive"),
+        (2, "inactive", "cleaningup"),
+        (20, "cleaningup", "unconfigured"),
+        (1, "unconfigured", "configuring"),
+        (10, "configuring", "inactive"),
+        (3, "inactive", "activating"),
+        (30, "activating", "active"),
+        (7, "active", "shuttingdown"),
+        (50, "shuttingdown", "finalized"),
+    ];
+    let got: Vec<(u64, &str, &str)> = events
+        .iter()
+        .map(|(i, s, g)| (*i, s.as_str(), g.as_str()))
+        .collect();
+    assert_eq!(got, want, "{stderr}");
+    // shutdown ends the process cleanly, after its last checkpoint
+    assert!(status.success(), "{status}\n{stderr}");
+    assert!(file.exists());
+}
+
+#[test]
+fn a_configure_that_cannot_load_its_checkpoint_answers_false_and_leaves_the_node_unconfigured() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no_such_checkpoint");
+    let (a, stderr, status) = lifecycle_against_rclpy(
+        domain(8),
+        &["--resume", missing.to_str().unwrap()],
+        &dir.path().join("apc.log"),
+        &["--configure-fails"],
+    );
+    assert_eq!(a["configure"], false, "{a}");
+    assert_eq!(a["after_configure"][1], "unconfigured", "{a}");
+    assert!(stderr.contains("configure failed:"), "{stderr}");
+    assert!(stderr.contains("no_such_checkpoint"), "{stderr}");
+    assert_eq!(a["shutdown"], true, "{a}");
+    assert!(status.success(), "{status}\n{stderr}");
 }

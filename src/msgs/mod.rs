@@ -382,5 +382,46 @@ ros_message! {
 
 pub mod schema;
 
+// --- lifecycle_msgs ---------------------------------------------------------------------------
+
+/// lifecycle_msgs (their own module: apc_rl has a Transition of its own).
+pub mod lifecycle {
+    use super::RosMessage;
+    use serde::{Deserialize, Serialize};
+
+    ros_message! {
+        /// lifecycle_msgs/msg/State.msg (`id` one of its PRIMARY_STATE_* / TRANSITION_STATE_*).
+        #[derive(Default)]
+        "lifecycle_msgs" / State { id: u8, label: String }
+    }
+
+    ros_message! {
+        /// lifecycle_msgs/msg/Transition.msg (`id` one of its TRANSITION_* constants).
+        #[derive(Default)]
+        "lifecycle_msgs" / Transition { id: u8, label: String }
+    }
+
+    ros_message! {
+        /// lifecycle_msgs/msg/TransitionDescription.msg
+        #[derive(Default)]
+        "lifecycle_msgs" / TransitionDescription {
+            transition: Transition,
+            start_state: State,
+            goal_state: State,
+        }
+    }
+
+    ros_message! {
+        /// lifecycle_msgs/msg/TransitionEvent.msg (`timestamp` in nanoseconds).
+        #[derive(Default)]
+        "lifecycle_msgs" / TransitionEvent {
+            timestamp: u64,
+            transition: Transition,
+            start_state: State,
+            goal_state: State,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests;

@@ -1,7 +1,8 @@
 //! The node's health as diagnostic_msgs/DiagnosticArray on `/diagnostics`, the topic ROS 2's
 //! tools read (rqt_robot_monitor, diagnostic_aggregator): three statuses, each at the level a
 //! ROS user expects (OK, WARN, ERROR), with the counts as key / values.
-//! - `<node>: software stop`: OK while enabled, WARN while the zero command is held.
+//! - `<node>: software stop`: OK while enabled, WARN while the zero command is held (by the
+//!   stop, or because a lifecycle node is inactive).
 //! - `<node>: inputs`: WARN when inputs were rejected or went stale since the last report (with
 //!   the zero and limited command counts).
 //! - `<node>: learner`: OK (warm-up / learning / paused), ERROR once the learner has died.
@@ -24,6 +25,8 @@ pub const ERROR: u8 = 2;
 pub struct Health {
     /// The software stop allows acting.
     pub enabled: bool,
+    /// A lifecycle node configured but not activated: the zero command held, learning paused.
+    pub inactive: bool,
     /// Inputs rejected, in all and since the last report.
     pub rejected: (u64, u64),
     /// Times inputs went stale, in all and since the last report.
@@ -59,7 +62,14 @@ pub fn report(fqn: &str, header: Header, h: &Health) -> DiagnosticArray {
         hardware_id: fqn.to_string(),
         values,
     };
-    let stop = if h.enabled {
+    let stop = if h.inactive {
+        status(
+            WARN,
+            "software stop",
+            "inactive: zero command held until activated (lifecycle)".into(),
+            vec![],
+        )
+    } else if h.enabled {
         status(OK, "software stop", "enabled".into(), vec![])
     } else {
         status(
@@ -95,7 +105,9 @@ pub fn report(fqn: &str, header: Header, h: &Health) -> DiagnosticArray {
         None => status(
             OK,
             "learner",
-            if h.paused {
+            if h.inactive {
+                "paused (inactive)".into()
+            } else if h.paused {
                 "paused (~/set_learning)".into()
             } else if h.learning {
                 "learning".into()
@@ -155,6 +167,15 @@ mod tests {
         assert_eq!(levels, [OK, OK, OK]);
         assert_eq!(r.status[0].name, "robot1/apc: software stop");
         assert_eq!(r.status[2].message, "learning");
+
+        let inactive = Health {
+            inactive: true,
+            ..healthy.clone()
+        };
+        let r = report("/apc", Header::default(), &inactive);
+        assert_eq!((r.status[0].level, r.status[2].level), (WARN, OK));
+        assert!(r.status[0].message.starts_with("inactive"));
+        assert_eq!(r.status[2].message, "paused (inactive)");
 
         let troubled = Health {
             enabled: false,

@@ -235,7 +235,8 @@ impl FirstDelivery {
     }
 }
 
-/// Subscribes to `topic` (its name fully resolved) and forwards every message as an [`Incoming`].
+/// Subscribes to `topic` (its name fully resolved) and forwards every message as an [`Incoming`];
+/// the forwarding task (which owns the subscription) ends when its handle is aborted.
 #[allow(clippy::too_many_arguments)]
 pub fn subscribe<M, F, E>(
     node: &mut Node,
@@ -245,7 +246,7 @@ pub fn subscribe<M, F, E>(
     wrap: fn(M) -> Input,
     tx: UnboundedSender<E>,
     event: F,
-) -> Result<()>
+) -> Result<tokio::task::AbortHandle>
 where
     M: RosMessage + DeserializeOwned + Send + Sync + 'static,
     F: Fn(Incoming) -> E + Send + 'static,
@@ -259,7 +260,7 @@ where
     // Volatile topics carry live data only; transient-local ones (such as /track) are wanted
     // from the past.
     let volatile = topic.qos.durability == Durability::Volatile;
-    tokio::spawn(async move {
+    let task = tokio::spawn(async move {
         let stream = sub.async_stream();
         futures::pin_mut!(stream);
         let mut history = FirstDelivery::default();
@@ -319,7 +320,7 @@ where
             }
         }
     });
-    Ok(())
+    Ok(task.abort_handle())
 }
 
 #[cfg(test)]

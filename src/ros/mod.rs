@@ -12,6 +12,7 @@ pub mod fleet;
 pub mod io;
 pub mod latency;
 pub mod learner;
+pub mod lifecycle;
 pub mod node;
 pub mod params;
 pub mod probe;

@@ -160,6 +160,16 @@ pub(super) struct EnvState {
     ///
     /// [`Controller::check_listeners`]: super::Controller::check_listeners
     pub(super) unchecked_commands: u64,
+    /// The subscriptions' forwarding tasks: ended with the environment (a lifecycle cleanup).
+    readers: Vec<tokio::task::AbortHandle>,
+}
+
+impl Drop for EnvState {
+    fn drop(&mut self) {
+        for r in &self.readers {
+            r.abort();
+        }
+    }
 }
 
 impl EnvState {
@@ -200,6 +210,7 @@ impl EnvState {
         };
         let selection = io::publisher(node, &nc.topic(ns, &t.selection))?;
         let mut topics = HashMap::new();
+        let mut readers = Vec::new();
         let wrap = |i: Incoming| Event::In(i);
         let kinds = features
             .inputs
@@ -211,7 +222,7 @@ impl EnvState {
             let topic = &nc.topic(ns, topic);
             topics.insert(role, topic.name.clone());
             let tx = tx.clone();
-            match kind {
+            let reader = match kind {
                 Some(InputType::Odometry) => io::subscribe::<Odometry, _, _>(
                     node,
                     topic,
@@ -248,7 +259,8 @@ impl EnvState {
                     tx,
                     wrap,
                 )?,
-            }
+            };
+            readers.push(reader);
         }
         Ok(Self {
             namespace: if ns.is_empty() { "/".into() } else { ns.into() },
@@ -278,6 +290,7 @@ impl EnvState {
             last_activity: None,
             unchecked_commands: 0,
             stale: false,
+            readers,
         })
     }
 

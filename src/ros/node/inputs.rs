@@ -138,8 +138,9 @@ impl Controller {
                     return Err(self.fail_safe(&why));
                 }
             }
-            // applied by the control loop, which owns the watchdog (`set_parameter`)
-            Event::Parameter(..) => {}
+            // applied by the control loop, which owns the watchdog (`set_parameter`) and the
+            // lifecycle
+            Event::Parameter(..) | Event::Lifecycle(..) => {}
             Event::Service((call, reply)) => self.service(call, reply, learner),
         }
         Ok(false)

@@ -19,15 +19,19 @@
 //! `watchdog_timeout_ms`. A non-finite action is never published.
 
 //!
-//! In parts: [`wiring`] starts DDS, the learner, parameters and services and runs the event
-//! loop; [`env`] is one environment namespace (its subscriptions and command publisher);
+//! In parts: [`wiring`] starts DDS, the node with its parameters, services and lifecycle
+//! interface, and ends them; [`event_loop`] runs the one loop over events and timers and the
+//! lifecycle transitions; [`configured`] is the learner and the environments while configured;
+//! [`env`] is one environment namespace (its subscriptions and command publisher);
 //! [`steps`] is the step machine, pure and unit-tested, that lock-step and free-running share;
 //! [`inputs`] feeds it the events and carries out what it asks; [`outputs`] publishes commands,
 //! selections, status and diagnostics; [`requests`] answers parameters, services and
 //! checkpoints.
 
+mod configured;
 mod env;
 mod episodes;
+mod event_loop;
 mod inputs;
 mod outputs;
 mod requests;
@@ -57,6 +61,8 @@ enum Event {
     Parameter(String, ros2_client::ParameterValue),
     /// A call of one of the node's services ([`services`]).
     Service(services::Pending),
+    /// A `~/change_state` call of a lifecycle node ([`super::lifecycle`]).
+    Lifecycle(super::lifecycle::Pending),
 }
 
 /// Runs the node until `shutdown` resolves or `max_steps` is reached; writes a last
@@ -99,8 +105,12 @@ struct Controller {
     policy_rounds: u64,
     /// Free-running acting: explore or deterministic (`~/set_explore`).
     act_mode: ActMode,
-    /// The software stop allows acting (`node.enable`); false: zero commands, nothing stored.
+    /// The software stop allows acting (`node.enable`) and the node is active; false: zero
+    /// commands, nothing stored.
     enabled: bool,
+    /// Active: configured and activated (a lifecycle node), or not managed; false: inactive,
+    /// the zero command held and learning paused.
+    active: bool,
     /// `~/set_learning false` was called (and not undone).
     learning_paused: bool,
     /// use_sim_time: the newest /clock, in nanoseconds.

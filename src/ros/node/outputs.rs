@@ -226,6 +226,7 @@ impl Controller {
         let stale = self.summary.stale;
         let health = diagnostics::Health {
             enabled: self.enabled,
+            inactive: !self.active,
             rejected: (rejected, rejected - self.reported.0.min(rejected)),
             stale: (stale, stale - self.reported.1.min(stale)),
             zero_commands: self.summary.zero_commands,

@@ -124,12 +124,12 @@ impl Controller {
                 }
             },
             Call::SetLearning(on) => {
-                let what = if on {
-                    "learning resumed"
-                } else {
-                    "learning paused"
+                let what = match (on, self.active) {
+                    (true, true) => "learning resumed",
+                    (true, false) => "learning resumes when the node is activated",
+                    (false, _) => "learning paused",
                 };
-                let ok = sent(Request::SetLearning(on));
+                let ok = sent(Request::SetLearning(on && self.active));
                 if ok {
                     self.learning_paused = !on;
                 }
