@@ -1096,6 +1096,80 @@ async fn the_software_stop_holds_the_zero_command_until_enabled_and_when_stopped
     assert_eq!(summary.transitions, 10, "{summary:?}");
 }
 
+/// `~/change_state` of the node under test, called by `label`; its `success`.
+async fn change_state(
+    mock: &Mock,
+    client: &ros2_client::Client<
+        apc_rl::ros::lifecycle::ChangeStateRequest,
+        apc_rl::ros::lifecycle::ChangeStateResponse,
+    >,
+    label: &str,
+) -> bool {
+    timeout(Duration::from_secs(20), client.wait_for_service(&mock.node))
+        .await
+        .expect("no ~/change_state");
+    let request = apc_rl::ros::lifecycle::ChangeStateRequest {
+        transition: apc_rl::msgs::lifecycle::Transition {
+            id: 0,
+            label: label.into(),
+        },
+    };
+    timeout(Duration::from_secs(30), client.async_call_service(request))
+        .await
+        .unwrap_or_else(|_| panic!("{label}: no answer"))
+        .unwrap_or_else(|e| panic!("{label}: {e:?}"))
+        .success
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lifecycle_node_holds_zero_until_activated_and_again_once_deactivated_with_its_checkpoint()
+ {
+    let d = domain();
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = options(pointmaze("  lifecycle: true"), d);
+    o.checkpoint_dir = Some(dir.path().to_path_buf());
+    let node = Running::start(o);
+    let mut mock = Mock::new(d);
+    let client = mock
+        .node
+        .create_client::<apc_rl::ros::lifecycle::ChangeStateRequest, apc_rl::ros::lifecycle::ChangeStateResponse>(
+            ros2_client::ServiceMapping::Enhanced,
+            &Name::new("/apc", "change_state").unwrap(),
+            &ros2_client::ServiceTypeName::new("lifecycle_msgs", "ChangeState"),
+            qos(),
+            qos(),
+        )
+        .unwrap();
+    // unconfigured: no topics yet, and no activation without a configuration
+    assert!(!change_state(&mock, &client, "activate").await);
+    assert!(change_state(&mock, &client, "configure").await);
+    let maze = Maze::new(&mut mock, "").await;
+    let mut step = 0u32;
+    let mut exchange = async |n: u32| {
+        let mut zero = 0;
+        for _ in 0..n {
+            let c = maze.exchange(i64::from(step + 1) * 50_000_000, step).await;
+            zero += usize::from(is_zero(&c.twist));
+            step += 1;
+        }
+        zero
+    };
+    assert_eq!(exchange(5).await, 5, "inactive, yet it acted");
+    assert!(change_state(&mock, &client, "activate").await);
+    assert_eq!(exchange(8).await, 0, "active, yet zero commands");
+    let ckpt = dir.path().join("agent.ckpt");
+    assert!(!ckpt.exists());
+    assert!(change_state(&mock, &client, "deactivate").await);
+    assert!(ckpt.exists(), "deactivate answered before its checkpoint");
+    assert_eq!(exchange(4).await, 4, "deactivated, yet it acted");
+    assert!(change_state(&mock, &client, "activate").await);
+    assert_eq!(exchange(3).await, 0);
+    let summary = node.finish().await;
+    assert_eq!(summary.disabled, 9, "{summary:?}");
+    // only steps between two active observations become transitions (8 - 1 and 3 - 1)
+    assert_eq!(summary.transitions, 9, "{summary:?}");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn planar_commands_stay_within_the_speed_and_acceleration_limits() {
     let d = domain();

@@ -194,21 +194,28 @@ impl Configured {
             .send(Request::SetLearning(!c.learning_paused));
     }
 
-    /// The zero command to every environment at once and on every step after, nothing stored,
-    /// learning paused; returns the checkpoint file asked for (none without a checkpoint
-    /// directory), whose outcome comes as a [`Reply::Checkpointed`].
+    /// The zero command from now on, nothing stored, learning paused: free-running, to every
+    /// environment at once; lock-step, to an observation still waiting for its action (stamped
+    /// with it, the action on its way not published) and to every observation after. Returns
+    /// the checkpoint file asked for (none without a checkpoint directory), whose outcome
+    /// comes as a [`Reply::Checkpointed`].
     pub(super) fn deactivate(&mut self) -> Option<PathBuf> {
         let c = &mut self.ctl;
         c.active = false;
         c.enabled = false;
+        let free_running = c.config.node.mode == crate::node_config::ControlMode::FreeRunning;
         for env in 0..c.envs.len() {
-            let header = Header {
-                stamp: Time::from_nanos(c.now_ns()),
-                frame_id: String::new(),
+            let stamp = match c.envs[env].awaiting.take() {
+                Some(stamp) => Some(stamp),
+                None => free_running.then(|| c.now_ns()),
             };
-            c.publish_zero(env, &header);
-            // an action still on its way is not published (its stamp is no longer awaited)
-            c.envs[env].awaiting = None;
+            if let Some(stamp) = stamp {
+                let header = Header {
+                    stamp: Time::from_nanos(stamp),
+                    frame_id: String::new(),
+                };
+                c.publish_zero(env, &header);
+            }
             c.envs[env].steps.forget();
         }
         let _ = self.learner.requests.send(Request::SetLearning(false));
