@@ -9,6 +9,25 @@ use std::time::Duration;
 mod common;
 use common::{Guard, python, root, wait};
 
+/// Every type hash apc_rl announces is the one rosidl wrote for the type (the venv's
+/// `share/<pkg>/msg/<Type>.json`; apc_rl's own messages built into it by `make ros`).
+#[test]
+fn the_type_hash_table_is_rosidl_s() {
+    for (ros_type, hash) in apc_rl::msgs::type_hashes::TYPE_HASHES {
+        let (pkg, name) = ros_type.split_once("/msg/").unwrap();
+        let file = root().join(format!(".venv/share/{pkg}/msg/{name}.json"));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let rosidl = json["type_hashes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["type_name"] == *ros_type)
+            .unwrap_or_else(|| panic!("{ros_type} not in {}", file.display()));
+        assert_eq!(rosidl["hash_string"], *hash, "{ros_type}");
+    }
+}
+
 /// A DDS domain per test (they run in parallel; `test` 0-8): 210-227, beside bridge_e2e's
 /// 150-209 and below the long runs' 230-232 (security.rs's 224-229 run in another binary).
 fn domain(test: u16) -> u16 {
@@ -94,6 +113,26 @@ fn ros_args_rename_and_namespace_the_node_remap_its_topics_and_set_parameters() 
         ("/robot1/learner/set_explore", "std_srvs/srv/SetBool"),
     ] {
         assert_eq!(own["services"][service][0], ty, "{service}: {graph}");
+    }
+    // Every topic's endpoints carry their type's hash, the one rclpy gives its own publisher of
+    // that type (`ros2 topic info -v`); /rosout's and /parameter_events' too (ros2-client's).
+    let hashes = own["hashes"].as_object().unwrap();
+    for topic in [
+        "/base/cmd_vel",
+        "/robot1/odom",
+        "/robot1/apc/status",
+        "/rosout",
+    ] {
+        assert!(hashes.contains_key(topic), "{topic}: {graph}");
+    }
+    for (topic, h) in hashes {
+        let theirs = h["rclpy"].as_str().unwrap_or_default();
+        assert!(theirs.starts_with("RIHS01_"), "{topic}: {h}");
+        let ours = h["ours"].as_array().unwrap();
+        assert!(!ours.is_empty(), "{topic}: {h}");
+        for o in ours {
+            assert_eq!(o.as_str(), Some(theirs), "{topic}: {h}");
+        }
     }
     assert!(
         stderr.contains("--ros-args: parameter apc.eta = 0.5 (-p)"),

@@ -381,6 +381,7 @@ ros_message! {
 }
 
 pub mod schema;
+pub mod type_hashes;
 
 // --- lifecycle_msgs ---------------------------------------------------------------------------
 

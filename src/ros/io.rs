@@ -71,6 +71,7 @@ pub fn start_node(
     name: &str,
     enclave: Option<&super::security::Enclave>,
 ) -> Result<(ros2_client::Context, Node)> {
+    announce_type_hashes();
     let context =
         ros2_client::Context::with_options(super::security::context_options(domain, enclave))
             .context("cannot start DDS")?;
@@ -87,6 +88,19 @@ pub fn start_node(
         let _ = spinner.spin().await;
     });
     Ok((context, node))
+}
+
+/// Every type hash apc_rl knows ([`crate::msgs::type_hashes`]) in the USER_DATA of every
+/// endpoint of its type created from now on (RustDDS's per-type USER_DATA, vendor/README.md),
+/// as Jazzy's rmw announces it; called before a node's first endpoint.
+pub fn announce_type_hashes() {
+    use crate::msgs::type_hashes::{TYPE_HASHES, dds_type_name, user_data};
+    for (ros_type, _) in TYPE_HASHES {
+        ros2_client::dds::rustdds::dds::user_data::set_for_type(
+            &dds_type_name(ros_type),
+            user_data(ros_type),
+        );
+    }
 }
 
 /// A publisher of `M` on `topic` (its name fully resolved: `NodeConfig::topic`).

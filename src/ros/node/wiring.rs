@@ -97,6 +97,7 @@ impl Base {
                 e.dir.display()
             );
         }
+        io::announce_type_hashes();
         let context = Context::with_options(security::context_options(
             options.domain_id,
             options.enclave.as_ref(),
