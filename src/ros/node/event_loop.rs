@@ -22,6 +22,8 @@ use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender};
 
 /// How long a deactivation waits for its checkpoint to be on disk.
 const CHECKPOINT_WAIT: Duration = Duration::from_secs(60);
+/// How long the node stays up after answering a shutdown transition.
+const SHUTDOWN_ANSWER: Duration = Duration::from_millis(500);
 
 /// The node between its start and its end.
 pub(super) struct Loop {
@@ -181,6 +183,10 @@ impl Loop {
             Event::Lifecycle((transition, reply)) => {
                 let (success, end) = self.change_state(&transition).await;
                 let _ = reply.send(success);
+                if end {
+                    // the shutdown's answer goes out (and is acknowledged) before DDS closes
+                    tokio::time::sleep(SHUTDOWN_ANSWER).await;
+                }
                 return Ok(end);
             }
             Event::Parameter(name, value) => match &mut self.run {
