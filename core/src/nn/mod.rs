@@ -258,9 +258,19 @@ pub fn clip_grad_norm<M: Module>(
 /// one), copied out of burn: what the acting copy (`infer`) and the training copy (`dense`) hold.
 pub(crate) fn linear_weights(l: &Linear) -> (Vec<f32>, Vec<f32>) {
     let fan_out = l.weight.dims()[1];
+    // Read as data, no tensor op: an op on a parameter that is tracked (autodiff) puts a node
+    // into that parameter's graph, and a parameter no update replaces (a critic that is not
+    // trained, a policy that is not stepped) would keep every such node, which every later
+    // backward pass then walks.
     let bias = l.bias.as_ref().map_or_else(
         || vec![0.0; fan_out],
-        |b| to_vec(b.val().unsqueeze_dim::<2>(0)),
+        |b| {
+            b.val()
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .unwrap_or_default()
+        },
     );
     (to_vec(l.weight.val()), bias)
 }
