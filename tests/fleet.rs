@@ -108,6 +108,24 @@ fn body_in(dir: &Path, domain: u16, episodes: usize, steps: usize, ns: &str, nam
     )
 }
 
+/// Lock-step steps per second at most, for a test that does something while a robot runs: an
+/// unpaced robot on a fast, idle machine can finish first.
+const PACED_HZ: &str = "400";
+
+/// [`body_in`] at no more than [`PACED_HZ`] steps per second.
+fn paced_body_in(
+    dir: &Path,
+    domain: u16,
+    episodes: usize,
+    steps: usize,
+    ns: &str,
+    name: &str,
+) -> Guard {
+    let mut c = body_command(domain, episodes, steps, ns);
+    c.args(["--rate", PACED_HZ]);
+    spawn(c, &dir.join(format!("{name}.log")))
+}
+
 /// The PointMaze bridge in lock-step for `episodes` of `steps`, under `ns`.
 fn body_command(domain: u16, episodes: usize, steps: usize, ns: &str) -> Command {
     let mut c = bridge_sim("pointmaze", domain);
@@ -323,7 +341,7 @@ fn two_robots_feed_one_learner_one_restarted_and_another_learner_ignored() {
     let mut other_learn = learner(&other_config, d, domain, false, "other");
     let mut learn = learner(&config, d, domain, false, "learner");
     let (episodes, length) = (30, 100);
-    let mut sim1 = body_in(d, domain, episodes, length, "r1", "bridge1");
+    let mut sim1 = paced_body_in(d, domain, episodes, length, "r1", "bridge1");
     let mut r1 = robot_in(&config, d, domain, episodes * length, "r1", "r1");
     // r2 runs a while, is killed with its body, and starts again.
     let mut sim2 = body_in(d, domain, 100, 100, "r2", "bridge2a");
@@ -627,7 +645,10 @@ fn across_two_network_namespaces_a_cut_link_loses_no_step() {
         &d.join("learner.log"),
     );
     let mut sim = spawn(
-        Namespaces::exec(&ns.robot, &body_command(domain, episodes, length, "")),
+        Namespaces::exec(
+            &ns.robot,
+            body_command(domain, episodes, length, "").args(["--rate", PACED_HZ]),
+        ),
         &d.join("bridge.log"),
     );
     let mut node = spawn(
