@@ -588,3 +588,62 @@ fn a_malformed_ros_domain_id_is_refused_by_name_never_read_as_domain_0() {
         }
     }
 }
+
+/// `apc lifecycle get|set` drives a managed `apc run` without a ROS install: its state, a
+/// refused transition (non-zero, named), configure, and shutdown, which ends the node.
+#[test]
+fn apc_lifecycle_gets_the_state_and_takes_a_managed_node_through_its_transitions() {
+    let domain = (180 + ((std::process::id() + 35) % 40) as u16).to_string();
+    let mut node = common::Guard(
+        apc()
+            .env("ROS_DOMAIN_ID", &domain)
+            .args(["run", "--config", "config/pointmaze.yaml"])
+            .args(["--ros-args", "-p", "node.lifecycle:=true"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let lifecycle = |args: &[&str]| {
+        apc()
+            .env("ROS_DOMAIN_ID", &domain)
+            .arg("lifecycle")
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    assert_eq!(
+        succeeded(&lifecycle(&["get", "/apc"])).trim(),
+        "unconfigured [1]"
+    );
+    let refused = lifecycle(&["set", "/apc", "activate"]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("Transitioning failed: /apc refused 'activate'"),
+        "{err}"
+    );
+    assert_eq!(
+        succeeded(&lifecycle(&["set", "/apc", "configure"])).trim(),
+        "Transitioning successful"
+    );
+    assert_eq!(
+        succeeded(&lifecycle(&["get", "/apc"])).trim(),
+        "inactive [2]"
+    );
+    succeeded(&lifecycle(&["set", "/apc", "shutdown"]));
+    let status = common::wait(
+        &mut node.0,
+        std::time::Duration::from_secs(20),
+        "apc run after shutdown",
+    );
+    assert!(status.success(), "{status}");
+    // a node that is not there: named, within the timeout
+    let missing = lifecycle(&["get", "/nobody", "--timeout", "1"]);
+    assert!(!missing.status.success());
+    assert!(
+        String::from_utf8_lossy(&missing.stderr).contains("/nobody/get_state: no answer"),
+        "{}",
+        String::from_utf8_lossy(&missing.stderr)
+    );
+}

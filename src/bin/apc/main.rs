@@ -21,6 +21,7 @@ mod bench;
 mod demo;
 mod experiment;
 mod learn;
+mod lifecycle;
 mod node;
 mod samples;
 mod sim;
@@ -126,6 +127,12 @@ enum Command {
     /// once), runs the update rounds, publishes policy snapshots and a heartbeat, and writes
     /// checkpoints with the replay memory and what it holds of each robot (docs/FLEET.md).
     Learn(learn::LearnArgs),
+    /// A managed node's lifecycle (`node.lifecycle: true`): its state, or a transition
+    /// (configure, activate, deactivate, cleanup, shutdown), as `ros2 lifecycle get|set` does.
+    Lifecycle {
+        #[command(subcommand)]
+        what: lifecycle::LifecycleCommand,
+    },
     /// Check configuration files: parse, reject unknown keys, range-check every value.
     Check(CheckArgs),
     /// Train on the built-in point-mass task (pure Rust, no ROS): a quick look at the learning core.
@@ -247,6 +254,7 @@ fn run(cli: Cli, ros_args: &apc_rl::ros::args::RosArgs) -> Result<()> {
         Command::Record(args) => node::record(args),
         Command::Run(args) => node::run_node(args, ros_args),
         Command::Learn(args) => learn::learn(args),
+        Command::Lifecycle { what } => lifecycle::lifecycle(what),
         Command::Check(args) => check(&args),
         Command::Sim(args) => sim::sim(args),
         Command::Bench { what } => bench::run(what),

@@ -255,3 +255,93 @@ fn serve<Res: Message + Clone + Serialize + Send + Sync + 'static>(
     });
     Ok(())
 }
+
+/// What `apc lifecycle` asks of a managed node.
+#[derive(Clone, Debug)]
+pub enum Ask {
+    /// `~/get_state`.
+    Get,
+    /// `~/change_state` with this transition label (`configure`, `activate`, ...).
+    Set(String),
+}
+
+/// Calls `node`'s (fully qualified, e.g. `/apc`) lifecycle service for `ask` from a node of its
+/// own on `domain` (secured with `enclave` when given), as `ros2 lifecycle get|set` does, and
+/// returns the line it would print: the state (`inactive [2]`), or `Transitioning successful`.
+/// A refused transition, or a node that does not answer within `wait`, is an error naming it.
+pub async fn call(
+    domain: u16,
+    enclave: Option<&super::security::Enclave>,
+    node: &str,
+    ask: &Ask,
+    wait: std::time::Duration,
+) -> Result<String> {
+    let (_context, mut client_node) =
+        super::io::start_node(domain, "apc_lifecycle_client", enclave)?;
+    let qos =
+        QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 10 });
+    let name = |n: &str| Name::new(node, n).with_context(|| format!("{node}/{n}"));
+    let ty = |n: &str| ServiceTypeName::new("lifecycle_msgs", n);
+    let within = |what: String| async move {
+        tokio::time::sleep(wait).await;
+        anyhow::bail!("{what}: no answer within {} s", wait.as_secs_f64())
+    };
+    match ask {
+        Ask::Get => {
+            let client = client_node.create_client::<EmptyRequest, GetStateResponse>(
+                ServiceMapping::Enhanced,
+                &name("get_state")?,
+                &ty("GetState"),
+                qos.clone(),
+                qos,
+            )?;
+            let what = format!("{node}/get_state");
+            let answer = async {
+                client.wait_for_service(&client_node).await;
+                client
+                    .async_call_service(EmptyRequest::default())
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{what}: {e:?}"))
+            };
+            let s = tokio::select! {
+                r = answer => r?.current_state,
+                r = within(format!("{node}/get_state")) => return r,
+            };
+            Ok(format!("{} [{}]", s.label, s.id))
+        }
+        Ask::Set(label) => {
+            let client = client_node.create_client::<ChangeStateRequest, ChangeStateResponse>(
+                ServiceMapping::Enhanced,
+                &name("change_state")?,
+                &ty("ChangeState"),
+                qos.clone(),
+                qos,
+            )?;
+            let what = format!("{node}/change_state");
+            let request = ChangeStateRequest {
+                transition: crate::msgs::lifecycle::Transition {
+                    id: 0,
+                    label: label.clone(),
+                },
+            };
+            let answer = async {
+                client.wait_for_service(&client_node).await;
+                client
+                    .async_call_service(request)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{what}: {e:?}"))
+            };
+            let success = tokio::select! {
+                r = answer => r?.success,
+                r = within(format!("{node}/change_state")) => return r,
+            };
+            if !success {
+                anyhow::bail!(
+                    "Transitioning failed: {node} refused '{label}' (its log says why; `apc \
+                     lifecycle get {node}` gives its state)"
+                );
+            }
+            Ok("Transitioning successful".to_string())
+        }
+    }
+}
