@@ -258,25 +258,20 @@ pub fn clip_grad_norm<M: Module>(
 /// one), copied out of burn: what the acting copy (`infer`) and the training copy (`dense`) hold.
 pub(crate) fn linear_weights(l: &Linear) -> (Vec<f32>, Vec<f32>) {
     let fan_out = l.weight.dims()[1];
-    // Read as data, no tensor op: an op on a parameter that is tracked (autodiff) puts a node
+    // Read as data (`to_vec`), no tensor op: an op on a parameter that is tracked (autodiff) puts a node
     // into that parameter's graph, and a parameter no update replaces (a critic that is not
     // trained, a policy that is not stepped) would keep every such node, which every later
     // backward pass then walks.
-    let bias = l.bias.as_ref().map_or_else(
-        || vec![0.0; fan_out],
-        |b| {
-            b.val()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .unwrap_or_default()
-        },
-    );
+    let bias = l
+        .bias
+        .as_ref()
+        .map_or_else(|| vec![0.0; fan_out], |b| to_vec(b.val()));
     (to_vec(l.weight.val()), bias)
 }
 
-/// Flattens a `[batch, width]` tensor to a row-major `Vec<f32>`.
-pub fn to_vec(t: Tensor<2>) -> Vec<f32> {
+/// Flattens a tensor (`[batch, width]`, or a bias `[width]`) to a row-major `Vec<f32>`, reading
+/// its data (no tensor op).
+pub fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data()
         .convert::<f32>()
         .try_into_vec::<f32>()
