@@ -233,6 +233,20 @@ impl Maze {
             .unwrap();
     }
 
+    /// `n` lock-step exchanges from step `*step` on (50 ms apart in stamps); how many commands
+    /// were zero.
+    async fn zeros(&self, step: &mut u32, n: u32) -> usize {
+        let mut zero = 0;
+        for _ in 0..n {
+            let c = self
+                .exchange(i64::from(*step + 1) * 50_000_000, *step)
+                .await;
+            zero += usize::from(is_zero(&c.twist));
+            *step += 1;
+        }
+        zero
+    }
+
     /// One lock-step exchange: observation out, the command for it back.
     async fn exchange(&self, stamp: i64, step: u32) -> TwistStamped {
         self.send(stamp, 0.01 * f64::from(step), step, -0.5, false);
@@ -1060,15 +1074,7 @@ async fn the_software_stop_holds_the_zero_command_until_enabled_and_when_stopped
     let mut mock = Mock::new(d);
     let maze = Maze::new(&mut mock, "").await;
     let mut step = 0u32;
-    let mut exchange = async |n: u32| {
-        let mut zero = 0;
-        for _ in 0..n {
-            let c = maze.exchange(i64::from(step + 1) * 50_000_000, step).await;
-            zero += usize::from(is_zero(&c.twist));
-            step += 1;
-        }
-        zero
-    };
+    let mut exchange = async |n: u32| maze.zeros(&mut step, n).await;
     // required: nothing enables it yet
     assert_eq!(exchange(5).await, 5, "acted before it was enabled");
     let enable = latched_bool(&mut mock, "/apc", "enable");
@@ -1145,15 +1151,7 @@ async fn a_lifecycle_node_holds_zero_until_activated_and_again_once_deactivated_
     assert!(change_state(&mock, &client, "configure").await);
     let maze = Maze::new(&mut mock, "").await;
     let mut step = 0u32;
-    let mut exchange = async |n: u32| {
-        let mut zero = 0;
-        for _ in 0..n {
-            let c = maze.exchange(i64::from(step + 1) * 50_000_000, step).await;
-            zero += usize::from(is_zero(&c.twist));
-            step += 1;
-        }
-        zero
-    };
+    let mut exchange = async |n: u32| maze.zeros(&mut step, n).await;
     assert_eq!(exchange(5).await, 5, "inactive, yet it acted");
     assert!(change_state(&mock, &client, "activate").await);
     assert_eq!(exchange(8).await, 0, "active, yet zero commands");

@@ -289,6 +289,20 @@ fn against_rclpy(
     log: &std::path::Path,
     script: &[&str],
 ) -> (std::process::Output, String) {
+    let (out, stderr, _) = node_and_script(domain, config, extra, log, script, false);
+    (out, stderr)
+}
+
+/// [`against_rclpy`], the node then stopped (`by_itself`: waited for, as it ends on its own);
+/// the script's output (it must succeed), the node's log and how the node ended.
+fn node_and_script(
+    domain: u16,
+    config: &str,
+    extra: &[&str],
+    log: &std::path::Path,
+    script: &[&str],
+    by_itself: bool,
+) -> (std::process::Output, String, std::process::ExitStatus) {
     let mut node = Guard(
         Command::new(env!("CARGO_BIN_EXE_apc"))
             .current_dir(root())
@@ -306,16 +320,24 @@ fn against_rclpy(
         .args(script)
         .output()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
-    let _ = node.0.kill();
-    let _ = wait(&mut node.0, Duration::from_secs(10), "apc run");
+    let status = if by_itself {
+        wait(
+            &mut node.0,
+            Duration::from_secs(20),
+            "apc run after shutdown",
+        )
+    } else {
+        std::thread::sleep(Duration::from_millis(300));
+        let _ = node.0.kill();
+        wait(&mut node.0, Duration::from_secs(10), "apc run")
+    };
     let stderr = std::fs::read_to_string(log).unwrap();
     assert!(
         out.status.success(),
         "{}\n{stderr}",
         String::from_utf8_lossy(&out.stderr)
     );
-    (out, stderr)
+    (out, stderr, status)
 }
 
 #[test]
@@ -467,38 +489,18 @@ fn lifecycle_against_rclpy(
     log: &std::path::Path,
     script_args: &[&str],
 ) -> (serde_json::Value, String, std::process::ExitStatus) {
-    let mut node = Guard(
-        Command::new(env!("CARGO_BIN_EXE_apc"))
-            .current_dir(root())
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .args(["run", "--config", "config/pointmaze.yaml"])
-            .args(extra)
-            .args(["--ros-args", "-p", "node.lifecycle:=true"])
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(log).unwrap())
-            .spawn()
-            .unwrap(),
-    );
-    let out = Command::new(python())
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .args(["tests/rclpy/lifecycle.py", "--node", "/apc"])
-        .args(script_args)
-        .output()
-        .unwrap();
-    let status = wait(
-        &mut node.0,
-        Duration::from_secs(20),
-        "apc run after shutdown",
-    );
-    let stderr = std::fs::read_to_string(log).unwrap();
-    assert!(
-        out.status.success(),
-        "{}\n{stderr}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let answers = serde_json::from_slice(&out.stdout).unwrap();
-    (answers, stderr, status)
+    let extra: Vec<&str> = extra
+        .iter()
+        .copied()
+        .chain(["--ros-args", "-p", "node.lifecycle:=true"])
+        .collect();
+    let script: Vec<&str> = ["tests/rclpy/lifecycle.py", "--node", "/apc"]
+        .into_iter()
+        .chain(script_args.iter().copied())
+        .collect();
+    let (out, stderr, status) =
+        node_and_script(domain, "config/pointmaze.yaml", &extra, log, &script, true);
+    (serde_json::from_slice(&out.stdout).unwrap(), stderr, status)
 }
 
 #[test]

@@ -11,17 +11,19 @@
 
 use anyhow::{Context, Result};
 use futures::StreamExt;
-use ros2_client::{Message, Name, Node, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::{Message, Name, Node, QosProfile, Server, ServiceMapping, ServiceTypeName};
 use serde::{Deserialize, Serialize};
+use std::future::Future;
 use tokio::sync::oneshot;
 
-/// std_srvs/srv/Trigger request (an empty message: rosidl gives it one placeholder byte).
+/// An empty request (std_srvs/Trigger's, lifecycle_msgs/GetState's, ...): rosidl gives an empty
+/// structure one placeholder byte.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct TriggerRequest {
+pub struct EmptyRequest {
     /// rosidl's placeholder member of an empty structure.
     pub structure_needs_at_least_one_member: u8,
 }
-impl Message for TriggerRequest {}
+impl Message for EmptyRequest {}
 
 /// std_srvs/srv/SetBool request.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -55,6 +57,37 @@ pub enum Call {
 /// A call with the channel for its answer (`success`, `message`).
 pub type Pending = (Call, oneshot::Sender<(bool, String)>);
 
+/// The services' QoS, rclcpp's default for services (reliable, volatile, keep the last 10).
+pub fn qos() -> QosProfile {
+    QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 10 })
+}
+
+/// A task on the current runtime that answers every call of `server` (named `shown` in the
+/// logs) with `answer(request)`; a bad request or an answer that cannot be sent is warned about.
+pub fn spawn_server<Req, Res, F, Fut>(server: Server<Req, Res>, shown: String, answer: F)
+where
+    Req: Message + Clone + Send + Sync + 'static,
+    Res: Message + Clone + Send + Sync + 'static,
+    F: Fn(Req) -> Fut + Send + 'static,
+    Fut: Future<Output = Res> + Send,
+{
+    tokio::spawn(async move {
+        let requests = server.receive_request_stream();
+        futures::pin_mut!(requests);
+        while let Some(r) = requests.next().await {
+            match r {
+                Ok((id, request)) => {
+                    let response = answer(request).await;
+                    if let Err(e) = server.async_send_response(id, response).await {
+                        tracing::warn!("{shown}: cannot send the answer: {e:?}");
+                    }
+                }
+                Err(e) => tracing::warn!("{shown}: bad request: {e:?}"),
+            }
+        }
+    });
+}
+
 /// Creates the three servers on `node` (fully qualified name `fqn`) and their tasks on the
 /// current runtime; each call goes to `forward`.
 pub fn start(
@@ -62,14 +95,13 @@ pub fn start(
     fqn: &str,
     forward: impl Fn(Pending) -> bool + Clone + Send + Sync + 'static,
 ) -> Result<()> {
-    let qos =
-        QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 10 });
+    let qos = qos();
     let name = |n: &str| Name::new(fqn, n).with_context(|| format!("service {fqn}/{n}"));
     let trigger = ServiceTypeName::new("std_srvs", "Trigger");
     let set_bool = ServiceTypeName::new("std_srvs", "SetBool");
 
     let save = node
-        .create_server::<TriggerRequest, SuccessResponse>(
+        .create_server::<EmptyRequest, SuccessResponse>(
             ServiceMapping::Enhanced,
             &name("save_checkpoint")?,
             &trigger,
@@ -78,18 +110,9 @@ pub fn start(
         )
         .context("cannot create ~/save_checkpoint")?;
     let f = forward.clone();
-    tokio::spawn(async move {
-        let requests = save.receive_request_stream();
-        futures::pin_mut!(requests);
-        while let Some(r) = requests.next().await {
-            match r {
-                Ok((id, _)) => {
-                    let answer = ask(&f, Call::SaveCheckpoint).await;
-                    respond(&save, id, answer, "save_checkpoint").await;
-                }
-                Err(e) => tracing::warn!("~/save_checkpoint: bad request: {e:?}"),
-            }
-        }
+    spawn_server(save, "~/save_checkpoint".into(), move |_| {
+        let f = f.clone();
+        async move { answer(&f, Call::SaveCheckpoint).await }
     });
 
     for (service, make) in [
@@ -106,42 +129,26 @@ pub fn start(
             )
             .with_context(|| format!("cannot create ~/{service}"))?;
         let f = forward.clone();
-        tokio::spawn(async move {
-            let requests = server.receive_request_stream();
-            futures::pin_mut!(requests);
-            while let Some(r) = requests.next().await {
-                match r {
-                    Ok((id, req)) => {
-                        let answer = ask(&f, make(req.data)).await;
-                        respond(&server, id, answer, service).await;
-                    }
-                    Err(e) => tracing::warn!("~/{service}: bad request: {e:?}"),
-                }
-            }
-        });
+        spawn_server(
+            server,
+            format!("~/{service}"),
+            move |req: SetBoolRequest| {
+                let f = f.clone();
+                async move { answer(&f, make(req.data)).await }
+            },
+        );
     }
     Ok(())
 }
 
-async fn ask(forward: &impl Fn(Pending) -> bool, call: Call) -> (bool, String) {
+/// The control loop's answer to `call`, as the services' response.
+async fn answer(forward: &impl Fn(Pending) -> bool, call: Call) -> SuccessResponse {
     let (tx, rx) = oneshot::channel();
-    if !forward((call, tx)) {
-        return (false, "the node is shutting down".into());
-    }
-    rx.await
-        .unwrap_or((false, "the node stopped before answering".into()))
-}
-
-async fn respond<Req: Message + Clone + 'static>(
-    server: &ros2_client::Server<Req, SuccessResponse>,
-    id: ros2_client::RmwRequestId,
-    (success, message): (bool, String),
-    service: &str,
-) {
-    if let Err(e) = server
-        .async_send_response(id, SuccessResponse { success, message })
-        .await
-    {
-        tracing::warn!("~/{service}: cannot send the answer: {e:?}");
-    }
+    let (success, message) = if forward((call, tx)) {
+        rx.await
+            .unwrap_or((false, "the node stopped before answering".into()))
+    } else {
+        (false, "the node is shutting down".into())
+    };
+    SuccessResponse { success, message }
 }

@@ -7,15 +7,16 @@
 //! The queries are answered here from the shared current state; a `~/change_state` call goes
 //! to the control loop, which runs the transition's work (configure, activate, ...) and answers
 //! `success`. What each transition does to the node is the control loop's
-//! (`node::managed`); the state machine itself is [`machine`], pure.
+//! (`node::event_loop`); the state machine itself is [`machine`], pure. The same services are
+//! called from the command line by [`call`] (`apc lifecycle`).
 
 pub mod machine;
 
+use super::services::{EmptyRequest, qos, spawn_server};
 use crate::msgs::lifecycle::TransitionEvent;
 use anyhow::{Context as _, Result};
-use futures::StreamExt;
 use machine::{Edge, Outcome, State};
-use ros2_client::{Message, Name, Node, Publisher, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::{Message, Name, Node, Publisher, ServiceMapping, ServiceTypeName};
 use serde::{Deserialize, Serialize};
 use std::sync::{Arc, Mutex};
 use tokio::sync::oneshot;
@@ -33,14 +34,6 @@ pub struct ChangeStateResponse {
     pub success: bool,
 }
 impl Message for ChangeStateResponse {}
-
-/// The request of GetState, GetAvailableStates and GetAvailableTransitions (empty: rosidl's
-/// placeholder byte).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct EmptyRequest {
-    pub structure_needs_at_least_one_member: u8,
-}
-impl Message for EmptyRequest {}
 
 /// lifecycle_msgs/srv/GetState response.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -70,8 +63,6 @@ pub type Pending = (crate::msgs::lifecycle::Transition, oneshot::Sender<bool>);
 pub struct Lifecycle {
     state: Arc<Mutex<State>>,
     events: Publisher<TransitionEvent>,
-    /// The transition running, between [`Lifecycle::begin`] and [`Lifecycle::finish`].
-    during: Option<&'static Edge>,
 }
 
 impl Lifecycle {
@@ -82,8 +73,7 @@ impl Lifecycle {
         fqn: &str,
         forward: impl Fn(Pending) -> bool + Send + Sync + 'static,
     ) -> Result<Self> {
-        let qos = QosProfile::publisher_default()
-            .history(ros2_client::qos::History::KeepLast { depth: 10 });
+        let qos = qos();
         let name = |n: &str| Name::new(fqn, n).with_context(|| format!("{fqn}/{n}"));
         let ty = |n: &str| ServiceTypeName::new("lifecycle_msgs", n);
         let state = Arc::new(Mutex::new(State::Unconfigured));
@@ -97,27 +87,19 @@ impl Lifecycle {
                 qos.clone(),
             )
             .context("cannot create ~/change_state")?;
-        tokio::spawn(async move {
-            let requests = change.receive_request_stream();
-            futures::pin_mut!(requests);
-            while let Some(r) = requests.next().await {
-                let (id, req) = match r {
-                    Ok(r) => r,
-                    Err(e) => {
-                        tracing::warn!("~/change_state: bad request: {e:?}");
-                        continue;
-                    }
-                };
-                let (tx, rx) = oneshot::channel();
-                let success = forward((req.transition, tx)) && rx.await.unwrap_or(false);
-                if let Err(e) = change
-                    .async_send_response(id, ChangeStateResponse { success })
-                    .await
-                {
-                    tracing::warn!("~/change_state: cannot send the answer: {e:?}");
+        let forward = Arc::new(forward);
+        spawn_server(
+            change,
+            "~/change_state".into(),
+            move |req: ChangeStateRequest| {
+                let forward = forward.clone();
+                async move {
+                    let (tx, rx) = oneshot::channel();
+                    let success = forward((req.transition, tx)) && rx.await.unwrap_or(false);
+                    ChangeStateResponse { success }
                 }
-            }
-        });
+            },
+        );
 
         let current = state.clone();
         serve(node, name("get_state")?, ty("GetState"), &qos, move || {
@@ -164,11 +146,7 @@ impl Lifecycle {
                 qos: Default::default(),
             },
         )?;
-        Ok(Self {
-            state,
-            events,
-            during: None,
-        })
+        Ok(Self { state, events })
     }
 
     pub fn state(&self) -> State {
@@ -179,24 +157,20 @@ impl Lifecycle {
     /// transition's state (its event published), and the edge is returned for the control
     /// loop to carry out; a refused request leaves the state as it is and says why.
     pub fn begin(
-        &mut self,
+        &self,
         asked: &crate::msgs::lifecycle::Transition,
     ) -> Result<&'static Edge, String> {
         let edge = machine::begin(self.state(), asked.id, &asked.label)?;
         self.take(edge);
-        self.during = Some(edge);
         Ok(edge)
     }
 
     /// Ends the running transition with its callback's `outcome`; returns the state it leads
     /// to (error processing after an error: call again with that callback's outcome).
-    pub fn finish(&mut self, outcome: Outcome) -> State {
+    pub fn finish(&self, outcome: Outcome) -> State {
         let state = self.state();
         let edge = machine::finish(state, outcome);
         self.take(edge);
-        if !edge.goal.is_transition() {
-            self.during = None;
-        }
         edge.goal
     }
 
@@ -226,8 +200,8 @@ fn serve<Res: Message + Clone + Serialize + Send + Sync + 'static>(
     node: &mut Node,
     name: Name,
     ty: ServiceTypeName,
-    qos: &QosProfile,
-    answer: impl Fn() -> Res + Send + 'static,
+    qos: &ros2_client::QosProfile,
+    answer: impl Fn() -> Res + Send + Sync + 'static,
 ) -> Result<()> {
     let shown = name.to_string();
     let server = node
@@ -239,19 +213,10 @@ fn serve<Res: Message + Clone + Serialize + Send + Sync + 'static>(
             qos.clone(),
         )
         .with_context(|| format!("cannot create {shown}"))?;
-    tokio::spawn(async move {
-        let requests = server.receive_request_stream();
-        futures::pin_mut!(requests);
-        while let Some(r) = requests.next().await {
-            match r {
-                Ok((id, _)) => {
-                    if let Err(e) = server.async_send_response(id, answer()).await {
-                        tracing::warn!("{shown}: cannot send the answer: {e:?}");
-                    }
-                }
-                Err(e) => tracing::warn!("{shown}: bad request: {e:?}"),
-            }
-        }
+    let answer = Arc::new(answer);
+    spawn_server(server, shown, move |_| {
+        let answer = answer.clone();
+        async move { answer() }
     });
     Ok(())
 }
@@ -276,66 +241,40 @@ pub async fn call(
     ask: &Ask,
     wait: std::time::Duration,
 ) -> Result<String> {
-    let (_context, mut client_node) =
-        super::io::start_node(domain, "apc_lifecycle_client", enclave)?;
-    let qos =
-        QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 10 });
-    let name = |n: &str| Name::new(node, n).with_context(|| format!("{node}/{n}"));
-    let ty = |n: &str| ServiceTypeName::new("lifecycle_msgs", n);
-    let within = |what: String| async move {
-        tokio::time::sleep(wait).await;
-        anyhow::bail!("{what}: no answer within {} s", wait.as_secs_f64())
-    };
+    let (_context, mut client) = super::io::start_node(domain, "apc_lifecycle_client", enclave)?;
     match ask {
         Ask::Get => {
-            let client = client_node.create_client::<EmptyRequest, GetStateResponse>(
-                ServiceMapping::Enhanced,
-                &name("get_state")?,
-                &ty("GetState"),
-                qos.clone(),
-                qos,
-            )?;
-            let what = format!("{node}/get_state");
-            let answer = async {
-                client.wait_for_service(&client_node).await;
-                client
-                    .async_call_service(EmptyRequest::default())
-                    .await
-                    .map_err(|e| anyhow::anyhow!("{what}: {e:?}"))
-            };
-            let s = tokio::select! {
-                r = answer => r?.current_state,
-                r = within(format!("{node}/get_state")) => return r,
-            };
-            Ok(format!("{} [{}]", s.label, s.id))
+            let r: GetStateResponse = call_service(
+                &mut client,
+                node,
+                "get_state",
+                "GetState",
+                EmptyRequest::default(),
+                wait,
+            )
+            .await?;
+            Ok(format!(
+                "{} [{}]",
+                r.current_state.label, r.current_state.id
+            ))
         }
         Ask::Set(label) => {
-            let client = client_node.create_client::<ChangeStateRequest, ChangeStateResponse>(
-                ServiceMapping::Enhanced,
-                &name("change_state")?,
-                &ty("ChangeState"),
-                qos.clone(),
-                qos,
-            )?;
-            let what = format!("{node}/change_state");
             let request = ChangeStateRequest {
                 transition: crate::msgs::lifecycle::Transition {
                     id: 0,
                     label: label.clone(),
                 },
             };
-            let answer = async {
-                client.wait_for_service(&client_node).await;
-                client
-                    .async_call_service(request)
-                    .await
-                    .map_err(|e| anyhow::anyhow!("{what}: {e:?}"))
-            };
-            let success = tokio::select! {
-                r = answer => r?.success,
-                r = within(format!("{node}/change_state")) => return r,
-            };
-            if !success {
+            let r: ChangeStateResponse = call_service(
+                &mut client,
+                node,
+                "change_state",
+                "ChangeState",
+                request,
+                wait,
+            )
+            .await?;
+            if !r.success {
                 anyhow::bail!(
                     "Transitioning failed: {node} refused '{label}' (its log says why; `apc \
                      lifecycle get {node}` gives its state)"
@@ -343,5 +282,39 @@ pub async fn call(
             }
             Ok("Transitioning successful".to_string())
         }
+    }
+}
+
+/// One call of `node`'s lifecycle_msgs service `service` (of type `ty`) from `client`, waiting
+/// for the service and its answer at most `wait`.
+async fn call_service<Req, Res>(
+    client: &mut Node,
+    node: &str,
+    service: &str,
+    ty: &str,
+    request: Req,
+    wait: std::time::Duration,
+) -> Result<Res>
+where
+    Req: Message + Clone + 'static,
+    Res: Message + Clone + 'static,
+{
+    let what = format!("{node}/{service}");
+    let name = Name::new(node, service).with_context(|| what.clone())?;
+    let qos = qos();
+    let server = client.create_client::<Req, Res>(
+        ServiceMapping::Enhanced,
+        &name,
+        &ServiceTypeName::new("lifecycle_msgs", ty),
+        qos.clone(),
+        qos,
+    )?;
+    let answer = async {
+        server.wait_for_service(client).await;
+        server.async_call_service(request).await
+    };
+    match tokio::time::timeout(wait, answer).await {
+        Ok(r) => r.map_err(|e| anyhow::anyhow!("{what}: {e:?}")),
+        Err(_) => anyhow::bail!("{what}: no answer within {} s", wait.as_secs_f64()),
     }
 }

@@ -20,8 +20,12 @@ use std::time::Duration;
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender};
 
 /// What `config` and `options` ask that can be refused before anything starts: the features,
-/// the command's size against the task, a resume with a remote learner.
-pub(super) fn check(options: &RunOptions, config: &Config) -> Result<TaskFeatures> {
+/// the command's size against the task, a resume with a remote learner. The features and the
+/// command's mapping when they can be had.
+pub(super) fn check(
+    options: &RunOptions,
+    config: &Config,
+) -> Result<(TaskFeatures, crate::features::command::CommandMapping)> {
     let features = TaskFeatures::from_config(config).map_err(anyhow::Error::msg)?;
     let mapping = command_mapping(config)?;
     if mapping.action_dim() != config.task.action_dim {
@@ -34,7 +38,7 @@ pub(super) fn check(options: &RunOptions, config: &Config) -> Result<TaskFeature
     if config.node.learner == crate::node_config::LearnerPlace::Remote && options.resume.is_some() {
         bail!("--resume: node.learner is remote, and the learner (apc learn --resume) resumes");
     }
-    Ok(features)
+    Ok((features, mapping))
 }
 
 /// The learner and the controller of a configured node.
@@ -55,8 +59,7 @@ impl Configured {
         tx: &UnboundedSender<Event>,
     ) -> Result<Self> {
         config.validate("the configuration with its parameters")?;
-        let features = check(options, &config)?;
-        let mapping = command_mapping(&config)?;
+        let (features, mapping) = check(options, &config)?;
         let nc = &config.node;
         let checkpoint_dir = options
             .checkpoint_dir
@@ -167,7 +170,7 @@ impl Configured {
             policy_rounds: u64::MAX,
             max_steps: options.max_steps,
             act_mode: nc.acting.mode,
-            enabled: false,
+            enabled: base.enable.enabled,
             active: false,
             sim_time: base.sim_time.clone(),
             learning_paused: !nc.acting.learn,
@@ -184,10 +187,9 @@ impl Configured {
 
     /// Acting and learning (unless `~/set_learning false` or `node.acting.learn: false` says
     /// otherwise); the software stop still holds the node when it says so.
-    pub(super) fn activate(&mut self, enabled: bool) {
+    pub(super) fn activate(&mut self) {
         let c = &mut self.ctl;
         c.active = true;
-        c.enabled = enabled;
         let _ = self
             .learner
             .requests
@@ -202,7 +204,6 @@ impl Configured {
     pub(super) fn deactivate(&mut self) -> Option<PathBuf> {
         let c = &mut self.ctl;
         c.active = false;
-        c.enabled = false;
         let free_running = c.config.node.mode == crate::node_config::ControlMode::FreeRunning;
         for env in 0..c.envs.len() {
             let stamp = match c.envs[env].awaiting.take() {
@@ -229,8 +230,8 @@ impl Configured {
     }
 
     /// Stops the learner after its last checkpoint (when there is a checkpoint directory) and
-    /// returns the run's summary and the last checkpoint's outcome; `cpu` is the process's
-    /// clock, `failed` that a fault ends the run. Events that came meanwhile and are not the
+    /// returns the run's summary and the last checkpoint's outcome; `failed`: a fault ends the
+    /// run. Events that came meanwhile and are not the
     /// learner's go to `backlog`.
     pub(super) async fn finish(
         mut self,

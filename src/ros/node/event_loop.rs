@@ -79,18 +79,22 @@ impl Loop {
                 self.resume.clone(),
                 &self.tx,
             )?;
-            run.activate(self.base.enable.enabled);
+            run.activate();
             self.run = Some(run);
         }
-        let nc = self.options.config.node.clone();
+        let nc = &self.options.config.node;
+        let (status_period, control_period) = (
+            Duration::from_secs_f64(nc.status_period_s),
+            Duration::from_secs_f64(1.0 / nc.rate_hz),
+        );
+        let free_running = nc.mode == ControlMode::FreeRunning;
         // The learner's health: a dead learner thread is found within one tick.
         let mut health = tokio::time::interval(Duration::from_millis(50));
         health.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut status = tokio::time::interval(Duration::from_secs_f64(nc.status_period_s));
+        let mut status = tokio::time::interval(status_period);
         status.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut control = tokio::time::interval(Duration::from_secs_f64(1.0 / nc.rate_hz));
+        let mut control = tokio::time::interval(control_period);
         control.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let free_running = nc.mode == ControlMode::FreeRunning;
         let max_duration = self.options.max_duration;
         let budget = async {
             match max_duration {
@@ -172,7 +176,7 @@ impl Loop {
         };
         let enabled = enable.update(latest, publishers);
         if let Some(r) = &mut self.run {
-            r.ctl.enabled = enabled && r.ctl.active;
+            r.ctl.enabled = enabled;
         }
         Ok(())
     }
@@ -215,14 +219,13 @@ impl Loop {
 
     /// A `~/change_state` call: the transition it asks for, carried out; `(success, end)`.
     async fn change_state(&mut self, asked: &crate::msgs::lifecycle::Transition) -> (bool, bool) {
-        let Some(mut lifecycle) = self.base.lifecycle.take() else {
+        let Some(lifecycle) = &self.base.lifecycle else {
             return (false, false);
         };
         let edge = match lifecycle.begin(asked) {
             Ok(edge) => edge,
             Err(why) => {
                 tracing::warn!("~/change_state: {why}");
-                self.base.lifecycle = Some(lifecycle);
                 return (false, false);
             }
         };
@@ -230,7 +233,7 @@ impl Loop {
             State::Configuring => self.configure(),
             State::Activating => {
                 if let Some(r) = &mut self.run {
-                    r.activate(self.base.enable.enabled);
+                    r.activate();
                 }
                 tracing::info!("activated: acting and learning");
                 Outcome::Success
@@ -240,10 +243,13 @@ impl Loop {
                 Outcome::Success
             }
             State::CleaningUp | State::ShuttingDown => {
-                self.release().await;
+                self.release(false).await;
                 Outcome::Success
             }
             other => unreachable!("no primary transition leads to {}", other.label()),
+        };
+        let Some(lifecycle) = &self.base.lifecycle else {
+            unreachable!("a lifecycle node stays one");
         };
         let state = lifecycle.finish(outcome);
         if outcome != Outcome::Success {
@@ -253,7 +259,6 @@ impl Loop {
                 state.label()
             );
         }
-        self.base.lifecycle = Some(lifecycle);
         (outcome == Outcome::Success, state == State::Finalized)
     }
 
@@ -319,15 +324,16 @@ impl Loop {
         }
     }
 
-    /// Cleanup and shutdown: the learner stopped after its last checkpoint, the environments'
-    /// topics released; the next configure resumes from that checkpoint.
-    async fn release(&mut self) {
+    /// Cleanup, shutdown and the end of the node: the learner stopped after its last checkpoint
+    /// (`failed`: a fault ends the run), the environments' topics released; the next configure
+    /// resumes from that checkpoint.
+    async fn release(&mut self, failed: bool) {
         let Some(run) = self.run.take() else {
             return;
         };
         let dir = run.ctl.checkpoint_dir.clone();
         let (summary, last) = run
-            .finish(&mut self.rx, &mut self.backlog, &self.base, false)
+            .finish(&mut self.rx, &mut self.backlog, &self.base, failed)
             .await;
         if last.is_ok()
             && let Some(d) = dir
@@ -347,13 +353,7 @@ impl Loop {
     /// The end of the node: a configured run finished (its last checkpoint written); its
     /// summary (or the last configured period's), DDS to close, the last checkpoint's outcome.
     pub(super) async fn finish(mut self, failed: bool) -> (RunSummary, Base, Result<(), String>) {
-        if let Some(run) = self.run.take() {
-            let (summary, last) = run
-                .finish(&mut self.rx, &mut self.backlog, &self.base, failed)
-                .await;
-            self.summary = summary;
-            self.last_checkpoint = last;
-        }
+        self.release(failed).await;
         (self.summary, self.base, self.last_checkpoint)
     }
 }

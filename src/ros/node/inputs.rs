@@ -155,7 +155,7 @@ impl Controller {
             stamp: fb.header.stamp,
             frame_id: String::new(),
         };
-        let out = if self.enabled {
+        let out = if self.acting() {
             let obs = self.observation(env, &parts);
             if obs.is_ok() {
                 self.note_positions(env, &parts);
@@ -163,7 +163,7 @@ impl Controller {
             let topic = self.envs[env].topic(Role::Step).to_string();
             self.envs[env].steps.lockstep(&fb, obs, &topic)
         } else {
-            // Software stop: the zero command, nothing stored or learnt across it.
+            // Stopped or inactive: the zero command, nothing stored or learnt across it.
             self.summary.disabled += 1;
             self.envs[env].steps.lockstep_stopped(&fb)
         };
@@ -329,8 +329,8 @@ impl Controller {
         };
         let mut done = false;
         for env in 0..self.envs.len() {
-            if !self.enabled {
-                // Software stop: the zero command on every tick, nothing stored across it.
+            if !self.acting() {
+                // Stopped or inactive: the zero command on every tick, nothing stored across it.
                 self.envs[env].steps.forget();
                 self.envs[env].feedback.clear();
                 self.summary.disabled += 1;

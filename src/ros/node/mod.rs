@@ -105,8 +105,7 @@ struct Controller {
     policy_rounds: u64,
     /// Free-running acting: explore or deterministic (`~/set_explore`).
     act_mode: ActMode,
-    /// The software stop allows acting (`node.enable`) and the node is active; false: zero
-    /// commands, nothing stored.
+    /// The software stop allows acting (`node.enable`).
     enabled: bool,
     /// Active: configured and activated (a lifecycle node), or not managed; false: inactive,
     /// the zero command held and learning paused.
@@ -129,6 +128,14 @@ struct Controller {
     /// time of the latest: the run's learning throughput.
     learning_clock: Option<(std::time::Instant, u64)>,
     last_store: Option<std::time::Instant>,
+}
+
+impl Controller {
+    /// The node acts on its observations: active and not stopped (`enabled`, `active`);
+    /// otherwise the zero command, nothing stored.
+    fn acting(&self) -> bool {
+        self.enabled && self.active
+    }
 }
 
 /// The per-step inputs an observation needs (latched ones are held, not awaited each step).
