@@ -749,7 +749,13 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     let cfg = pointmaze(
         "  mode: free_running\n  rate_hz: 50\n  watchdog_timeout_ms: 200\n  command: {type: twist, topic: {name: /cmd_vel}, layout: holonomic}",
     );
-    let node = Running::start(options(cfg, d));
+    // --health-csv: a row every 0.3 s
+    let dir = tempfile::tempdir().unwrap();
+    let health = dir.path().join("health.csv");
+    let mut o = options(cfg, d);
+    o.health_csv = Some(health.clone());
+    o.health_period = Duration::from_millis(300);
+    let node = Running::start(o);
     let mut mock = Mock::new(d);
     let odom_pub: Publisher<Odometry> = mock.publisher("/", "odom");
     let step_pub: Publisher<StepFeedback> = mock.publisher("/apc", "step");
@@ -786,6 +792,43 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     assert!(tick.max_us < 1_000_000, "{tick:?}");
     assert_eq!(summary.latency.total, None);
     assert_eq!(summary.latency.act, None);
+    // The health log: a row per period, its counts growing to the summary's, the periods of
+    // the feed with their control ticks timed, commands 20 ms apart (50 Hz) from the first
+    // observation on with none beyond the 200 ms watchdog (stale inputs are answered with zero
+    // on every tick), the process's resident memory.
+    let text = std::fs::read_to_string(&health).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(apc_rl::ros::health_log::HEADER));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() >= 4, "{text}");
+    let num = |r: &[&str], i: usize| -> f64 { r[i].parse().unwrap_or_else(|_| panic!("{text}")) };
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), 13, "{text}");
+        if i > 0 {
+            assert!(num(r, 1) >= num(&rows[i - 1], 1) && num(r, 3) >= num(&rows[i - 1], 3));
+        }
+        if num(r, 5) > 0.0 {
+            assert!(num(r, 6) <= num(r, 7) && num(r, 7) <= num(r, 8), "{text}");
+        }
+        if num(r, 3) > 0.0 && i > 0 && num(&rows[i - 1], 3) > 0.0 {
+            let gap = num(r, 9);
+            assert!(
+                (15.0..200.0).contains(&gap),
+                "longest command gap {gap} ms: {text}"
+            );
+        }
+        assert_eq!((num(r, 10), num(r, 11)), (0.0, 200.0), "{text}");
+        assert!(num(r, 12) > 1000.0, "resident kB: {text}");
+    }
+    let fed = rows.iter().filter(|r| num(r, 5) >= 5.0).count();
+    assert!(
+        fed >= 2,
+        "periods with 5 or more timed ticks (1 s fed at 50 Hz): {text}"
+    );
+    let last = rows.last().unwrap();
+    assert!(
+        num(last, 3) as u64 <= summary.commands && num(last, 4) as u64 <= summary.zero_commands
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -57,6 +57,26 @@ impl Latency {
         }
     }
 
+    /// Samples longer than `d` (to the histogram's 3 significant digits: a sample within 0.1 %
+    /// above `d` may count as equal to it).
+    pub fn count_above(&self, d: Duration) -> u64 {
+        let us = u64::try_from(d.as_micros()).unwrap_or(u64::MAX);
+        match &self.0 {
+            Some(h) if h.max() > us => {
+                let first = h.highest_equivalent(us).saturating_add(1);
+                h.count_between(first, h.max())
+            }
+            _ => 0,
+        }
+    }
+
+    /// Forgets every sample.
+    pub fn reset(&mut self) {
+        if let Some(h) = &mut self.0 {
+            h.reset();
+        }
+    }
+
     /// The percentiles so far; `None` before the first sample.
     pub fn report(&self) -> Option<LatencyReport> {
         let h = self.0.as_ref()?;
@@ -163,6 +183,19 @@ mod tests {
             "3 of 202 slow: the p99 is the slow value, {r:?}"
         );
         assert_eq!(r.p50_us, 900);
+    }
+
+    #[test]
+    fn samples_above_a_bound_are_counted_and_a_reset_forgets_them() {
+        let mut l = Latency::default();
+        for ms in [10, 20, 99, 100, 101, 150, 3000] {
+            l.record(Duration::from_millis(ms));
+        }
+        assert_eq!(l.count_above(Duration::from_millis(100)), 3);
+        assert_eq!(l.count_above(Duration::from_secs(5)), 0);
+        assert_eq!(l.count_above(Duration::ZERO), 7);
+        l.reset();
+        assert_eq!((l.report(), l.count_above(Duration::ZERO)), (None, 0));
     }
 
     #[test]

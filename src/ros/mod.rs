@@ -9,6 +9,7 @@ pub mod cpu;
 pub mod diagnostics;
 pub mod domain;
 pub mod fleet;
+pub mod health_log;
 pub mod io;
 pub mod latency;
 pub mod learner;
@@ -49,6 +50,11 @@ pub struct RunOptions {
     /// Append one row per window of decisions (`apc::windows`: the arbitrator's share, Q and
     /// gap, shared latents, clamped actions, log pi per actor) to this CSV.
     pub windows_csv: Option<PathBuf>,
+    /// Append one row per `health_period` (resident memory, control latency, command gaps,
+    /// counts: [`health_log`]) to this CSV.
+    pub health_csv: Option<PathBuf>,
+    /// The time between `health_csv` rows.
+    pub health_period: Duration,
     /// Stop after this long.
     pub max_duration: Option<Duration>,
     /// Demonstrations for the IL and QFilter baselines (`apc.method: il | qfilter`).
@@ -77,6 +83,8 @@ impl RunOptions {
             episodes_csv: None,
             selection_csv: None,
             windows_csv: None,
+            health_csv: None,
+            health_period: Duration::from_secs(60),
             max_duration: None,
             demos: None,
             domain_id: 0,

@@ -28,6 +28,14 @@ pub struct RunArgs {
     /// bound and their mean |z|, the clamped actions, mean log pi (docs/RUNNING.md).
     #[arg(long, value_name = "FILE")]
     windows_csv: Option<PathBuf>,
+    /// Append one row per --health-period to this CSV file: resident memory, the control
+    /// latency's p50 / p99 / max over the period, the longest gap between two commands and the
+    /// gaps over the watchdog, steps, update rounds, commands (docs/NODE.md, "Health log").
+    #[arg(long, value_name = "FILE")]
+    health_csv: Option<PathBuf>,
+    /// Seconds between --health-csv rows.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    health_period: f64,
     /// Write what the run did (steps, episodes, rejections, zero commands, limits, the
     /// checkpoint, latencies) to FILE as JSON when it ends.
     #[arg(long, value_name = "FILE")]
@@ -57,6 +65,8 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
         steps,
         episodes_csv,
         windows_csv,
+        health_csv,
+        health_period,
         summary: summary_json,
         progress,
         learner,
@@ -95,6 +105,11 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
     options.max_steps = steps;
     options.episodes_csv = episodes_csv;
     options.windows_csv = windows_csv;
+    if !(health_period.is_finite() && health_period >= 0.1) {
+        anyhow::bail!("--health-period {health_period}: at least 0.1 seconds");
+    }
+    options.health_csv = health_csv;
+    options.health_period = std::time::Duration::from_secs_f64(health_period);
     options.progress = progress;
     let runtime = crate::runtime()?;
     let summary = runtime.block_on(apc_rl::ros::run(options, async {

@@ -151,6 +151,13 @@ impl Configured {
             actor_names,
             summary: RunSummary::default(),
             latencies: latency::Latencies::default(),
+            health_log: match &options.health_csv {
+                Some(p) => Some(super::super::health_log::HealthLog::open(
+                    p,
+                    options.health_period,
+                )?),
+                None => None,
+            },
             learning_clock: None,
             last_store: None,
             warn: Warner::new(Duration::from_secs_f64(nc.warn_period_s)),

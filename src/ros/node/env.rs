@@ -160,6 +160,8 @@ pub(super) struct EnvState {
     ///
     /// [`Controller::check_listeners`]: super::Controller::check_listeners
     pub(super) unchecked_commands: u64,
+    /// The gaps between its commands (`--health-csv`).
+    pub(super) gaps: crate::ros::health_log::CommandGaps,
     /// The subscriptions' forwarding tasks: ended with the environment (a lifecycle cleanup).
     readers: Vec<tokio::task::AbortHandle>,
 }
@@ -177,6 +179,7 @@ impl EnvState {
     /// a subscriber.
     pub(super) fn publish_command(&mut self, command: Command) -> Result<(), String> {
         self.unchecked_commands += 1;
+        self.gaps.sent(std::time::Instant::now());
         self.command.publish(command)
     }
 
@@ -289,6 +292,7 @@ impl EnvState {
             awaiting_since: None,
             last_activity: None,
             unchecked_commands: 0,
+            gaps: Default::default(),
             stale: false,
             readers,
         })

@@ -95,6 +95,12 @@ impl Loop {
         status.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut control = tokio::time::interval(control_period);
         control.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        // --health-csv: a row every period, the first one period after the start
+        let health_period = self.options.health_period.max(Duration::from_millis(100));
+        let logging = self.options.health_csv.is_some();
+        let mut health_rows =
+            tokio::time::interval_at(tokio::time::Instant::now() + health_period, health_period);
+        health_rows.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let max_duration = self.options.max_duration;
         let budget = async {
             match max_duration {
@@ -142,6 +148,11 @@ impl Loop {
                     }
                 }
                 _ = health.tick() => self.health()?,
+                _ = health_rows.tick(), if logging && configured => {
+                    if let Some(r) = &mut self.run {
+                        r.ctl.write_health_row(&r.learner, self.timeout);
+                    }
+                }
                 _ = status.tick(), if configured => {
                     if let Some(r) = &mut self.run {
                         r.ctl.check_listeners(&self.base.node);

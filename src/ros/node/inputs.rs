@@ -129,6 +129,9 @@ impl Controller {
                         .record(started.saturating_duration_since(sent));
                     l.act.record(acted.saturating_duration_since(started));
                     l.reply.record(acted.elapsed());
+                    if let Some(h) = &mut self.health_log {
+                        h.control(t.elapsed());
+                    }
                 }
             }
             Event::Learner(Reply::Checkpointed { path, result }) => {
@@ -387,6 +390,9 @@ impl Controller {
             };
             self.answer(env, &header, obs, result);
             self.latencies.tick.record(started.elapsed());
+            if let Some(h) = &mut self.health_log {
+                h.control(started.elapsed());
+            }
         }
         done
     }

@@ -124,6 +124,8 @@ struct Controller {
     step_offset: u64,
     /// Lock-step: observation -> command latencies.
     latencies: latency::Latencies,
+    /// `--health-csv`: the open log and its period's control latencies.
+    health_log: Option<super::health_log::HealthLog>,
     /// The first transition stored while learning (when, and this run's count then), and the
     /// time of the latest: the run's learning throughput.
     learning_clock: Option<(std::time::Instant, u64)>,

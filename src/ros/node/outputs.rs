@@ -252,6 +252,26 @@ impl Controller {
         }
     }
 
+    /// `--health-csv`: the period's row (see [`crate::ros::health_log`]).
+    pub(super) fn write_health_row(&mut self, learner: &Learner, watchdog: std::time::Duration) {
+        let Some(log) = &mut self.health_log else {
+            return;
+        };
+        let counts = {
+            let s = learner::lock(&learner.stats);
+            crate::ros::health_log::Counts {
+                steps: s.steps,
+                update_rounds: s.remote.as_ref().map_or(s.update_rounds, |r| r.version),
+                commands: self.summary.commands,
+                zero_commands: self.summary.zero_commands,
+            }
+        };
+        let gaps = self.envs.iter_mut().map(|e| &mut e.gaps);
+        if let (_, Err(m)) = log.row(counts, gaps, watchdog) {
+            self.warn.warn("health_csv", &m);
+        }
+    }
+
     pub(super) fn publish_status(
         &mut self,
         learner: &Learner,
