@@ -1,7 +1,8 @@
 //! `apc demo`: APC trained through ROS 2 in simulation, end to end, with nothing but this
-//! repository: pre-train (or reuse) the prior from a shipped bag, start the simulator bridge in
-//! lock-step, run the node with a progress bar for a time budget, then write the run folder
-//! (resolved config, checkpoint, episodes.csv, selection.csv, PNG plots).
+//! repository: pre-train (or reuse) the priors from shipped bags (PointMaze by default: one
+//! aligned with the goal and one misaligned, so the arbitrator has a choice to make), start the
+//! simulator bridge in lock-step, run the node with a progress bar for a time budget, then write
+//! the run folder (resolved config, checkpoint, episodes.csv, selection.csv, PNG plots).
 
 use anyhow::{Context, Result, bail};
 use apc_rl::apc::PriorSpec;
@@ -22,9 +23,12 @@ pub struct DemoOptions {
     /// PointMaze goal (top_left, top_right, bottom_left, bottom_right) or FrankaKitchen task.
     #[arg(long)]
     pub goal: Option<String>,
-    /// Shipped bag (in bags/) whose demonstrations make the prior.
-    #[arg(long)]
-    pub prior_bag: Option<String>,
+    /// Shipped bag (in bags/) whose demonstrations make a prior; repeat it for several priors,
+    /// one actor each. Default: PointMaze composes the goal's own bag (aligned) and the opposite
+    /// corner's (misaligned); FrankaKitchen the slide-cabinet and light-switch bags, the task's
+    /// own first; CarRacing the driver's bag.
+    #[arg(long = "prior-bag")]
+    pub prior_bags: Vec<String>,
     /// Training time budget in minutes.
     #[arg(long, default_value_t = 10.0)]
     pub minutes: f64,
@@ -162,8 +166,9 @@ pub struct RunSpec {
     pub task: String,
     /// PointMaze goal / FrankaKitchen task.
     pub goal: Option<String>,
-    /// Shipped bag for the prior (and the IL / QFilter demonstrations); None: no prior.
-    pub prior_bag: Option<String>,
+    /// Shipped bags for the priors, one actor each (the first is also the IL / QFilter
+    /// demonstrations); empty: the task's default (`default_bags`).
+    pub prior_bags: Vec<String>,
     /// Agent overrides.
     pub method: Option<apc_rl::apc::Method>,
     /// Learned selector instead of the arbitrator.
@@ -197,40 +202,65 @@ pub struct RunResult {
     pub summary: apc_rl::ros::RunSummary,
 }
 
-/// Trains once: prior (cached), bridge, node, run folder with CSVs and plots.
+/// The priors a task composes when none are named: PointMaze the goal's own demonstrations
+/// (aligned) and the opposite corner's (misaligned); FrankaKitchen the two scripted tasks' bags,
+/// the task's own first; CarRacing the sub-optimal driver's.
+pub fn default_bags(task: &str, goal: &str) -> Vec<String> {
+    match task {
+        "pointmaze" => {
+            let opposite = match goal {
+                "top_left" => "bottom_right",
+                "top_right" => "bottom_left",
+                "bottom_left" => "top_right",
+                _ => "top_left",
+            };
+            vec![format!("pointmaze_{goal}"), format!("pointmaze_{opposite}")]
+        }
+        "franka_kitchen" => {
+            let mut bags = vec![
+                "franka_kitchen_slide_cabinet".to_string(),
+                "franka_kitchen_light_switch".to_string(),
+            ];
+            bags.sort_by_key(|b| !b.ends_with(goal));
+            bags
+        }
+        _ => vec!["car_racing".into()],
+    }
+}
+
+/// Trains once: priors (cached), bridge, node, run folder with CSVs and plots.
 pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     let py = python()?;
     // ROS_DOMAIN_ID when set; otherwise a domain of its own, away from a robot on domain 0.
     // Read first: a malformed value is refused before minutes of prior fitting.
     let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
-    let (config_name, bridge_args, default_bag): (&str, Vec<String>, String) = match o.task.as_str()
-    {
-        "pointmaze" => {
-            let goal = o.goal.clone().unwrap_or_else(|| "top_left".into());
-            (
-                "config/pointmaze.yaml",
-                vec!["--task".into(), "pointmaze".into(), "--goal".into(), goal],
-                "pointmaze_bottom_right".into(),
-            )
-        }
+    let goal = o.goal.clone().unwrap_or_else(|| match o.task.as_str() {
+        "franka_kitchen" => "slide_cabinet".into(),
+        _ => "top_left".into(),
+    });
+    let (config_name, bridge_args): (&str, Vec<String>) = match o.task.as_str() {
+        "pointmaze" => (
+            "config/pointmaze.yaml",
+            vec![
+                "--task".into(),
+                "pointmaze".into(),
+                "--goal".into(),
+                goal.clone(),
+            ],
+        ),
         "car_racing" => (
             "config/car_racing.yaml",
             vec!["--task".into(), "car_racing".into()],
-            "car_racing".into(),
         ),
-        "franka_kitchen" => {
-            let task = o.goal.clone().unwrap_or_else(|| "slide_cabinet".into());
-            (
-                "config/franka_kitchen.yaml",
-                vec![
-                    "--task".into(),
-                    "franka_kitchen".into(),
-                    "--kitchen-task".into(),
-                    task,
-                ],
-                "franka_kitchen_light_switch".into(),
-            )
-        }
+        "franka_kitchen" => (
+            "config/franka_kitchen.yaml",
+            vec![
+                "--task".into(),
+                "franka_kitchen".into(),
+                "--kitchen-task".into(),
+                goal.clone(),
+            ],
+        ),
         other => bail!("--task {other}: one of pointmaze, car_racing, franka_kitchen"),
     };
     let config_file = if o.training.paper {
@@ -286,24 +316,30 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     config.apc.reward_sharing = o.reward_sharing;
     use apc_rl::apc::Method;
-    let bag_name = o.prior_bag.clone().unwrap_or(default_bag);
-    let bag_dir = PathBuf::from("bags").join(&bag_name);
+    let bags = if o.prior_bags.is_empty() {
+        default_bags(&o.task, &goal)
+    } else {
+        o.prior_bags.clone()
+    };
     let needs_prior = matches!(config.apc.method, Method::Apc | Method::Parrot);
     let needs_demos = matches!(config.apc.method, Method::Il | Method::Qfilter);
     config.apc.priors = Vec::new();
     if needs_prior {
-        let prior_dir = o.training.priors.join(&bag_name);
-        ensure_prior(&bag_dir, &config, &prior_dir)?;
-        config.apc.priors = vec![PriorSpec {
-            name: bag_name.clone(),
-            path: prior_dir.display().to_string(),
-        }];
+        for bag_name in &bags {
+            let prior_dir = o.training.priors.join(bag_name);
+            ensure_prior(&PathBuf::from("bags").join(bag_name), &config, &prior_dir)?;
+            config.apc.priors.push(PriorSpec {
+                name: bag_name.clone(),
+                path: prior_dir.display().to_string(),
+            });
+        }
     }
-    let demos = if needs_demos {
-        let bag = Bag::open(&bag_dir)?;
-        Some(dataset::align(&bag, &config, 50_000_000)?.demos)
-    } else {
-        None
+    let demos = match bags.first() {
+        Some(bag_name) if needs_demos => {
+            let bag = Bag::open(PathBuf::from("bags").join(bag_name))?;
+            Some(dataset::align(&bag, &config, 50_000_000)?.demos)
+        }
+        _ => None,
     };
     config.validate("apc demo")?;
 
@@ -346,7 +382,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         bridge_args.join(" "),
         config.apc.method,
         if needs_prior || needs_demos {
-            format!(" with {bag_name}")
+            format!(" with {}", bags.join(", "))
         } else {
             String::new()
         },
@@ -423,7 +459,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         actors.push("prior_free".to_string());
     }
     if needs_prior {
-        actors.push(bag_name.clone());
+        actors.extend(bags.iter().cloned());
     }
     let plot = Command::new(&py)
         .args(["-m", "apc_bridge", "plot"])
@@ -447,7 +483,7 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
     let result = run_once(&RunSpec {
         task: o.task.name().to_string(),
         goal: o.goal.clone(),
-        prior_bag: o.prior_bag.clone(),
+        prior_bags: o.prior_bags.clone(),
         method: None,
         learned_selector: false,
         reward_sharing: true,
@@ -488,4 +524,45 @@ pub fn demo(o: &DemoOptions) -> Result<PathBuf> {
         }
     }
     Ok(run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::default_bags;
+
+    #[test]
+    fn the_default_priors_are_the_goals_own_bag_and_a_misaligned_one() {
+        assert_eq!(
+            default_bags("pointmaze", "top_left"),
+            ["pointmaze_top_left", "pointmaze_bottom_right"]
+        );
+        assert_eq!(
+            default_bags("pointmaze", "bottom_left"),
+            ["pointmaze_bottom_left", "pointmaze_top_right"]
+        );
+        assert_eq!(
+            default_bags("franka_kitchen", "light_switch"),
+            [
+                "franka_kitchen_light_switch",
+                "franka_kitchen_slide_cabinet"
+            ]
+        );
+        assert_eq!(default_bags("car_racing", "top_left"), ["car_racing"]);
+        // every default is a shipped bag
+        for (task, goal) in [
+            ("pointmaze", "top_left"),
+            ("pointmaze", "top_right"),
+            ("pointmaze", "bottom_left"),
+            ("pointmaze", "bottom_right"),
+            ("franka_kitchen", "slide_cabinet"),
+            ("car_racing", ""),
+        ] {
+            for bag in default_bags(task, goal) {
+                let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("bags")
+                    .join(&bag);
+                assert!(dir.join("metadata.yaml").exists(), "{bag} is not shipped");
+            }
+        }
+    }
 }

@@ -70,7 +70,7 @@ fn cells(o: &ExperimentOptions) -> Result<Vec<Cell>> {
     let base = |task: &str, goal: Option<&str>, bag: Option<&str>, method: Method| RunSpec {
         task: task.into(),
         goal: goal.map(str::to_string),
-        prior_bag: bag.map(str::to_string),
+        prior_bags: bag.map(str::to_string).into_iter().collect(),
         method: Some(method),
         learned_selector: false,
         reward_sharing: true,
