@@ -1,0 +1,53 @@
+"""bench/soak.py, the soak's table, on health logs whose figures are known."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+HEADER = (
+    "elapsed_s,steps,update_rounds,commands,zero_commands,control_count,control_p50_us,"
+    "control_p99_us,control_max_us,gap_max_ms,gaps_over_watchdog,watchdog_ms,rss_kb"
+)
+
+
+def health(path: Path, rows: list[tuple]) -> None:
+    lines = [HEADER]
+    for t, steps, rounds, p50, p99, mx, gap, over, rss in rows:
+        lines.append(f"{t},{steps},{rounds},{steps},0,3000,{p50},{p99},{mx},{gap},{over},100,{rss}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_the_table_has_each_window_and_the_growth_after_the_replay_filled(tmp_path: Path) -> None:
+    # local: the replay (1,000 steps) fills at minute 2; 100,000 kB then, 101,000 kB at minute 4
+    health(
+        tmp_path / "local-health.csv",
+        [
+            (60.0, 500, 100, 200, 900, 3000, 21.0, 0, 90_000),
+            (120.0, 1000, 250, 210, 1100, 5000, 22.0, 0, 100_000),
+            (180.0, 1500, 400, 190, 950, 4000, 35.0, 2, 100_500),
+            (240.0, 2000, 550, 205, 1000, 4500, 21.5, 0, 101_000),
+        ],
+    )
+    (tmp_path / "rss.csv").write_text("elapsed_s,process,rss_kb\n60,learner,200000\n240,learner,200000\n")
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "soak.py"), str(tmp_path), "--window-min", "2", "--buffer", "1000"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    lines = out.splitlines()
+    windows = [line for line in lines if line.startswith("| local |")]
+    assert len(windows) == 2, out
+    # minutes 0-2: p50 the median of 200 and 210 us, p99 the larger row's, rounds 250 in 2 min
+    assert windows[0].split("|")[4:8] == [" 0.20 ", " 1.10 ", " 5.00 ", " 0 "], out
+    assert windows[0].split("|")[-2].strip() == "125", out
+    # minutes 2-4: the two gaps over the watchdog, the longest gap 35 ms
+    assert windows[1].split("|")[7:9] == [" 2 ", " 35.0 "], out
+    growth = next(line for line in lines if line.startswith("| local (from minute 2)"))
+    # 1 % in 2 minutes: 30 % an hour
+    assert "+30.00 %" in growth, out
+    # the learner has no health log; its /proc samples are there, but no node of its setup
+    # (the fleet's robots) says when its replay filled
+    assert any(line.startswith("| learner |") and "never filled" in line for line in lines), out
+    assert (tmp_path / "soak.png").exists()
