@@ -16,9 +16,9 @@ test: venv
 	$(PY) -m pytest -q bridge/tests
 	$(CARGO) test
 
-# The demo: APC through ROS 2 in simulation (PointMaze, a misaligned prior), about 10 minutes of
-# training (plus about 4 minutes of prior fitting the first time). DEMO_ARGS passes options to
-# `apc demo`, e.g. make demo DEMO_ARGS="--goal bottom_left --minutes 5".
+# The demo: APC through ROS 2 in simulation (PointMaze, an aligned and a misaligned prior), about
+# 10 minutes of training (plus about 4 minutes of prior fitting the first time). DEMO_ARGS passes
+# options to `apc demo`, e.g. make demo DEMO_ARGS="--goal bottom_left --minutes 5".
 DEMO_ARGS ?=
 demo: venv
 	$(CARGO) build --bin apc
