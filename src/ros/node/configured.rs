@@ -213,7 +213,7 @@ impl Configured {
         c.active = false;
         let free_running = c.config.node.mode == crate::node_config::ControlMode::FreeRunning;
         for env in 0..c.envs.len() {
-            let stamp = match c.envs[env].awaiting.take() {
+            let stamp = match c.envs[env].liveness.cancel_awaiting() {
                 Some(stamp) => Some(stamp),
                 None => free_running.then(|| c.now_ns()),
             };

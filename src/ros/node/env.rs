@@ -4,7 +4,7 @@
 
 use super::super::io::{self, Incoming, Input, Role};
 use super::Event;
-use super::steps::{Assembler, Parts, Steps};
+use super::steps::{Assembler, Liveness, Parts, Steps};
 use crate::config::Config;
 use crate::feature_config::TaskFeatures;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
@@ -147,15 +147,10 @@ pub(super) struct EnvState {
     pub(super) feedback: Vec<StepFeedback>,
     /// The newest message of each latched input (a Path as its track), by input index.
     pub(super) latched: Vec<Option<Value>>,
-    /// Lock-step: a complete observation waiting for a latched input (the track).
-    pub(super) deferred: Option<(i64, Parts)>,
     /// The episode: the pending step, return, length, actor choices.
     pub(super) steps: Steps,
-    pub(super) awaiting: Option<i64>,
-    /// When the observation of `awaiting` was complete (its last topic received).
-    pub(super) awaiting_since: Option<Instant>,
-    pub(super) last_activity: Option<Instant>,
-    pub(super) stale: bool,
+    /// When it last spoke, stale inputs, the observation awaiting its action or a latched input.
+    pub(super) liveness: Liveness,
     /// Commands published since the last check for a subscriber ([`Controller::check_listeners`]).
     ///
     /// [`Controller::check_listeners`]: super::Controller::check_listeners
@@ -179,7 +174,7 @@ impl EnvState {
     /// a subscriber.
     pub(super) fn publish_command(&mut self, command: Command) -> Result<(), String> {
         self.unchecked_commands += 1;
-        self.gaps.sent(std::time::Instant::now());
+        self.gaps.sent(Instant::now());
         self.command.publish(command)
     }
 
@@ -286,14 +281,10 @@ impl EnvState {
             latest: Parts::default(),
             feedback: Vec::new(),
             latched: vec![None; features.inputs.len()],
-            deferred: None,
             steps: Steps::new(actors),
-            awaiting: None,
-            awaiting_since: None,
-            last_activity: None,
+            liveness: Liveness::default(),
             unchecked_commands: 0,
             gaps: Default::default(),
-            stale: false,
             readers,
         })
     }

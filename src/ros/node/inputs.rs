@@ -5,7 +5,7 @@
 
 use super::super::io::{self, Incoming, Input, Role};
 use super::super::learner::{self, Learner, Reply, Request};
-use super::steps::{Offer, Parts, stamp_of};
+use super::steps::{Offer, Parts, TickStale, stamp_of};
 use super::{Controller, Event};
 use crate::features::FeatureError;
 use crate::features::car::Track;
@@ -58,11 +58,9 @@ impl Controller {
                     return Ok(self.latched(env, i, input, learner));
                 }
                 let e = &mut self.envs[env];
-                if e.stale {
+                if e.liveness.heard(at) {
                     tracing::info!("{}: inputs resumed", e.namespace);
-                    e.stale = false;
                 }
-                e.last_activity = Some(at);
                 match self.config.node.mode {
                     ControlMode::FreeRunning => {
                         if let Input::Step(fb) = &input {
@@ -91,7 +89,7 @@ impl Controller {
                                 // come after the first observation. In lock-step the simulator
                                 // waits, so does this.
                                 if !e.holds_every_latched(&self.features) {
-                                    e.deferred = Some((stamp, parts));
+                                    e.liveness.defer(stamp, parts);
                                     return Ok(false);
                                 }
                                 return Ok(self.lockstep_step(env, stamp, parts, learner));
@@ -109,13 +107,9 @@ impl Controller {
                 started,
                 acted,
             }) => {
-                let e = &mut self.envs[env];
-                if e.awaiting != Some(stamp) {
+                let Some(complete) = self.envs[env].liveness.acted(stamp, Instant::now()) else {
                     return Ok(false);
-                }
-                e.awaiting = None;
-                let complete = e.awaiting_since.take();
-                e.last_activity = Some(Instant::now());
+                };
                 let header = Header {
                     stamp: Time::from_nanos(stamp),
                     frame_id: String::new(),
@@ -194,9 +188,8 @@ impl Controller {
             self.publish_zero(env, &header);
             return false;
         }
-        let e = &mut self.envs[env];
-        e.awaiting = Some(stamp);
-        e.awaiting_since = self.needs.iter().filter_map(|r| parts.arrived(*r)).max();
+        let complete_at = self.needs.iter().filter_map(|r| parts.arrived(*r)).max();
+        self.envs[env].liveness.await_action(stamp, complete_at);
         false
     }
 
@@ -274,7 +267,7 @@ impl Controller {
         e.latched[i] = Some(value);
         // An observation that came before its map waited for it.
         if e.holds_every_latched(&self.features)
-            && let Some((stamp, parts)) = e.deferred.take()
+            && let Some((stamp, parts)) = e.liveness.take_deferred()
         {
             return self.lockstep_step(env, stamp, parts, learner);
         }
@@ -285,13 +278,10 @@ impl Controller {
     pub(super) fn watchdog(&mut self, timeout: Duration) {
         let now = Instant::now();
         for env in 0..self.envs.len() {
-            let e = &self.envs[env];
-            let Some(last) = e.last_activity else {
+            let e = &mut self.envs[env];
+            let Some(silence) = e.liveness.lockstep_silent(now, timeout) else {
                 continue;
             };
-            if e.stale || e.awaiting.is_some() || now.duration_since(last) < timeout {
-                continue;
-            }
             let header = Header {
                 stamp: Time::from_nanos(e.assembler.newest().max(0)),
                 frame_id: String::new(),
@@ -299,15 +289,13 @@ impl Controller {
             tracing::warn!(
                 "{}: no observation for {:.0} ms (watchdog {} ms): zero command",
                 e.namespace,
-                now.duration_since(last).as_secs_f64() * 1e3,
+                silence.as_secs_f64() * 1e3,
                 timeout.as_millis()
             );
             // The pending transition stays: in lock-step a slow simulator step is not lost
             // data, and the next observation (if it comes) still closes it. The stamp order
             // restarts: a simulator started again counts its stamps from its own clock, which
             // may be behind the simulated time of the one that stopped.
-            let e = &mut self.envs[env];
-            e.stale = true;
             e.assembler.restart();
             self.summary.stale += 1;
             self.publish_zero(env, &header);
@@ -347,19 +335,21 @@ impl Controller {
                     .is_some_and(|t| now.duration_since(t) < timeout)
             });
             if !fresh {
-                if e.last_activity.is_some() {
-                    if !e.stale {
+                let e = &mut self.envs[env];
+                match e.liveness.tick_stale() {
+                    TickStale::Unheard => continue,
+                    TickStale::Newly => {
                         tracing::warn!(
                             "{}: newest observation older than {} ms: zero command",
                             e.namespace,
                             timeout.as_millis()
                         );
                         self.summary.stale += 1;
-                        self.envs[env].stale = true;
                     }
-                    self.envs[env].steps.forget();
-                    self.publish_zero(env, &header);
+                    TickStale::Still => {}
                 }
+                self.envs[env].steps.forget();
+                self.publish_zero(env, &header);
                 continue;
             }
             let parts = self.envs[env].latest.clone();

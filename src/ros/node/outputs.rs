@@ -130,7 +130,7 @@ impl Controller {
                 frame_id: String::new(),
             };
             self.publish_zero(env, &header);
-            self.envs[env].awaiting = None;
+            self.envs[env].liveness.cancel_awaiting();
             self.envs[env].steps.forget();
         }
         let last = self

@@ -1,10 +1,12 @@
 //! The node's step machine, with no DDS, no learner and no clock of its own: per environment,
 //! what one complete observation (lock-step) or one control tick (free-running) means for
 //! learning (the transition it closes, whether the episode ended) and how the node answers it
-//! (act, the zero command, or nothing); and the lock-step assembler that gathers one stamp's
-//! messages from several topics. Lock-step and free-running share the machine; they differ only
-//! in how a step's outcome arrives: one StepFeedback with each observation, or every feedback
-//! since the last tick. The controller (`controller.rs`) feeds it and carries out what it asks.
+//! (act, the zero command, or nothing); the lock-step assembler that gathers one stamp's
+//! messages from several topics; and each environment's timing state ([`liveness`]: when it
+//! last spoke, stale inputs, the observation awaiting its action). Lock-step and free-running
+//! share the machine; they differ only in how a step's outcome arrives: one StepFeedback with
+//! each observation, or every feedback since the last tick. The controller ([`super::inputs`])
+//! feeds it and carries out what it asks.
 
 use super::super::io::{Input, Role};
 use crate::apc::Decision;
@@ -13,6 +15,9 @@ use crate::msgs::StepFeedback;
 use crate::replay::Transition;
 use std::collections::BTreeMap;
 use std::time::Instant;
+
+mod liveness;
+pub(super) use liveness::{Liveness, TickStale};
 
 /// The inputs of one stamp (lock-step) or the newest of each (free-running), with when each
 /// arrived: the features' inputs by index (latched ones are held by the environment, not
