@@ -73,6 +73,7 @@ node:                    # apc run: the ROS 2 node
   environments: [""]     # one namespace per environment instance, e.g. [env0, env1] (under node.namespace) or [/env0, /env1]
   watchdog_timeout_ms: 100 # zero command when the newest observation is older than this
   updates_per_step: 1    # lockstep: update rounds (one update per actor each) per env step
+  free_running_updates: when_idle # free_running: update rounds when_idle (as many as the CPU allows) | per_step (updates_per_step per stored step)
   update_timing: before_act  # lockstep: before_act (paper's order) | after_act (command first, updates while the simulator steps)
   after_act_delay_us: 3000  # after_act: the updates start this long after the command, once it is on its way
   update_priority: auto  # auto (before_act: normal; after_act, free_running: background) | background (SCHED_IDLE: commands, DDS, simulator first) | normal

@@ -40,6 +40,19 @@ pub enum UpdateTiming {
     AfterAct,
 }
 
+/// How many update rounds a free-running node's learner runs ([`NodeConfig::free_running_updates`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FreeRunningUpdates {
+    /// Whenever the learner thread has nothing else to do: as many rounds as the CPU allows
+    /// (the update-to-data ratio follows the machine and the control rate).
+    #[default]
+    WhenIdle,
+    /// `node.updates_per_step` rounds per `apc.update_every` stored steps, as in lock-step and
+    /// in `apc learn`: the same update-to-data ratio on any machine while the learner keeps up.
+    PerStep,
+}
+
 /// The scheduling priority of the learner's update rounds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -391,6 +404,9 @@ pub struct NodeConfig {
     pub watchdog_timeout_ms: u64,
     /// Lock-step: update rounds (one update per actor each) per environment step.
     pub updates_per_step: u32,
+    /// Free-running: update rounds whenever the learner is idle, or `updates_per_step` per
+    /// stored step.
+    pub free_running_updates: FreeRunningUpdates,
     /// Lock-step: run a step's update rounds before or after the next command.
     pub update_timing: UpdateTiming,
     /// Lock-step, `after_act`: owed update rounds start this many microseconds after the first
@@ -450,6 +466,7 @@ impl Default for NodeConfig {
             environments: vec![String::new()],
             watchdog_timeout_ms: 100,
             updates_per_step: 1,
+            free_running_updates: FreeRunningUpdates::WhenIdle,
             update_timing: UpdateTiming::BeforeAct,
             after_act_delay_us: 3000,
             update_priority: UpdatePriority::Auto,

@@ -20,13 +20,14 @@
 //!   and the round runs here at the node's priority.
 //! - Free-running: the control loop acts on a [`Policy`] snapshot; this thread stores what it is
 //!   sent and otherwise updates as fast as it can, refreshing the snapshot every
-//!   `snapshot_every` rounds.
+//!   `snapshot_every` rounds; with `node.free_running_updates: per_step` it runs only the rounds
+//!   its stored steps are owed (`updates_per_step` per due step), between requests.
 
 use crate::apc::{ActMode, Agent, Decision, Policy};
 use crate::checkpoint;
 use crate::config::Config;
 use crate::flow::store::load_prior;
-use crate::node_config::{ControlMode, UpdatePriority, UpdateTiming};
+use crate::node_config::{ControlMode, FreeRunningUpdates, UpdatePriority, UpdateTiming};
 use crate::replay::Transition;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -229,6 +230,7 @@ impl Learner {
                 let mut worker = Worker {
                     mode: config.node.mode,
                     updates_per_step: config.node.updates_per_step,
+                    free_running_updates: config.node.free_running_updates,
                     update_timing: config.node.update_timing,
                     update_priority,
                     owed_rounds: 0,
@@ -352,9 +354,11 @@ pub(crate) fn build_agent(
 struct Worker {
     mode: ControlMode,
     updates_per_step: u32,
+    free_running_updates: FreeRunningUpdates,
     update_timing: UpdateTiming,
     update_priority: UpdatePriority,
-    /// Lock-step, after_act: update rounds stored steps are still owed.
+    /// Lock-step, after_act, and free-running, per_step: update rounds stored steps are still
+    /// owed.
     owed_rounds: u64,
     /// Lock-step, after_act: a step was stored and the act request that follows it has not
     /// been answered yet; the owed rounds wait for it.
@@ -416,10 +420,15 @@ impl Worker {
                     None => return,
                 },
                 ControlMode::FreeRunning => {
-                    if self.agent.learning() && !self.paused {
+                    let owed = match self.free_running_updates {
+                        FreeRunningUpdates::WhenIdle => true,
+                        FreeRunningUpdates::PerStep => self.owed_rounds > 0,
+                    };
+                    if self.agent.learning() && !self.paused && owed {
                         match rx.try_recv() {
                             Ok(r) => r,
                             Err(std::sync::mpsc::TryRecvError::Empty) => {
+                                self.owed_rounds = self.owed_rounds.saturating_sub(1);
                                 self.update_round();
                                 continue;
                             }
@@ -488,8 +497,16 @@ impl Worker {
                                 self.update_round();
                             }
                         }
-                    } else if !was_learning && self.agent.learning() {
-                        self.refresh_policy();
+                    } else {
+                        if self.free_running_updates == FreeRunningUpdates::PerStep
+                            && !self.paused
+                            && self.agent.update_due()
+                        {
+                            self.owed_rounds += u64::from(self.updates_per_step);
+                        }
+                        if !was_learning && self.agent.learning() {
+                            self.refresh_policy();
+                        }
                     }
                     self.write_windows();
                     self.publish_stats();

@@ -15,6 +15,8 @@
 #   docs/results/fleet/learning.sh [STEPS] [SEED]     # defaults: 40,000 steps in all, seed 0
 #   PACE=40 OUT=runs/fleet-learning-paced docs/results/fleet/learning.sh
 #   RATE=40 OUT=runs/fleet-learning-40hz docs/results/fleet/learning.sh
+#   RATE=40 UPDATES=per_step ... docs/results/fleet/learning.sh  # the local node's free-running
+#                                # rounds at one per stored step, the learner's ratio
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 steps=${1:-40000}
@@ -32,7 +34,8 @@ elif [ -n "$rate" ]; then
   pace=(--rate "$rate")
   # free-running, the bridge's PointMaze takes geometry_msgs/Twist on /cmd_vel
   mode=(-e "s/  mode: lockstep /  mode: free_running /" -e "s/  rate_hz: 20.0 /  rate_hz: $rate /"
-        -e "s/    type: twist_stamped /    type: twist /")
+        -e "s/    type: twist_stamped /    type: twist /"
+        -e "s/  free_running_updates: when_idle /  free_running_updates: ${UPDATES:-when_idle} /")
 else
   pace=(--lockstep)
   mode=(-e "s/^x//")

@@ -191,3 +191,54 @@ fn after_act_rounds_wait_for_the_delay_and_later_steps_do_not_put_them_off() {
         done(&l)
     );
 }
+
+/// The update rounds once they have stopped changing (free-running runs owed rounds between
+/// requests, after the replies).
+fn settled_rounds(l: &Learner) -> u64 {
+    let mut last = (lock(&l.stats).update_rounds, 0);
+    for _ in 0..100 {
+        std::thread::sleep(Duration::from_millis(100));
+        let now = lock(&l.stats).update_rounds;
+        last = if now == last.0 {
+            (now, last.1 + 1)
+        } else {
+            (now, 0)
+        };
+        if last.1 >= 3 {
+            break;
+        }
+    }
+    last.0
+}
+
+#[test]
+fn free_running_per_step_runs_the_rounds_its_steps_owe_and_when_idle_runs_more() {
+    let free_running = |updates| {
+        learner_with(move |c| {
+            c.node.mode = ControlMode::FreeRunning;
+            c.node.free_running_updates = updates;
+            c.node.updates_per_step = 2;
+        })
+    };
+    let (l, rx) = free_running(FreeRunningUpdates::PerStep);
+    steps(&l, &rx, 20);
+    let first = settled_rounds(&l);
+    assert!(first > 0 && first.is_multiple_of(2), "{first} rounds");
+    assert!(first <= 2 * 20, "{first} rounds for 20 steps at 2 a step");
+    steps(&l, &rx, 5);
+    assert_eq!(settled_rounds(&l), first + 10, "5 more steps owe 10 rounds");
+    // Paused, stored steps owe nothing.
+    l.requests.send(Request::SetLearning(false)).unwrap();
+    steps(&l, &rx, 5);
+    l.requests.send(Request::SetLearning(true)).unwrap();
+    assert_eq!(settled_rounds(&l), first + 10);
+
+    let (idle, rx) = free_running(FreeRunningUpdates::WhenIdle);
+    steps(&idle, &rx, 20);
+    std::thread::sleep(Duration::from_millis(300));
+    let rounds = lock(&idle.stats).update_rounds;
+    assert!(
+        rounds > first,
+        "when idle: {rounds} rounds, per step {first}"
+    );
+}
