@@ -751,3 +751,42 @@ fn the_learner_reports_itself_and_each_robot_to_rclpy() {
         "{report}"
     );
 }
+
+/// A learner slower than its robot (300 update rounds a step) holds at most its inbox (here 32
+/// steps): what comes beyond it is counted in its summary and warned about, the robot sends
+/// it again, and no step is stored twice.
+#[test]
+fn a_learner_behind_its_robot_keeps_a_bounded_inbox_and_stores_no_step_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let domain = domain(16);
+    let config = config(
+        d,
+        10_000,
+        &[("updates_per_step: 1 ", "updates_per_step: 300 ")],
+    );
+    let mut c = learner_command(&config, d, domain, false, "learner");
+    c.args(["--inbox-limit", "32"]);
+    let mut learn = spawn(c, &d.join("learner.log"));
+    let (episodes, length) = (8, 50);
+    let steps = (episodes * length) as u64;
+    let mut sim = body(d, domain, episodes, length);
+    let mut node = robot(&config, d, domain, episodes * length);
+    assert!(
+        wait(&mut node, Duration::from_secs(120), "apc run").success(),
+        "{}",
+        read(d, "robot.log")
+    );
+    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
+    interrupt(&mut learn, "apc learn");
+    let (robot, learner) = summaries(d, "learner");
+    assert_eq!(robot.remote.expect("the robot's link").sent, steps);
+    let log = read(d, "learner.log");
+    assert!(learner.inbox_full > 0, "{learner:?}\n{log}");
+    assert!(log.contains("the learner is behind its robots"), "{log}");
+    let counts = &learner.robots.robots["/apc"];
+    assert!(
+        counts.stored > 0 && counts.stored <= steps && learner.steps == counts.stored,
+        "{counts:?}"
+    );
+}

@@ -31,6 +31,9 @@ pub struct LearnArgs {
     /// The SROS2 enclave (else ROS_SECURITY_ENCLAVE_OVERRIDE and the ROS_SECURITY_* variables).
     #[arg(long)]
     enclave: Option<String>,
+    /// Steps the learner holds between the wire and its store at most (tests make it small).
+    #[arg(long, hide = true, default_value_t = apc_rl::ros::fleet::learner::INBOX_LIMIT)]
+    inbox_limit: usize,
 }
 
 pub fn learn(args: LearnArgs) -> Result<()> {
@@ -67,6 +70,7 @@ pub fn learn(args: LearnArgs) -> Result<()> {
             .resolve(args.enclave.as_deref())
             .map_err(anyhow::Error::msg)?,
         max_steps: args.steps,
+        inbox_limit: args.inbox_limit,
     };
     let summary = apc_rl::ros::fleet::learner::learn(options, stop.clone())?;
     if let Some(path) = &args.summary {
@@ -86,6 +90,12 @@ pub fn learn(args: LearnArgs) -> Result<()> {
             ""
         }
     );
+    if summary.inbox_full > 0 {
+        println!(
+            "steps that came while the inbox was full ({}): {} (sent again by their robots)",
+            args.inbox_limit, summary.inbox_full
+        );
+    }
     for (id, r) in &summary.robots.robots {
         println!(
             "robot {id}: received {}, stored {}, duplicates {}, missing {}",

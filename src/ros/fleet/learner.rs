@@ -28,12 +28,22 @@ use anyhow::{Context as _, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Early steps held per robot (a resend's worth many times over).
 const REORDER_LIMIT: usize = 20_000;
+
+/// Steps the link thread holds for the learner's loop at most. A learner slower than its robots
+/// (it stores a step only as fast as its update rounds go) leaves the steps beyond it untaken:
+/// they are counted, warned about, and sent again by their robots (the heartbeat says they are
+/// missing), so the learner's memory stays bounded however far behind it falls; the robots'
+/// outboxes (`node.remote.buffer`) hold them meanwhile.
+pub const INBOX_LIMIT: usize = 4096;
+
+/// How often at most a learner behind its robots says so.
+const FULL_WARN_PERIOD: Duration = Duration::from_secs(10);
 
 /// The ledger's file beside the checkpoint.
 pub fn ledger_file(dir: &Path) -> PathBuf {
@@ -54,6 +64,8 @@ pub struct LearnOptions {
     pub enclave: Option<crate::ros::security::Enclave>,
     /// Stop once this many steps are stored (every robot's, a resumed checkpoint's included).
     pub max_steps: Option<u64>,
+    /// Steps the inbox holds at most ([`INBOX_LIMIT`]; smaller in tests).
+    pub inbox_limit: usize,
 }
 
 /// What the learner did (`apc learn --summary FILE`).
@@ -82,6 +94,10 @@ pub struct LearnSummary {
     /// The process's CPU time against its wall time.
     #[serde(default)]
     pub cpu: Option<crate::ros::cpu::CpuUse>,
+    /// Steps that came while the inbox was full ([`INBOX_LIMIT`]): not taken, their robots send
+    /// them again.
+    #[serde(default)]
+    pub inbox_full: u64,
 }
 
 /// What the learner thread tells the link thread for the heartbeat.
@@ -322,11 +338,14 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         robots: Ledger::default(),
     }));
     publish_acks(&shared, &ledger, &agent, &BTreeSet::new());
-    let (inbox_tx, inbox) = std::sync::mpsc::channel::<TransitionMsg>();
+    let inbox_limit = options.inbox_limit.max(1);
+    let (inbox_tx, inbox) = std::sync::mpsc::sync_channel::<TransitionMsg>(inbox_limit);
+    let inbox_full = Arc::new(AtomicU64::new(0));
     let (outbox, snapshot_rx) = std::sync::mpsc::channel::<(SnapshotInfo, Vec<f32>)>();
     let link_stop = Arc::new(AtomicBool::new(false));
     let link = {
         let (shared, link_stop, r) = (shared.clone(), link_stop.clone(), r.clone());
+        let inbox_full = inbox_full.clone();
         let learner_id = r.learner_id.clone();
         std::thread::Builder::new()
             .name("apc-learner-link".into())
@@ -343,10 +362,17 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                         if m.learner_id != learner_id {
                             continue; // another learner's robot
                         }
-                        let t = taken.entry(m.robot_id.clone()).or_default();
-                        *t = (*t).max(m.seq);
-                        if inbox_tx.send(m).is_err() {
-                            return sizes;
+                        let (robot, seq) = (m.robot_id.clone(), m.seq);
+                        match inbox_tx.try_send(m) {
+                            Ok(()) => {
+                                let t = taken.entry(robot).or_default();
+                                *t = (*t).max(seq);
+                            }
+                            // not taken: the heartbeat leaves it missing, the robot sends it again
+                            Err(std::sync::mpsc::TrySendError::Full(_)) => {
+                                inbox_full.fetch_add(1, Ordering::Relaxed);
+                            }
+                            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => return sizes,
                         }
                     }
                     while let Ok((info, values)) = snapshot_rx.try_recv() {
@@ -406,6 +432,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     let mut warned = BTreeSet::new();
     let mut reorder = Reorder::new(REORDER_LIMIT);
     let every = config.node.checkpoint.every_steps;
+    let mut full_reported = (0u64, None::<Instant>);
     while !stop.load(Ordering::Relaxed)
         && options.max_steps.is_none_or(|m| agent.counters().steps < m)
     {
@@ -489,10 +516,21 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
             rounds_since_snapshot = 0;
             last_snapshot = Some(now);
         }
+        // A learner behind its robots says so, every 10 s at most.
+        let full = inbox_full.load(Ordering::Relaxed);
+        if full > full_reported.0 && full_reported.1.is_none_or(|t| now - t >= FULL_WARN_PERIOD) {
+            tracing::warn!(
+                "the learner is behind its robots: {} step(s) came while its inbox held {inbox_limit} \
+                 (it stores a step as fast as its update rounds go); their robots send them again",
+                full - full_reported.0
+            );
+            full_reported = (full, Some(now));
+        }
         if got == 0 {
             std::thread::sleep(Duration::from_millis(1));
         }
     }
+    summary.inbox_full = inbox_full.load(Ordering::Relaxed);
     link_stop.store(true, Ordering::Relaxed);
     let (bytes, chunks) = link
         .join()
