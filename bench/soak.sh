@@ -17,6 +17,7 @@
 #
 #   bench/soak.sh [MINUTES] [RATE]        # defaults: 60 minutes at 50 Hz, into runs/soak
 #   APC=/path/to/apc OUT=DIR PRIOR=DIR BUFFER=N bench/soak.sh 10
+#   SETUPS=fleet bench/soak.sh 20         # one setup alone (local or fleet)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 minutes=${1:-60}
@@ -26,6 +27,7 @@ py=.venv/bin/python
 out=${OUT:-runs/soak}
 prior=${PRIOR:-priors/pointmaze_top_left}
 buffer=${BUFFER:-50000}
+setups=${SETUPS:-local fleet}
 domain=${ROS_DOMAIN_ID:-229}
 secs=$((minutes * 60))
 mkdir -p "$out"
@@ -71,14 +73,18 @@ node() {  # node NAME DOMAIN ARGS...
 }
 
 rm -f "$out"/*-health.csv "$out/rss.csv"
-bridge local-bridge "$domain"
-node local "$domain"
-start learner $((domain + 1)) "$apc" learn --config "$out/config.yaml" \
-  --checkpoint-dir "$out/learner-ck" --summary "$out/learner.json"
-for i in 1 2; do
-  bridge "r$i-bridge" $((domain + 1)) "r$i" $((i - 1))
-  node "r$i" $((domain + 1)) --learner remote --ros-args -r "__ns:=/r$i"
-done
+if [[ " $setups " == *" local "* ]]; then
+  bridge local-bridge "$domain"
+  node local "$domain"
+fi
+if [[ " $setups " == *" fleet "* ]]; then
+  start learner $((domain + 1)) "$apc" learn --config "$out/config.yaml" \
+    --checkpoint-dir "$out/learner-ck" --summary "$out/learner.json"
+  for i in 1 2; do
+    bridge "r$i-bridge" $((domain + 1)) "r$i" $((i - 1))
+    node "r$i" $((domain + 1)) --learner remote --ros-args -r "__ns:=/r$i"
+  done
+fi
 
 echo "elapsed_s,process,rss_kb" > "$out/rss.csv"
 t0=$(date +%s)

@@ -7,14 +7,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 HEADER = (
     "elapsed_s,steps,update_rounds,commands,zero_commands,control_count,control_p50_us,"
-    "control_p99_us,control_max_us,gap_max_ms,gaps_over_watchdog,watchdog_ms,rss_kb"
+    "control_p99_us,control_max_us,gap_max_ms,gaps_over_watchdog,watchdog_ms,rss_kb,heap_in_use_kb,"
+    "heap_free_kb"
 )
 
 
 def health(path: Path, rows: list[tuple]) -> None:
     lines = [HEADER]
     for t, steps, rounds, p50, p99, mx, gap, over, rss in rows:
-        lines.append(f"{t},{steps},{rounds},{steps},0,3000,{p50},{p99},{mx},{gap},{over},100,{rss}")
+        lines.append(f"{t},{steps},{rounds},{steps},0,3000,{p50},{p99},{mx},{gap},{over},100,{rss},{rss // 2},0")
     path.write_text("\n".join(lines) + "\n")
 
 

@@ -4,7 +4,9 @@
 //! through its command handed to DDS; lock-step: the observation complete through its command),
 //! the longest gap between two commands to one environment and how many gaps exceeded the
 //! watchdog, and the run's counts so far (steps, update rounds or, with a remote learner, the
-//! snapshot version acted with, commands, zero commands).
+//! snapshot version acted with, commands, zero commands). Beside the resident memory, the
+//! allocator's own account (glibc's `mallinfo2`: bytes in use and bytes free inside its arenas)
+//! tells a growing structure (in use grows) from fragmentation (free grows).
 //!
 //! The period's histograms are the node's [`Latency`] (fixed memory), emptied after each row, so
 //! a node that runs for days keeps the same footprint. bench/soak.sh reads the rows.
@@ -16,7 +18,8 @@ use std::time::{Duration, Instant};
 
 /// `--health-csv`'s header line (without the newline).
 pub const HEADER: &str = "elapsed_s,steps,update_rounds,commands,zero_commands,control_count,\
-control_p50_us,control_p99_us,control_max_us,gap_max_ms,gaps_over_watchdog,watchdog_ms,rss_kb";
+control_p50_us,control_p99_us,control_max_us,gap_max_ms,gaps_over_watchdog,watchdog_ms,rss_kb,\
+heap_in_use_kb,heap_free_kb";
 
 /// The gaps between consecutive commands to one environment over the current period.
 #[derive(Debug, Default)]
@@ -73,6 +76,8 @@ pub struct Row {
     pub watchdog_ms: u64,
     /// Resident memory, kB (`None` where /proc cannot say).
     pub rss_kb: Option<u64>,
+    /// The allocator's bytes in use and free inside its arenas, kB (`None` without glibc).
+    pub heap_kb: Option<(u64, u64)>,
 }
 
 impl Row {
@@ -90,7 +95,7 @@ impl Row {
             None => ("0".into(), String::new(), String::new(), String::new()),
         };
         format!(
-            "{:.1},{},{},{},{},{n},{p50},{p99},{max},{},{},{},{}\n",
+            "{:.1},{},{},{},{},{n},{p50},{p99},{max},{},{},{},{},{},{}\n",
             self.elapsed_s,
             c.steps,
             c.update_rounds,
@@ -100,6 +105,8 @@ impl Row {
             self.gaps_over_watchdog,
             self.watchdog_ms,
             opt(self.rss_kb),
+            opt(self.heap_kb.map(|h| h.0)),
+            opt(self.heap_kb.map(|h| h.1)),
         )
     }
 }
@@ -158,6 +165,7 @@ impl HealthLog {
             gaps_over_watchdog: over,
             watchdog_ms: u64::try_from(watchdog.as_millis()).unwrap_or(u64::MAX),
             rss_kb: resident_kb(),
+            heap_kb: heap_kb(),
         };
         self.control.reset();
         let written = self.csv.append(&row.to_line());
@@ -169,6 +177,24 @@ impl HealthLog {
 pub fn resident_kb() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     parse_vm_rss(&status)
+}
+
+/// glibc's allocator: (bytes in use, including its own mmapped blocks; bytes free inside its
+/// arenas), in kB, over every arena.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+pub fn heap_kb() -> Option<(u64, u64)> {
+    // SAFETY: mallinfo2 takes no arguments and returns a plain struct by value.
+    let m = unsafe { libc::mallinfo2() };
+    Some((
+        ((m.uordblks + m.hblkhd) / 1024) as u64,
+        (m.fordblks / 1024) as u64,
+    ))
+}
+
+/// Not glibc: no account.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+pub fn heap_kb() -> Option<(u64, u64)> {
+    None
 }
 
 fn parse_vm_rss(status: &str) -> Option<u64> {
@@ -253,6 +279,10 @@ mod tests {
         assert_eq!(lines[2].split(',').nth(5), Some("0"));
         if cfg!(target_os = "linux") {
             assert!(row.rss_kb.unwrap() > 1000, "{row:?}");
+        }
+        if cfg!(all(target_os = "linux", target_env = "gnu")) {
+            let (in_use, _) = row.heap_kb.expect("glibc's account");
+            assert!(in_use > 0, "{row:?}");
         }
     }
 
