@@ -193,6 +193,45 @@ fn wait_for(rx: &std::sync::mpsc::Receiver<String>, needle: &str, limit: Duratio
     panic!("no log line with {needle:?} within {limit:?}");
 }
 
+/// A simulator that cannot start (here Cyclone DDS refuses a configuration file that does not
+/// exist) ends the demo at once with an error naming the bridge and its log's last line,
+/// instead of a node waiting for observations until its time budget runs out.
+#[test]
+fn a_bridge_that_exits_ends_the_demo_at_once_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let started = Instant::now();
+    let out = apc()
+        .env("CYCLONEDDS_URI", "file:///nonexistent/cyclonedds.xml")
+        .args([
+            "demo",
+            "--steps",
+            "200",
+            "--minutes",
+            "5",
+            "--hidden",
+            "16,16",
+        ])
+        .args(["--flow-epochs", "1", "--prior-bag", "pointmaze_top_right"])
+        .args(["--runs", dir.path().join("runs").to_str().unwrap()])
+        .args(["--priors", dir.path().join("priors").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("the simulator bridge exited")
+            && err.contains("bridge.log")
+            && err.contains("DDSException"),
+        "{err}"
+    );
+    // the prior's fit and the bridge's start, not the 5 minutes' budget
+    assert!(
+        started.elapsed() < Duration::from_secs(120),
+        "{:?}",
+        started.elapsed()
+    );
+}
+
 #[test]
 fn a_killed_bridge_gets_zero_and_a_restarted_one_is_served() {
     let dir = tempfile::tempdir().unwrap();

@@ -410,7 +410,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         }
         bridge_args.extend(["--instances".to_string(), instances.to_string()]);
     }
-    let mut bridge = Command::new(&py)
+    let bridge = Command::new(&py)
         .args(["-m", "apc_bridge", "--transport", "cyclonedds", "sim"])
         .args(&bridge_args)
         .args([
@@ -446,13 +446,56 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     }
     options.progress = o.progress;
     options.demos = demos;
+    // The simulator is the robot: if it exits while the node runs (it failed to start its DDS
+    // participant, MuJoCo failed), the node would wait for observations until its time budget
+    // ran out. The run ends at once instead, with an error naming the bridge and its log.
+    let bridge = std::sync::Arc::new(std::sync::Mutex::new(bridge));
+    let exited = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let watch = {
+        let (bridge, exited) = (bridge.clone(), exited.clone());
+        async move {
+            loop {
+                tokio::time::sleep(Duration::from_millis(200)).await;
+                let status = bridge
+                    .lock()
+                    .ok()
+                    .and_then(|mut b| b.try_wait().ok().flatten());
+                if let Some(status) = status {
+                    if let Ok(mut e) = exited.lock() {
+                        *e = Some(status);
+                    }
+                    return;
+                }
+            }
+        }
+    };
     let runtime = super::runtime()?;
-    let result = runtime.block_on(apc_rl::ros::run(options, async {
-        let _ = tokio::signal::ctrl_c().await;
+    let result = runtime.block_on(apc_rl::ros::run(options, async move {
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            () = watch => {}
+        }
     }));
     runtime.shutdown_timeout(Duration::from_secs(1));
-    apc_rl::launch::stop_child(&mut bridge, Duration::from_secs(5));
+    if let Ok(mut b) = bridge.lock() {
+        apc_rl::launch::stop_child(&mut b, Duration::from_secs(5));
+    }
     let summary = result?;
+    if let Some(status) = exited.lock().ok().and_then(|e| *e) {
+        let log = run.join("bridge.log");
+        let last = std::fs::read_to_string(&log).unwrap_or_default();
+        let last = last
+            .lines()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .unwrap_or("");
+        bail!(
+            "the simulator bridge exited ({status}) after {} of the run's steps; its log, {}, ends: {}",
+            summary.transitions,
+            log.display(),
+            last.trim()
+        );
+    }
     summary.write(&run.join("summary.json"))?;
     let mut actors = Vec::new();
     if config.apc.method != Method::Parrot {
