@@ -193,10 +193,11 @@ fn after_act_rounds_wait_for_the_delay_and_later_steps_do_not_put_them_off() {
 }
 
 /// The update rounds once they have stopped changing (free-running runs owed rounds between
-/// requests, after the replies).
-fn settled_rounds(l: &Learner) -> u64 {
-    let mut last = (lock(&l.stats).update_rounds, 0);
-    for _ in 0..100 {
+/// requests, after the replies): every step sent before is stored first (a checkpoint request is
+/// answered after them), then the count has to hold for a second.
+fn settled_rounds(l: &Learner, rx: &std::sync::mpsc::Receiver<Reply>) -> u64 {
+    let mut last = (rounds(l, rx), 0);
+    for _ in 0..200 {
         std::thread::sleep(Duration::from_millis(100));
         let now = lock(&l.stats).update_rounds;
         last = if now == last.0 {
@@ -204,7 +205,7 @@ fn settled_rounds(l: &Learner) -> u64 {
         } else {
             (now, 0)
         };
-        if last.1 >= 3 {
+        if last.1 >= 10 {
             break;
         }
     }
@@ -222,16 +223,20 @@ fn free_running_per_step_runs_the_rounds_its_steps_owe_and_when_idle_runs_more()
     };
     let (l, rx) = free_running(FreeRunningUpdates::PerStep);
     steps(&l, &rx, 20);
-    let first = settled_rounds(&l);
+    let first = settled_rounds(&l, &rx);
     assert!(first > 0 && first.is_multiple_of(2), "{first} rounds");
     assert!(first <= 2 * 20, "{first} rounds for 20 steps at 2 a step");
     steps(&l, &rx, 5);
-    assert_eq!(settled_rounds(&l), first + 10, "5 more steps owe 10 rounds");
+    assert_eq!(
+        settled_rounds(&l, &rx),
+        first + 10,
+        "5 more steps owe 10 rounds"
+    );
     // Paused, stored steps owe nothing.
     l.requests.send(Request::SetLearning(false)).unwrap();
     steps(&l, &rx, 5);
     l.requests.send(Request::SetLearning(true)).unwrap();
-    assert_eq!(settled_rounds(&l), first + 10);
+    assert_eq!(settled_rounds(&l, &rx), first + 10);
 
     let (idle, rx) = free_running(FreeRunningUpdates::WhenIdle);
     steps(&idle, &rx, 20);
