@@ -485,26 +485,37 @@ impl Worker {
                     if let Err(e) = self.agent.observe(&transition, &decision) {
                         tracing::warn!("transition refused by the agent: {e}");
                         lock(&self.stats).refused += 1;
-                    } else if self.mode == ControlMode::Lockstep {
+                    } else {
                         // `apc.update_every`: with N environments, one round per N
                         // transitions (the authors' one round per vector step).
-                        let due = self.agent.update_due();
-                        if due && self.update_timing == UpdateTiming::AfterAct {
-                            self.owed_rounds += u64::from(self.updates_per_step);
-                            self.hold_owed = true;
-                        } else if due {
-                            for _ in 0..self.updates_per_step {
-                                self.update_round();
+                        let due = if self.agent.update_due() {
+                            self.updates_per_step
+                        } else {
+                            0
+                        };
+                        match (self.mode, self.update_timing, self.free_running_updates) {
+                            (ControlMode::Lockstep, UpdateTiming::BeforeAct, _) => {
+                                for _ in 0..due {
+                                    self.update_round();
+                                }
                             }
+                            (ControlMode::Lockstep, UpdateTiming::AfterAct, _) => {
+                                if due > 0 {
+                                    self.owed_rounds += u64::from(due);
+                                    self.hold_owed = true;
+                                }
+                            }
+                            (ControlMode::FreeRunning, _, FreeRunningUpdates::PerStep) => {
+                                if !self.paused {
+                                    self.owed_rounds += u64::from(due);
+                                }
+                            }
+                            (ControlMode::FreeRunning, _, FreeRunningUpdates::WhenIdle) => {}
                         }
-                    } else {
-                        if self.free_running_updates == FreeRunningUpdates::PerStep
-                            && !self.paused
-                            && self.agent.update_due()
+                        if self.mode == ControlMode::FreeRunning
+                            && !was_learning
+                            && self.agent.learning()
                         {
-                            self.owed_rounds += u64::from(self.updates_per_step);
-                        }
-                        if !was_learning && self.agent.learning() {
                             self.refresh_policy();
                         }
                     }
