@@ -111,28 +111,22 @@ impl Row {
     }
 }
 
-/// The open health log and the current period's control latencies.
+/// The open health log and the current period's control latencies (the caller keeps the
+/// period's clock: the node's event loop).
 pub struct HealthLog {
     csv: CsvLog,
     opened: Instant,
-    period: Duration,
     control: Latency,
 }
 
 impl HealthLog {
-    /// Opens `path` for appending (the header first when it is new) with rows every `period`.
-    pub fn open(path: &Path, period: Duration) -> anyhow::Result<Self> {
+    /// Opens `path` for appending (the header first when it is new).
+    pub fn open(path: &Path) -> anyhow::Result<Self> {
         Ok(Self {
             csv: CsvLog::open(path, HEADER)?,
             opened: Instant::now(),
-            period,
             control: Latency::default(),
         })
-    }
-
-    /// The time between rows.
-    pub fn period(&self) -> Duration {
-        self.period
     }
 
     /// One control latency (see the module doc).
@@ -234,7 +228,7 @@ mod tests {
     fn a_row_holds_the_periods_percentiles_then_the_next_period_starts_empty() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("health.csv");
-        let mut log = HealthLog::open(&path, Duration::from_secs(60)).unwrap();
+        let mut log = HealthLog::open(&path).unwrap();
         for us in 1..=1000u64 {
             log.control(Duration::from_micros(us));
         }

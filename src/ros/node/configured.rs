@@ -152,10 +152,7 @@ impl Configured {
             summary: RunSummary::default(),
             latencies: latency::Latencies::default(),
             health_log: match &options.health_csv {
-                Some(p) => Some(super::super::health_log::HealthLog::open(
-                    p,
-                    options.health_period,
-                )?),
+                Some(p) => Some(super::super::health_log::HealthLog::open(p)?),
                 None => None,
             },
             learning_clock: None,

@@ -116,15 +116,16 @@ impl Controller {
                 };
                 self.answer(env, &header, obs, result);
                 if let Some(t) = complete {
+                    let total = t.elapsed();
                     let l = &mut self.latencies;
-                    l.total.record(t.elapsed());
+                    l.total.record(total);
                     l.request.record(sent.saturating_duration_since(t));
                     l.learner_wait
                         .record(started.saturating_duration_since(sent));
                     l.act.record(acted.saturating_duration_since(started));
                     l.reply.record(acted.elapsed());
                     if let Some(h) = &mut self.health_log {
-                        h.control(t.elapsed());
+                        h.control(total);
                     }
                 }
             }
@@ -379,9 +380,10 @@ impl Controller {
                     .map_err(|e| e.to_string()),
             };
             self.answer(env, &header, obs, result);
-            self.latencies.tick.record(started.elapsed());
+            let tick = started.elapsed();
+            self.latencies.tick.record(tick);
             if let Some(h) = &mut self.health_log {
-                h.control(started.elapsed());
+                h.control(tick);
             }
         }
         done
