@@ -450,20 +450,18 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
     // participant, MuJoCo failed), the node would wait for observations until its time budget
     // ran out. The run ends at once instead, with an error naming the bridge and its log.
     let bridge = std::sync::Arc::new(std::sync::Mutex::new(bridge));
-    let exited = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let exited = std::sync::Arc::new(std::sync::OnceLock::new());
     let watch = {
         let (bridge, exited) = (bridge.clone(), exited.clone());
         async move {
             loop {
                 tokio::time::sleep(Duration::from_millis(200)).await;
-                let status = bridge
+                if let Some(status) = bridge
                     .lock()
                     .ok()
-                    .and_then(|mut b| b.try_wait().ok().flatten());
-                if let Some(status) = status {
-                    if let Ok(mut e) = exited.lock() {
-                        *e = Some(status);
-                    }
+                    .and_then(|mut b| b.try_wait().ok().flatten())
+                {
+                    let _ = exited.set(status);
                     return;
                 }
             }
@@ -481,7 +479,7 @@ pub fn run_once(o: &RunSpec) -> Result<RunResult> {
         apc_rl::launch::stop_child(&mut b, Duration::from_secs(5));
     }
     let summary = result?;
-    if let Some(status) = exited.lock().ok().and_then(|e| *e) {
+    if let Some(status) = exited.get() {
         let log = run.join("bridge.log");
         let last = std::fs::read_to_string(&log).unwrap_or_default();
         let last = last
