@@ -190,8 +190,23 @@ fn one_robot<T>(
     length: usize,
     during: impl FnOnce() -> T,
 ) -> T {
-    let config = config(d, 10_000, &[]);
-    let mut learn = learner(&config, d, domain, false, "learner");
+    one_robot_with(d, domain, episodes, length, &[], &[], during)
+}
+
+/// [`one_robot`] with `extra` replacements in the config and `learner_args` for `apc learn`.
+fn one_robot_with<T>(
+    d: &Path,
+    domain: u16,
+    episodes: usize,
+    length: usize,
+    extra: &[(&str, &str)],
+    learner_args: &[&str],
+    during: impl FnOnce() -> T,
+) -> T {
+    let config = config(d, 10_000, extra);
+    let mut c = learner_command(&config, d, domain, false, "learner");
+    c.args(learner_args);
+    let mut learn = spawn(c, &d.join("learner.log"));
     let mut sim = body(d, domain, episodes, length);
     let mut node = robot(&config, d, domain, episodes * length);
     let out = during();
@@ -759,26 +774,17 @@ fn the_learner_reports_itself_and_each_robot_to_rclpy() {
 fn a_learner_behind_its_robot_keeps_a_bounded_inbox_and_stores_no_step_twice() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let domain = domain(16);
-    let config = config(
-        d,
-        10_000,
-        &[("updates_per_step: 1 ", "updates_per_step: 300 ")],
-    );
-    let mut c = learner_command(&config, d, domain, false, "learner");
-    c.args(["--inbox-limit", "32"]);
-    let mut learn = spawn(c, &d.join("learner.log"));
     let (episodes, length) = (8, 50);
     let steps = (episodes * length) as u64;
-    let mut sim = body(d, domain, episodes, length);
-    let mut node = robot(&config, d, domain, episodes * length);
-    assert!(
-        wait(&mut node, Duration::from_secs(120), "apc run").success(),
-        "{}",
-        read(d, "robot.log")
+    one_robot_with(
+        d,
+        domain(16),
+        episodes,
+        length,
+        &[("updates_per_step: 1 ", "updates_per_step: 300 ")],
+        &["--inbox-limit", "32"],
+        || (),
     );
-    assert!(wait(&mut sim, Duration::from_secs(30), "the bridge").success());
-    interrupt(&mut learn, "apc learn");
     let (robot, learner) = summaries(d, "learner");
     assert_eq!(robot.remote.expect("the robot's link").sent, steps);
     let log = read(d, "learner.log");
