@@ -489,7 +489,7 @@ fn the_fleet_launch_file_starts_a_learner_and_two_robots_with_one_command() {
     let d = dir.path();
     let config = config(d, 10_000, &[]);
     // The shipped file, in a folder of the test's, on its own domain, the first robot stopping
-    // after 2,000 steps (which ends the launch).
+    // after 4,000 steps (which ends the launch).
     let out = d.join("fleet");
     let text = std::fs::read_to_string(root().join("launch/fleet_pointmaze.yaml"))
         .unwrap()
@@ -499,13 +499,19 @@ fn the_fleet_launch_file_starts_a_learner_and_two_robots_with_one_command() {
         )
         .replace("config/pointmaze.yaml", config.to_str().unwrap())
         .replace("runs/fleet", out.to_str().unwrap())
-        .replace("--episodes-csv, ", "--steps, \"2000\", --episodes-csv, ")
+        .replace("--episodes-csv, ", "--steps, \"4000\", --episodes-csv, ")
+        // robot1's body paced: robot1 runs at least 10 s, long after robot2 has started on
+        // a fast or a loaded machine alike
+        .replace(
+            "--namespace, r1]",
+            &format!("--namespace, r1, --rate, \"{PACED_HZ}\"]"),
+        )
         .replace(
             "r1-episodes.csv, --ros-args, -r, \"__ns:=/r1\"]\n    delay_s: 1",
             "r1-episodes.csv, --ros-args, -r, \"__ns:=/r1\"]\n    delay_s: 1\n    until_exit: true",
         );
     assert!(
-        text.contains("until_exit: true"),
+        text.contains("until_exit: true") && text.contains("--rate"),
         "the launch file's robot1 moved:\n{text}"
     );
     let file = d.join("fleet.yaml");
@@ -539,7 +545,7 @@ fn the_fleet_launch_file_starts_a_learner_and_two_robots_with_one_command() {
             "{robot}: {c:?}"
         );
     }
-    assert_eq!(learner.robots.robots["/r1/apc"].stored, 2000);
+    assert_eq!(learner.robots.robots["/r1/apc"].stored, 4000);
     assert!(out.join("learner/agent.ckpt").exists());
 }
 
