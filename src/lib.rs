@@ -7,8 +7,9 @@
 //! ## The adapters over the core
 //!
 //! - [`config`]: the run file (the agent's spec, the backend, the flows' fitting and the node's
-//!   section [`node_config`]), checked whole before anything starts.
-//! - [`features`], [`feature_config`], [`robot`]: from messages to observations and from
+//!   section [`config::node`]), every key declared once in [`config::keys`], checked whole
+//!   before anything starts.
+//! - [`features`], [`task_features`], [`robot`]: from messages to observations and from
 //!   actions to commands, one task descriptor for every reader of a robot's topics, the URDF.
 //! - [`ros`]: the node of `apc run` (topics and QoS on ros2-client, parameters, services,
 //!   diagnostics, DDS Security, the learner thread, run logs) and the recorder.
@@ -26,11 +27,10 @@ pub use apc_core::{apc, atomic_file, backend, checkpoint, env, flow, nn, replay,
 
 pub mod bag;
 pub mod config;
-pub mod feature_config;
 pub mod features;
 pub mod fleet;
 pub mod launch;
 pub mod msgs;
-pub mod node_config;
 pub mod robot;
 pub mod ros;
+pub mod task_features;

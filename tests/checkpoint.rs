@@ -205,7 +205,7 @@ fn a_policy_trained_in_simulation_resumes_on_a_hardware_config() {
     save(&trained, &c, &path).unwrap();
     // The robot: free-running, its own topics and watchdog, another flow-fitting budget.
     let mut robot = c.clone();
-    robot.node.mode = apc_rl::node_config::ControlMode::FreeRunning;
+    robot.node.mode = apc_rl::config::node::ControlMode::FreeRunning;
     robot.node.command.kind = apc_rl::features::command::CommandType::Twist;
     robot.node.watchdog_timeout_ms = 50;
     robot.node.command.topic.name = "/base/cmd_vel".into();

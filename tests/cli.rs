@@ -33,6 +33,46 @@ fn check_accepts_the_shipped_configs_and_names_the_bad_key_of_a_broken_one() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("sac.tau") && err.contains("bad.yaml"), "{err}");
+    assert!(
+        err.contains("(0, 1]") && err.contains("got 7"),
+        "the declared range: {err}"
+    );
+}
+
+#[test]
+fn check_keys_prints_the_key_reference_with_each_config_s_values() {
+    let out = apc()
+        .args([
+            "check",
+            "--keys",
+            "config/pointmaze.yaml",
+            "config/car_racing.yaml",
+        ])
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row = |key: &str| {
+        text.lines()
+            .find(|l| l.starts_with(&format!("| `{key}` |")))
+            .unwrap_or_else(|| panic!("no row for {key}:\n{text}"))
+            .to_string()
+    };
+    assert!(
+        row("sac.tau").contains("| 0.01 (0.005 in car_racing) | (0, 1] |"),
+        "{}",
+        row("sac.tau")
+    );
+    assert!(
+        row("apc.eta").contains("Settable at run time"),
+        "{}",
+        row("apc.eta")
+    );
+    assert!(!row("sac.gamma").contains("Settable"));
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("| `")).count(),
+        apc_rl::config::keys::KEYS.len()
+    );
 }
 
 #[test]

@@ -9,7 +9,6 @@
 
 use super::{Bag, BagError, RawMessage, cdr};
 use crate::config::Config;
-use crate::feature_config::TaskFeatures;
 use crate::features::car::Track;
 use crate::features::command::{Command, CommandMapping, PlanarLayout};
 use crate::features::spec::{InputRef, InputType, Value};
@@ -17,6 +16,7 @@ use crate::flow::DemoSet;
 use crate::msgs::{
     Float64MultiArray, JointState, Odometry, Path, StepFeedback, Twist, TwistStamped,
 };
+use crate::task_features::TaskFeatures;
 use std::collections::BTreeMap;
 
 /// The alignment's result.
@@ -94,9 +94,9 @@ pub struct Topics {
 pub fn topics(config: &Config) -> Topics {
     let nc = &config.node;
     let ns = nc.environment_namespace("");
-    let name = |t: &crate::node_config::TopicConfig| nc.topic_name(&ns, &t.name);
+    let name = |t: &crate::config::node::TopicConfig| nc.topic_name(&ns, &t.name);
     let t = &nc.topics;
-    let (inputs, _) = crate::feature_config::expand(&nc.features, &nc.topics);
+    let (inputs, _) = crate::task_features::expand(&nc.features, &nc.topics);
     let observations = inputs
         .iter()
         .map(|i| (i.name.clone(), name(&i.topic)))
@@ -109,7 +109,7 @@ pub fn topics(config: &Config) -> Topics {
 }
 
 fn robot(config: &Config) -> Result<crate::robot::Robot, DatasetError> {
-    crate::feature_config::robot_of(config).map_err(DatasetError::Config)
+    crate::task_features::robot_of(config).map_err(DatasetError::Config)
 }
 
 /// Aligns the demonstrations in `bag` for `config`; `tolerance_ns` bounds an observation's age.

@@ -4,7 +4,7 @@
 //! demonstration recorded from a bag and a live observation go through the same code.
 //!
 //! - [`spec`]: features as data (named inputs, terms, normalisation): what every config
-//!   computes its observation with; the task presets are written in it (`feature_config`).
+//!   computes its observation with; the task presets are written in it (`config::node::FeaturesConfig`).
 //! - [`pointmaze`], [`kitchen`], [`car`]: the three tasks' features written by hand, the
 //!   reference their presets are tested against (the track and the car frame are used by
 //!   `spec`'s `track_frame` term).

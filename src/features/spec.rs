@@ -1,7 +1,7 @@
 //! Observation features described as data: named inputs (a topic and its message type) and an
 //! ordered list of terms (odometry fields, joints by name and field, the track-relative frame
 //! of a car), each optionally normalised. The three tasks are presets of it
-//! (`node_config::FeaturesConfig`), and a new robot is a YAML list of them (docs/ROBOTS.md).
+//! (`config::node::FeaturesConfig`), and a new robot is a YAML list of them (docs/ROBOTS.md).
 //!
 //! [`TermSpec`] is what a config says; [`FeatureSpec::resolve`] checks it against the inputs
 //! and the robot description once (names, types, widths), so that computing an observation

@@ -4,9 +4,9 @@
 //! docs/ROS.md "Large samples"), and the robot's [`Assembler`] that puts one version back
 //! together from chunks that may come with another version's in between.
 
+pub use crate::config::node::Encoding;
 use crate::msgs::{Header, PolicySnapshot};
 use crate::nn::amx::{from_bf16, to_bf16};
-pub use crate::node_config::Encoding;
 
 /// What every chunk of one snapshot says about it.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,8 +1,8 @@
 //! ROS 2 plumbing on ros2-client: topics with configured QoS, typed publishers, and
 //! subscriptions forwarded into the node's one event channel.
 
+use crate::config::node::{Durability, QosConfig, Reliability, TopicConfig};
 use crate::msgs::{JointState, Odometry, Path, RosMessage, StepFeedback};
-use crate::node_config::{Durability, QosConfig, Reliability, TopicConfig};
 use anyhow::{Context, Result};
 use futures::StreamExt;
 use ros2_client::Gid;
@@ -144,7 +144,7 @@ pub fn subscription<M: RosMessage + DeserializeOwned + 'static>(
 /// Which input a message is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Role {
-    /// The features' input of this index (`feature_config::TaskFeatures::inputs`).
+    /// The features' input of this index (`task_features::TaskFeatures::inputs`).
     Input(usize),
     /// apc_rl/StepFeedback.
     Step,

@@ -26,8 +26,8 @@
 use crate::apc::{ActMode, Agent, Decision, Policy};
 use crate::checkpoint;
 use crate::config::Config;
+use crate::config::node::{ControlMode, FreeRunningUpdates, UpdatePriority, UpdateTiming};
 use crate::flow::store::load_prior;
-use crate::node_config::{ControlMode, FreeRunningUpdates, UpdatePriority, UpdateTiming};
 use crate::replay::Transition;
 use anyhow::{Context, Result};
 use std::path::PathBuf;

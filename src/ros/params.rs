@@ -1,7 +1,7 @@
 //! The run config as ROS 2 parameters: every config value is declared on the node under its
 //! dotted key (`apc.eta`, `node.watchdog_timeout_ms`, `sac.actor_hidden`), so `ros2 param list /
 //! get` and any parameter client see the settings the node runs with. A few may be set at run
-//! time ([`SETTABLE`]); each change is validated as the config file is and logged. The rest are
+//! time (those [`keys::KEYS`] declares settable); each change is validated as the config file is and logged. The rest are
 //! read-only: a change would need a restart (networks, topics, priors), and setting one is
 //! refused with that reason.
 //!
@@ -9,29 +9,13 @@
 //! exist, their ROS types, and which changes are allowed.
 
 use super::args::set_value;
-use crate::config::Config;
+use crate::config::{Config, keys};
 use ros2_client::ParameterValue;
 use serde_yaml::Value;
 
-/// The parameters that may change while the node runs, and what a change does.
-pub const SETTABLE: &[(&str, &str)] = &[
-    (
-        "apc.eta",
-        "the arbitrator's temperature, from the next decision on",
-    ),
-    (
-        "node.watchdog_timeout_ms",
-        "the zero-command watchdog's timeout, from its next check on",
-    ),
-    (
-        "node.warn_period_s",
-        "the period of the rate-limited input warnings",
-    ),
-];
-
-/// Whether `name` may be set at run time.
+/// Whether `name` may be set at run time (declared so in [`keys::KEYS`]).
 pub fn settable(name: &str) -> bool {
-    SETTABLE.iter().any(|(n, _)| *n == name)
+    keys::settable().any(|(n, _)| n == name)
 }
 
 /// Every config value as `(dotted key, ROS parameter value)`. Values ROS parameters cannot hold
@@ -148,7 +132,7 @@ pub fn check(config: &Config, name: &str, value: &ParameterValue) -> Result<Conf
         return Ok(config.clone());
     }
     if !settable(name) {
-        let list: Vec<&str> = SETTABLE.iter().map(|(n, _)| *n).collect();
+        let list: Vec<&str> = keys::settable().map(|(n, _)| n).collect();
         return Err(format!(
             "{name} is read-only while the node runs (a change needs a restart: set it in the \
              config or with --ros-args -p); settable: {}",
@@ -199,6 +183,25 @@ mod tests {
             "an empty list has no ROS type"
         );
         assert!(d.len() > 60, "{}", d.len());
+    }
+
+    #[test]
+    fn every_declared_parameter_is_a_declared_key() {
+        for name in [
+            "pointmaze.yaml",
+            "franka_kitchen.yaml",
+            "car_racing.yaml",
+            "arm3.yaml",
+        ] {
+            let c = Config::load(format!("{}/config/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+            for (param, _) in declared(&c) {
+                assert!(
+                    keys::find(&param).is_some(),
+                    "{param} ({name}) has no declaration"
+                );
+            }
+        }
+        assert!(settable("apc.eta") && !settable("sac.gamma"));
     }
 
     #[test]

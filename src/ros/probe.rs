@@ -12,10 +12,10 @@
 use super::io::{self, wall_clock_ns};
 use super::latency::{Latency, LatencyReport};
 use crate::config::Config;
-use crate::feature_config::TaskFeatures;
 use crate::features::command::CommandType;
 use crate::features::spec::InputType;
 use crate::msgs::{Header, JointState, Odometry, StepFeedback, Time, TwistStamped};
+use crate::task_features::TaskFeatures;
 use anyhow::{Context as _, Result, bail};
 use futures::StreamExt;
 use rand::Rng;

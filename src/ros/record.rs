@@ -6,12 +6,12 @@ use super::io;
 use crate::bag::metadata::offered_qos_v8;
 use crate::bag::writer::BagWriter;
 use crate::config::Config;
+use crate::config::node::{Durability, Reliability, TopicConfig};
 use crate::features::command::CommandType;
 use crate::msgs::{
     ActorSelection, Float64MultiArray, JointState, Odometry, Path, RosMessage, StepFeedback,
     TrainingStatus, Twist, TwistStamped,
 };
-use crate::node_config::{Durability, Reliability, TopicConfig};
 use anyhow::{Context as _, Result};
 use futures::StreamExt;
 use ros2_client::Node;
@@ -100,7 +100,7 @@ pub fn recorded_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
 /// `(topic config, ros type)` of one environment's topics, as configured (not resolved).
 fn environment_topics(config: &Config) -> Vec<(TopicConfig, &'static str)> {
     let t = &config.node.topics;
-    let (inputs, _) = crate::feature_config::expand(&config.node.features, t);
+    let (inputs, _) = crate::task_features::expand(&config.node.features, t);
     let mut v: Vec<(TopicConfig, &'static str)> = inputs
         .into_iter()
         .map(|i| (i.topic, i.kind.ros_name()))

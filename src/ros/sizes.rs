@@ -12,8 +12,8 @@
 //! index, so a reader checks order and content without trusting the transport.
 
 use super::io;
+use crate::config::node::{Durability, QosConfig, Reliability, TopicConfig};
 use crate::msgs::{MultiArrayLayout, UInt8MultiArray};
-use crate::node_config::{Durability, QosConfig, Reliability, TopicConfig};
 use anyhow::{Context as _, Result, bail};
 use futures::StreamExt;
 use serde::{Deserialize, Serialize};

@@ -17,6 +17,8 @@
 #   RATE=40 OUT=runs/fleet-learning-40hz docs/results/fleet/learning.sh
 #   RATE=40 UPDATES=per_step ... docs/results/fleet/learning.sh  # the local node's free-running
 #                                # rounds at one per stored step, the learner's ratio
+#   SNAPSHOT_MS=100 ... docs/results/fleet/learning.sh  # the learner publishes its snapshot every
+#                                # 100 ms (node.remote.snapshot_period_ms; 500 by default)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 steps=${1:-40000}
@@ -39,6 +41,9 @@ elif [ -n "$rate" ]; then
 else
   pace=(--lockstep)
   mode=(-e "s/^x//")
+fi
+if [ -n "${SNAPSHOT_MS:-}" ]; then
+  mode+=(-e "s/^node:.*/&\n  remote: {snapshot_period_ms: $SNAPSHOT_MS}/")
 fi
 mkdir -p "$out"
 if [ ! -f "$prior/weights.bpk" ]; then

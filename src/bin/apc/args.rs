@@ -159,7 +159,7 @@ impl From<ComposeArg> for apc_rl::apc::Compose {
     }
 }
 
-impl From<UpdateTimingArg> for apc_rl::node_config::UpdateTiming {
+impl From<UpdateTimingArg> for apc_rl::config::node::UpdateTiming {
     fn from(t: UpdateTimingArg) -> Self {
         match t {
             UpdateTimingArg::BeforeAct => Self::BeforeAct,

@@ -270,15 +270,30 @@ struct CheckArgs {
     /// Also print each resolved config (defaults filled in).
     #[arg(long)]
     show: bool,
+    /// Print the key reference of docs/CONFIG.md instead: every key as src/config/keys.rs
+    /// declares it (range, settable, meaning), with the first file's value and the others'
+    /// where they differ.
+    #[arg(long)]
+    keys: bool,
 }
 
 /// Checks config files: each parsed, range-checked and its features resolved.
 fn check(args: &CheckArgs) -> Result<()> {
+    if args.keys {
+        let mut configs = Vec::new();
+        for f in &args.files {
+            let c = Config::load(f)?;
+            let name = f.file_stem().map(|s| s.to_string_lossy().into_owned());
+            configs.push((name.unwrap_or_default(), serde_json::to_value(&c)?));
+        }
+        print!("{}", apc_rl::config::keys::markdown(&configs));
+        return Ok(());
+    }
     let mut failed = 0;
     for f in &args.files {
         // The features too: their robot description and their width.
         let checked = Config::load(f).map_err(|e| e.to_string()).and_then(|c| {
-            apc_rl::feature_config::TaskFeatures::from_config(&c)
+            apc_rl::task_features::TaskFeatures::from_config(&c)
                 .map(|features| (c, features))
                 .map_err(|e| format!("{}: {e}", f.display()))
         });

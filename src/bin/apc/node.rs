@@ -73,8 +73,8 @@ pub fn run_node(args: RunArgs, ros_args: &apc_rl::ros::args::RosArgs) -> Result<
     } = args;
     let mut config = Config::load(&config_path)?;
     match learner {
-        Some(Learner::Local) => config.node.learner = apc_rl::node_config::LearnerPlace::Local,
-        Some(Learner::Remote) => config.node.learner = apc_rl::node_config::LearnerPlace::Remote,
+        Some(Learner::Local) => config.node.learner = apc_rl::config::node::LearnerPlace::Local,
+        Some(Learner::Remote) => config.node.learner = apc_rl::config::node::LearnerPlace::Remote,
         None => {}
     }
     // The ROS arguments apply before anything starts; a bad one is an error naming it.

@@ -3,11 +3,11 @@
 //! error.
 
 use super::*;
-use crate::feature_config::expand;
+use crate::config::node::{FeaturesConfig, InputConfig, Topics};
 use crate::features::car::CarFeatures;
 use crate::features::kitchen::{KitchenFeatures, OBJECT_JOINTS};
 use crate::msgs::{Path, PoseStamped};
-use crate::node_config::{FeaturesConfig, InputConfig, Topics};
+use crate::task_features::expand;
 use nalgebra::Vector2;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};

@@ -14,6 +14,7 @@
 
 use crate::checkpoint;
 use crate::config::Config;
+use crate::config::node::TopicConfig;
 use crate::fleet::ledger::{Admit, Ledger, Reorder};
 use crate::fleet::snapshot::{SnapshotInfo, encode};
 use crate::fleet::transition::from_msg;
@@ -21,7 +22,6 @@ use crate::msgs::{
     DiagnosticArray, DiagnosticStatus, KeyValue, LearnerStatus, PolicySnapshot, TrainingStatus,
     Transition as TransitionMsg,
 };
-use crate::node_config::TopicConfig;
 use crate::ros::learner::lock;
 use crate::ros::{checkpoint_file, io};
 use anyhow::{Context as _, Result, bail};

@@ -12,10 +12,10 @@
 use super::ZERO_WHILE_LOST;
 use crate::apc::{ActMode, Policy};
 use crate::config::Config;
+use crate::config::node::OnLearnerLost;
 use crate::fleet::sender::Sender;
 use crate::fleet::snapshot::Assembler;
 use crate::msgs::{LearnerStatus, PolicySnapshot, Transition as TransitionMsg};
-use crate::node_config::OnLearnerLost;
 use crate::ros::learner::{LearnerStats, Reply, Request, lock};
 use anyhow::Result;
 use ros2_client::{Publisher, Subscription};
@@ -222,8 +222,8 @@ pub fn assemble(
 fn acting_for(
     link: LinkState,
     age_s: Option<f64>,
-    remote: &crate::node_config::RemoteConfig,
-    mode: crate::node_config::ControlMode,
+    remote: &crate::config::node::RemoteConfig,
+    mode: crate::config::node::ControlMode,
 ) -> Acting {
     let too_old =
         remote.max_snapshot_age_s > 0.0 && age_s.is_some_and(|age| age > remote.max_snapshot_age_s);
@@ -603,7 +603,7 @@ impl RobotWorker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node_config::{ControlMode, RemoteConfig};
+    use crate::config::node::{ControlMode, RemoteConfig};
 
     #[test]
     fn a_lost_learner_or_a_stale_snapshot_acts_as_on_learner_lost_says_for_the_mode() {

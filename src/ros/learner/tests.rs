@@ -1,7 +1,7 @@
 //! The learner thread's tests: its replies, update order, checkpoints and failures.
 
 use super::*;
-use crate::node_config::UpdatePriority;
+use crate::config::node::UpdatePriority;
 
 /// A small lock-step learner on PointMaze's shapes, and the channel its replies arrive on.
 fn learner() -> (Learner, std::sync::mpsc::Receiver<Reply>) {

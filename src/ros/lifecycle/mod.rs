@@ -141,7 +141,7 @@ impl Lifecycle {
         // rcl_lifecycle's publisher options: the default QoS (reliable, volatile, depth 10)
         let events = super::io::publisher(
             node,
-            &crate::node_config::TopicConfig {
+            &crate::config::node::TopicConfig {
                 name: format!("{}/transition_event", fqn.trim_end_matches('/')),
                 qos: Default::default(),
             },

@@ -9,10 +9,10 @@ use super::env::{EnvState, command_mapping};
 use super::wiring::Base;
 use super::{Controller, Event, acting_summary};
 use crate::config::Config;
-use crate::feature_config::TaskFeatures;
 use crate::msgs::{Header, Time};
 use crate::ros::run_logs::CsvLog;
 use crate::ros::warn::Warner;
+use crate::task_features::TaskFeatures;
 use anyhow::{Result, bail};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -35,7 +35,8 @@ pub(super) fn check(
             config.task.action_dim
         );
     }
-    if config.node.learner == crate::node_config::LearnerPlace::Remote && options.resume.is_some() {
+    if config.node.learner == crate::config::node::LearnerPlace::Remote && options.resume.is_some()
+    {
         bail!("--resume: node.learner is remote, and the learner (apc learn --resume) resumes");
     }
     Ok((features, mapping))
@@ -66,7 +67,7 @@ impl Configured {
             .clone()
             .or_else(|| options.resume.clone())
             .or_else(|| nc.checkpoint.dir.as_ref().map(PathBuf::from));
-        let checkpoint_dir = if nc.learner == crate::node_config::LearnerPlace::Remote {
+        let checkpoint_dir = if nc.learner == crate::config::node::LearnerPlace::Remote {
             if checkpoint_dir.is_some() {
                 tracing::info!(
                     "node.learner is remote: the learner writes the checkpoints; none are written here"
@@ -81,8 +82,8 @@ impl Configured {
         // node.learner: remote: the learner's topics on this node, read and written on the
         // learner thread's place
         let link = match nc.learner {
-            crate::node_config::LearnerPlace::Local => None,
-            crate::node_config::LearnerPlace::Remote => Some(
+            crate::config::node::LearnerPlace::Local => None,
+            crate::config::node::LearnerPlace::Remote => Some(
                 super::super::fleet::robot::RobotLink::new(&mut base.node, &config)?,
             ),
         };
@@ -208,7 +209,7 @@ impl Configured {
     pub(super) fn deactivate(&mut self) -> Option<PathBuf> {
         let c = &mut self.ctl;
         c.active = false;
-        let free_running = c.config.node.mode == crate::node_config::ControlMode::FreeRunning;
+        let free_running = c.config.node.mode == crate::config::node::ControlMode::FreeRunning;
         for env in 0..c.envs.len() {
             let stamp = match c.envs[env].liveness.cancel_awaiting() {
                 Some(stamp) => Some(stamp),

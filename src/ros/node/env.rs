@@ -6,13 +6,13 @@ use super::super::io::{self, Incoming, Input, Role};
 use super::Event;
 use super::steps::{Assembler, Liveness, Parts, Steps};
 use crate::config::Config;
-use crate::feature_config::TaskFeatures;
 use crate::features::command::{Command, CommandMapping, CommandType, PlanarLayout};
 use crate::features::spec::{InputType, Value};
 use crate::msgs::{
     ActorSelection, Float64MultiArray, JointState, Odometry, StepFeedback, Twist, TwistStamped,
 };
 use crate::robot::Robot;
+use crate::task_features::TaskFeatures;
 use anyhow::{Context as _, Result};
 use ros2_client::{Node, Publisher};
 use std::collections::HashMap;
@@ -20,7 +20,7 @@ use std::time::Instant;
 use tokio::sync::mpsc::UnboundedSender;
 
 pub(super) fn load_robot(config: &Config) -> Result<Robot> {
-    crate::feature_config::robot_of(config).map_err(anyhow::Error::msg)
+    crate::task_features::robot_of(config).map_err(anyhow::Error::msg)
 }
 
 /// The joint limiter of `node.command.limit_joints` (none for planar commands or when off);

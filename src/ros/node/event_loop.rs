@@ -12,7 +12,7 @@ use super::super::{RunOptions, RunSummary, checkpoint_file};
 use super::Event;
 use super::configured::Configured;
 use super::wiring::{Base, watchdog_interval};
-use crate::node_config::ControlMode;
+use crate::config::node::ControlMode;
 use anyhow::Result;
 use std::collections::VecDeque;
 use std::future::Future;

@@ -172,7 +172,7 @@ impl Base {
             io::publisher(&mut node, &nc.node_topic(&nc.topics.status))?;
         let diagnostics_pub: Publisher<DiagnosticArray> = io::publisher(
             &mut node,
-            &crate::node_config::TopicConfig {
+            &crate::config::node::TopicConfig {
                 name: nc.topic_name("", "/diagnostics"),
                 qos: Default::default(),
             },
@@ -231,11 +231,11 @@ fn subscribe_clock(node: &mut ros2_client::Node, config: &Config) -> Result<Arc<
     let nc = &config.node;
     let clock = io::subscription::<Clock>(
         node,
-        &crate::node_config::TopicConfig {
+        &crate::config::node::TopicConfig {
             name: nc.topic_name("", "/clock"),
-            qos: crate::node_config::QosConfig {
-                reliability: crate::node_config::Reliability::BestEffort,
-                durability: crate::node_config::Durability::Volatile,
+            qos: crate::config::node::QosConfig {
+                reliability: crate::config::node::Reliability::BestEffort,
+                durability: crate::config::node::Durability::Volatile,
                 depth: 1,
             },
         },

@@ -788,7 +788,7 @@ fn dds(
             path: dir.into(),
         });
     }
-    config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
+    config.node.mode = apc_rl::config::node::ControlMode::Lockstep;
     // The probe never fails to answer: a long watchdog keeps zero commands out of the figure.
     config.node.watchdog_timeout_ms = config.node.watchdog_timeout_ms.max(5_000);
     let domain = apc_rl::ros::domain_from_env()?.unwrap_or(100 + (std::process::id() % 100) as u16);
@@ -1031,7 +1031,7 @@ fn node_once(set: &NodeSet, k: usize) -> Result<Vec<(String, f64)>> {
     }
     config.apc.learning_starts = warmup;
     config.apc.update_every = 1;
-    config.node.mode = apc_rl::node_config::ControlMode::Lockstep;
+    config.node.mode = apc_rl::config::node::ControlMode::Lockstep;
     config.node.updates_per_step = 1;
     config.node.checkpoint.dir = None;
     config.node.checkpoint.every_steps = 0;

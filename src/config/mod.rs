@@ -3,13 +3,17 @@
 //! Unknown keys are rejected (a typo must not silently fall back to a default) and every value
 //! is range-checked; errors name the file, the key and the reason.
 
-use crate::apc::{AgentSpec, ApcConfig, CriticKind, Method, SelectorKind};
+use crate::apc::{AgentSpec, ApcConfig, CriticKind, Method};
 use crate::backend::BackendKind;
 use crate::flow::FlowConfig;
-use crate::node_config::NodeConfig;
 use crate::sac::SacConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+pub mod keys;
+pub mod names;
+pub mod node;
+use node::NodeConfig;
 
 pub use crate::task::TaskConfig;
 
@@ -119,91 +123,33 @@ impl Config {
         serde_yaml::to_string(self).unwrap_or_default()
     }
 
-    /// Checks every value's range.
+    /// Checks every value against its declared range ([`keys::KEYS`]) and the values that
+    /// must agree with each other.
     pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         let mut v = Validator {
             file: origin,
             error: None,
         };
-        let t = &self.task;
-        v.check("task.name", !t.name.trim().is_empty(), "must not be empty");
-        v.check("task.obs_dim", t.obs_dim >= 1, "must be at least 1");
-        v.check("task.action_dim", t.action_dim >= 1, "must be at least 1");
-        v.positive("task.action_bound", t.action_bound);
+        // Each value against its declared range (keys::KEYS), then what joins keys.
+        if let Some((key, reason)) = serde_yaml::to_value(self)
+            .ok()
+            .as_ref()
+            .and_then(keys::check_ranges)
+        {
+            v.check(&key, false, &reason);
+        }
         v.check(
-            "task.max_episode_steps",
-            t.max_episode_steps >= 1,
-            "must be at least 1",
+            "task.name",
+            !self.task.name.trim().is_empty(),
+            "must not be empty",
         );
-
         let s = &self.sac;
-        v.check(
-            "sac.gamma",
-            (0.0..1.0).contains(&s.gamma),
-            &format!("must be in [0, 1), got {}", s.gamma),
-        );
-        v.check(
-            "sac.tau",
-            s.tau > 0.0 && s.tau <= 1.0,
-            &format!("must be in (0, 1], got {}", s.tau),
-        );
-        v.positive("sac.alpha", s.alpha);
-        v.check("sac.batch_size", s.batch_size >= 1, "must be at least 1");
-        v.positive("sac.policy_lr", s.policy_lr);
-        v.positive("sac.q_lr", s.q_lr);
-        v.widths("sac.actor_hidden", &s.actor_hidden);
-        v.widths("sac.critic_hidden", &s.critic_hidden);
         v.check(
             "sac.log_std_min",
             s.log_std_min.is_finite() && s.log_std_max.is_finite() && s.log_std_min < s.log_std_max,
             "must be finite and below sac.log_std_max",
         );
-
-        let f = &self.flow;
-        v.check("flow.couplings", f.couplings >= 1, "must be at least 1");
-        v.widths("flow.hidden", &f.hidden);
-        v.positive("flow.base_variance", f.base_variance);
-        v.positive("flow.scale_clamp", f.scale_clamp);
-        v.positive("flow.lr", f.lr);
-        v.check("flow.batch_size", f.batch_size >= 1, "must be at least 1");
-        v.check("flow.epochs", f.epochs >= 1, "must be at least 1");
-        v.check(
-            "flow.weight_decay",
-            f.weight_decay >= 0.0 && f.weight_decay.is_finite(),
-            "must be finite and >= 0",
-        );
-        v.positive("flow.grad_clip", f.grad_clip);
-        v.check(
-            "flow.lambda_ic",
-            f.lambda_ic >= 0.0 && f.lambda_ic.is_finite(),
-            "must be finite and >= 0",
-        );
-        v.check(
-            "flow.lambda_fs",
-            f.lambda_fs >= 0.0 && f.lambda_fs.is_finite(),
-            "must be finite and >= 0",
-        );
-        v.positive("flow.noise_std", f.noise_std);
-        v.check(
-            "flow.holdout_fraction",
-            (0.0..1.0).contains(&f.holdout_fraction),
-            "must be in [0, 1)",
-        );
-
         let a = &self.apc;
-        v.positive("apc.eta", a.eta);
-        v.check("apc.buffer_size", a.buffer_size >= 1, "must be at least 1");
-        v.check(
-            "apc.update_every",
-            a.update_every >= 1,
-            "must be at least 1",
-        );
-        v.positive("apc.latent_bound", a.latent_bound);
-        v.check(
-            "apc.imitation_weight",
-            a.imitation_weight >= 0.0 && a.imitation_weight.is_finite(),
-            "must be finite and >= 0",
-        );
         v.check(
             "apc.critic",
             !(a.critic == CriticKind::Shared && a.method == Method::Parrot),
@@ -228,37 +174,17 @@ impl Config {
             !names.contains(&"prior_free"),
             "`prior_free` is the name of actor 0",
         );
-        if a.selector == SelectorKind::Learned {
-            let l = &a.learned_selector;
-            v.widths("apc.learned_selector.hidden", &l.hidden);
-            if let Some(lr) = l.lr {
-                v.positive("apc.learned_selector.lr", lr);
-            }
-            if let Some(alpha) = l.alpha {
-                v.positive("apc.learned_selector.alpha", alpha);
-            }
-            v.check(
-                "apc.learned_selector.gamma",
-                l.gamma.is_none_or(|g| (0.0..1.0).contains(&g)),
-                "must be in [0, 1) or null",
-            );
-            v.check(
-                "apc.learned_selector.tau",
-                l.tau.is_none_or(|t| t > 0.0 && t <= 1.0),
-                "must be in (0, 1] or null",
-            );
-        }
         self.node
             .validate(&self.task, &mut |key, ok, reason| v.check(key, ok, reason));
         v.check(
             "node.acting.warmup",
-            self.node.acting.warmup != crate::node_config::WarmupChoice::Priors
+            self.node.acting.warmup != crate::config::node::WarmupChoice::Priors
                 || self.has_prior_actors(),
             "`priors` needs a prior actor: list one in apc.priors with method apc or parrot",
         );
         v.check(
             "node.learner",
-            self.node.learner == crate::node_config::LearnerPlace::Local
+            self.node.learner == crate::config::node::LearnerPlace::Local
                 || self.apc.selector != crate::apc::SelectorKind::Learned,
             "`remote` needs apc.selector: arbitrator (a learned selector is not in a policy snapshot)",
         );
@@ -283,22 +209,6 @@ impl Validator<'_> {
                 reason: reason.to_string(),
             });
         }
-    }
-
-    fn positive(&mut self, key: &str, x: f64) {
-        self.check(
-            key,
-            x.is_finite() && x > 0.0,
-            &format!("must be a finite number > 0, got {x}"),
-        );
-    }
-
-    fn widths(&mut self, key: &str, w: &[usize]) {
-        self.check(
-            key,
-            w.iter().all(|&x| x >= 1),
-            "every width must be at least 1",
-        );
     }
 }
 
@@ -560,57 +470,113 @@ mod tests {
         assert!(err.contains("batch_size"), "{err}");
     }
 
-    /// Every leaf key path of `v` (arrays and maps of names are leaves).
-    fn leaves(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
-        match v {
-            serde_json::Value::Object(m) if !m.is_empty() && prefix != "node.remap" => {
-                for (k, x) in m {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    leaves(x, &key, out);
-                }
+    /// The shipped configs a declaration is tested against.
+    fn every_shipped() -> Vec<(String, Config)> {
+        let mut names: Vec<String> = SHIPPED.iter().map(|s| s.to_string()).collect();
+        names.extend(SHIPPED.iter().map(|s| format!("paper/{s}")));
+        names.push("arm3.yaml".into()); // the example of a robot of its own (docs/ROBOTS.md)
+        names
+            .into_iter()
+            .map(|n| {
+                let c = Config::load(shipped(&n)).unwrap();
+                (n, c)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_key_of_every_shipped_config_is_declared_once_and_every_declaration_is_a_key() {
+        let mut seen = std::collections::BTreeSet::new();
+        for (name, c) in every_shipped() {
+            let v = serde_yaml::to_value(&c).unwrap();
+            for (leaf, _) in keys::leaves(&v) {
+                let n = keys::KEYS.iter().filter(|k| k.covers(&leaf)).count();
+                assert_eq!(
+                    n, 1,
+                    "{leaf} ({name}) has {n} declarations in src/config/keys.rs"
+                );
+                seen.insert(keys::find(&leaf).unwrap().key);
             }
-            _ => out.push(prefix.to_string()),
+        }
+        for k in keys::KEYS {
+            assert!(
+                seen.contains(k.key),
+                "{} is declared but no config has it",
+                k.key
+            );
         }
     }
 
     #[test]
-    fn docs_config_md_describes_every_key_of_every_shipped_config() {
+    fn a_declared_range_is_the_range_the_check_enforces() {
+        // Each declared bound, and a value just past it, through the whole check.
+        let base = Config::load(shipped("pointmaze.yaml")).unwrap();
+        for k in keys::KEYS.iter().filter(|k| k.range != keys::Range::Any) {
+            let mut v = serde_yaml::to_value(&base).unwrap();
+            let leaf = keys::leaves(&v)
+                .into_iter()
+                .find(|(l, x)| k.covers(l) && (x.is_number() || x.is_null() || x.is_sequence()))
+                .map(|(l, _)| l)
+                .unwrap_or_else(|| panic!("{}: no numeric leaf", k.key));
+            let past = match k.range {
+                keys::Range::AtLeast(lo) => lo - 1.0,
+                keys::Range::Positive | keys::Range::OpenClosed(..) => 0.0,
+                keys::Range::NonNegative => -1.0,
+                keys::Range::Closed(_, hi) | keys::Range::ClosedOpen(_, hi) => hi + 1.0,
+                keys::Range::OffOr(lo, _) => lo / 2.0,
+                keys::Range::Any => unreachable!(),
+            };
+            let slot = leaf
+                .split('.')
+                .try_fold(&mut v, |v, part| v.get_mut(part))
+                .unwrap();
+            // an integer key gets an integer (serde refuses 0.0 for a u64)
+            let past_value: serde_yaml::Value = if past.fract() == 0.0 && past >= 0.0 {
+                (past as u64).into()
+            } else {
+                past.into()
+            };
+            *slot = if slot.is_sequence() {
+                serde_yaml::Value::Sequence(vec![past_value])
+            } else {
+                past_value
+            };
+            let err = serde_yaml::from_value::<Config>(v)
+                .map_err(|e| e.to_string())
+                .and_then(|c| c.validate("x.yaml").map_err(|e| e.to_string()));
+            match err {
+                Err(e) => assert!(e.contains(&leaf), "{leaf} = {past}: {e}"),
+                Ok(()) => panic!("{leaf} = {past} passed the check"),
+            }
+        }
+    }
+
+    #[test]
+    fn docs_config_md_is_the_declared_key_reference() {
         let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/CONFIG.md"))
             .unwrap();
-        let documented = |key: &str| {
-            // the key itself, or a prefix of two or more parts whose row covers it, written
-            // plainly or in a group (`a.b.{c, d}`)
-            let parts: Vec<&str> = key.split('.').collect();
-            (2.min(parts.len())..=parts.len()).any(|n| {
-                let head = parts[..n - 1].join(".");
-                let last = parts[n - 1];
-                doc.contains(&format!("`{}`", parts[..n].join(".")))
-                    || doc.lines().any(|l| {
-                        l.split('`').any(|code| {
-                            code.strip_prefix(&format!("{head}.{{"))
-                                .and_then(|g| g.strip_suffix('}'))
-                                .is_some_and(|g| g.split(',').any(|x| x.trim() == last))
-                        })
-                    })
+        let configs: Vec<(String, serde_json::Value)> = SHIPPED
+            .iter()
+            .map(|s| {
+                let c = Config::load(shipped(s)).unwrap();
+                (
+                    s.trim_end_matches(".yaml").to_string(),
+                    serde_json::to_value(&c).unwrap(),
+                )
             })
-        };
-        let mut names: Vec<String> = SHIPPED.iter().map(|s| s.to_string()).collect();
-        names.extend(SHIPPED.iter().map(|s| format!("paper/{s}")));
-        names.push("arm3.yaml".into()); // the example of a robot of its own (docs/ROBOTS.md)
-        for name in names {
-            let c = Config::load(shipped(&name)).unwrap();
-            let mut keys = Vec::new();
-            leaves(&serde_json::to_value(&c).unwrap(), "", &mut keys);
-            let missing: Vec<&String> = keys.iter().filter(|k| !documented(k)).collect();
-            assert!(
-                missing.is_empty(),
-                "docs/CONFIG.md lacks {missing:?} ({name})"
-            );
-        }
+            .collect();
+        let begin = "<!-- keys: apc check --keys config/pointmaze.yaml config/franka_kitchen.yaml config/car_racing.yaml -->\n";
+        let end = "<!-- end of keys -->";
+        let start = doc
+            .find(begin)
+            .expect("docs/CONFIG.md has the keys' begin marker")
+            + begin.len();
+        let stop = doc[start..].find(end).expect("and their end marker") + start;
+        assert!(
+            doc[start..stop] == keys::markdown(&configs),
+            "docs/CONFIG.md's key tables are not the declarations': regenerate them with \
+             `apc check --keys config/pointmaze.yaml config/franka_kitchen.yaml config/car_racing.yaml`"
+        );
     }
 
     #[test]

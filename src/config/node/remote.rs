@@ -195,33 +195,10 @@ impl RemoteConfig {
             !self.learner_id.is_empty() && id_ok(&self.learner_id),
             "must be a non-empty id of letters, digits, `_`, `-` and `/`",
         );
-        check("node.remote.buffer", self.buffer >= 1, "must be at least 1");
-        for (key, v) in [
-            ("node.remote.resend_after_ms", self.resend_after_ms),
-            ("node.remote.link_timeout_ms", self.link_timeout_ms),
-            ("node.remote.status_period_ms", self.status_period_ms),
-            ("node.remote.snapshot_period_ms", self.snapshot_period_ms),
-        ] {
-            check(
-                key,
-                (1..=3_600_000).contains(&v),
-                "must be in [1, 3600000] ms",
-            );
-        }
         check(
             "node.remote.link_timeout_ms",
             self.link_timeout_ms > self.status_period_ms,
             "must be longer than node.remote.status_period_ms (the heartbeat)",
-        );
-        check(
-            "node.remote.max_snapshot_age_s",
-            self.max_snapshot_age_s.is_finite() && self.max_snapshot_age_s >= 0.0,
-            "must be a finite number of seconds >= 0 (0: no limit)",
-        );
-        check(
-            "node.remote.chunk_kib",
-            (1..=1024).contains(&self.chunk_kib),
-            "must be in [1, 1024] KiB",
         );
     }
 }

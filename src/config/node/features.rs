@@ -1,6 +1,6 @@
 //! The config's `node.features`: a preset (the three tasks) or custom inputs and terms, and a
 //! preset's expansion into them, so all features are one list of inputs and terms
-//! (`feature_config::TaskFeatures` resolves it).
+//! (`task_features::TaskFeatures` resolves it).
 
 use super::{TopicConfig, Topics};
 use crate::features::kitchen::OBJECT_JOINTS;
@@ -33,7 +33,7 @@ pub enum FeaturesConfig {
         stride: usize,
     },
     /// Any robot: named inputs and the observation's terms over them (docs/ROBOTS.md). The
-    /// three presets above are shorthands of it (`feature_config::expand`).
+    /// three presets above are shorthands of it (`task_features::expand`).
     Custom {
         /// The topics the observation reads.
         inputs: Vec<InputConfig>,

@@ -2,6 +2,7 @@
 //! turns messages into observations and actions into commands, its control mode and its safety
 //! limits. Plain data (no ROS types), so it is checked by `apc check` like every other section.
 
+use super::names;
 use crate::apc::{ActMode, Warmup};
 use crate::features::command::{CommandType, PlanarLayout};
 use crate::task::TaskConfig;
@@ -494,17 +495,8 @@ impl NodeConfig {
     pub(crate) fn validate(&self, task: &TaskConfig, check: &mut dyn FnMut(&str, bool, &str)) {
         check(
             "node.name",
-            !self.name.is_empty()
-                && self
-                    .name
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || c == '_'),
+            names::is_node_name(&self.name),
             "must be a ROS node name: letters, digits and underscores",
-        );
-        check(
-            "node.rate_hz",
-            self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 10_000.0,
-            &format!("must be in (0, 10000], got {}", self.rate_hz),
         );
         check(
             "node.environments",
@@ -520,7 +512,7 @@ impl NodeConfig {
         );
         check(
             "node.namespace",
-            self.namespace.is_empty() || valid_absolute(&self.namespace),
+            self.namespace.is_empty() || names::is_absolute(&self.namespace),
             &format!(
                 "`{}` is not a ROS namespace: empty (the root) or absolute like /robot1",
                 self.namespace
@@ -530,56 +522,18 @@ impl NodeConfig {
             "node.environments",
             self.environments
                 .iter()
-                .all(|n| n.is_empty() || valid_absolute(n) || valid_relative(n)),
+                .all(|n| n.is_empty() || names::is_absolute(n) || names::is_relative(n)),
             "each must be empty, relative like env0 (under node.namespace) or absolute like /env0 \
              (letters, digits, underscores, / between parts)",
         );
         for (from, to) in &self.remap {
             check(
                 "node.remap",
-                valid_name(from) && valid_name(to),
+                names::is_topic_name(from) && names::is_topic_name(to),
                 &format!("`{from}: {to}`: both sides must be ROS names like odom, /odom or ~/odom"),
             );
         }
-        check(
-            "node.watchdog_timeout_ms",
-            self.watchdog_timeout_ms >= 1,
-            "must be at least 1",
-        );
         self.remote.validate(check);
-        check(
-            "node.snapshot_every",
-            self.snapshot_every >= 1,
-            "must be at least 1",
-        );
-        check(
-            "node.cpu_dma_latency_us",
-            self.cpu_dma_latency_us
-                .is_none_or(|us| i32::try_from(us).is_ok()),
-            "must be at most 2147483647 us (what /dev/cpu_dma_latency takes), or unset",
-        );
-        check(
-            "node.after_act_delay_us",
-            self.after_act_delay_us <= 1_000_000,
-            &format!(
-                "must be at most 1000000 us (1 s), got {}",
-                self.after_act_delay_us
-            ),
-        );
-        check(
-            "node.keep_warm_us",
-            self.keep_warm_us == 0 || (100..=1_000_000).contains(&self.keep_warm_us),
-            &format!(
-                "must be 0 (off) or a period in [100, 1000000] us, got {}",
-                self.keep_warm_us
-            ),
-        );
-        for (key, v) in [
-            ("node.status_period_s", self.status_period_s),
-            ("node.warn_period_s", self.warn_period_s),
-        ] {
-            check(key, v.is_finite() && v > 0.0, "must be a finite number > 0");
-        }
         check(
             "node.acting.warmup",
             !(self.mode == ControlMode::FreeRunning && self.acting.warmup == WarmupChoice::Random),
@@ -604,13 +558,6 @@ impl NodeConfig {
             self.command.kind,
             CommandType::Twist | CommandType::TwistStamped
         );
-        for (key, v) in self.command.limits.values() {
-            check(
-                key,
-                v.is_none_or(|x| x.is_finite() && x > 0.0),
-                "must be null (no limit) or a finite number > 0",
-            );
-        }
         check(
             "node.command.limits",
             planar || !self.command.limits.any(),
@@ -642,14 +589,9 @@ impl NodeConfig {
                 self.command.urdf.is_some(),
                 "joint commands need the robot description (a URDF path)",
             );
-            check(
-                "node.command.scale",
-                self.command.scale.is_finite() && self.command.scale > 0.0,
-                "must be a finite number > 0",
-            );
         }
         // The features' width; with joints from the URDF it is checked when the robot
-        // description is read (`feature_config::TaskFeatures::from_config`).
+        // description is read (`task_features::TaskFeatures::from_config`).
         let (inputs, terms) = self.features.expand(&self.topics);
         let infos: Vec<_> = inputs.iter().map(InputConfig::info).collect();
         let urdf = terms.iter().any(|t| {
@@ -700,7 +642,7 @@ impl NodeConfig {
         for (key, t) in topics {
             check(
                 key,
-                valid_name(&t.name),
+                names::is_topic_name(&t.name),
                 &format!(
                     "`{}` is not a ROS topic name like odom (relative), /odom or ~/odom",
                     t.name
@@ -728,49 +670,10 @@ impl NodeConfig {
     }
 }
 
-fn valid_part(p: &str) -> bool {
-    !p.is_empty()
-        && !p.starts_with(|c: char| c.is_ascii_digit())
-        && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-}
-
-fn valid_absolute(name: &str) -> bool {
-    name.strip_prefix('/')
-        .is_some_and(|rest| rest.split('/').all(valid_part))
-}
-
-fn valid_relative(name: &str) -> bool {
-    !name.starts_with('/') && name.split('/').all(valid_part)
-}
-
-/// A ROS 2 topic name: absolute (`/odom`), relative (`odom`, `kettle/odom`) or private
-/// (`~`, `~/odom`).
-fn valid_name(name: &str) -> bool {
-    match name.strip_prefix('~') {
-        Some("") => true,
-        Some(rest) => rest.strip_prefix('/').is_some_and(valid_relative),
-        None => valid_absolute(name) || valid_relative(name),
-    }
-}
-
-/// ROS 2 name resolution of `name` in `namespace` (`""` or absolute): an absolute name is
-/// itself, a relative one joins the namespace. (`~` names are the node's business:
-/// [`NodeConfig::topic_name`].) `("/env0", "odom")` is `/env0/odom`, `("", "odom")` is
-/// `/odom`, `("/env0", "/odom")` is `/odom`.
-pub fn resolve(namespace: &str, name: &str) -> String {
-    if name.starts_with('/') {
-        name.to_string()
-    } else if namespace.is_empty() || namespace == "/" {
-        format!("/{name}")
-    } else {
-        format!("{}/{name}", namespace.trim_end_matches('/'))
-    }
-}
-
 impl NodeConfig {
     /// The node's fully qualified name, e.g. `/apc` or `/robot1/apc`.
     pub fn fully_qualified_name(&self) -> String {
-        resolve(&self.namespace, &self.name)
+        names::resolve(&self.namespace, &self.name)
     }
 
     /// An environment's namespace, resolved: `""` is the node's namespace, a relative one is
@@ -779,7 +682,7 @@ impl NodeConfig {
         let ns = if environment.is_empty() {
             self.namespace.clone()
         } else {
-            resolve(&self.namespace, environment)
+            names::resolve(&self.namespace, environment)
         };
         if ns == "/" { String::new() } else { ns }
     }
@@ -789,7 +692,7 @@ impl NodeConfig {
     fn expand(&self, namespace: &str, name: &str) -> String {
         match name.strip_prefix('~') {
             Some(rest) => format!("{}{rest}", self.fully_qualified_name()),
-            None => resolve(namespace, name),
+            None => names::resolve(namespace, name),
         }
     }
 
@@ -844,18 +747,6 @@ mod tests {
             }
         }
         assert_eq!(NodeConfig::default().update_priority, auto);
-    }
-
-    #[test]
-    fn names_resolve_as_ros_2_resolves_them() {
-        assert_eq!(resolve("", "odom"), "/odom");
-        assert_eq!(resolve("/env1", "kettle/odom"), "/env1/kettle/odom");
-        assert_eq!(resolve("/env1", "/odom"), "/odom");
-        assert!(valid_absolute("/env0") && valid_relative("env0") && valid_relative("a/b"));
-        assert!(!valid_absolute("/0env") && !valid_relative("a b") && !valid_absolute("/"));
-        assert!(valid_name("/apc/step") && valid_name("apc/step") && valid_name("~/enable"));
-        assert!(!valid_name("/apc//step") && !valid_name("/") && !valid_name("~enable"));
-        assert!(!valid_name("odom/") && !valid_name("9odom"));
     }
 
     #[test]

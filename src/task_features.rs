@@ -10,14 +10,14 @@
 //! (tested in `features::spec`).
 
 use crate::config::Config;
+use crate::config::node::{FeaturesConfig, InputConfig};
 use crate::features::spec::{FeatureSpec, InputType, JointNames, TermSpec};
-use crate::node_config::{FeaturesConfig, InputConfig};
 use crate::robot::Robot;
 
 /// The inputs and terms of `features` (a preset's inputs are the named `topics`).
 pub fn expand(
     features: &FeaturesConfig,
-    topics: &crate::node_config::Topics,
+    topics: &crate::config::node::Topics,
 ) -> (Vec<InputConfig>, Vec<TermSpec>) {
     features.expand(topics)
 }
@@ -100,7 +100,7 @@ impl TaskFeatures {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node_config::Topics;
+    use crate::config::node::Topics;
 
     /// The YAML block after `<!-- preset: NAME -->` in docs/ROBOTS.md.
     fn written_out(name: &str) -> FeaturesConfig {
