@@ -6,6 +6,7 @@
 use super::super::learner::{self, Learner, Reply, Request};
 use super::super::{RunOptions, RunSummary, checkpoint_file, latency, resume_file, run_logs};
 use super::env::{EnvState, command_mapping};
+use super::mode::{ModeEvent, NodeMode};
 use super::wiring::Base;
 use super::{Controller, Event, acting_summary};
 use crate::config::Config;
@@ -175,8 +176,7 @@ impl Configured {
             policy_rounds: u64::MAX,
             max_steps: options.max_steps,
             act_mode: nc.acting.mode,
-            enabled: base.enable.enabled,
-            active: false,
+            mode: NodeMode::configured(base.enable.enabled),
             sim_time: base.sim_time.clone(),
             learning_paused: !nc.acting.learn,
             reported: (0, 0),
@@ -194,7 +194,7 @@ impl Configured {
     /// otherwise); the software stop still holds the node when it says so.
     pub(super) fn activate(&mut self) {
         let c = &mut self.ctl;
-        c.active = true;
+        c.mode.on(ModeEvent::Activate);
         let _ = self
             .learner
             .requests
@@ -208,7 +208,7 @@ impl Configured {
     /// comes as a [`Reply::Checkpointed`].
     pub(super) fn deactivate(&mut self) -> Option<PathBuf> {
         let c = &mut self.ctl;
-        c.active = false;
+        c.mode.on(ModeEvent::Deactivate);
         let free_running = c.config.node.mode == crate::config::node::ControlMode::FreeRunning;
         for env in 0..c.envs.len() {
             let stamp = match c.envs[env].liveness.cancel_awaiting() {
@@ -246,6 +246,7 @@ impl Configured {
         failed: bool,
     ) -> (RunSummary, Result<(), String>) {
         let ctl = &mut self.ctl;
+        ctl.mode.on(ModeEvent::Release);
         let last = ctl.checkpoint_dir.as_ref().map(|d| checkpoint_file(d));
         self.learner.stop(last);
         let mut last_checkpoint = Ok(());

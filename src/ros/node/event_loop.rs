@@ -11,6 +11,7 @@ use super::super::lifecycle::machine::{Outcome, State};
 use super::super::{RunOptions, RunSummary, checkpoint_file};
 use super::Event;
 use super::configured::Configured;
+use super::mode::ModeEvent;
 use super::wiring::{Base, watchdog_interval};
 use crate::config::node::ControlMode;
 use anyhow::Result;
@@ -187,7 +188,7 @@ impl Loop {
         };
         let enabled = enable.update(latest, publishers);
         if let Some(r) = &mut self.run {
-            r.ctl.enabled = enabled;
+            r.ctl.mode.on(ModeEvent::Enable(enabled));
         }
         Ok(())
     }

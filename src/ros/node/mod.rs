@@ -22,7 +22,8 @@
 //! In parts: [`wiring`] starts DDS, the node with its parameters, services and lifecycle
 //! interface, and ends them; [`event_loop`] runs the one loop over events and timers and the
 //! lifecycle transitions; [`configured`] is the learner and the environments while configured;
-//! [`env`] is one environment namespace (its subscriptions and command publisher);
+//! [`env`] is one environment namespace (its subscriptions and command publisher); [`mode`]
+//! is whether it acts (waiting, stopped, enabled, faulted), one state machine;
 //! [`steps`] is the step machine, pure and unit-tested, that lock-step and free-running share;
 //! [`inputs`] feeds it the events and carries out what it asks; [`outputs`] publishes commands,
 //! selections, status and diagnostics; [`requests`] answers parameters, services and
@@ -33,6 +34,7 @@ mod env;
 mod episodes;
 mod event_loop;
 mod inputs;
+mod mode;
 mod outputs;
 mod requests;
 mod steps;
@@ -105,11 +107,8 @@ struct Controller {
     policy_rounds: u64,
     /// Free-running acting: explore or deterministic (`~/set_explore`).
     act_mode: ActMode,
-    /// The software stop allows acting (`node.enable`).
-    enabled: bool,
-    /// Active: configured and activated (a lifecycle node), or not managed; false: inactive,
-    /// the zero command held and learning paused.
-    active: bool,
+    /// Waiting, stopped, enabled or faulted ([`mode`]): whether the node acts.
+    mode: mode::NodeMode,
     /// `~/set_learning false` was called (and not undone).
     learning_paused: bool,
     /// use_sim_time: the newest /clock, in nanoseconds.
@@ -133,10 +132,10 @@ struct Controller {
 }
 
 impl Controller {
-    /// The node acts on its observations: active and not stopped (`enabled`, `active`);
-    /// otherwise the zero command, nothing stored.
+    /// The node acts on its observations (its mode is `enabled`); otherwise the zero command,
+    /// nothing stored.
     fn acting(&self) -> bool {
-        self.enabled && self.active
+        self.mode.acting()
     }
 }
 

@@ -124,6 +124,7 @@ impl Controller {
     /// and the run ends with an error naming the cause and the last good checkpoint.
     pub(super) fn fail_safe(&mut self, why: &str) -> anyhow::Error {
         tracing::error!("{why}: zero command on every environment, learning stopped");
+        self.mode.on(super::mode::ModeEvent::Fault);
         for env in 0..self.envs.len() {
             let header = Header {
                 stamp: Time::from_nanos(self.envs[env].assembler.newest().max(0)),
@@ -225,8 +226,8 @@ impl Controller {
         let rejected: u64 = self.summary.rejected.values().sum();
         let stale = self.summary.stale;
         let health = diagnostics::Health {
-            enabled: self.enabled,
-            inactive: !self.active,
+            enabled: self.mode.enabled(),
+            inactive: !self.mode.active(),
             rejected: (rejected, rejected - self.reported.0.min(rejected)),
             stale: (stale, stale - self.reported.1.min(stale)),
             zero_commands: self.summary.zero_commands,

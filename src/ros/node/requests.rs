@@ -124,12 +124,12 @@ impl Controller {
                 }
             },
             Call::SetLearning(on) => {
-                let what = match (on, self.active) {
+                let what = match (on, self.mode.active()) {
                     (true, true) => "learning resumed",
                     (true, false) => "learning resumes when the node is activated",
                     (false, _) => "learning paused",
                 };
-                let ok = sent(Request::SetLearning(on && self.active));
+                let ok = sent(Request::SetLearning(on && self.mode.active()));
                 if ok {
                     self.learning_paused = !on;
                 }
