@@ -690,8 +690,9 @@ impl NodeConfig {
     /// Expands a name as ROS 2 does for this node: `~` and `~/x` under the node's fully
     /// qualified name, relative names under `namespace`, absolute names unchanged.
     fn expand(&self, namespace: &str, name: &str) -> String {
-        match name.strip_prefix('~') {
-            Some(rest) => format!("{}{rest}", self.fully_qualified_name()),
+        match names::TopicName::parse(name) {
+            Some(n) => n.resolve(namespace, &self.fully_qualified_name()),
+            // not a topic name (the config check refuses those): joined as it is
             None => names::resolve(namespace, name),
         }
     }
