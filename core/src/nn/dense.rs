@@ -22,7 +22,7 @@
 use super::amx;
 use super::fast_tanh::tanh_in_place;
 pub use super::matmul::Product;
-use super::matmul::matmul;
+use super::matmul::{matmul, matmul_halves};
 use super::{Activation, Mlp, linear_weights};
 use burn::module::ParamId;
 
@@ -125,10 +125,13 @@ impl DenseNet {
         self.bf16 = on;
     }
 
-    /// [`matmul`], on the tiles when this network uses them and the product is worth it.
-    fn product(&self, c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+    /// [`matmul`], on the tiles when this network uses them and the product is worth it; on
+    /// two cores ([`matmul_halves`]) when `halves`.
+    fn product(&self, c: &mut [f32], a: &[f32], b: &[f32], p: Product, halves: bool) {
         if self.bf16 && amx::worth(p.m, p.k, p.n) {
             amx::matmul(c, a, b, p);
+        } else if halves {
+            matmul_halves(c, a, b, p);
         } else {
             matmul(c, a, b, p);
         }
@@ -154,11 +157,18 @@ impl DenseNet {
         self.layers.last().map_or(0, |l| l.fan_out)
     }
 
-    /// The forward pass over `rows` inputs (`x` is `[rows, input]` row-major).
+    /// The forward pass over `rows` inputs (`x` is `[rows, input]` row-major), on the calling
+    /// thread.
     ///
     /// # Panics
     /// If `x` is not `rows * input` long.
     pub fn forward(&self, x: Vec<f32>, rows: usize) -> Trace {
+        self.forward_on(x, rows, false)
+    }
+
+    /// [`DenseNet::forward`], each product on two cores when `halves` (for a pass nothing else
+    /// runs beside).
+    pub fn forward_on(&self, x: Vec<f32>, rows: usize, halves: bool) -> Trace {
         assert_eq!(x.len(), rows * self.input_width(), "dense forward: input");
         let last = self.layers.len().saturating_sub(1);
         let mut acts = Vec::with_capacity(self.layers.len() + 1);
@@ -174,6 +184,7 @@ impl DenseNet {
                 input,
                 &layer.w,
                 Product::new(rows, layer.fan_in, layer.fan_out).accumulate(true),
+                halves,
             );
             if i < last {
                 match self.activation {
@@ -199,6 +210,18 @@ impl DenseNet {
         params: bool,
         input: bool,
     ) -> (Vec<LayerGrad>, Option<Vec<f32>>) {
+        self.backward_on(trace, d_out, params, input, false)
+    }
+
+    /// [`DenseNet::backward`], each product on two cores when `halves`.
+    pub fn backward_on(
+        &self,
+        trace: &Trace,
+        d_out: Vec<f32>,
+        params: bool,
+        input: bool,
+        halves: bool,
+    ) -> (Vec<LayerGrad>, Option<Vec<f32>>) {
         let rows = trace.rows;
         assert_eq!(
             d_out.len(),
@@ -217,6 +240,7 @@ impl DenseNet {
                     x,
                     &d,
                     Product::new(layer.fan_in, rows, layer.fan_out).a_t(true),
+                    halves,
                 );
                 let mut b = vec![0.0f32; layer.fan_out];
                 for row in d.chunks_exact(layer.fan_out) {
@@ -235,6 +259,7 @@ impl DenseNet {
                 &d,
                 &layer.w,
                 Product::new(rows, layer.fan_out, layer.fan_in).b_t(true),
+                halves,
             );
             if i > 0 {
                 // x is the previous layer's activated output.

@@ -1,6 +1,7 @@
 //! The matrix-product layer under the hand-written passes: one product `c (+)= a · b` over
-//! row-major buffers ([`Product`]), run by the gemm crate on the calling thread ([`matmul`]),
-//! and the plain triple loop every faster product is tested against ([`plain_matmul`]).
+//! row-major buffers ([`Product`]), run by the gemm crate on the calling thread ([`matmul`]) or
+//! with its rows split over two cores ([`matmul_halves`]), and the plain triple loop every
+//! faster product is tested against ([`plain_matmul`]).
 //! `nn::dense` and the bf16 tiles of `nn::amx` both build on it; it imports neither.
 //!
 //! Written here rather than taken whole from a crate: gemm does the multiplying; this layer is
@@ -95,6 +96,33 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
     if p.settled("matmul", c, a, b) {
         return;
     }
+    rows_of(c, a, 0, b, p, p.m);
+}
+
+/// [`matmul`] on two cores: `c`'s rows in two halves, each half's product on its own core
+/// (`rayon::join`), for a product whose caller has nothing else to run beside it. Below 64
+/// rows, or with fewer than 2 threads in rayon's pool, [`matmul`].
+///
+/// # Panics
+/// If a buffer's length is not its shape's (a bug in the caller).
+pub fn matmul_halves(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+    if p.m < 64 || rayon::current_num_threads() < 2 {
+        return matmul(c, a, b, p);
+    }
+    if p.settled("matmul_halves", c, a, b) {
+        return;
+    }
+    let top = p.m / 2;
+    let (c0, c1) = c.split_at_mut(top * p.n);
+    rayon::join(
+        || rows_of(c0, a, 0, b, Product { m: top, ..p }, p.m),
+        || rows_of(c1, a, top, b, Product { m: p.m - top, ..p }, p.m),
+    );
+}
+
+/// Rows `first .. first + p.m` of the product whose `a` has `m_all` rows, into `c` (those rows
+/// only), with gemm on the calling thread; the shapes are checked by the caller.
+fn rows_of(c: &mut [f32], a: &[f32], first: usize, b: &[f32], p: Product, m_all: usize) {
     let Product {
         m,
         k,
@@ -103,11 +131,15 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
         b_t,
         accumulate,
     } = p;
-    // (column stride, row stride) of each operand as the product reads it.
-    let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
+    // (column stride, row stride) of each operand as the product reads it, and where row
+    // `first` of `a` starts.
+    let (a_cs, a_rs) = if a_t { (m_all, 1) } else { (1, k) };
     let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
-    // SAFETY: the three buffers hold their shapes' elements (asserted above), the strides
-    // address only those elements, and `c` is a unique borrow, so it aliases neither input.
+    let a_start = first * a_rs;
+    debug_assert!(c.len() == m * n && a_start + (m - 1) * a_rs + (k - 1) * a_cs < a.len());
+    // SAFETY: `a` and `b` hold their whole shapes' elements and `c` this part's rows (checked
+    // by the caller's `settled`); from `a_start` the strides address rows `first ..
+    // first + m` of `a` only, and `c` is a unique borrow, so it aliases neither input.
     unsafe {
         gemm::gemm(
             m,
@@ -117,7 +149,7 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
             1,
             n as isize,
             accumulate,
-            a.as_ptr(),
+            a.as_ptr().add(a_start),
             a_cs as isize,
             a_rs as isize,
             b.as_ptr(),
@@ -183,7 +215,13 @@ pub(crate) mod tests {
     #[test]
     fn matmul_gives_the_plain_loop_s_products_in_every_layout() {
         let mut rng = stream(3, "matmul");
-        for &(m, k, n) in &[(7, 5, 3), (256, 200, 160), (1, 9, 4), (33, 1, 17)] {
+        for &(m, k, n) in &[
+            (7, 5, 3),
+            (256, 200, 160),
+            (1, 9, 4),
+            (33, 1, 17),
+            (129, 3, 5),
+        ] {
             let a = normal_vec(&mut rng, m * k);
             let b = normal_vec(&mut rng, k * n);
             for a_t in [false, true] {
@@ -203,6 +241,13 @@ pub(crate) mod tests {
                     matmul(&mut acc, &a, &b, p.accumulate(true));
                     let plus: Vec<f32> = want.iter().map(|v| v + 1.0).collect();
                     close(&acc, &plus, 1e-5, "accumulated");
+                    // on two cores, each half of the rows on its own
+                    let mut halves = vec![0.0f32; m * n];
+                    matmul_halves(&mut halves, &a, &b, p);
+                    close(&halves, &want, 1e-5, &format!("{m}x{k}x{n} in halves"));
+                    let mut acc = vec![1.0f32; m * n];
+                    matmul_halves(&mut acc, &a, &b, p.accumulate(true));
+                    close(&acc, &plus, 1e-5, "accumulated in halves");
                 }
             }
         }

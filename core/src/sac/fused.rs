@@ -120,7 +120,7 @@ pub(super) fn on_pool<R: Send>(side_by_side: bool, f: impl FnOnce() -> R + Send)
 }
 
 /// `(a(), b())`, on two cores when `side_by_side` (rayon's pool), else one after the other.
-fn both<A: Send, B: Send>(
+pub(super) fn both<A: Send, B: Send>(
     side_by_side: bool,
     a: impl FnOnce() -> A + Send,
     b: impl FnOnce() -> B + Send,
@@ -272,7 +272,9 @@ pub(super) fn actor_grads(
 ) -> ActorGrads {
     let obs_dim = nets.actor.input_width();
     let a = head.act_dim;
-    let forward: Trace = nets.actor.forward(obs.to_vec(), n);
+    // The actor's own passes have nothing beside them: side by side, each of their products
+    // runs on both cores.
+    let forward: Trace = nets.actor.forward_on(obs.to_vec(), n, side_by_side);
     let sample = head.sample(forward.output(), eps, n);
     let x = concat(obs, obs_dim, &sample.action, a);
     let (c1, c2) = both(
@@ -309,7 +311,9 @@ pub(super) fn actor_grads(
         }
     }
     let d_out = head.backward(&sample, eps, &g_action, alpha / n as f32);
-    let (grads, _) = nets.actor.backward(&forward, d_out, true, false);
+    let (grads, _) = nets
+        .actor
+        .backward_on(&forward, d_out, true, false, side_by_side);
     ActorGrads {
         grads,
         actor_loss: loss,

@@ -566,7 +566,7 @@ impl Sac {
         };
 
         self.alpha_step(mean_log_pi);
-        self.critics.polyak(self.config.tau);
+        self.critics.polyak(self.config.tau, self.side_by_side);
         self.updates += 1;
         // The acting copy is made here, on the updating thread (in parallel with the other
         // actors' updates), rather than on the acting path.
@@ -710,9 +710,21 @@ impl Sac {
     fn critic_step_fused(&mut self, batch: &Batch, eps_next: &[f32]) -> (f32, f32) {
         let done = self.critic_grads_fused(batch, eps_next);
         let lr = self.config.q_lr as f32;
-        let critics = self.critics.make_own();
-        critics.adam1.step(&mut critics.q1, &done.q1, lr);
-        critics.adam2.step(&mut critics.q2, &done.q2, lr);
+        let own::OwnCritics {
+            q1,
+            q2,
+            adam1,
+            adam2,
+            ..
+        } = self.critics.make_own();
+        let (g1, g2, side_by_side) = (&done.q1, &done.q2, self.side_by_side);
+        fused::on_pool(side_by_side, || {
+            fused::both(
+                side_by_side,
+                || adam1.step(q1, g1, lr),
+                || adam2.step(q2, g2, lr),
+            )
+        });
         (done.q_loss, done.mean_q)
     }
 

@@ -204,15 +204,19 @@ impl CriticNets {
         }
     }
 
-    /// The targets' Polyak step towards the critics, in whichever form they are.
-    pub fn polyak(&mut self, tau: f64) {
+    /// The targets' Polyak step towards the critics, in whichever form they are; the two
+    /// targets on two cores when `side_by_side`.
+    pub fn polyak(&mut self, tau: f64, side_by_side: bool) {
         match self {
             Self::Burn { critic, target, .. } => {
                 *target = target.clone().soft_update(critic, tau);
             }
             Self::Own(own) => {
-                polyak(&mut own.t1, &own.q1, tau as f32);
-                polyak(&mut own.t2, &own.q2, tau as f32);
+                let OwnCritics { q1, q2, t1, t2, .. } = own;
+                let tau = tau as f32;
+                super::fused::on_pool(side_by_side, || {
+                    super::fused::both(side_by_side, || polyak(t1, q1, tau), || polyak(t2, q2, tau))
+                });
             }
         }
     }

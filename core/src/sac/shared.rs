@@ -83,7 +83,7 @@ impl Sac {
         let (loss, q_loss, mean_q) = self.regression_loss(critic, batch, y);
         let grads = GradientsParams::from_grads(loss.backward(), critic);
         self.apply_critic_grads(grads);
-        self.critics.polyak(self.config.tau);
+        self.critics.polyak(self.config.tau, self.side_by_side);
         self.networks_changed();
         (q_loss, mean_q)
     }
