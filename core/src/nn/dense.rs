@@ -222,6 +222,33 @@ impl DenseNet {
         input: bool,
         halves: bool,
     ) -> (Vec<LayerGrad>, Option<Vec<f32>>) {
+        self.pass_back(trace, d_out, params, input.then_some(0), halves)
+    }
+
+    /// The input's gradient alone, and of its columns `from..` only (`[rows, input - from]`):
+    /// the first layer's product then reads only those columns' weights.
+    ///
+    /// # Panics
+    /// If `d_out` does not have the trace's output shape, or `from` is past the input.
+    pub fn input_gradient(&self, trace: &Trace, d_out: Vec<f32>, from: usize) -> Vec<f32> {
+        assert!(
+            from < self.input_width(),
+            "dense input gradient: from {from}"
+        );
+        self.pass_back(trace, d_out, false, Some(from), false)
+            .1
+            .unwrap_or_default()
+    }
+
+    /// The backward pass; `input`: the input gradient's columns from this one on, if wanted.
+    fn pass_back(
+        &self,
+        trace: &Trace,
+        d_out: Vec<f32>,
+        params: bool,
+        input: Option<usize>,
+        halves: bool,
+    ) -> (Vec<LayerGrad>, Option<Vec<f32>>) {
         let rows = trace.rows;
         assert_eq!(
             d_out.len(),
@@ -250,15 +277,20 @@ impl DenseNet {
                 }
                 grads.push(LayerGrad { w, b });
             }
-            if i == 0 && !input {
-                break;
-            }
-            let mut dx = vec![0.0f32; rows * layer.fan_in];
+            // Below the first layer, only the input's columns `from..` (the weights' rows
+            // `from..`, the transposed operand's first `from` rows skipped).
+            let from = match (i, input) {
+                (0, None) => break,
+                (0, Some(from)) => from,
+                _ => 0,
+            };
+            let width = layer.fan_in - from;
+            let mut dx = vec![0.0f32; rows * width];
             self.product(
                 &mut dx,
                 &d,
-                &layer.w,
-                Product::new(rows, layer.fan_out, layer.fan_in).b_t(true),
+                &layer.w[from * layer.fan_out..],
+                Product::new(rows, layer.fan_out, width).b_t(true),
                 halves,
             );
             if i > 0 {
@@ -281,7 +313,7 @@ impl DenseNet {
             d = dx;
         }
         grads.reverse();
-        let d_input = (input && !self.layers.is_empty()).then_some(d);
+        let d_input = (input.is_some() && !self.layers.is_empty()).then_some(d);
         (grads, d_input)
     }
 }
@@ -392,5 +424,15 @@ mod tests {
         let (params, dx) = net.backward(&trace, vec![1.0; 4], true, false);
         assert_eq!(params.len(), 2);
         assert!(dx.is_none());
+        // the input gradient's last columns alone are the whole one's
+        let (_, whole) = net.backward(&trace, vec![1.0; 4], false, true);
+        let whole = whole.unwrap();
+        let tail = net.input_gradient(&trace, vec![1.0; 4], 1);
+        let want: Vec<f32> = whole
+            .chunks_exact(3)
+            .flat_map(|r| r[1..].to_vec())
+            .collect();
+        assert_eq!(tail.len(), 4);
+        close(&tail, &want, 1e-6, "input gradient from column 1");
     }
 }

@@ -296,19 +296,14 @@ pub(super) fn actor_grads(
     let g = -1.0 / n as f32;
     let d1: Vec<f32> = took_q1.iter().map(|&t| if t { g } else { 0.0 }).collect();
     let d2: Vec<f32> = took_q1.iter().map(|&t| if t { 0.0 } else { g }).collect();
-    let ((_, dx1), (_, dx2)) = both(
+    // d loss / d action: the critics' input gradients in the action's columns alone.
+    let (mut g_action, dx2) = both(
         side_by_side,
-        || nets.q1.backward(&c1, d1, false, true),
-        || nets.q2.backward(&c2, d2, false, true),
+        || nets.q1.input_gradient(&c1, d1, obs_dim),
+        || nets.q2.input_gradient(&c2, d2, obs_dim),
     );
-    let width = obs_dim + a;
-    let mut g_action = Vec::with_capacity(n * a);
-    if let (Some(dx1), Some(dx2)) = (dx1, dx2) {
-        for (r1, r2) in dx1.chunks_exact(width).zip(dx2.chunks_exact(width)) {
-            for j in obs_dim..width {
-                g_action.push(r1[j] + r2[j]);
-            }
-        }
+    for (g, d) in g_action.iter_mut().zip(&dx2) {
+        *g += d;
     }
     let d_out = head.backward(&sample, eps, &g_action, alpha / n as f32);
     let (grads, _) = nets

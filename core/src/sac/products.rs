@@ -1,7 +1,7 @@
 //! The matrix products one hand-written SAC update makes, by shape and count: the next action
 //! and the twin target critics (forward), the twin critics' loss (forward and backward), the
-//! actor's loss through the twin critics (forward, backward to the action without the critics'
-//! weight gradients, then the actor's backward). `apc bench sac-update` times these shapes for
+//! actor's loss through the twin critics (forward, backward to the action's columns of their
+//! input without the critics' weight gradients, then the actor's backward). `apc bench sac-update` times these shapes for
 //! its roofline and counts their floating-point operations; a test holds the list to the
 //! products an update really runs (`nn::matmul::flops_on_this_thread`).
 
@@ -72,20 +72,23 @@ pub fn update_matmuls(
     forward(&mut add, &actor, 2); // the next action; the actor's loss
     forward(&mut add, &critic, 6); // twin targets, twin critics, twin critics on the new action
     // backward per layer: the weight gradient [in, batch] x [batch, out] when `weights`; the
-    // input gradient [batch, out] x [out, in], for the first layer only when `input`
-    let backward = |add: Add, d: &[usize], count: usize, weights: bool, input: bool| {
+    // input gradient [batch, out] x [out, in], for the first layer only of the input's columns
+    // `from..` when `input` is `Some(from)`
+    let backward = |add: Add, d: &[usize], count: usize, weights: bool, input: Option<usize>| {
         for (i, w) in d.windows(2).enumerate() {
             if weights {
                 add((w[0], batch, w[1]), (true, false), count);
             }
-            if i > 0 || input {
-                add((batch, w[1], w[0]), (false, true), count);
+            match (i, input) {
+                (0, None) => {}
+                (0, Some(from)) => add((batch, w[1], w[0] - from), (false, true), count),
+                _ => add((batch, w[1], w[0]), (false, true), count),
             }
         }
     };
-    backward(&mut add, &critic, 2, true, false); // the critics' loss
-    backward(&mut add, &critic, 2, false, true); // the actor's loss, through the critics
-    backward(&mut add, &actor, 1, true, false); // the actor's own weights
+    backward(&mut add, &critic, 2, true, None); // the critics' loss
+    backward(&mut add, &critic, 2, false, Some(obs)); // the actor's loss: d Q / d action
+    backward(&mut add, &actor, 1, true, None); // the actor's own weights
     out
 }
 
