@@ -261,6 +261,28 @@ fn an_rclpy_parameter_client_reads_the_config_and_sets_what_is_settable() {
         "{stderr}"
     );
     assert!(!stderr.contains("no run-time effect"), "{stderr}");
+    // `ros2 param describe`: each parameter's key's declaration (src/config/keys.rs)
+    let d = r["described"].as_array().unwrap();
+    assert_eq!(d.len(), 2, "{r}");
+    assert_eq!(d[0]["name"], "apc.eta");
+    assert_eq!(d[0]["type"], 3, "a double: {r}");
+    assert!(
+        d[0]["description"]
+            .as_str()
+            .unwrap()
+            .contains("arbitrator temperature"),
+        "{r}"
+    );
+    assert_eq!(d[0]["read_only"], false);
+    assert!(
+        d[0]["constraints"]
+            .as_str()
+            .unwrap()
+            .contains("settable at run time"),
+        "{r}"
+    );
+    assert_eq!(d[1]["read_only"], true);
+    assert_eq!(d[1]["integer_range"], serde_json::json!([[1, 1024]]), "{r}");
     // The same whole list read by a Cyclone DDS peer (the request and reply topics, no ROS
     // client library), twice, from a fresh node on the same domain.
     let (out, _) = against_rclpy(

@@ -11,11 +11,62 @@
 use super::args::set_value;
 use crate::config::{Config, keys};
 use ros2_client::ParameterValue;
+use ros2_client::parameters::{NumericRange, ParameterDescriptor};
 use serde_yaml::Value;
 
 /// Whether `name` may be set at run time (declared so in [`keys::KEYS`]).
 pub fn settable(name: &str) -> bool {
     keys::settable().any(|(n, _)| n == name)
+}
+
+/// What `ros2 param describe` shows for the parameter `name` holding `value`: its key's
+/// meaning, its range (as a ROS range where the range is closed), whether it is read-only
+/// while the node runs and, if not, what a change does ([`keys::KEYS`]).
+pub fn descriptor(name: &str, value: &ParameterValue) -> ParameterDescriptor {
+    let Some(key) = keys::find(name) else {
+        return ParameterDescriptor::from_value(name, value);
+    };
+    let integer = matches!(
+        value,
+        ParameterValue::Integer(_) | ParameterValue::IntegerArray(_)
+    );
+    let range = match (key.range, integer) {
+        (keys::Range::Closed(lo, hi), true) => NumericRange::IntegerRange {
+            from_value: lo as i64,
+            to_value: hi as i64,
+            step: 0,
+        },
+        (keys::Range::AtLeast(lo), true) => NumericRange::IntegerRange {
+            from_value: lo as i64,
+            to_value: i64::MAX,
+            step: 0,
+        },
+        (keys::Range::Closed(lo, hi), false) => NumericRange::FloatingPointRange {
+            from_value: lo,
+            to_value: hi,
+            step: 0.0,
+        },
+        _ => NumericRange::NotSpecified,
+    };
+    let mut constraints = match key.range {
+        keys::Range::Any => String::new(),
+        r => format!("must {}", r.phrase()),
+    };
+    if let Some(effect) = key.settable {
+        if !constraints.is_empty() {
+            constraints.push_str("; ");
+        }
+        constraints.push_str(&format!("settable at run time: {effect}"));
+    }
+    ParameterDescriptor {
+        name: name.to_string(),
+        param_type: value.to_parameter_type(),
+        description: key.meaning.to_string(),
+        additional_constraints: constraints,
+        read_only: key.settable.is_none(),
+        dynamic_typing: false,
+        range,
+    }
 }
 
 /// Every config value as `(dotted key, ROS parameter value)`. Values ROS parameters cannot hold
@@ -202,6 +253,35 @@ mod tests {
             }
         }
         assert!(settable("apc.eta") && !settable("sac.gamma"));
+    }
+
+    #[test]
+    fn a_parameter_is_described_by_its_key_s_declaration() {
+        let eta = descriptor("apc.eta", &ParameterValue::Double(1.0));
+        assert!(
+            eta.description.contains("arbitrator temperature"),
+            "{}",
+            eta.description
+        );
+        assert!(!eta.read_only);
+        assert!(eta.additional_constraints.contains("> 0"));
+        assert!(eta.additional_constraints.contains("settable at run time"));
+        let chunk = descriptor("node.remote.chunk_kib", &ParameterValue::Integer(256));
+        assert!(chunk.read_only);
+        assert!(matches!(
+            chunk.range,
+            NumericRange::IntegerRange {
+                from_value: 1,
+                to_value: 1024,
+                ..
+            }
+        ));
+        let depth = descriptor("node.topics.odom.qos.depth", &ParameterValue::Integer(10));
+        assert!(
+            depth.description.contains("qos"),
+            "a family's member: {}",
+            depth.description
+        );
     }
 
     #[test]

@@ -7,7 +7,7 @@ import json
 
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 
 from client import call  # tests/rclpy/client.py
 
@@ -37,6 +37,7 @@ def main() -> None:
     get = node.create_client(GetParameters, f"{args.node}/get_parameters")
     set_ = node.create_client(SetParameters, f"{args.node}/set_parameters")
     lst = node.create_client(ListParameters, f"{args.node}/list_parameters")
+    describe = node.create_client(DescribeParameters, f"{args.node}/describe_parameters")
     # The whole list (about 90 names, a 4.4 kB reply sent in DATA_FRAGs with inline QoS), twice
     # from the same client, then a prefixed one.
     whole = [list(call(node, lst, ListParameters.Request(), args.timeout).result.names)
@@ -53,12 +54,23 @@ def main() -> None:
                   value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=250)),
     ]), args.timeout).results
     after = call(node, get, GetParameters.Request(names=keys), args.timeout).values
+    # What `ros2 param describe` shows.
+    described = call(node, describe, DescribeParameters.Request(
+        names=["apc.eta", "node.remote.chunk_kib"]), args.timeout).descriptors
     print(json.dumps({
         "whole": whole,
         "names": names,
         "before": dict(zip(keys, map(value, before))),
         "set": [{"ok": r.successful, "reason": r.reason} for r in results],
         "after": dict(zip(keys, map(value, after))),
+        "described": [{
+            "name": d.name,
+            "type": d.type,
+            "description": d.description,
+            "constraints": d.additional_constraints,
+            "read_only": d.read_only,
+            "integer_range": [[r.from_value, r.to_value] for r in d.integer_range],
+        } for d in described],
     }))
     node.destroy_node()
     rclpy.try_shutdown()

@@ -109,7 +109,10 @@ impl Base {
         let live = Arc::new(Mutex::new(config.clone()));
         let mut node_options = NodeOptions::new().enable_rosout(true);
         for (name, value) in params::declared(config) {
-            node_options = node_options.declare_parameter(&name, value);
+            let described = params::descriptor(&name, &value);
+            node_options = node_options
+                .declare_parameter(&name, value)
+                .describe_parameter(described);
         }
         let validating = live.clone();
         let setting = live.clone();
