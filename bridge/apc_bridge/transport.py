@@ -23,10 +23,20 @@ import importlib
 import logging
 import os
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
 log = logging.getLogger(__name__)
+
+# How long a closing transport waits, in all, for its reliable readers to acknowledge what it
+# wrote, so that the last messages (an episode's final StepFeedback) reach the node before the
+# writers go away.
+CLOSE_ACK_S = 2.0
+
+
+def _left(deadline: float) -> float:
+    return max(0.0, deadline - time.monotonic())
 
 
 @dataclass
@@ -85,6 +95,7 @@ class CycloneTransport:
         self._participant = DomainParticipant(domain_id() if domain is None else domain)
         self._topics: dict[str, Any] = {}
         self._entities: list[Any] = []
+        self._reliable: list[tuple[str, Any]] = []
 
     def _qos(self, qos: Qos):
         from cyclonedds.core import Policy
@@ -116,6 +127,8 @@ class CycloneTransport:
 
         writer = DataWriter(self._participant, self._topic(name, cls, qos), qos=self._qos(qos))
         self._entities.append(writer)
+        if qos.reliable:
+            self._reliable.append((name, writer))
         return Publisher(writer.write, lambda: len(writer.get_matched_subscriptions()))
 
     def subscribe(
@@ -150,6 +163,13 @@ class CycloneTransport:
         return reader
 
     def close(self) -> None:
+        from cyclonedds.util import duration
+
+        deadline = time.monotonic() + CLOSE_ACK_S
+        for name, writer in self._reliable:
+            if not writer.wait_for_acks(duration(seconds=_left(deadline))):
+                log.warning("%s: not every reader acknowledged the last messages", name)
+        self._reliable.clear()
         self._entities.clear()
         self._topics.clear()
 
@@ -170,6 +190,7 @@ class RclpyTransport:
         # One executor thread: the callbacks only hand messages to queues, so nothing is gained
         # by running them in parallel, and rclpy's MultiThreadedExecutor made every lock-step
         # answer arrive 4-46 ms late at the median, up to 0.5 s (docs/ROS.md); this one 0.4 ms.
+        self._reliable: list[tuple[str, Any]] = []
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self._node)
         self._thread = threading.Thread(target=self._executor.spin, daemon=True)
@@ -203,6 +224,8 @@ class RclpyTransport:
     def publisher(self, name: str, cls: type, qos: Qos = RELIABLE) -> Publisher:
         ros_cls = self._ros_class(cls)
         pub = self._node.create_publisher(ros_cls, name, self._profile(qos))
+        if qos.reliable:
+            self._reliable.append((name, pub))
         return Publisher(lambda msg: pub.publish(to_ros(msg, ros_cls())), pub.get_subscription_count)
 
     def subscribe(
@@ -217,8 +240,15 @@ class RclpyTransport:
         return self._rclpy.get_rmw_implementation_identifier()
 
     def close(self) -> None:
-        # Stop the executor, join its spin thread, then tear down the node and the context: a
-        # spin thread still running at interpreter exit aborts inside rcl ("terminate called").
+        from rclpy.duration import Duration
+
+        # The last messages acknowledged first (a matched reliable reader), then the executor
+        # stopped, its spin thread joined, the node and the context torn down: a spin thread
+        # still running at interpreter exit aborts inside rcl ("terminate called").
+        deadline = time.monotonic() + CLOSE_ACK_S
+        for name, pub in self._reliable:
+            if not pub.wait_for_all_acked(Duration(seconds=_left(deadline))):
+                log.warning("%s: not every reader acknowledged the last messages", name)
         self._executor.shutdown(timeout_sec=2.0)
         self._thread.join(timeout=2.0)
         self._node.destroy_node()
