@@ -20,9 +20,9 @@
 //!   trains and acts with, and its derivative `1 - y^2` is taken from the saved output.
 
 use super::amx;
-use super::fast_tanh::tanh_in_place;
+use super::fast_tanh::bias_tanh_rows;
 pub use super::matmul::Product;
-use super::matmul::{matmul, matmul_halves};
+use super::matmul::matmul_new;
 use super::{Activation, Mlp, linear_weights};
 use burn::module::ParamId;
 
@@ -125,15 +125,15 @@ impl DenseNet {
         self.bf16 = on;
     }
 
-    /// [`matmul`], on the tiles when this network uses them and the product is worth it; on
-    /// two cores ([`matmul_halves`]) when `halves`.
-    fn product(&self, c: &mut [f32], a: &[f32], b: &[f32], p: Product, halves: bool) {
+    /// `a · b` into a new buffer: on the tiles when this network uses them and the product
+    /// is worth it, else gemm's (written once, [`matmul_new`]), on two cores when `halves`.
+    fn product(&self, a: &[f32], b: &[f32], p: Product, halves: bool) -> Vec<f32> {
         if self.bf16 && amx::worth(p.m, p.k, p.n) {
-            amx::matmul(c, a, b, p);
-        } else if halves {
-            matmul_halves(c, a, b, p);
+            let mut c = vec![0.0f32; p.m * p.n];
+            amx::matmul(&mut c, a, b, p);
+            c
         } else {
-            matmul(c, a, b, p);
+            matmul_new(a, b, p, halves)
         }
     }
 
@@ -174,23 +174,18 @@ impl DenseNet {
         let mut acts = Vec::with_capacity(self.layers.len() + 1);
         acts.push(x);
         for (i, layer) in self.layers.iter().enumerate() {
-            let mut z = Vec::with_capacity(rows * layer.fan_out);
-            for _ in 0..rows {
-                z.extend_from_slice(&layer.b);
-            }
-            let input = &acts[i];
-            self.product(
-                &mut z,
-                input,
+            let mut z = self.product(
+                &acts[i],
                 &layer.w,
-                Product::new(rows, layer.fan_in, layer.fan_out).accumulate(true),
+                Product::new(rows, layer.fan_in, layer.fan_out),
                 halves,
             );
-            if i < last {
-                match self.activation {
-                    Activation::Tanh => tanh_in_place(&mut z),
-                    Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
-                }
+            // the bias, and a hidden layer's activation, in one pass over the product
+            let b = &layer.b;
+            match (i < last, self.activation) {
+                (true, Activation::Tanh) => bias_tanh_rows(&mut z, b),
+                (true, Activation::Relu) => for_rows(&mut z, b, |v, b| (v + b).max(0.0)),
+                (false, _) => for_rows(&mut z, b, |v, b| v + b),
             }
             acts.push(z);
         }
@@ -261,9 +256,7 @@ impl DenseNet {
             let layer = &self.layers[i];
             let x = &trace.acts[i];
             if params {
-                let mut w = vec![0.0f32; layer.fan_in * layer.fan_out];
-                self.product(
-                    &mut w,
+                let w = self.product(
                     x,
                     &d,
                     Product::new(layer.fan_in, rows, layer.fan_out).a_t(true),
@@ -285,9 +278,7 @@ impl DenseNet {
                 _ => 0,
             };
             let width = layer.fan_in - from;
-            let mut dx = vec![0.0f32; rows * width];
-            self.product(
-                &mut dx,
+            let mut dx = self.product(
                 &d,
                 &layer.w[from * layer.fan_out..],
                 Product::new(rows, layer.fan_out, width).b_t(true),
@@ -315,6 +306,15 @@ impl DenseNet {
         grads.reverse();
         let d_input = (input.is_some() && !self.layers.is_empty()).then_some(d);
         (grads, d_input)
+    }
+}
+
+/// `f(v, bias[j])` for every value `v` in column `j` of the rows of `z` (`[rows, bias.len()]`).
+fn for_rows(z: &mut [f32], bias: &[f32], f: impl Fn(f32, f32) -> f32) {
+    for row in z.chunks_exact_mut(bias.len()) {
+        for (v, &b) in row.iter_mut().zip(bias) {
+            *v = f(*v, b);
+        }
     }
 }
 

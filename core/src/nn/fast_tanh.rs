@@ -89,6 +89,63 @@ pub fn tanh_in_place_on(path: super::simd::Path, values: &mut [f32]) {
     }
 }
 
+/// `tanh_approx(v + bias[j])` of every value `v` in column `j` of the rows `values` holds
+/// (`[rows, bias.len()]` row-major), in place, in the widest vectors this CPU has: a hidden
+/// layer's bias and activation in one pass over its product.
+///
+/// # Panics
+/// If `values` is not a whole number of rows.
+pub fn bias_tanh_rows(values: &mut [f32], bias: &[f32]) {
+    bias_tanh_rows_on(super::simd::Path::best(), values, bias);
+}
+
+/// [`bias_tanh_rows`] in `path`'s vectors (the baseline's where this CPU lacks `path`): every
+/// path gives the same values bit for bit (tested).
+///
+/// # Panics
+/// If `values` is not a whole number of rows.
+pub fn bias_tanh_rows_on(path: super::simd::Path, values: &mut [f32], bias: &[f32]) {
+    use super::simd::Path;
+    assert!(
+        !bias.is_empty() && values.len().is_multiple_of(bias.len()),
+        "bias_tanh_rows: {} values in rows of {}",
+        values.len(),
+        bias.len()
+    );
+    match path {
+        // SAFETY: the CPU has the path's instructions, checked in the guard.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 if path.is_available() => unsafe { bias_tanh_rows_avx512(values, bias) },
+        // SAFETY: likewise.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 if path.is_available() => unsafe { bias_tanh_rows_avx2(values, bias) },
+        _ => bias_tanh_rows_plain(values, bias),
+    }
+}
+
+#[inline(always)]
+fn bias_tanh_rows_plain(values: &mut [f32], bias: &[f32]) {
+    for row in values.chunks_exact_mut(bias.len()) {
+        for (v, &b) in row.iter_mut().zip(bias) {
+            *v = tanh_approx(*v + b);
+        }
+    }
+}
+
+/// The bias-and-tanh loop compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn bias_tanh_rows_avx512(values: &mut [f32], bias: &[f32]) {
+    bias_tanh_rows_plain(values, bias);
+}
+
+/// The bias-and-tanh loop compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn bias_tanh_rows_avx2(values: &mut [f32], bias: &[f32]) {
+    bias_tanh_rows_plain(values, bias);
+}
+
 /// The in-place loop compiled for AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
@@ -239,6 +296,30 @@ mod tests {
                 assert_eq!(a.to_bits(), b.to_bits(), "{path:?} tanh({x}): {a} vs {b}");
             }
         }
+    }
+
+    #[test]
+    fn bias_and_tanh_in_one_pass_are_the_sum_s_tanh_on_every_path() {
+        // rows of 37 (no multiple of a vector's width), a bias spanning tanh's whole range
+        let bias: Vec<f32> = (0..37).map(|j| j as f32 * 0.41 - 7.5).collect();
+        let values: Vec<f32> = (0..37 * 301)
+            .map(|i| (i as f32 * 0.013).sin() * 9.0)
+            .collect();
+        let want: Vec<f32> = values
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| tanh_approx(v + bias[i % 37]))
+            .collect();
+        for path in crate::nn::simd::Path::available() {
+            let mut got = values.clone();
+            bias_tanh_rows_on(path, &mut got, &bias);
+            for (i, (a, b)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "{path:?} [{i}]: {a} vs {b}");
+            }
+        }
+        let mut best = values.clone();
+        bias_tanh_rows(&mut best, &bias);
+        assert_eq!(best, want);
     }
 
     #[test]

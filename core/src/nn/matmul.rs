@@ -1,7 +1,8 @@
 //! The matrix-product layer under the hand-written passes: one product `c (+)= a · b` over
 //! row-major buffers ([`Product`]), run by the gemm crate on the calling thread ([`matmul`]) or
-//! with its rows split over two cores ([`matmul_halves`]), and the plain triple loop every
-//! faster product is tested against ([`plain_matmul`]).
+//! into a fresh buffer written once, on one core or with its rows split over two
+//! ([`matmul_new`]), and the plain triple loop every faster product is tested against
+//! ([`plain_matmul`]).
 //! `nn::dense` and the bf16 tiles of `nn::amx` both build on it; it imports neither.
 //!
 //! Written here rather than taken whole from a crate: gemm does the multiplying; this layer is
@@ -99,30 +100,76 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
     rows_of(c, a, 0, b, p, p.m);
 }
 
-/// [`matmul`] on two cores: `c`'s rows in two halves, each half's product on its own core
-/// (`rayon::join`), for a product whose caller has nothing else to run beside it. Below 64
-/// rows, or with fewer than 2 threads in rayon's pool, [`matmul`].
+/// `a · b` into a new `[m, n]` buffer that gemm writes once (it is not zeroed first): what a
+/// pass's fresh output costs without a fill before the product. When `halves`, on two cores:
+/// `c`'s rows in two halves, each half's product on its own core (`rayon::join`), for a product
+/// whose caller has nothing else to run beside it (below 64 rows, or with fewer than 2 threads
+/// in rayon's pool, on the calling thread). `p.accumulate` is ignored (there is nothing to add
+/// to).
 ///
 /// # Panics
-/// If a buffer's length is not its shape's (a bug in the caller).
-pub fn matmul_halves(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
-    if p.m < 64 || rayon::current_num_threads() < 2 {
-        return matmul(c, a, b, p);
+/// If an operand's length is not its shape's (a bug in the caller).
+pub fn matmul_new(a: &[f32], b: &[f32], p: Product, halves: bool) -> Vec<f32> {
+    let p = p.accumulate(false);
+    let Product { m, k, n, .. } = p;
+    if k == 0 || m == 0 || n == 0 {
+        let mut c = vec![0.0f32; m * n];
+        matmul(&mut c, a, b, p);
+        return c;
     }
-    if p.settled("matmul_halves", c, a, b) {
-        return;
-    }
-    let top = p.m / 2;
-    let (c0, c1) = c.split_at_mut(top * p.n);
-    rayon::join(
-        || rows_of(c0, a, 0, b, Product { m: top, ..p }, p.m),
-        || rows_of(c1, a, top, b, Product { m: p.m - top, ..p }, p.m),
+    assert!(
+        a.len() == m * k && b.len() == k * n,
+        "matmul_new: operands {}, {} for [{m}, {k}] x [{k}, {n}]",
+        a.len(),
+        b.len()
     );
+    #[cfg(test)]
+    FLOPS.with(|f| f.set(f.get() + 2 * (m * k * n) as u64));
+    let mut c: Vec<f32> = Vec::with_capacity(m * n);
+    let out = Out(c.as_mut_ptr());
+    // SAFETY: `out` points at `m * n` elements of spare capacity, no reference to them exists,
+    // and each call below writes its own rows of them (the two halves are disjoint); gemm writes
+    // every element of its rows without reading one (`accumulate` is false: gemm's `read_dst`),
+    // so all `m * n` are initialised when `set_len` runs.
+    unsafe {
+        if halves && m >= 64 && rayon::current_num_threads() >= 2 {
+            let top = m / 2;
+            let (c0, c1) = (out, Out(out.0.add(top * n)));
+            rayon::join(
+                || rows_raw(c0, a, 0, b, Product { m: top, ..p }, m),
+                || rows_raw(c1, a, top, b, Product { m: m - top, ..p }, m),
+            );
+        } else {
+            rows_raw(out, a, 0, b, p, m);
+        }
+        c.set_len(m * n);
+    }
+    c
 }
+
+/// A product's output rows as a raw pointer, handed to the core that writes them.
+#[derive(Clone, Copy)]
+struct Out(*mut f32);
+// SAFETY: each `Out` sent to another thread addresses rows no other thread writes or reads
+// until the join that ends them (`matmul_new`).
+unsafe impl Send for Out {}
+unsafe impl Sync for Out {}
 
 /// Rows `first .. first + p.m` of the product whose `a` has `m_all` rows, into `c` (those rows
 /// only), with gemm on the calling thread; the shapes are checked by the caller.
 fn rows_of(c: &mut [f32], a: &[f32], first: usize, b: &[f32], p: Product, m_all: usize) {
+    debug_assert_eq!(c.len(), p.m * p.n);
+    // SAFETY: `c` is a unique borrow of exactly this part's rows.
+    unsafe { rows_raw(Out(c.as_mut_ptr()), a, first, b, p, m_all) }
+}
+
+/// [`rows_of`] into `p.m * p.n` elements at `c`. With `p.accumulate` false gemm writes them
+/// without reading them.
+///
+/// # Safety
+/// `c` must address `p.m * p.n` writable elements that nothing else reads or writes meanwhile
+/// (initialised ones when `p.accumulate`); `a` and `b` must hold their whole shapes.
+unsafe fn rows_raw(c: Out, a: &[f32], first: usize, b: &[f32], p: Product, m_all: usize) {
     let Product {
         m,
         k,
@@ -136,16 +183,15 @@ fn rows_of(c: &mut [f32], a: &[f32], first: usize, b: &[f32], p: Product, m_all:
     let (a_cs, a_rs) = if a_t { (m_all, 1) } else { (1, k) };
     let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
     let a_start = first * a_rs;
-    debug_assert!(c.len() == m * n && a_start + (m - 1) * a_rs + (k - 1) * a_cs < a.len());
-    // SAFETY: `a` and `b` hold their whole shapes' elements and `c` this part's rows (checked
-    // by the caller's `settled`); from `a_start` the strides address rows `first ..
-    // first + m` of `a` only, and `c` is a unique borrow, so it aliases neither input.
+    debug_assert!(a_start + (m - 1) * a_rs + (k - 1) * a_cs < a.len());
+    // SAFETY: from `a_start` the strides address rows `first .. first + m` of `a` only, `b`
+    // whole, and `c` is this part's rows alone (the caller's contract), so it aliases neither.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            c.as_mut_ptr(),
+            c.0,
             1,
             n as isize,
             accumulate,
@@ -241,13 +287,11 @@ pub(crate) mod tests {
                     matmul(&mut acc, &a, &b, p.accumulate(true));
                     let plus: Vec<f32> = want.iter().map(|v| v + 1.0).collect();
                     close(&acc, &plus, 1e-5, "accumulated");
-                    // on two cores, each half of the rows on its own
-                    let mut halves = vec![0.0f32; m * n];
-                    matmul_halves(&mut halves, &a, &b, p);
-                    close(&halves, &want, 1e-5, &format!("{m}x{k}x{n} in halves"));
-                    let mut acc = vec![1.0f32; m * n];
-                    matmul_halves(&mut acc, &a, &b, p.accumulate(true));
-                    close(&acc, &plus, 1e-5, "accumulated in halves");
+                    // into a new buffer, on one core and on two
+                    for halves in [false, true] {
+                        let fresh = matmul_new(&a, &b, p.accumulate(true), halves);
+                        close(&fresh, &want, 1e-5, &format!("new, halves {halves}"));
+                    }
                 }
             }
         }
