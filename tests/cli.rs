@@ -59,10 +59,11 @@ fn check_keys_prints_the_key_reference_with_each_config_s_values() {
             .to_string()
     };
     assert!(
-        row("sac.tau").contains("| 0.01 (0.005 in car_racing) | (0, 1] |"),
+        row("sac.tau").contains("| 0.01 | 0.005 (car_racing) | (0, 1] |"),
         "{}",
         row("sac.tau")
     );
+    assert!(row("task.obs_dim").contains("| required | 4 (pointmaze); 16 (car_racing) |"));
     assert!(
         row("apc.eta").contains("Settable at run time"),
         "{}",

@@ -7,8 +7,8 @@
 //!   declared [`Range`] ([`check_ranges`]); checks that join keys (a command type against the
 //!   control mode, names against ROS 2's rules) stay with their section;
 //! - the node's settable ROS parameters are the keys declared [`Key::settable`] ([`settable`]);
-//! - docs/CONFIG.md's key tables are [`markdown`] of the shipped configs (`apc check --keys`
-//!   prints them; a test compares);
+//! - docs/CONFIG.md's key tables are [`markdown`] of the defaults and the shipped configs
+//!   (`apc check --keys` prints them; a test compares);
 //! - tests hold every leaf of every shipped config and every ROS parameter the node declares to
 //!   one declaration each, and each declaration to a key that exists.
 //!
@@ -872,17 +872,13 @@ fn value_of(k: &Key, config: &Value) -> Option<String> {
     (!parts.is_empty()).then(|| parts.join(", "))
 }
 
-/// docs/CONFIG.md's key tables: one row per declaration, in [`KEYS`]' order, the value of the
-/// first of `configs` (`(name, resolved config as JSON)`) with the others' where they differ,
-/// the range, whether settable, and the meaning.
-pub fn markdown<S: AsRef<str>>(configs: &[(S, Value)]) -> String {
-    let Some((first, _)) = configs.first() else {
-        return String::new();
-    };
-    let first = first.as_ref();
-    let header = format!(
-        "| key | {first} (others where they differ) | range | meaning |\n|---|---|---|---|\n"
-    );
+/// docs/CONFIG.md's key tables: one row per declaration, in [`KEYS`]' order: its default (the
+/// value a run file that leaves it out gets: `defaults`, the config of every section's
+/// `Default`; `required` for the task's), the shipped `configs`' values where they differ from
+/// it (`(name, resolved config as JSON)`), the range, and the meaning with whether it is
+/// settable.
+pub fn markdown<S: AsRef<str>>(defaults: &Value, configs: &[(S, Value)]) -> String {
+    const HEADER: &str = "| key | default | shipped configs where they differ | range | meaning |\n|---|---|---|---|---|\n";
     let mut out = String::new();
     let mut section = "";
     for k in KEYS {
@@ -896,46 +892,41 @@ pub fn markdown<S: AsRef<str>>(configs: &[(S, Value)]) -> String {
             } else {
                 "### The task, the learners, the flows and the agent\n\n"
             });
-            out.push_str(&header);
+            out.push_str(HEADER);
             section = s;
         }
-        let value = match k.shown {
-            Some(text) => text.to_string(),
-            None => {
-                let values: Vec<(&str, Option<String>)> = configs
-                    .iter()
-                    .map(|(name, c)| (name.as_ref(), value_of(k, c)))
-                    .collect();
-                let base = values[0].1.clone();
-                let mut others: Vec<(String, Vec<&str>)> = Vec::new();
-                for (name, v) in &values[1..] {
-                    if let Some(v) = v.as_ref().filter(|v| Some(*v) != base.as_ref()) {
-                        match others.iter_mut().find(|(x, _)| x == v) {
-                            Some((_, names)) => names.push(name),
-                            None => others.push((v.clone(), vec![name])),
-                        }
-                    }
-                }
-                let mut text = base.unwrap_or_else(|| "-".into());
-                if !others.is_empty() {
-                    let o: Vec<String> = others
-                        .iter()
-                        .map(|(v, names)| format!("{v} in {}", names.join(", ")))
-                        .collect();
-                    text = format!("{text} ({})", o.join("; "));
-                }
-                text
-            }
+        let default = match (k.section(), k.shown) {
+            ("task", _) => Some("required".to_string()),
+            (_, Some(text)) => Some(text.to_string()),
+            (_, None) => value_of(k, defaults),
         };
+        // each value the shipped configs give, with the configs that give it
+        let mut differ: Vec<(String, Vec<&str>)> = Vec::new();
+        if k.shown.is_none() {
+            for (name, c) in configs {
+                let Some(v) = value_of(k, c).filter(|v| Some(v) != default.as_ref()) else {
+                    continue;
+                };
+                match differ.iter_mut().find(|(x, _)| *x == v) {
+                    Some((_, names)) => names.push(name.as_ref()),
+                    None => differ.push((v, vec![name.as_ref()])),
+                }
+            }
+        }
+        let differ: Vec<String> = differ
+            .iter()
+            .map(|(v, names)| format!("{v} ({})", names.join(", ")))
+            .collect();
         let meaning = match k.settable {
             Some(effect) => format!("{}. **Settable at run time**: {effect}", k.meaning),
             None => k.meaning.to_string(),
         };
         let cell = |s: &str| s.replace('|', "\\|");
         out.push_str(&format!(
-            "| `{}` | {} | {} | {} |\n",
+            "| `{}` | {} | {} | {} | {} |\n",
             k.key,
-            cell(&value),
+            cell(default.as_deref().unwrap_or("-")),
+            cell(&differ.join("; ")),
             cell(&k.range.text()),
             cell(&meaning)
         ));

@@ -118,6 +118,19 @@ impl Config {
             .warmup(self.node.mode, self.has_prior_actors())
     }
 
+    /// The config a run file naming only `task` gets: every other section's defaults.
+    pub fn defaults_for(task: TaskConfig) -> Self {
+        Self {
+            task,
+            seed: 0,
+            backend: BackendKind::default(),
+            sac: SacConfig::default(),
+            flow: FlowConfig::default(),
+            apc: ApcConfig::default(),
+            node: NodeConfig::default(),
+        }
+    }
+
     /// The config as YAML (what a run folder stores as its resolved config).
     pub fn to_yaml(&self) -> String {
         serde_yaml::to_string(self).unwrap_or_default()
@@ -565,6 +578,10 @@ mod tests {
                 )
             })
             .collect();
+        let defaults = serde_json::to_value(Config::defaults_for(
+            Config::load(shipped("pointmaze.yaml")).unwrap().task,
+        ))
+        .unwrap();
         let begin = "<!-- keys: apc check --keys config/pointmaze.yaml config/franka_kitchen.yaml config/car_racing.yaml -->\n";
         let end = "<!-- end of keys -->";
         let start = doc
@@ -573,7 +590,7 @@ mod tests {
             + begin.len();
         let stop = doc[start..].find(end).expect("and their end marker") + start;
         assert!(
-            doc[start..stop] == keys::markdown(&configs),
+            doc[start..stop] == keys::markdown(&defaults, &configs),
             "docs/CONFIG.md's key tables are not the declarations': regenerate them with \
              `apc check --keys config/pointmaze.yaml config/franka_kitchen.yaml config/car_racing.yaml`"
         );

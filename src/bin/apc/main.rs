@@ -271,8 +271,8 @@ struct CheckArgs {
     #[arg(long)]
     show: bool,
     /// Print the key reference of docs/CONFIG.md instead: every key as src/config/keys.rs
-    /// declares it (range, settable, meaning), with the first file's value and the others'
-    /// where they differ.
+    /// declares it (range, settable, meaning) with its default and the files' values where
+    /// they differ from it.
     #[arg(long)]
     keys: bool,
 }
@@ -281,12 +281,16 @@ struct CheckArgs {
 fn check(args: &CheckArgs) -> Result<()> {
     if args.keys {
         let mut configs = Vec::new();
+        let mut task = None;
         for f in &args.files {
             let c = Config::load(f)?;
+            task.get_or_insert_with(|| c.task.clone());
             let name = f.file_stem().map(|s| s.to_string_lossy().into_owned());
             configs.push((name.unwrap_or_default(), serde_json::to_value(&c)?));
         }
-        print!("{}", apc_rl::config::keys::markdown(&configs));
+        let defaults = task.map(Config::defaults_for).map(serde_json::to_value);
+        let defaults = defaults.transpose()?.unwrap_or_default();
+        print!("{}", apc_rl::config::keys::markdown(&defaults, &configs));
         return Ok(());
     }
     let mut failed = 0;
