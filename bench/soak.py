@@ -86,6 +86,27 @@ def main() -> None:
     for r in rss_rows:
         if r["process"] not in nodes:
             series.setdefault(r["process"], []).append((float(r["elapsed_s"]), float(r["rss_kb"])))
+    # the learner's own rows (apc learn --health-csv): its allocator's account per window
+    learner = args.out / "learner-memory.csv"
+    if learner.exists():
+        rows = read(learner)
+        print()
+        print("| learner | minutes | RSS MB | heap in use MB | heap free MB | steps | update rounds |")
+        print("|---|---|---|---|---|---|---|")
+        k = 0
+        while True:
+            win = [r for r in rows if k * w < float(r["elapsed_s"]) <= (k + 1) * w + 1.0]
+            if not win:
+                break
+            last = win[-1]
+
+            def mb(key: str) -> str:
+                v = num(last[key])
+                return f"{v / 1024:.1f}" if v is not None else "-"
+
+            print(f"| learner | {k * w / 60:.0f}-{float(last['elapsed_s']) / 60:.0f} | {mb('rss_kb')} | "
+                  f"{mb('heap_in_use_kb')} | {mb('heap_free_kb')} | {last['steps']} | {last['update_rounds']} |")
+            k += 1
     print()
     print("| process | RSS MB at the start of the measured part | at the end | growth per hour |")
     print("|---|---|---|---|")

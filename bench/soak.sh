@@ -11,8 +11,9 @@
 # The replay memory holds BUFFER steps (default 50,000: full after about 17 minutes at 50 Hz
 # locally, 8 for the learner fed by two robots), so most of the hour runs with it full.
 # Every node writes --health-csv (a row a minute: control tick p50 / p99 / max, the longest
-# command gap and the gaps over the watchdog, resident memory, steps, update rounds); the
-# learner's and the bridges' resident memory is sampled from /proc once a minute. bench/soak.py
+# command gap and the gaps over the watchdog, resident memory, steps, update rounds), the
+# learner its own (learner-memory.csv: counts, resident memory, the allocator's in use and
+# free); every process's resident memory is also sampled from /proc once a minute. bench/soak.py
 # then prints the table per 10 minutes and draws OUT/soak.png.
 #
 #   bench/soak.sh [MINUTES] [RATE]        # defaults: 60 minutes at 50 Hz, into runs/soak
@@ -72,14 +73,15 @@ node() {  # node NAME DOMAIN ARGS...
     --summary "$out/$name.json" "$@"
 }
 
-rm -f "$out"/*-health.csv "$out/rss.csv"
+rm -f "$out"/*-health.csv "$out/learner-memory.csv" "$out/rss.csv"
 if [[ " $setups " == *" local "* ]]; then
   bridge local-bridge "$domain"
   node local "$domain"
 fi
 if [[ " $setups " == *" fleet "* ]]; then
   start learner $((domain + 1)) "$apc" learn --config "$out/config.yaml" \
-    --checkpoint-dir "$out/learner-ck" --summary "$out/learner.json"
+    --checkpoint-dir "$out/learner-ck" --summary "$out/learner.json" \
+    --health-csv "$out/learner-memory.csv"
   for i in 1 2; do
     bridge "r$i-bridge" $((domain + 1)) "r$i" $((i - 1))
     node "r$i" $((domain + 1)) --learner remote --ros-args -r "__ns:=/r$i"

@@ -782,13 +782,21 @@ fn a_learner_behind_its_robot_keeps_a_bounded_inbox_and_stores_no_step_twice() {
     let d = dir.path();
     let (episodes, length) = (8, 50);
     let steps = (episodes * length) as u64;
+    let health = d.join("learner-health.csv");
     one_robot_with(
         d,
         domain(16),
         episodes,
         length,
         &[("updates_per_step: 1 ", "updates_per_step: 300 ")],
-        &["--inbox-limit", "32"],
+        &[
+            "--inbox-limit",
+            "32",
+            "--health-csv",
+            health.to_str().unwrap(),
+            "--health-period",
+            "0.5",
+        ],
         || (),
     );
     let (robot, learner) = summaries(d, "learner");
@@ -800,5 +808,27 @@ fn a_learner_behind_its_robot_keeps_a_bounded_inbox_and_stores_no_step_twice() {
     assert!(
         counts.stored > 0 && counts.stored <= steps && learner.steps == counts.stored,
         "{counts:?}"
+    );
+    // The learner's health rows: its counts growing, the full inbox counted, its memory.
+    let text = std::fs::read_to_string(&health).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(apc_rl::ros::health_log::LEARNER_HEADER));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() >= 2, "{text}");
+    assert!(
+        rows.iter()
+            .all(|r| r.len() == 8 && r[5] > 0.0 && r[6] > 0.0),
+        "{text}"
+    );
+    assert!(
+        rows.windows(2)
+            .all(|w| w[0][1] <= w[1][1] && w[0][4] <= w[1][4]),
+        "{text}"
+    );
+    assert!(
+        rows.last().unwrap()[4] > 0.0,
+        "the full inbox counted: {text}"
     );
 }

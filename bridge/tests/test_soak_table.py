@@ -52,3 +52,25 @@ def test_the_table_has_each_window_and_the_growth_after_the_replay_filled(tmp_pa
     # (the fleet's robots) says when its replay filled
     assert any(line.startswith("| learner |") and "never filled" in line for line in lines), out
     assert (tmp_path / "soak.png").exists()
+
+
+def test_the_learner_s_own_rows_give_its_allocator_s_account_per_window(tmp_path: Path) -> None:
+    health(tmp_path / "r1-health.csv", [(60.0, 100, 50, 200, 900, 3000, 21.0, 0, 90_000)])
+    (tmp_path / "learner-memory.csv").write_text(
+        "elapsed_s,steps,update_rounds,snapshots,inbox_full,rss_kb,heap_in_use_kb,heap_free_kb\n"
+        "60.0,1000,900,10,0,204800,102400,10240\n"
+        "120.0,2000,1900,20,0,215040,102400,20480\n"
+        "180.0,3000,2900,30,0,225280,103424,30720\n"
+    )
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "soak.py"), str(tmp_path), "--window-min", "2"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    rows = [line for line in out.splitlines() if line.startswith("| learner | ") and "MB" not in line]
+    # minutes 0-2 end at the second row, 2-4 at the third: resident, in use, free, steps, rounds
+    assert [r.split("|")[3:8] for r in rows] == [
+        [" 210.0 ", " 100.0 ", " 20.0 ", " 2000 ", " 1900 "],
+        [" 220.0 ", " 101.0 ", " 30.0 ", " 3000 ", " 2900 "],
+    ], out

@@ -167,6 +167,43 @@ impl HealthLog {
     }
 }
 
+/// `apc learn --health-csv`'s header line (without the newline).
+pub const LEARNER_HEADER: &str =
+    "elapsed_s,steps,update_rounds,snapshots,inbox_full,rss_kb,heap_in_use_kb,heap_free_kb";
+
+/// `apc learn`'s health log: a row per period with its counts so far (steps stored, update
+/// rounds, snapshots published, steps that met a full inbox) and its memory as the node's rows
+/// hold it (resident; the allocator's in use and free).
+pub struct LearnerHealthLog {
+    csv: CsvLog,
+    opened: Instant,
+}
+
+impl LearnerHealthLog {
+    /// Opens `path` for appending (the header first when it is new).
+    pub fn open(path: &Path) -> anyhow::Result<Self> {
+        Ok(Self {
+            csv: CsvLog::open(path, LEARNER_HEADER)?,
+            opened: Instant::now(),
+        })
+    }
+
+    /// The row for the counts `(steps, update_rounds, snapshots, inbox_full)`; a row that
+    /// cannot be written is a message for a warning.
+    pub fn row(&mut self, counts: [u64; 4]) -> Result<(), String> {
+        let opt = |x: Option<u64>| x.map(|v| v.to_string()).unwrap_or_default();
+        let heap = heap_kb();
+        let [steps, rounds, snapshots, inbox_full] = counts;
+        self.csv.append(&format!(
+            "{:.1},{steps},{rounds},{snapshots},{inbox_full},{},{},{}\n",
+            self.opened.elapsed().as_secs_f64(),
+            opt(resident_kb()),
+            opt(heap.map(|h| h.0)),
+            opt(heap.map(|h| h.1)),
+        ))
+    }
+}
+
 /// This process's resident memory in kB (`VmRSS` of /proc/self/status); `None` elsewhere.
 pub fn resident_kb() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;

@@ -6,6 +6,7 @@ use apc_rl::config::Config;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// `apc learn`'s options.
 #[derive(clap::Args)]
@@ -31,6 +32,19 @@ pub struct LearnArgs {
     /// The SROS2 enclave (else ROS_SECURITY_ENCLAVE_OVERRIDE and the ROS_SECURITY_* variables).
     #[arg(long)]
     enclave: Option<String>,
+    /// Append a row of health to FILE (CSV) every `--health-period` seconds: steps stored,
+    /// update rounds, snapshots, steps that met a full inbox, resident memory and the
+    /// allocator's bytes in use and free (bench/soak.sh reads it).
+    #[arg(long, value_name = "FILE")]
+    health_csv: Option<PathBuf>,
+    /// The health log's period in seconds (at least 0.1).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 60.0,
+        requires = "health_csv"
+    )]
+    health_period: f64,
     /// Steps the learner holds between the wire and its store at most (tests make it small).
     #[arg(long, hide = true, default_value_t = apc_rl::ros::fleet::learner::INBOX_LIMIT)]
     inbox_limit: usize,
@@ -41,6 +55,12 @@ pub fn learn(args: LearnArgs) -> Result<()> {
         "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
         true,
     );
+    if !(args.health_period.is_finite() && args.health_period >= 0.1) {
+        anyhow::bail!(
+            "--health-period must be at least 0.1 s, got {}",
+            args.health_period
+        );
+    }
     let config = Config::load(&args.config)?;
     let stop = Arc::new(AtomicBool::new(false));
     // Ctrl-C or SIGTERM: the learner finishes its step, checkpoints and stops.
@@ -71,6 +91,9 @@ pub fn learn(args: LearnArgs) -> Result<()> {
             .map_err(anyhow::Error::msg)?,
         max_steps: args.steps,
         inbox_limit: args.inbox_limit,
+        health: args
+            .health_csv
+            .map(|p| (p, Duration::from_secs_f64(args.health_period))),
     };
     let summary = apc_rl::ros::fleet::learner::learn(options, stop.clone())?;
     if let Some(path) = &args.summary {

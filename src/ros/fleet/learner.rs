@@ -22,6 +22,7 @@ use crate::msgs::{
     DiagnosticArray, DiagnosticStatus, KeyValue, LearnerStatus, PolicySnapshot, TrainingStatus,
     Transition as TransitionMsg,
 };
+use crate::ros::health_log::LearnerHealthLog;
 use crate::ros::learner::lock;
 use crate::ros::{checkpoint_file, io};
 use anyhow::{Context as _, Result, bail};
@@ -66,6 +67,8 @@ pub struct LearnOptions {
     pub max_steps: Option<u64>,
     /// Steps the inbox holds at most ([`INBOX_LIMIT`]; smaller in tests).
     pub inbox_limit: usize,
+    /// `--health-csv`: a row of counts and memory every this often ([`LearnerHealthLog`]).
+    pub health: Option<(PathBuf, Duration)>,
 }
 
 /// What the learner did (`apc learn --summary FILE`).
@@ -433,6 +436,10 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     let mut reorder = Reorder::new(REORDER_LIMIT);
     let every = config.node.checkpoint.every_steps;
     let mut full_reported = (0u64, None::<Instant>);
+    let mut health = match &options.health {
+        Some((path, period)) => Some((LearnerHealthLog::open(path)?, *period, Instant::now())),
+        None => None,
+    };
     while !stop.load(Ordering::Relaxed)
         && options.max_steps.is_none_or(|m| agent.counters().steps < m)
     {
@@ -525,6 +532,16 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
                 full - full_reported.0
             );
             full_reported = (full, Some(now));
+        }
+        if let Some((log, period, last)) = &mut health
+            && now - *last >= *period
+        {
+            let c = agent.counters();
+            let counts = [c.steps, c.update_rounds, summary.snapshots, full];
+            if let Err(e) = log.row(counts) {
+                tracing::warn!("the health log: {e}");
+            }
+            *last = now;
         }
         if got == 0 {
             std::thread::sleep(Duration::from_millis(1));
