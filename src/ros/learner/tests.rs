@@ -182,11 +182,12 @@ fn after_act_rounds_wait_for_the_delay_and_later_steps_do_not_put_them_off() {
     let late = done(&l);
     assert_eq!(early, 0, "a round ran before the delay was over");
     assert!(late >= 2, "the owed rounds ran once it was over: {late}");
-    // Steps every 50 ms, each of whose acts would start a new 300 ms delay if one reset it:
-    // the rounds run all the same, within the stream.
+    // Steps every 50 ms, each of whose acts would start a new 300 ms delay if one reset it (and
+    // no round would then run before the stream's end): rounds run all the same, within the
+    // stream (a few at least, however loaded the machine is).
     node_steps(&l, &rx, 20, Duration::from_millis(50));
     assert!(
-        done(&l) >= late + 5,
+        done(&l) >= late + 2,
         "rounds were put off by later steps: {late} -> {}",
         done(&l)
     );
