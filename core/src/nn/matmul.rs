@@ -97,7 +97,8 @@ pub fn matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
     if p.settled("matmul", c, a, b) {
         return;
     }
-    rows_of(c, a, 0, b, p, p.m);
+    // SAFETY: `c` is a unique borrow holding the product's `m * n` elements (checked above).
+    unsafe { rows_raw(Out(c.as_mut_ptr()), a, 0, b, p, p.m) }
 }
 
 /// `a · b` into a new `[m, n]` buffer that gemm writes once (it is not zeroed first): what a
@@ -155,16 +156,9 @@ struct Out(*mut f32);
 unsafe impl Send for Out {}
 unsafe impl Sync for Out {}
 
-/// Rows `first .. first + p.m` of the product whose `a` has `m_all` rows, into `c` (those rows
-/// only), with gemm on the calling thread; the shapes are checked by the caller.
-fn rows_of(c: &mut [f32], a: &[f32], first: usize, b: &[f32], p: Product, m_all: usize) {
-    debug_assert_eq!(c.len(), p.m * p.n);
-    // SAFETY: `c` is a unique borrow of exactly this part's rows.
-    unsafe { rows_raw(Out(c.as_mut_ptr()), a, first, b, p, m_all) }
-}
-
-/// [`rows_of`] into `p.m * p.n` elements at `c`. With `p.accumulate` false gemm writes them
-/// without reading them.
+/// Rows `first .. first + p.m` of the product whose `a` has `m_all` rows, into the `p.m * p.n`
+/// elements at `c` (those rows only), with gemm on the calling thread. With `p.accumulate`
+/// false gemm writes them without reading them.
 ///
 /// # Safety
 /// `c` must address `p.m * p.n` writable elements that nothing else reads or writes meanwhile

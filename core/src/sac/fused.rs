@@ -132,6 +132,16 @@ pub(super) fn both<A: Send, B: Send>(
     }
 }
 
+/// [`both`] started on a worker of rayon's pool ([`on_pool`]): two independent steps with
+/// nothing else to run beside them, one hand-off in all.
+pub(super) fn pair<A: Send, B: Send>(
+    side_by_side: bool,
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    on_pool(side_by_side, || both(side_by_side, a, b))
+}
+
 /// `[obs, action]` rows side by side, the critics' input.
 fn concat(obs: &[f32], obs_dim: usize, action: &[f32], act_dim: usize) -> Vec<f32> {
     let mut x = Vec::with_capacity(obs.len() + action.len());

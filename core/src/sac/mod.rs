@@ -717,14 +717,12 @@ impl Sac {
             adam2,
             ..
         } = self.critics.make_own();
-        let (g1, g2, side_by_side) = (&done.q1, &done.q2, self.side_by_side);
-        fused::on_pool(side_by_side, || {
-            fused::both(
-                side_by_side,
-                || adam1.step(q1, g1, lr),
-                || adam2.step(q2, g2, lr),
-            )
-        });
+        let (g1, g2) = (&done.q1, &done.q2);
+        fused::pair(
+            self.side_by_side,
+            || adam1.step(q1, g1, lr),
+            || adam2.step(q2, g2, lr),
+        );
         (done.q_loss, done.mean_q)
     }
 

@@ -214,9 +214,7 @@ impl CriticNets {
             Self::Own(own) => {
                 let OwnCritics { q1, q2, t1, t2, .. } = own;
                 let tau = tau as f32;
-                super::fused::on_pool(side_by_side, || {
-                    super::fused::both(side_by_side, || polyak(t1, q1, tau), || polyak(t2, q2, tau))
-                });
+                super::fused::pair(side_by_side, || polyak(t1, q1, tau), || polyak(t2, q2, tau));
             }
         }
     }
