@@ -139,14 +139,23 @@ impl Key {
         }
     }
 
-    /// Whether the leaf `leaf` (a dotted key) is this declaration's.
+    /// Whether the leaf `leaf` (a dotted key) is this declaration's (read without building
+    /// [`Key::names`]: every leaf of a config is looked up on each check).
     pub fn covers(&self, leaf: &str) -> bool {
-        self.names().iter().any(|n| {
-            leaf == n
-                || leaf
-                    .strip_prefix(n.as_str())
-                    .is_some_and(|r| r.starts_with('.'))
-        })
+        // `rest` is a name's end, or what follows it: a name itself, or a key below it
+        let named = |rest: Option<&str>| rest.is_some_and(|r| r.is_empty() || r.starts_with('.'));
+        match self.key.split_once(".{") {
+            Some((head, group)) => leaf
+                .strip_prefix(head)
+                .and_then(|r| r.strip_prefix('.'))
+                .is_some_and(|r| {
+                    group
+                        .trim_end_matches('}')
+                        .split(',')
+                        .any(|m| named(r.strip_prefix(m.trim())))
+                }),
+            None => named(leaf.strip_prefix(self.key)),
+        }
     }
 
     /// The section a key belongs to in the docs (`task`, `sac`, ..., `node`).
