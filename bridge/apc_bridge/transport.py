@@ -35,8 +35,13 @@ log = logging.getLogger(__name__)
 CLOSE_ACK_S = 2.0
 
 
-def _left(deadline: float) -> float:
-    return max(0.0, deadline - time.monotonic())
+def _await_acks(reliable: list[tuple[str, Any]], acked: Callable[[Any, float], bool]) -> None:
+    """Waits, CLOSE_ACK_S in all, for each writer's readers to acknowledge what it wrote
+    (`acked(writer, seconds)`), and warns naming each topic left unacknowledged."""
+    deadline = time.monotonic() + CLOSE_ACK_S
+    for name, writer in reliable:
+        if not acked(writer, max(0.0, deadline - time.monotonic())):
+            log.warning("%s: not every reader acknowledged the last messages", name)
 
 
 @dataclass
@@ -165,10 +170,7 @@ class CycloneTransport:
     def close(self) -> None:
         from cyclonedds.util import duration
 
-        deadline = time.monotonic() + CLOSE_ACK_S
-        for name, writer in self._reliable:
-            if not writer.wait_for_acks(duration(seconds=_left(deadline))):
-                log.warning("%s: not every reader acknowledged the last messages", name)
+        _await_acks(self._reliable, lambda w, s: w.wait_for_acks(duration(seconds=s)))
         self._reliable.clear()
         self._entities.clear()
         self._topics.clear()
@@ -245,10 +247,7 @@ class RclpyTransport:
         # The last messages acknowledged first (a matched reliable reader), then the executor
         # stopped, its spin thread joined, the node and the context torn down: a spin thread
         # still running at interpreter exit aborts inside rcl ("terminate called").
-        deadline = time.monotonic() + CLOSE_ACK_S
-        for name, pub in self._reliable:
-            if not pub.wait_for_all_acked(Duration(seconds=_left(deadline))):
-                log.warning("%s: not every reader acknowledged the last messages", name)
+        _await_acks(self._reliable, lambda p, s: p.wait_for_all_acked(Duration(seconds=s)))
         self._executor.shutdown(timeout_sec=2.0)
         self._thread.join(timeout=2.0)
         self._node.destroy_node()
