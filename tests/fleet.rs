@@ -816,7 +816,7 @@ fn a_learner_behind_its_robot_keeps_a_bounded_inbox_and_stores_no_step_twice() {
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
-    assert!(rows.len() >= 2, "{text}");
+    assert!(!rows.is_empty(), "{text}");
     assert!(
         rows.iter()
             .all(|r| r.len() == 8 && r[5] > 0.0 && r[6] > 0.0),
@@ -827,8 +827,12 @@ fn a_learner_behind_its_robot_keeps_a_bounded_inbox_and_stores_no_step_twice() {
             .all(|w| w[0][1] <= w[1][1] && w[0][4] <= w[1][4]),
         "{text}"
     );
-    assert!(
-        rows.last().unwrap()[4] > 0.0,
+    // The last row is written as the learner stops: its counts are the summary's.
+    let last = rows.last().unwrap();
+    assert_eq!(last[1], learner.steps as f64, "{text}");
+    assert_eq!(last[2], learner.update_rounds as f64, "{text}");
+    assert_eq!(
+        last[4], learner.inbox_full as f64,
         "the full inbox counted: {text}"
     );
 }

@@ -548,6 +548,19 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         }
     }
     summary.inbox_full = inbox_full.load(Ordering::Relaxed);
+    // The health log's last row holds the counts the learner stops with (the summary's).
+    if let Some((log, _, _)) = &mut health {
+        let c = agent.counters();
+        let counts = [
+            c.steps,
+            c.update_rounds,
+            summary.snapshots,
+            summary.inbox_full,
+        ];
+        if let Err(e) = log.row(counts) {
+            tracing::warn!("the health log: {e}");
+        }
+    }
     link_stop.store(true, Ordering::Relaxed);
     let (bytes, chunks) = link
         .join()
