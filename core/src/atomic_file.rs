@@ -7,6 +7,16 @@ use std::path::Path;
 
 /// Writes `bytes` to `path` atomically (creating its directory).
 pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_with(path, |w| w.write_all(bytes))
+}
+
+/// Writes what `fill` writes to `path` atomically (creating its directory), through a buffer:
+/// a large file is streamed to disk, never held whole in memory. An error from `fill` leaves
+/// the old file as it was.
+pub fn write_with(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -18,8 +28,9 @@ pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
+        let mut f = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(&tmp)?);
+        fill(&mut f)?;
+        let f = f.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)?;
         // Make the rename itself durable.
@@ -48,5 +59,24 @@ mod tests {
         // No temporary file is left behind.
         let left: Vec<_> = std::fs::read_dir(dir.path().join("sub")).unwrap().collect();
         assert_eq!(left.len(), 1);
+    }
+
+    #[test]
+    fn a_streamed_file_that_fails_midway_leaves_the_old_one_and_no_temporary() {
+        use std::io::Write;
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("x.bin");
+        super::write(&f, b"old").unwrap();
+        // more than the buffer holds, so part of it reaches the temporary file before the error
+        let err = super::write_with(&f, |w| {
+            w.write_all(&vec![7u8; 1 << 18])?;
+            Err(std::io::Error::other("encoding failed"))
+        })
+        .unwrap_err();
+        assert_eq!(err.to_string(), "encoding failed");
+        assert_eq!(std::fs::read(&f).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        super::write_with(&f, |w| w.write_all(&[1u8; 100_000])).unwrap();
+        assert_eq!(std::fs::read(&f).unwrap(), vec![1u8; 100_000]);
     }
 }

@@ -7,10 +7,11 @@
 //! count ties the file to one checkpoint: loading it beside a checkpoint of another step, or for
 //! other actors or widths, is a named error and leaves the agent untouched.
 
-use super::{CheckpointError, write_atomically};
+use super::CheckpointError;
 use crate::apc::Agent;
 use crate::replay::{LatentStore, SharedReplay};
 use serde::{Deserialize, Serialize};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"APCRPLY1";
@@ -38,7 +39,8 @@ struct Owned {
     selector: LatentStore,
 }
 
-/// Writes `agent`'s replay memory to `path` atomically.
+/// Writes `agent`'s replay memory to `path` atomically, streamed: the memory is encoded
+/// straight into the file's buffer (never whole in memory beside the stores it copies).
 pub fn save_replay(agent: &Agent, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
     let path = path.as_ref();
     let body = Borrowed {
@@ -48,16 +50,39 @@ pub fn save_replay(agent: &Agent, path: impl AsRef<Path>) -> Result<(), Checkpoi
         stores: agent.actors.iter().map(|a| &a.store).collect(),
         selector: &agent.selector_store,
     };
-    let mut buf = MAGIC.to_vec();
-    bincode::serde::encode_into_std_write(&body, &mut buf, bincode::config::standard()).map_err(
-        |e| CheckpointError::Corrupt {
-            path: path.to_path_buf(),
-            reason: format!("replay encoding: {e}"),
-        },
-    )?;
-    let crc = crc32fast::hash(&buf);
-    buf.extend_from_slice(&crc.to_le_bytes());
-    write_atomically(path, &buf)
+    crate::atomic_file::write_with(path, |w| {
+        let mut w = Crc {
+            inner: w,
+            hasher: crc32fast::Hasher::new(),
+        };
+        w.write_all(MAGIC)?;
+        bincode::serde::encode_into_std_write(&body, &mut w, bincode::config::standard())
+            .map_err(|e| std::io::Error::other(format!("replay encoding: {e}")))?;
+        let crc = w.hasher.finalize();
+        w.inner.write_all(&crc.to_le_bytes())
+    })
+    .map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A writer that hashes what passes through it (the file's trailing CRC-32).
+struct Crc<'a> {
+    inner: &'a mut dyn Write,
+    hasher: crc32fast::Hasher,
+}
+
+impl Write for Crc<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// Restores `agent`'s replay memory from `path`; the agent must hold the checkpoint of the same
