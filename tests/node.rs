@@ -24,10 +24,13 @@ use tokio::time::timeout;
 
 static NEXT_DOMAIN: AtomicU16 = AtomicU16::new(0);
 
-/// A DDS domain of its own for each test (tests of one binary run in parallel).
+/// A DDS domain of its own for each test (tests of one binary run in parallel): 30 a process,
+/// every one a valid domain id (at most 232, the last whose ports fit in 16 bits).
 fn domain() -> u16 {
-    let base = 20 + (std::process::id() % 20) as u16 * 10;
-    base + NEXT_DOMAIN.fetch_add(1, Ordering::SeqCst)
+    let base = 20 + (std::process::id() % 7) as u16 * 30;
+    let n = NEXT_DOMAIN.fetch_add(1, Ordering::SeqCst);
+    assert!(n < 30, "more than 30 tests ask for a domain");
+    base + n
 }
 
 fn qos() -> QosProfile {
