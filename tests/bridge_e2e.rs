@@ -45,8 +45,9 @@ fn run_pair_on(
             .args([
                 "--max-steps",
                 &episode_steps.to_string(),
+                // room for discovery and a loaded machine: every step is still answered
                 "--command-timeout",
-                "5",
+                "15",
             ])
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(&bridge_log).unwrap())

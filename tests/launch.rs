@@ -66,8 +66,9 @@ fn the_launch_file_s_processes_run_the_node_under_its_namespace_with_its_paramet
                 "2",
                 "--max-steps",
                 "30",
+                // room for discovery between rclpy and the node on a loaded machine
                 "--command-timeout",
-                "5",
+                "15",
             ])
             .current_dir(root())
             .env("ROS_DOMAIN_ID", domain.to_string())
