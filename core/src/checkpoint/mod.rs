@@ -24,6 +24,7 @@ use burn::optim::ModuleOptimizer;
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Tensor};
 use serde::{Deserialize, Serialize};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 mod replay;
@@ -243,17 +244,54 @@ pub fn save(
             .collect(),
     };
     let header = serde_json::to_vec(&header).map_err(|e| corrupt(e.to_string()))?;
-    let mut buf =
-        Vec::with_capacity(header.len() + sections.iter().map(|s| s.1.len()).sum::<usize>() + 20);
-    buf.extend_from_slice(MAGIC);
-    buf.extend_from_slice(&(header.len() as u64).to_le_bytes());
-    buf.extend_from_slice(&header);
-    for (_, bytes) in &sections {
-        buf.extend_from_slice(bytes);
+    // Streamed into the file: the sections are not copied into one buffer first.
+    crate::atomic_file::write_with(path, |w| {
+        let mut w = Crc::new(w);
+        w.write_all(MAGIC)?;
+        w.write_all(&(header.len() as u64).to_le_bytes())?;
+        w.write_all(&header)?;
+        for (_, bytes) in &sections {
+            w.write_all(bytes)?;
+        }
+        w.finish()
+    })
+    .map_err(|source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A writer that hashes what passes through it, for a file's trailing CRC-32.
+pub(super) struct Crc<'a> {
+    inner: &'a mut dyn std::io::Write,
+    hasher: crc32fast::Hasher,
+}
+
+impl<'a> Crc<'a> {
+    pub(super) fn new(inner: &'a mut dyn std::io::Write) -> Self {
+        Self {
+            inner,
+            hasher: crc32fast::Hasher::new(),
+        }
     }
-    let crc = crc32fast::hash(&buf);
-    buf.extend_from_slice(&crc.to_le_bytes());
-    write_atomically(path, &buf)
+
+    /// Writes the CRC-32 of everything written so far (u32 LE), unhashed.
+    pub(super) fn finish(self) -> std::io::Result<()> {
+        let crc = self.hasher.finalize();
+        self.inner.write_all(&crc.to_le_bytes())
+    }
+}
+
+impl std::io::Write for Crc<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// Writes `bytes` to `path` so that a reader sees either the old file or the new one, whole

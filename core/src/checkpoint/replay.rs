@@ -7,7 +7,7 @@
 //! count ties the file to one checkpoint: loading it beside a checkpoint of another step, or for
 //! other actors or widths, is a named error and leaves the agent untouched.
 
-use super::CheckpointError;
+use super::{CheckpointError, Crc};
 use crate::apc::Agent;
 use crate::replay::{LatentStore, SharedReplay};
 use serde::{Deserialize, Serialize};
@@ -51,38 +51,16 @@ pub fn save_replay(agent: &Agent, path: impl AsRef<Path>) -> Result<(), Checkpoi
         selector: &agent.selector_store,
     };
     crate::atomic_file::write_with(path, |w| {
-        let mut w = Crc {
-            inner: w,
-            hasher: crc32fast::Hasher::new(),
-        };
+        let mut w = Crc::new(w);
         w.write_all(MAGIC)?;
         bincode::serde::encode_into_std_write(&body, &mut w, bincode::config::standard())
             .map_err(|e| std::io::Error::other(format!("replay encoding: {e}")))?;
-        let crc = w.hasher.finalize();
-        w.inner.write_all(&crc.to_le_bytes())
+        w.finish()
     })
     .map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
     })
-}
-
-/// A writer that hashes what passes through it (the file's trailing CRC-32).
-struct Crc<'a> {
-    inner: &'a mut dyn Write,
-    hasher: crc32fast::Hasher,
-}
-
-impl Write for Crc<'_> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.hasher.update(&buf[..n]);
-        Ok(n)
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
 }
 
 /// Restores `agent`'s replay memory from `path`; the agent must hold the checkpoint of the same
