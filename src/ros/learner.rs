@@ -605,9 +605,11 @@ impl Worker {
             checkpoint::save_replay(&self.agent, checkpoint::replay_file(path))
                 .map_err(|e| e.to_string())?;
         }
-        checkpoint::save(&self.agent, &self.config.agent_spec(), path)
+        let saved = checkpoint::save(&self.agent, &self.config.agent_spec(), path)
             .map(|()| self.agent.counters().steps)
-            .map_err(|e| e.to_string())
+            .map_err(|e| e.to_string());
+        crate::ros::health_log::release_free_memory();
+        saved
     }
 
     fn update_round(&mut self) {
