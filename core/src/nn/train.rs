@@ -51,14 +51,76 @@ fn adam_step(w: &mut [f32], g: &[f32], s: &mut Moments, lr: f32) {
     let (b1, b2) = (ADAM_BETA_1, ADAM_BETA_2);
     let t = i32::try_from(s.time).unwrap_or(i32::MAX);
     let c2 = (1.0 - b2.powi(t)).sqrt();
-    let factor = c2 / (1.0 - b1.powi(t));
-    let eps = ADAM_EPSILON * c2;
-    let (f1, f2) = (1.0 - b1, 1.0 - b2);
-    for (((w, &g), m), v) in w.iter_mut().zip(g).zip(&mut s.m).zip(&mut s.v) {
-        *m = *m * b1 + g * f1;
-        *v = *v * b2 + (g * g) * f2;
-        *w -= (*m * factor / (v.sqrt() + eps)) * lr;
+    let k = AdamConsts {
+        b1,
+        b2,
+        f1: 1.0 - b1,
+        f2: 1.0 - b2,
+        factor: c2 / (1.0 - b1.powi(t)),
+        eps: ADAM_EPSILON * c2,
+        lr,
+    };
+    adam_on(super::simd::Path::best(), w, g, &mut s.m, &mut s.v, k);
+}
+
+/// One Adam step's constants, its bias corrections folded in.
+#[derive(Clone, Copy)]
+struct AdamConsts {
+    b1: f32,
+    b2: f32,
+    f1: f32,
+    f2: f32,
+    factor: f32,
+    eps: f32,
+    lr: f32,
+}
+
+/// The Adam loop in `path`'s vectors (the baseline's where this CPU lacks `path`): the same
+/// operations in the same order on every path (no fused multiply-adds are formed), so every
+/// path gives the baseline's values bit for bit (tested).
+fn adam_on(
+    path: super::simd::Path,
+    w: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    k: AdamConsts,
+) {
+    use super::simd::Path;
+    match path {
+        // SAFETY: the CPU has the path's instructions, checked in the guard.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 if path.is_available() => unsafe { adam_avx512(w, g, m, v, k) },
+        // SAFETY: likewise.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 if path.is_available() => unsafe { adam_avx2(w, g, m, v, k) },
+        _ => adam_plain(w, g, m, v, k),
     }
+}
+
+#[inline(always)]
+fn adam_plain(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) {
+    let n = w.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    for i in 0..n {
+        m[i] = m[i] * k.b1 + g[i] * k.f1;
+        v[i] = v[i] * k.b2 + (g[i] * g[i]) * k.f2;
+        w[i] -= (m[i] * k.factor / (v[i].sqrt() + k.eps)) * k.lr;
+    }
+}
+
+/// The Adam loop compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn adam_avx512(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) {
+    adam_plain(w, g, m, v, k);
+}
+
+/// The Adam loop compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn adam_avx2(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) {
+    adam_plain(w, g, m, v, k);
 }
 
 impl Adam {
@@ -105,21 +167,53 @@ impl Adam {
 /// If the two networks' shapes differ.
 pub fn polyak(target: &mut DenseNet, online: &DenseNet, tau: f32) {
     assert_eq!(target.layers.len(), online.layers.len(), "polyak: layers");
-    let keep = 1.0 - tau;
+    let path = super::simd::Path::best();
     for (t, o) in target.layers.iter_mut().zip(&online.layers) {
         assert!(
             t.w.len() == o.w.len() && t.b.len() == o.b.len(),
             "polyak: shapes"
         );
-        for (t, &o) in t.w.iter_mut().zip(&o.w) {
-            *t = *t * keep + o * tau;
-        }
+        polyak_on(path, &mut t.w, &o.w, tau);
         if t.has_bias {
-            for (t, &o) in t.b.iter_mut().zip(&o.b) {
-                *t = *t * keep + o * tau;
-            }
+            polyak_on(path, &mut t.b, &o.b, tau);
         }
     }
+}
+
+/// The Polyak loop in `path`'s vectors, every path the baseline's values bit for bit (tested).
+fn polyak_on(path: super::simd::Path, target: &mut [f32], online: &[f32], tau: f32) {
+    use super::simd::Path;
+    match path {
+        // SAFETY: the CPU has the path's instructions, checked in the guard.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 if path.is_available() => unsafe { polyak_avx512(target, online, tau) },
+        // SAFETY: likewise.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 if path.is_available() => unsafe { polyak_avx2(target, online, tau) },
+        _ => polyak_plain(target, online, tau),
+    }
+}
+
+#[inline(always)]
+fn polyak_plain(target: &mut [f32], online: &[f32], tau: f32) {
+    let keep = 1.0 - tau;
+    for (t, &o) in target.iter_mut().zip(online) {
+        *t = *t * keep + o * tau;
+    }
+}
+
+/// The Polyak loop compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn polyak_avx512(target: &mut [f32], online: &[f32], tau: f32) {
+    polyak_plain(target, online, tau);
+}
+
+/// The Polyak loop compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn polyak_avx2(target: &mut [f32], online: &[f32], tau: f32) {
+    polyak_plain(target, online, tau);
 }
 
 /// A parameter from `value`, as burn's `Param::from_tensor` makes it, under the id `id` (the
@@ -431,6 +525,46 @@ mod tests {
             .adam(&DenseNet::from_mlp(&bigger))
             .unwrap_err();
         assert!(err.contains("layer 0 weight"), "{err}");
+    }
+
+    #[test]
+    fn adam_and_polyak_give_the_baseline_s_values_on_every_path() {
+        // 1001 values (no multiple of a vector's width), gradients of both signs and scales
+        let n = 1001;
+        let w0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
+        let g: Vec<f32> = (0..n)
+            .map(|i| (i as f32 * 0.11).cos() * 10f32.powi(i as i32 % 7 - 4))
+            .collect();
+        let m0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.05).sin() * 1e-2).collect();
+        let v0: Vec<f32> = (0..n)
+            .map(|i| (i as f32 * 0.07).cos().abs() * 1e-3)
+            .collect();
+        let k = AdamConsts {
+            b1: 0.9,
+            b2: 0.999,
+            f1: 0.1,
+            f2: 0.001,
+            factor: 1.7,
+            eps: 3e-9,
+            lr: 3e-4,
+        };
+        let run = |path| {
+            let (mut w, mut m, mut v) = (w0.clone(), m0.clone(), v0.clone());
+            adam_on(path, &mut w, &g, &mut m, &mut v, k);
+            let mut t = w0.clone();
+            polyak_on(path, &mut t, &g, 0.005);
+            (w, m, v, t)
+        };
+        let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let want = run(crate::nn::simd::Path::Baseline);
+        assert_ne!(want.0, w0, "the step moved the weights");
+        for path in crate::nn::simd::Path::available() {
+            let got = run(path);
+            assert_eq!(bits(&got.0), bits(&want.0), "{path:?}: weights");
+            assert_eq!(bits(&got.1), bits(&want.1), "{path:?}: first moment");
+            assert_eq!(bits(&got.2), bits(&want.2), "{path:?}: second moment");
+            assert_eq!(bits(&got.3), bits(&want.3), "{path:?}: polyak");
+        }
     }
 
     #[test]
