@@ -63,7 +63,6 @@ mod tests {
 
     #[test]
     fn a_streamed_file_that_fails_midway_leaves_the_old_one_and_no_temporary() {
-        use std::io::Write;
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("x.bin");
         super::write(&f, b"old").unwrap();

@@ -530,10 +530,10 @@ mod tests {
     #[test]
     fn adam_and_polyak_give_the_baseline_s_values_on_every_path() {
         // 1001 values (no multiple of a vector's width), gradients of both signs and scales
-        let n = 1001;
+        let n = 1001i32;
         let w0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
         let g: Vec<f32> = (0..n)
-            .map(|i| (i as f32 * 0.11).cos() * 10f32.powi(i as i32 % 7 - 4))
+            .map(|i| (i as f32 * 0.11).cos() * 10f32.powi(i % 7 - 4))
             .collect();
         let m0: Vec<f32> = (0..n).map(|i| (i as f32 * 0.05).sin() * 1e-2).collect();
         let v0: Vec<f32> = (0..n)
