@@ -920,13 +920,9 @@ fn parallel_updates(
                 if let Stage::CriticsDone(done) = std::mem::replace(stage, Stage::Idle) {
                     let (critics, imitation, mut rng) = *done;
                     let stats = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        let stats = actor
+                        actor
                             .sac
-                            .update_actor(critics, imitation.as_ref(), &mut rng);
-                        // The acting copy of its networks, made here on this worker rather
-                        // than after the round, one actor after another.
-                        let _ = actor.sac.policy();
-                        stats
+                            .update_actor(critics, imitation.as_ref(), &mut rng)
                     }));
                     match stats {
                         Ok(stats) => *stage = Stage::Done(stats),
