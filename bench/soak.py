@@ -1,6 +1,7 @@
 """The soak's table and figure (bench/soak.sh): per process and 10 minutes, resident memory, the
 control tick's p50 / p99 / max, command gaps beyond the watchdog and update rounds per minute;
-then each process's memory growth over the part of the run after its replay memory was full.
+then each process's memory growth over the part of the run after its replay memory was full
+(the least-squares line through its samples there).
 
     python bench/soak.py OUT [--window-min 10] [--buffer N]
 
@@ -108,8 +109,10 @@ def main() -> None:
                   f"{mb('heap_in_use_kb')} | {mb('heap_free_kb')} | {last['steps']} | {last['update_rounds']} |")
             k += 1
     print()
-    print("| process | RSS MB at the start of the measured part | at the end | growth per hour |")
-    print("|---|---|---|---|")
+    # The growth is the least-squares line through every sample of the part (a sample alone
+    # swings with the allocator's sawtooth: a robot assembles a snapshot twice a second).
+    print("| process | RSS MB at the start of the measured part (the line's) | at the end | growth per hour | its standard error |")
+    print("|---|---|---|---|---|")
     full = replay_full(args.out, nodes, args.buffer)
     for name, pts in sorted(series.items()):
         # the part after its setup's replay memory filled
@@ -121,9 +124,18 @@ def main() -> None:
         if len(part) < 2:
             print(f"| {name} | - | - | not measured (ran {pts[-1][0] / 60 if pts else 0:.0f} min) |")
             continue
-        (t0, m0), (t1, m1) = part[0], part[-1]
-        growth = (m1 - m0) / m0 / max(t1 - t0, 1.0) * 3600.0 * 100.0
-        print(f"| {name} (from minute {t0 / 60:.0f}) | {m0 / 1024:.1f} | {m1 / 1024:.1f} | {growth:+.2f} % |")
+        t0, t1 = part[0][0], part[-1][0]
+        mean_t = sum(t for t, _ in part) / len(part)
+        mean_m = sum(m for _, m in part) / len(part)
+        var = sum((t - mean_t) ** 2 for t, _ in part)
+        slope = sum((t - mean_t) * (m - mean_m) for t, m in part) / var if var > 0 else 0.0
+        m0 = mean_m + slope * (t0 - mean_t)
+        m1 = mean_m + slope * (t1 - mean_t)
+        growth = slope * 3600.0 / m0 * 100.0
+        residual = sum((m - mean_m - slope * (t - mean_t)) ** 2 for t, m in part)
+        se = (residual / (len(part) - 2) / var) ** 0.5 if len(part) > 2 and var > 0 else float("nan")
+        print(f"| {name} (from minute {t0 / 60:.0f}) | {m0 / 1024:.1f} | {m1 / 1024:.1f} | {growth:+.2f} % "
+              f"| {se * 3600.0 / m0 * 100.0:.2f} % |")
     try:
         import matplotlib
 

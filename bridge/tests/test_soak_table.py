@@ -20,14 +20,17 @@ def health(path: Path, rows: list[tuple]) -> None:
 
 
 def test_the_table_has_each_window_and_the_growth_after_the_replay_filled(tmp_path: Path) -> None:
-    # local: the replay (1,000 steps) fills at minute 2; 100,000 kB then, 101,000 kB at minute 4
+    # local: the replay (1,000 steps) fills at minute 2; from there 100,000 kB, 101,500 kB (a
+    # sawtooth's peak), 100,000 kB, 101,500 kB: the line through them rises 300 kB a minute from
+    # 100,300 kB
     health(
         tmp_path / "local-health.csv",
         [
             (60.0, 500, 100, 200, 900, 3000, 21.0, 0, 90_000),
             (120.0, 1000, 250, 210, 1100, 5000, 22.0, 0, 100_000),
-            (180.0, 1500, 400, 190, 950, 4000, 35.0, 2, 100_500),
-            (240.0, 2000, 550, 205, 1000, 4500, 21.5, 0, 101_000),
+            (180.0, 1500, 400, 190, 950, 4000, 35.0, 2, 101_500),
+            (240.0, 2000, 550, 205, 1000, 4500, 21.5, 0, 100_000),
+            (300.0, 2500, 700, 205, 1000, 4500, 21.5, 0, 101_500),
         ],
     )
     (tmp_path / "rss.csv").write_text("elapsed_s,process,rss_kb\n60,learner,200000\n240,learner,200000\n")
@@ -39,15 +42,19 @@ def test_the_table_has_each_window_and_the_growth_after_the_replay_filled(tmp_pa
     ).stdout
     lines = out.splitlines()
     windows = [line for line in lines if line.startswith("| local |")]
-    assert len(windows) == 2, out
+    assert len(windows) == 3, out
     # minutes 0-2: p50 the median of 200 and 210 us, p99 the larger row's, rounds 250 in 2 min
     assert windows[0].split("|")[4:8] == [" 0.20 ", " 1.10 ", " 5.00 ", " 0 "], out
     assert windows[0].split("|")[-2].strip() == "125", out
     # minutes 2-4: the two gaps over the watchdog, the longest gap 35 ms
     assert windows[1].split("|")[7:9] == [" 2 ", " 35.0 "], out
     growth = next(line for line in lines if line.startswith("| local (from minute 2)"))
-    # 1 % in 2 minutes: 30 % an hour
-    assert "+30.00 %" in growth, out
+    # 300 kB a minute from 100,300 kB: 17.95 % an hour (the end points alone would say 45 %)
+    assert "+17.95 %" in growth, out
+    # residuals -300, 900, -900, 300 kB: the slope's standard error 7.07 kB/s, 25.38 % an hour
+    assert growth.split("|")[5] == " 25.38 % ", out
+    # the line from 100,300 kB to 101,200 kB, in MB of 1,024 kB
+    assert growth.split("|")[2:4] == [" 97.9 ", " 98.8 "], out
     # the learner has no health log; its /proc samples are there, but no node of its setup
     # (the fleet's robots) says when its replay filled
     assert any(line.startswith("| learner |") and "never filled" in line for line in lines), out
