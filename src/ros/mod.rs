@@ -136,6 +136,11 @@ pub struct RunSummary {
     pub rejected: BTreeMap<String, u64>,
     /// Times an environment's inputs went stale.
     pub stale: u64,
+    /// Free-running: commands whose step was not stored, no step feedback having come before
+    /// the next tick (the environment steps with the newest command; a share of them means the
+    /// environment steps slower than `rate_hz`, or the two clocks beat).
+    #[serde(default)]
+    pub superseded: u64,
     /// Zero commands held by the software stop (`~/enable` false, or not yet true).
     pub disabled: u64,
     /// Commands cut by `node.command.limits` or the joint limiter.

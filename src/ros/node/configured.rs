@@ -278,6 +278,13 @@ impl Configured {
             ctl.summary.learning_steps_per_s = (secs > 0.0 && n > 0).then(|| n as f64 / secs);
         }
         ctl.summary.update_round_ms = (rounds > 0).then(|| 1e3 * secs / rounds as f64);
+        let superseded = ctl.summary.superseded;
+        if superseded > 0 {
+            tracing::info!(
+                "{superseded} of {} commands were superseded before their environment stepped                  (no step feedback before the next tick): their steps were not stored",
+                ctl.summary.commands
+            );
+        }
         if let Some(pb) = &ctl.progress {
             pb.finish_and_clear();
         }

@@ -24,6 +24,9 @@ impl Controller {
         if let Some(r) = out.rejected {
             self.reject(env, &r.kind, &r.message);
         }
+        if out.superseded {
+            self.summary.superseded += 1;
+        }
         let mut done = false;
         if let Some((transition, decision)) = out.store {
             done = self.store(learner, transition, decision);

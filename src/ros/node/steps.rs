@@ -200,6 +200,9 @@ pub(super) struct StepOut {
     pub store: Option<(Transition, Decision)>,
     pub ended: Option<EpisodeEnd>,
     pub answer: Answer,
+    /// Free-running: the pending step was dropped, no step feedback having come since its
+    /// command (the environment never stepped with it: it steps with the newest command).
+    pub superseded: bool,
 }
 
 impl StepOut {
@@ -209,6 +212,7 @@ impl StepOut {
             store: None,
             ended: None,
             answer,
+            superseded: false,
         }
     }
 }
@@ -392,7 +396,11 @@ impl Steps {
             }
         };
         let mut out = StepOut::answer(Answer::Nothing);
-        // A tick without feedback since the last leaves nothing to close its step with.
+        // A tick without feedback since the last leaves nothing to close its step with: the
+        // environment did not step with its command, so the step is dropped (and counted).
+        if feedback.is_empty() && self.pending.take().is_some() {
+            out.superseded = true;
+        }
         if let Some(p) = self.pending.take()
             && !feedback.is_empty()
         {

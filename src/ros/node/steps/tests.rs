@@ -190,12 +190,14 @@ fn a_free_running_tick_closes_its_step_with_the_feedback_since_the_last() {
     assert!(!t.terminated && !t.truncated);
     assert_eq!(s.episode_len(), 2);
     act(&mut s, &out, 1);
-    // A tick with no feedback since: the pending step cannot be closed and is dropped.
+    assert!(!out.superseded);
+    // A tick with no feedback since: the pending step cannot be closed and is dropped, counted
+    // as superseded.
     let out = s.tick(&[], Ok(vec![2.0]));
-    assert!(out.store.is_none());
+    assert!(out.store.is_none() && out.superseded);
     act(&mut s, &out, 2);
     let out = s.tick(&[fb(3, 1.0, false, false)], Ok(vec![3.0]));
-    assert!(out.store.is_some());
+    assert!(out.store.is_some() && !out.superseded);
     act(&mut s, &out, 3);
     // A terminal step: stored terminated (its next observation is never used), episode ends.
     let out = s.tick(&[fb(4, 5.0, true, false)], Ok(vec![4.0]));
@@ -210,7 +212,9 @@ fn a_free_running_tick_closes_its_step_with_the_feedback_since_the_last() {
 #[test]
 fn a_free_running_step_across_a_time_limit_or_a_reset_is_not_stored() {
     let mut s = Steps::new(1);
+    // No pending step to drop: nothing superseded.
     let out = s.tick(&[], Ok(vec![0.0]));
+    assert!(!out.superseded);
     act(&mut s, &out, 0);
     let out = s.tick(&[fb(7, 1.0, false, true)], Ok(vec![1.0]));
     assert!(out.store.is_none());
