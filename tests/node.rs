@@ -806,7 +806,7 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     assert!(rows.len() >= 4, "{text}");
     let num = |r: &[&str], i: usize| -> f64 { r[i].parse().unwrap_or_else(|_| panic!("{text}")) };
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r.len(), 15, "{text}");
+        assert_eq!(r.len(), 16, "{text}");
         if i > 0 {
             assert!(num(r, 1) >= num(&rows[i - 1], 1) && num(r, 3) >= num(&rows[i - 1], 3));
         }
@@ -830,7 +830,9 @@ async fn free_running_commands_at_its_rate_and_zeroes_stale_inputs() {
     );
     let last = rows.last().unwrap();
     assert!(
-        num(last, 3) as u64 <= summary.commands && num(last, 4) as u64 <= summary.zero_commands
+        num(last, 3) as u64 <= summary.commands
+            && num(last, 4) as u64 <= summary.zero_commands
+            && num(last, 15) as u64 <= summary.superseded
     );
 }
 

@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 /// `--health-csv`'s header line (without the newline).
 pub const HEADER: &str = "elapsed_s,steps,update_rounds,commands,zero_commands,control_count,\
 control_p50_us,control_p99_us,control_max_us,gap_max_ms,gaps_over_watchdog,watchdog_ms,rss_kb,\
-heap_in_use_kb,heap_free_kb";
+heap_in_use_kb,heap_free_kb,superseded";
 
 /// The gaps between consecutive commands to one environment over the current period.
 #[derive(Debug, Default)]
@@ -58,6 +58,9 @@ pub struct Counts {
     pub commands: u64,
     /// Zero commands published.
     pub zero_commands: u64,
+    /// Free-running commands superseded before their environment stepped (their steps not
+    /// stored).
+    pub superseded: u64,
 }
 
 /// One row of the health CSV.
@@ -96,7 +99,7 @@ impl Row {
             None => ("0".into(), String::new(), String::new(), String::new()),
         };
         format!(
-            "{:.1},{},{},{},{},{n},{p50},{p99},{max},{},{},{},{},{},{}\n",
+            "{:.1},{},{},{},{},{n},{p50},{p99},{max},{},{},{},{},{},{},{}\n",
             self.elapsed_s,
             c.steps,
             c.update_rounds,
@@ -108,6 +111,7 @@ impl Row {
             opt(self.rss_kb),
             opt(self.heap_kb.map(|h| h.0)),
             opt(self.heap_kb.map(|h| h.1)),
+            c.superseded,
         )
     }
 }
@@ -296,6 +300,7 @@ mod tests {
             update_rounds: 3,
             commands: 4,
             zero_commands: 1,
+            superseded: 2,
         };
         let (row, written) = log.row(counts, &mut envs, Duration::from_millis(200));
         written.unwrap();
@@ -323,6 +328,7 @@ mod tests {
         );
         let gap: f64 = fields[9].parse().unwrap();
         assert!((249.0..=251.0).contains(&gap), "{}", lines[1]);
+        assert_eq!(fields[15], "2", "superseded: {}", lines[1]);
         assert_eq!(lines[2].split(',').nth(5), Some("0"));
         if cfg!(target_os = "linux") {
             assert!(row.rss_kb.unwrap() > 1000, "{row:?}");

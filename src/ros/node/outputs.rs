@@ -265,6 +265,7 @@ impl Controller {
                 update_rounds: s.remote.as_ref().map_or(s.update_rounds, |r| r.version),
                 commands: self.summary.commands,
                 zero_commands: self.summary.zero_commands,
+                superseded: self.summary.superseded,
             }
         };
         let gaps = self.envs.iter_mut().map(|e| &mut e.gaps);
