@@ -21,7 +21,13 @@ fn domain(offset: u16) -> u16 {
 /// `extra` replacements.
 fn config(dir: &Path, every: u64, extra: &[(&str, &str)]) -> PathBuf {
     let every = format!("every_steps: {every}");
-    let mut all = vec![("every_steps: 10000", every.as_str())];
+    // The lock-step watchdog at 1 s: a Python bridge that stalls past 100 ms on a loaded
+    // machine would get a zero command for the step it was already answered (counted late);
+    // these tests are about the learner's link, tests/node.rs about the watchdog.
+    let mut all = vec![
+        ("every_steps: 10000", every.as_str()),
+        ("watchdog_timeout_ms: 100 ", "watchdog_timeout_ms: 1000 "),
+    ];
     all.extend_from_slice(extra);
     common::small_config("config/pointmaze.yaml", dir, &all)
 }
