@@ -281,7 +281,8 @@ impl Configured {
         let superseded = ctl.summary.superseded;
         if superseded > 0 {
             tracing::info!(
-                "{superseded} of {} commands were superseded before their environment stepped                  (no step feedback before the next tick): their steps were not stored",
+                "{superseded} of {} commands were superseded before their environment stepped \
+                 (no step feedback before the next tick): their steps were not stored",
                 ctl.summary.commands
             );
         }

@@ -396,12 +396,11 @@ impl Steps {
             }
         };
         let mut out = StepOut::answer(Answer::Nothing);
+        let pending = self.pending.take();
         // A tick without feedback since the last leaves nothing to close its step with: the
         // environment did not step with its command, so the step is dropped (and counted).
-        if feedback.is_empty() && self.pending.take().is_some() {
-            out.superseded = true;
-        }
-        if let Some(p) = self.pending.take()
+        out.superseded = pending.is_some() && feedback.is_empty();
+        if let Some(p) = pending
             && !feedback.is_empty()
         {
             let reward: f64 = feedback.iter().map(|f| f.reward).sum();
