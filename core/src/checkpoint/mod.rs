@@ -245,44 +245,49 @@ pub fn save(
     };
     let header = serde_json::to_vec(&header).map_err(|e| corrupt(e.to_string()))?;
     // Streamed into the file: the sections are not copied into one buffer first.
-    crate::atomic_file::write_with(path, |w| {
-        let mut w = Crc::new(w);
+    write_with_crc(path, |w| {
         w.write_all(MAGIC)?;
         w.write_all(&(header.len() as u64).to_le_bytes())?;
         w.write_all(&header)?;
         for (_, bytes) in &sections {
             w.write_all(bytes)?;
         }
-        w.finish()
-    })
-    .map_err(|source| CheckpointError::Io {
-        path: path.to_path_buf(),
-        source,
+        Ok(())
     })
 }
 
-/// A writer that hashes what passes through it, for a file's trailing CRC-32.
-pub(super) struct Crc<'a> {
-    inner: &'a mut dyn std::io::Write,
+/// Writes what `fill` writes to `path` atomically, streamed ([`crate::atomic_file::write_with`]),
+/// and after it the CRC-32 of it all (u32 LE): the layout of checkpoints and replay files.
+fn write_with_crc(
+    path: &Path,
+    fill: impl FnOnce(&mut Crc<'_>) -> std::io::Result<()>,
+) -> Result<(), CheckpointError> {
+    crate::atomic_file::write_with(path, |inner| {
+        let mut w = Crc {
+            inner,
+            hasher: crc32fast::Hasher::new(),
+        };
+        fill(&mut w)?;
+        let crc = w.hasher.finalize();
+        w.inner.write_all(&crc.to_le_bytes())
+    })
+    .map_err(|source| io_error(path, source))
+}
+
+fn io_error(path: &Path, source: std::io::Error) -> CheckpointError {
+    CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// A writer that hashes what passes through it ([`write_with_crc`]).
+struct Crc<'a> {
+    inner: &'a mut dyn Write,
     hasher: crc32fast::Hasher,
 }
 
-impl<'a> Crc<'a> {
-    pub(super) fn new(inner: &'a mut dyn std::io::Write) -> Self {
-        Self {
-            inner,
-            hasher: crc32fast::Hasher::new(),
-        }
-    }
-
-    /// Writes the CRC-32 of everything written so far (u32 LE), unhashed.
-    pub(super) fn finish(self) -> std::io::Result<()> {
-        let crc = self.hasher.finalize();
-        self.inner.write_all(&crc.to_le_bytes())
-    }
-}
-
-impl std::io::Write for Crc<'_> {
+impl Write for Crc<'_> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         let n = self.inner.write(buf)?;
         self.hasher.update(&buf[..n]);
@@ -297,10 +302,7 @@ impl std::io::Write for Crc<'_> {
 /// Writes `bytes` to `path` so that a reader sees either the old file or the new one, whole
 /// ([`crate::atomic_file`]).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    crate::atomic_file::write(path, bytes).map_err(|source| CheckpointError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    crate::atomic_file::write(path, bytes).map_err(|source| io_error(path, source))
 }
 
 /// The named sections of a checkpoint being loaded.

@@ -7,7 +7,7 @@
 //! count ties the file to one checkpoint: loading it beside a checkpoint of another step, or for
 //! other actors or widths, is a named error and leaves the agent untouched.
 
-use super::{CheckpointError, Crc};
+use super::{CheckpointError, write_with_crc};
 use crate::apc::Agent;
 use crate::replay::{LatentStore, SharedReplay};
 use serde::{Deserialize, Serialize};
@@ -50,16 +50,11 @@ pub fn save_replay(agent: &Agent, path: impl AsRef<Path>) -> Result<(), Checkpoi
         stores: agent.actors.iter().map(|a| &a.store).collect(),
         selector: &agent.selector_store,
     };
-    crate::atomic_file::write_with(path, |w| {
-        let mut w = Crc::new(w);
+    write_with_crc(path, |w| {
         w.write_all(MAGIC)?;
-        bincode::serde::encode_into_std_write(&body, &mut w, bincode::config::standard())
-            .map_err(|e| std::io::Error::other(format!("replay encoding: {e}")))?;
-        w.finish()
-    })
-    .map_err(|source| CheckpointError::Io {
-        path: path.to_path_buf(),
-        source,
+        bincode::serde::encode_into_std_write(&body, w, bincode::config::standard())
+            .map(|_| ())
+            .map_err(|e| std::io::Error::other(format!("replay encoding: {e}")))
     })
 }
 
