@@ -537,11 +537,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
         if let Some((log, period, last)) = &mut health
             && now - *last >= *period
         {
-            let c = agent.counters();
-            let counts = [c.steps, c.update_rounds, summary.snapshots, full];
-            if let Err(e) = log.row(counts) {
-                tracing::warn!("the health log: {e}");
-            }
+            health_row(log, &agent, summary.snapshots, full);
             *last = now;
         }
         if got == 0 {
@@ -551,16 +547,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     summary.inbox_full = inbox_full.load(Ordering::Relaxed);
     // The health log's last row holds the counts the learner stops with (the summary's).
     if let Some((log, _, _)) = &mut health {
-        let c = agent.counters();
-        let counts = [
-            c.steps,
-            c.update_rounds,
-            summary.snapshots,
-            summary.inbox_full,
-        ];
-        if let Err(e) = log.row(counts) {
-            tracing::warn!("the health log: {e}");
-        }
+        health_row(log, &agent, summary.snapshots, summary.inbox_full);
     }
     link_stop.store(true, Ordering::Relaxed);
     let (bytes, chunks) = link
@@ -584,6 +571,14 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
     drop(node);
     runtime.shutdown_timeout(Duration::from_secs(1));
     Ok(summary)
+}
+
+/// The health log's row of the learner's counts now; one that cannot be written is warned about.
+fn health_row(log: &mut LearnerHealthLog, agent: &crate::apc::Agent, snapshots: u64, full: u64) {
+    let c = agent.counters();
+    if let Err(e) = log.row([c.steps, c.update_rounds, snapshots, full]) {
+        tracing::warn!("the health log: {e}");
+    }
 }
 
 #[cfg(test)]
