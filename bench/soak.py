@@ -118,22 +118,21 @@ def main() -> None:
         # the part after its setup's replay memory filled
         start = full.get("local" if name.startswith("local") else "fleet")
         if start is None:
-            print(f"| {name} | - | - | not measured: the replay memory never filled |")
+            print(f"| {name} | - | - | not measured: the replay memory never filled | - |")
             continue
         part = [(t, m) for t, m in pts if t >= start]
         if len(part) < 2:
-            print(f"| {name} | - | - | not measured (ran {pts[-1][0] / 60 if pts else 0:.0f} min) |")
+            print(f"| {name} | - | - | not measured (ran {pts[-1][0] / 60 if pts else 0:.0f} min) | - |")
             continue
         t0, t1 = part[0][0], part[-1][0]
-        mean_t = sum(t for t, _ in part) / len(part)
-        mean_m = sum(m for _, m in part) / len(part)
-        var = sum((t - mean_t) ** 2 for t, _ in part)
-        slope = sum((t - mean_t) * (m - mean_m) for t, m in part) / var if var > 0 else 0.0
-        m0 = mean_m + slope * (t0 - mean_t)
-        m1 = mean_m + slope * (t1 - mean_t)
+        ts, ms = [t for t, _ in part], [m for _, m in part]
+        slope, intercept = statistics.linear_regression(ts, ms)
+        m0, m1 = intercept + slope * t0, intercept + slope * t1
         growth = slope * 3600.0 / m0 * 100.0
-        residual = sum((m - mean_m - slope * (t - mean_t)) ** 2 for t, m in part)
-        se = (residual / (len(part) - 2) / var) ** 0.5 if len(part) > 2 and var > 0 else float("nan")
+        # the slope's standard error: the residuals' variance over the times' sum of squares
+        residual = sum((m - intercept - slope * t) ** 2 for t, m in part)
+        spread = statistics.pvariance(ts) * len(ts)
+        se = (residual / (len(part) - 2) / spread) ** 0.5 if len(part) > 2 else float("nan")
         print(f"| {name} (from minute {t0 / 60:.0f}) | {m0 / 1024:.1f} | {m1 / 1024:.1f} | {growth:+.2f} % "
               f"| {se * 3600.0 / m0 * 100.0:.2f} % |")
     try:
