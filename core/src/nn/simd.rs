@@ -1,7 +1,7 @@
 //! Which vector instructions the project's own loops run with (`nn::infer`'s layer products,
-//! `nn::fast_tanh`, `nn::train`'s Adam and Polyak steps): the build's baseline (SSE2 on x86-64), AVX2 with FMA (x86-64-v3: most
-//! Intel Core, Atom from Gracemont on, AMD Zen) or AVX-512F, chosen once at run time from what
-//! the CPU has. Each loop is one plain Rust function compiled once per path
+//! `nn::fast_tanh`, `nn::train`'s Adam and Polyak steps): the build's baseline (SSE2 on
+//! x86-64), AVX2 with FMA (x86-64-v3: most Intel Core, Atom from Gracemont on, AMD Zen) or
+//! AVX-512F, chosen once at run time from what the CPU has. Each loop is one plain Rust function compiled once per path
 //! (`#[target_feature]`), so every path computes the same operations in the same order and gives
 //! the baseline's values bit for bit (tested per path on the CPU that runs the tests).
 //!
