@@ -235,6 +235,47 @@ impl DenseNet {
             .unwrap_or_default()
     }
 
+    /// [`DenseNet::input_gradient`] of the trace's rows `rows` alone (`[rows.len(), input -
+    /// from]`, in `rows`' order), for the output gradient of those rows `d_rows`
+    /// (`[rows.len(), output]`): the other rows' output gradient is zero, so their input
+    /// gradient is too, and their share of the products is skipped. Each row's gradient is the
+    /// one the whole batch's pass gives it (the passes mix no rows).
+    ///
+    /// # Panics
+    /// If a row is past the trace's, `d_rows` is not `rows.len() * output` long, or `from` is
+    /// past the input.
+    pub fn input_gradient_of_rows(
+        &self,
+        trace: &Trace,
+        rows: &[usize],
+        d_rows: Vec<f32>,
+        from: usize,
+    ) -> Vec<f32> {
+        // Every layer's output for those rows; the input itself is not read without the
+        // parameters' gradients.
+        let acts = trace
+            .acts
+            .iter()
+            .enumerate()
+            .map(|(i, act)| {
+                if i == 0 || trace.rows == 0 {
+                    return Vec::new();
+                }
+                let width = act.len() / trace.rows;
+                let mut part = Vec::with_capacity(rows.len() * width);
+                for &r in rows {
+                    part.extend_from_slice(&act[r * width..(r + 1) * width]);
+                }
+                part
+            })
+            .collect();
+        let part = Trace {
+            rows: rows.len(),
+            acts,
+        };
+        self.input_gradient(&part, d_rows, from)
+    }
+
     /// The backward pass; `input`: the input gradient's columns from this one on, if wanted.
     fn pass_back(
         &self,
@@ -434,5 +475,46 @@ mod tests {
             .collect();
         assert_eq!(tail.len(), 4);
         close(&tail, &want, 1e-6, "input gradient from column 1");
+    }
+
+    #[test]
+    fn the_input_gradient_of_some_rows_is_the_whole_batch_s_for_those_rows() {
+        let device = test_device();
+        let mlp = MlpConfig::new(5, vec![32, 16], 1, Activation::Tanh)
+            .init(&device, &mut stream(2, "rows"));
+        let net = DenseNet::from_mlp(&mlp);
+        let rows = 9;
+        let x = normal_vec(&mut stream(3, "rows/x"), rows * 5);
+        let trace = net.forward(x, rows);
+        let picked = [7usize, 0, 4, 5];
+        // The whole batch's pass with the other rows' output gradient zero ...
+        let mut d = vec![0.0f32; rows];
+        for (k, &r) in picked.iter().enumerate() {
+            d[r] = 0.25 - 0.1 * k as f32;
+        }
+        let whole = net.input_gradient(&trace, d.clone(), 2);
+        // ... gives those rows what the pass over them alone gives, and the others zero.
+        let part = net.input_gradient_of_rows(
+            &trace,
+            &picked,
+            picked.iter().map(|&r| d[r]).collect(),
+            2,
+        );
+        assert_eq!(part.len(), picked.len() * 3);
+        for (k, &r) in picked.iter().enumerate() {
+            close(
+                &part[k * 3..(k + 1) * 3],
+                &whole[r * 3..(r + 1) * 3],
+                1e-6,
+                &format!("row {r}"),
+            );
+        }
+        for r in (0..rows).filter(|r| !picked.contains(r)) {
+            assert!(whole[r * 3..(r + 1) * 3].iter().all(|&v| v == 0.0));
+        }
+        assert!(
+            net.input_gradient_of_rows(&trace, &[], Vec::new(), 2)
+                .is_empty()
+        );
     }
 }

@@ -302,18 +302,21 @@ pub(super) fn actor_grads(
             .collect::<Vec<_>>(),
     );
 
-    // d loss / d min Q = -1/n, routed to the critic min_pair took.
+    // d loss / d min Q = -1/n, routed to the critic min_pair took: each critic's backward
+    // runs over the rows it was taken for alone (the others' gradient through it is zero).
     let g = -1.0 / n as f32;
-    let d1: Vec<f32> = took_q1.iter().map(|&t| if t { g } else { 0.0 }).collect();
-    let d2: Vec<f32> = took_q1.iter().map(|&t| if t { 0.0 } else { g }).collect();
+    let (rows1, rows2): (Vec<usize>, Vec<usize>) = (0..n).partition(|&r| took_q1[r]);
     // d loss / d action: the critics' input gradients in the action's columns alone.
-    let (mut g_action, dx2) = both(
+    let (dx1, dx2) = both(
         side_by_side,
-        || nets.q1.input_gradient(&c1, d1, obs_dim),
-        || nets.q2.input_gradient(&c2, d2, obs_dim),
+        || nets.q1.input_gradient_of_rows(&c1, &rows1, vec![g; rows1.len()], obs_dim),
+        || nets.q2.input_gradient_of_rows(&c2, &rows2, vec![g; rows2.len()], obs_dim),
     );
-    for (g, d) in g_action.iter_mut().zip(&dx2) {
-        *g += d;
+    let mut g_action = vec![0.0f32; n * a];
+    for (rows, dx) in [(&rows1, &dx1), (&rows2, &dx2)] {
+        for (&r, d) in rows.iter().zip(dx.chunks_exact(a)) {
+            g_action[r * a..(r + 1) * a].copy_from_slice(d);
+        }
     }
     let d_out = head.backward(&sample, eps, &g_action, alpha / n as f32);
     let (grads, _) = nets

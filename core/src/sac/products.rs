@@ -1,7 +1,8 @@
 //! The matrix products one hand-written SAC update makes, by shape and count: the next action
 //! and the twin target critics (forward), the twin critics' loss (forward and backward), the
 //! actor's loss through the twin critics (forward, backward to the action's columns of their
-//! input without the critics' weight gradients, then the actor's backward). `apc bench sac-update` times these shapes for
+//! input without the critics' weight gradients, each twin over the rows whose minimum it was,
+//! then the actor's backward). `apc bench sac-update` times these shapes for
 //! its roofline and counts their floating-point operations; a test holds the list to the
 //! products an update really runs (`nn::matmul::flops_on_this_thread`).
 
@@ -87,7 +88,9 @@ pub fn update_matmuls(
         }
     };
     backward(&mut add, &critic, 2, true, None); // the critics' loss
-    backward(&mut add, &critic, 2, false, Some(obs)); // the actor's loss: d Q / d action
+    // the actor's loss: d Q / d action, each twin over the rows the minimum took it for, one
+    // batch's rows in all
+    backward(&mut add, &critic, 1, false, Some(obs));
     backward(&mut add, &actor, 1, true, None); // the actor's own weights
     out
 }
@@ -97,11 +100,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_paper_sized_update_is_about_1_3_gflop_without_the_critics_weight_gradients_twice() {
+    fn the_paper_sized_update_is_about_1_2_gflop_with_one_batch_through_the_twins_for_the_actor() {
         let mm = update_matmuls(59, 9, &[512, 256], &[512, 256], 256);
         let flops = total_flops(&mm);
-        assert!((1.25e9..1.40e9).contains(&flops), "{flops}");
+        assert!((1.15e9..1.25e9).contains(&flops), "{flops}");
         // 6 critic forwards of the first layer; its weight gradient only in the critics' loss.
+        // Through a second layer [512, 256]: the twins' loss twice, the actor's d Q / d action
+        // once (one batch's rows over the twins), the actor's own backward once.
+        assert!(mm.contains(&Matmul {
+            m: 256,
+            k: 256,
+            n: 512,
+            a_t: false,
+            b_t: true,
+            count: 4
+        }));
         assert!(mm.contains(&Matmul {
             m: 256,
             k: 68,
