@@ -494,12 +494,8 @@ mod tests {
         }
         let whole = net.input_gradient(&trace, d.clone(), 2);
         // ... gives those rows what the pass over them alone gives, and the others zero.
-        let part = net.input_gradient_of_rows(
-            &trace,
-            &picked,
-            picked.iter().map(|&r| d[r]).collect(),
-            2,
-        );
+        let part =
+            net.input_gradient_of_rows(&trace, &picked, picked.iter().map(|&r| d[r]).collect(), 2);
         assert_eq!(part.len(), picked.len() * 3);
         for (k, &r) in picked.iter().enumerate() {
             close(

@@ -309,8 +309,14 @@ pub(super) fn actor_grads(
     // d loss / d action: the critics' input gradients in the action's columns alone.
     let (dx1, dx2) = both(
         side_by_side,
-        || nets.q1.input_gradient_of_rows(&c1, &rows1, vec![g; rows1.len()], obs_dim),
-        || nets.q2.input_gradient_of_rows(&c2, &rows2, vec![g; rows2.len()], obs_dim),
+        || {
+            nets.q1
+                .input_gradient_of_rows(&c1, &rows1, vec![g; rows1.len()], obs_dim)
+        },
+        || {
+            nets.q2
+                .input_gradient_of_rows(&c2, &rows2, vec![g; rows2.len()], obs_dim)
+        },
     );
     let mut g_action = vec![0.0f32; n * a];
     for (rows, dx) in [(&rows1, &dx1), (&rows2, &dx2)] {
