@@ -1,5 +1,6 @@
 //! The matrix-product layer under the hand-written passes: one product `c (+)= a · b` over
-//! row-major buffers ([`Product`]), run by the gemm crate on the calling thread ([`matmul`]) or
+//! row-major buffers ([`Product`]), run on the calling thread by the gemm crate, or by
+//! `nn::panel` for the backward passes' products on a vector path ([`matmul`]), or
 //! into a fresh buffer written once, on one core or with its rows split over two
 //! ([`matmul_new`]), and the plain triple loop every faster product is tested against
 //! ([`plain_matmul`]).
@@ -176,6 +177,12 @@ unsafe fn rows_raw(c: Out, a: &[f32], first: usize, b: &[f32], p: Product, m_all
     // `first` of `a` starts.
     let (a_cs, a_rs) = if a_t { (m_all, 1) } else { (1, k) };
     let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
+    let path = super::simd::Path::best();
+    if super::panel::takes(path, &p) {
+        // SAFETY: the caller's contract is the panel product's; `takes` checked the path.
+        unsafe { super::panel::rows(path, c.0, a, first, b, p, m_all) };
+        return;
+    }
     let a_start = first * a_rs;
     debug_assert!(a_start + (m - 1) * a_rs + (k - 1) * a_cs < a.len());
     // SAFETY: from `a_start` the strides address rows `first .. first + m` of `a` only, `b`

@@ -10,6 +10,7 @@ pub mod dense;
 pub mod fast_tanh;
 pub mod infer;
 pub mod matmul;
+pub mod panel;
 pub mod simd;
 pub mod train;
 
