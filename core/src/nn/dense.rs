@@ -23,6 +23,7 @@ use super::amx;
 use super::fast_tanh::bias_tanh_rows;
 pub use super::matmul::Product;
 use super::matmul::matmul_new;
+use super::simd::{Path, on_every_path};
 use super::{Activation, Mlp, linear_weights};
 use burn::module::ParamId;
 
@@ -304,11 +305,7 @@ impl DenseNet {
                     halves,
                 );
                 let mut b = vec![0.0f32; layer.fan_out];
-                for row in d.chunks_exact(layer.fan_out) {
-                    for (bj, &dj) in b.iter_mut().zip(row) {
-                        *bj += dj;
-                    }
-                }
+                column_sums_on(Path::best(), &mut b, &d);
                 grads.push(LayerGrad { w, b });
             }
             // Below the first layer, only the input's columns `from..` (the weights' rows
@@ -328,11 +325,7 @@ impl DenseNet {
             if i > 0 {
                 // x is the previous layer's activated output.
                 match self.activation {
-                    Activation::Tanh => {
-                        for (g, &y) in dx.iter_mut().zip(x) {
-                            *g *= 1.0 - y * y;
-                        }
-                    }
+                    Activation::Tanh => tanh_grad_on(Path::best(), &mut dx, x),
                     Activation::Relu => {
                         for (g, &y) in dx.iter_mut().zip(x) {
                             if y <= 0.0 {
@@ -348,6 +341,32 @@ impl DenseNet {
         let d_input = (input.is_some() && !self.layers.is_empty()).then_some(d);
         (grads, d_input)
     }
+}
+
+#[inline(always)]
+fn tanh_grad_plain(g: &mut [f32], y: &[f32]) {
+    for (g, &y) in g.iter_mut().zip(y) {
+        *g *= 1.0 - y * y;
+    }
+}
+
+on_every_path! {
+    /// `g *= 1 - y^2` element by element: a gradient through `tanh` from its saved output `y`.
+    fn tanh_grad_on(g: &mut [f32], y: &[f32]) = tanh_grad_plain;
+}
+
+#[inline(always)]
+fn column_sums_plain(sums: &mut [f32], rows: &[f32]) {
+    for row in rows.chunks_exact(sums.len()) {
+        for (s, &v) in sums.iter_mut().zip(row) {
+            *s += v;
+        }
+    }
+}
+
+on_every_path! {
+    /// Adds each column of `rows` (`[.., sums.len()]`) to `sums`, row by row: a bias's gradient.
+    fn column_sums_on(sums: &mut [f32], rows: &[f32]) = column_sums_plain;
 }
 
 /// `f(v, bias[j])` for every value `v` in column `j` of the rows of `z` (`[rows, bias.len()]`).
@@ -475,6 +494,43 @@ mod tests {
             .collect();
         assert_eq!(tail.len(), 4);
         close(&tail, &want, 1e-6, "input gradient from column 1");
+    }
+
+    #[test]
+    fn the_backward_s_own_loops_give_the_baseline_s_values_on_every_path() {
+        let mut rng = stream(4, "dense/paths");
+        let (rows, width) = (37, 45);
+        let g = normal_vec(&mut rng, rows * width);
+        let y: Vec<f32> = normal_vec(&mut rng, rows * width)
+            .iter()
+            .map(|v| v.tanh())
+            .collect();
+        let mut want_g = g.clone();
+        tanh_grad_plain(&mut want_g, &y);
+        let mut want_b = vec![0.5f32; width];
+        column_sums_plain(&mut want_b, &g);
+        assert!(
+            (want_b[3] - (0.5 + (0..rows).map(|r| g[r * width + 3]).sum::<f32>())).abs() < 1e-4
+        );
+        for path in Path::available() {
+            let mut got_g = g.clone();
+            tanh_grad_on(path, &mut got_g, &y);
+            let mut got_b = vec![0.5f32; width];
+            column_sums_on(path, &mut got_b, &g);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&got_g),
+                bits(&want_g),
+                "tanh gradient, {}",
+                path.name()
+            );
+            assert_eq!(
+                bits(&got_b),
+                bits(&want_b),
+                "bias gradient, {}",
+                path.name()
+            );
+        }
     }
 
     #[test]

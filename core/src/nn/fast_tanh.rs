@@ -17,6 +17,7 @@
 //!
 //! Other backends (tch, CUDA, wgpu) and non-f32 tensors take the backend's own `tanh`.
 
+use super::simd::on_every_path;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -74,19 +75,15 @@ pub fn tanh_in_place(values: &mut [f32]) {
     tanh_in_place_on(super::simd::Path::best(), values);
 }
 
-/// `tanh_approx` of every value in place, in `path`'s vectors (the baseline's where this CPU
-/// lacks `path`): every path gives the same values bit for bit (tested).
-pub fn tanh_in_place_on(path: super::simd::Path, values: &mut [f32]) {
-    use super::simd::Path;
-    match path {
-        // SAFETY: the CPU has the path's instructions, checked in the guard.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx512 if path.is_available() => unsafe { tanh_in_place_avx512(values) },
-        // SAFETY: likewise.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 if path.is_available() => unsafe { tanh_in_place_avx2(values) },
-        _ => values.iter_mut().for_each(|v| *v = tanh_approx(*v)),
-    }
+#[inline(always)]
+fn tanh_in_place_plain(values: &mut [f32]) {
+    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
+}
+
+on_every_path! {
+    /// `tanh_approx` of every value in place, in `path`'s vectors (the baseline's where this CPU
+    /// lacks `path`): every path gives the same values bit for bit (tested).
+    pub fn tanh_in_place_on(values: &mut [f32]) = tanh_in_place_plain;
 }
 
 /// `tanh_approx(v + bias[j])` of every value `v` in column `j` of the rows `values` holds
@@ -105,22 +102,13 @@ pub fn bias_tanh_rows(values: &mut [f32], bias: &[f32]) {
 /// # Panics
 /// If `values` is not a whole number of rows.
 pub fn bias_tanh_rows_on(path: super::simd::Path, values: &mut [f32], bias: &[f32]) {
-    use super::simd::Path;
     assert!(
         !bias.is_empty() && values.len().is_multiple_of(bias.len()),
         "bias_tanh_rows: {} values in rows of {}",
         values.len(),
         bias.len()
     );
-    match path {
-        // SAFETY: the CPU has the path's instructions, checked in the guard.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx512 if path.is_available() => unsafe { bias_tanh_rows_avx512(values, bias) },
-        // SAFETY: likewise.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 if path.is_available() => unsafe { bias_tanh_rows_avx2(values, bias) },
-        _ => bias_tanh_rows_plain(values, bias),
-    }
+    bias_tanh_rows_paths(path, values, bias);
 }
 
 #[inline(always)]
@@ -132,32 +120,9 @@ fn bias_tanh_rows_plain(values: &mut [f32], bias: &[f32]) {
     }
 }
 
-/// The bias-and-tanh loop compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn bias_tanh_rows_avx512(values: &mut [f32], bias: &[f32]) {
-    bias_tanh_rows_plain(values, bias);
-}
-
-/// The bias-and-tanh loop compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn bias_tanh_rows_avx2(values: &mut [f32], bias: &[f32]) {
-    bias_tanh_rows_plain(values, bias);
-}
-
-/// The in-place loop compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn tanh_in_place_avx512(values: &mut [f32]) {
-    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
-}
-
-/// The in-place loop compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn tanh_in_place_avx2(values: &mut [f32]) {
-    values.iter_mut().for_each(|v| *v = tanh_approx(*v));
+on_every_path! {
+    /// The bias-and-tanh loop in `path`'s vectors.
+    fn bias_tanh_rows_paths(values: &mut [f32], bias: &[f32]) = bias_tanh_rows_plain;
 }
 
 /// The loop for the build's baseline target.

@@ -1,9 +1,11 @@
 //! Which vector instructions the project's own loops run with (`nn::infer`'s layer products,
-//! `nn::fast_tanh`, `nn::train`'s Adam and Polyak steps): the build's baseline (SSE2 on
-//! x86-64), AVX2 with FMA (x86-64-v3: most Intel Core, Atom from Gracemont on, AMD Zen) or
-//! AVX-512F, chosen once at run time from what the CPU has. Each loop is one plain Rust function compiled once per path
-//! (`#[target_feature]`), so every path computes the same operations in the same order and gives
-//! the baseline's values bit for bit (tested per path on the CPU that runs the tests).
+//! `nn::fast_tanh`, `nn::dense`'s backward loops, `nn::train`'s Adam and Polyak steps, and the
+//! `nn::panel` products): the build's baseline (SSE2 on x86-64), AVX2 with FMA (x86-64-v3: most
+//! Intel Core, Atom from Gracemont on, AMD Zen) or AVX-512F, chosen once at run time from what
+//! the CPU has. Each elementwise loop is one plain Rust function compiled once per path
+//! ([`on_every_path`], `#[target_feature]`), so every path computes the same operations in the
+//! same order and gives the baseline's values bit for bit (tested per path on the CPU that runs
+//! the tests); `nn::panel` writes its two paths' kernels out and holds them to one scalar chain.
 //!
 //! `APC_SIMD=baseline | avx2 | avx512` caps the choice (for benchmarks that put the paths side
 //! by side); a path the CPU lacks is never taken.
@@ -73,6 +75,40 @@ impl Path {
         Path::ALL.into_iter().find(|p| p.name() == name.trim())
     }
 }
+
+/// `$vis fn $name(path: Path, args..)`: `$plain(args..)` (an `#[inline(always)]` plain Rust
+/// loop) compiled for `path`'s instructions, the baseline's where this CPU lacks `path`. Every
+/// path computes the same operations in the same order (the loop forms no fused multiply-add),
+/// so every path gives the baseline's values bit for bit.
+macro_rules! on_every_path {
+    ($(#[$doc:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) = $plain:path;) => {
+        $(#[$doc])*
+        $vis fn $name(path: $crate::nn::simd::Path, $($arg: $ty),*) {
+            /// The loop compiled for AVX-512F.
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx512f")]
+            unsafe fn avx512($($arg: $ty),*) {
+                $plain($($arg),*)
+            }
+            /// The loop compiled for AVX2 and FMA.
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            unsafe fn avx2($($arg: $ty),*) {
+                $plain($($arg),*)
+            }
+            match path {
+                // SAFETY: the CPU has the path's instructions, checked in the guard.
+                #[cfg(target_arch = "x86_64")]
+                $crate::nn::simd::Path::Avx512 if path.is_available() => unsafe { avx512($($arg),*) },
+                // SAFETY: likewise.
+                #[cfg(target_arch = "x86_64")]
+                $crate::nn::simd::Path::Avx2 if path.is_available() => unsafe { avx2($($arg),*) },
+                _ => $plain($($arg),*),
+            }
+        }
+    };
+}
+pub(crate) use on_every_path;
 
 #[cfg(test)]
 mod tests {

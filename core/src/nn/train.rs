@@ -17,6 +17,7 @@
 //! other's state.
 
 use super::dense::{DenseNet, LayerGrad};
+use super::simd::on_every_path;
 use super::{ADAM_BETA_1, ADAM_BETA_2, ADAM_EPSILON, Mlp, adam};
 use burn::module::{Param, ParamId};
 use burn::nn::Linear;
@@ -75,29 +76,6 @@ struct AdamConsts {
     lr: f32,
 }
 
-/// The Adam loop in `path`'s vectors (the baseline's where this CPU lacks `path`): the same
-/// operations in the same order on every path (no fused multiply-adds are formed), so every
-/// path gives the baseline's values bit for bit (tested).
-fn adam_on(
-    path: super::simd::Path,
-    w: &mut [f32],
-    g: &[f32],
-    m: &mut [f32],
-    v: &mut [f32],
-    k: AdamConsts,
-) {
-    use super::simd::Path;
-    match path {
-        // SAFETY: the CPU has the path's instructions, checked in the guard.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx512 if path.is_available() => unsafe { adam_avx512(w, g, m, v, k) },
-        // SAFETY: likewise.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 if path.is_available() => unsafe { adam_avx2(w, g, m, v, k) },
-        _ => adam_plain(w, g, m, v, k),
-    }
-}
-
 #[inline(always)]
 fn adam_plain(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) {
     let n = w.len();
@@ -109,18 +87,9 @@ fn adam_plain(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamCon
     }
 }
 
-/// The Adam loop compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn adam_avx512(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) {
-    adam_plain(w, g, m, v, k);
-}
-
-/// The Adam loop compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn adam_avx2(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) {
-    adam_plain(w, g, m, v, k);
+on_every_path! {
+    /// The Adam loop in `path`'s vectors, every path the baseline's values bit for bit (tested).
+    fn adam_on(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamConsts) = adam_plain;
 }
 
 impl Adam {
@@ -180,18 +149,9 @@ pub fn polyak(target: &mut DenseNet, online: &DenseNet, tau: f32) {
     }
 }
 
-/// The Polyak loop in `path`'s vectors, every path the baseline's values bit for bit (tested).
-fn polyak_on(path: super::simd::Path, target: &mut [f32], online: &[f32], tau: f32) {
-    use super::simd::Path;
-    match path {
-        // SAFETY: the CPU has the path's instructions, checked in the guard.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx512 if path.is_available() => unsafe { polyak_avx512(target, online, tau) },
-        // SAFETY: likewise.
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 if path.is_available() => unsafe { polyak_avx2(target, online, tau) },
-        _ => polyak_plain(target, online, tau),
-    }
+on_every_path! {
+    /// The Polyak loop in `path`'s vectors, every path the baseline's values bit for bit (tested).
+    fn polyak_on(target: &mut [f32], online: &[f32], tau: f32) = polyak_plain;
 }
 
 #[inline(always)]
@@ -200,20 +160,6 @@ fn polyak_plain(target: &mut [f32], online: &[f32], tau: f32) {
     for (t, &o) in target.iter_mut().zip(online) {
         *t = *t * keep + o * tau;
     }
-}
-
-/// The Polyak loop compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn polyak_avx512(target: &mut [f32], online: &[f32], tau: f32) {
-    polyak_plain(target, online, tau);
-}
-
-/// The Polyak loop compiled for AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn polyak_avx2(target: &mut [f32], online: &[f32], tau: f32) {
-    polyak_plain(target, online, tau);
 }
 
 /// A parameter from `value`, as burn's `Param::from_tensor` makes it, under the id `id` (the
