@@ -3,7 +3,7 @@
 //! `nn::panel` products): the build's baseline (SSE2 on x86-64), AVX2 with FMA (x86-64-v3: most
 //! Intel Core, Atom from Gracemont on, AMD Zen) or AVX-512F, chosen once at run time from what
 //! the CPU has. Each elementwise loop is one plain Rust function compiled once per path
-//! ([`on_every_path`], `#[target_feature]`), so every path computes the same operations in the
+//! (`on_every_path!`, `#[target_feature]`), so every path computes the same operations in the
 //! same order and gives the baseline's values bit for bit (tested per path on the CPU that runs
 //! the tests); `nn::panel` writes its two paths' kernels out and holds them to one scalar chain.
 //!
