@@ -737,6 +737,25 @@ fn sac_update(common: &Common, batch: usize, iters: usize) -> Result<()> {
             f.flops / per_update / 1e9
         );
     }
+    // Each product in its own layout: gemm beside the project's products (`nn::panel`).
+    let path = apc_rl::nn::simd::Path::best().name();
+    for l in roofline::layouts(&matmuls, 10) {
+        let mm = l.mm;
+        let gflops = |s: f64| mm.flops() / s / 1e9;
+        println!(
+            "  product [{}, {}] x [{}, {}]{}{} x{}: gemm {:.1} GFLOP/s, apc_rl's ({path} path) {:.1} ({:.2}x)",
+            mm.m,
+            mm.k,
+            mm.k,
+            mm.n,
+            if mm.a_t { ", a stored transposed" } else { "" },
+            if mm.b_t { ", b stored transposed" } else { "" },
+            mm.count,
+            gflops(l.gemm),
+            gflops(l.own),
+            l.gemm / l.own
+        );
+    }
     // The machine's limit: the FMA peak of each vector path, one thread and every thread.
     let flops = apc_rl::sac::products::total_flops(&matmuls);
     println!(

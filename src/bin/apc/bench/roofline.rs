@@ -4,6 +4,9 @@
 //! an update that did nothing but multiply would reach at gemm's speed; the machine's own limit
 //! is the FMA peak (`peak`). `apc bench sac-update` reports the update against both.
 //!
+//! [`layouts`] puts each product in the update's own layout (an operand stored transposed in a
+//! backward pass) through gemm and through the project's `nn::matmul` side by side.
+//!
 //! Written here rather than taken from a crate: what is timed is gemm itself, and the shape list
 //! is this project's SAC update.
 
@@ -66,6 +69,85 @@ pub fn time_matmul(m: usize, k: usize, n: usize, threads: usize, reps: usize) ->
     }
     std::hint::black_box(&c);
     start.elapsed().as_secs_f64() / reps as f64
+}
+
+/// One product of the update in its own layout, timed with gemm alone and with the project's
+/// `nn::matmul` (which hands a backward product to `nn::panel` on a vector path), on one thread,
+/// the two alternated in rounds so that a drift of the machine's speed falls on both.
+#[derive(Clone, Copy, Debug)]
+pub struct Layout {
+    pub mm: Matmul,
+    /// Seconds per product with gemm.
+    pub gemm: f64,
+    /// Seconds per product with `nn::matmul`.
+    pub own: f64,
+}
+
+/// [`Layout`] for every product of `matmuls`, `reps` calls a round, 10 rounds.
+pub fn layouts(matmuls: &[Matmul], reps: usize) -> Vec<Layout> {
+    use apc_rl::nn::matmul::{Product, matmul};
+    matmuls
+        .iter()
+        .map(|&mm| {
+            let (m, k, n) = (mm.m, mm.k, mm.n);
+            let (a, b) = operands(m, k, n);
+            let mut c = vec![0.0f32; m * n];
+            let p = Product::new(m, k, n).a_t(mm.a_t).b_t(mm.b_t);
+            let (a_cs, a_rs) = if mm.a_t { (m, 1) } else { (1, k) };
+            let (b_cs, b_rs) = if mm.b_t { (k, 1) } else { (1, n) };
+            let with_gemm = |c: &mut [f32]| {
+                // SAFETY: the buffers hold their shapes in the strides given, `c` aliases neither.
+                unsafe {
+                    gemm::gemm(
+                        m,
+                        n,
+                        k,
+                        c.as_mut_ptr(),
+                        1,
+                        n as isize,
+                        false,
+                        a.as_ptr(),
+                        a_cs as isize,
+                        a_rs as isize,
+                        b.as_ptr(),
+                        b_cs as isize,
+                        b_rs as isize,
+                        0.0,
+                        1.0,
+                        false,
+                        false,
+                        false,
+                        gemm::Parallelism::None,
+                    );
+                }
+            };
+            let (mut gemm_s, mut own_s) = (0.0, 0.0);
+            for round in 0..11 {
+                let start = Instant::now();
+                for _ in 0..reps {
+                    with_gemm(&mut c);
+                }
+                let g = start.elapsed().as_secs_f64();
+                let start = Instant::now();
+                for _ in 0..reps {
+                    matmul(&mut c, &a, &b, p);
+                }
+                let o = start.elapsed().as_secs_f64();
+                // the first round warms both up
+                if round > 0 {
+                    gemm_s += g;
+                    own_s += o;
+                }
+            }
+            std::hint::black_box(&c);
+            let calls = (10 * reps) as f64;
+            Layout {
+                mm,
+                gemm: gemm_s / calls,
+                own: own_s / calls,
+            }
+        })
+        .collect()
 }
 
 /// The floor of one update from its products, timed on `threads` threads (0: all).
