@@ -206,28 +206,34 @@ mod x86 {
         }
     }
 
-    /// The product with 12 x 32 tiles in AVX-512 vectors.
-    #[target_feature(enable = "avx512f,avx2")]
-    pub(super) unsafe fn product_avx512(op: &Operands, panel: &mut Vec<f32>) {
-        const NR: usize = 32;
+    /// The product's walk over its blocks, one path's tiles: `nr` columns a panel, at most
+    /// `mr` rows a tile, `masks(cols)` the columns a panel of `cols` writes, `tile(rows, tile,
+    /// masks)` one tile of `rows` rows. Inlined into each path's function, so that it is
+    /// compiled with that path's instructions.
+    ///
+    /// # Safety
+    /// The caller's contract of [`super::rows`]; `tile` must handle 1 ..= `mr` rows.
+    #[inline(always)]
+    unsafe fn walk<M: Copy>(
+        op: &Operands,
+        panel: &mut Vec<f32>,
+        (nr, mr): (usize, usize),
+        masks: impl Fn(usize) -> M,
+        tile: impl Fn(usize, &Tile, M),
+    ) {
         let p = op.p;
-        panel.resize(KC * NR, 0.0);
-        for j0 in (0..p.n).step_by(NR) {
-            let cols = (p.n - j0).min(NR);
-            let mask = if cols == NR {
-                u32::MAX
-            } else {
-                (1u32 << cols) - 1
-            };
-            let masks = (mask as u16, (mask >> 16) as u16);
+        panel.resize(KC * nr, 0.0);
+        for j0 in (0..p.n).step_by(nr) {
+            let cols = (p.n - j0).min(nr);
+            let m = masks(cols);
             for q0 in (0..p.k).step_by(KC) {
                 let kc = (p.k - q0).min(KC);
-                // SAFETY: the block is inside b; the panel holds KC rows of NR.
-                unsafe { pack(op, panel, NR, q0, kc, j0, cols) };
+                // SAFETY: the block is inside b; the panel holds KC rows of nr.
+                unsafe { pack(op, panel, nr, q0, kc, j0, cols) };
                 let load_c = p.accumulate || q0 > 0;
                 let mut i0 = 0;
                 while i0 < p.m {
-                    let rows = (p.m - i0).min(12);
+                    let rows = (p.m - i0).min(mr);
                     // SAFETY: rows i0 .. i0 + rows of a from column q0, of c from column j0.
                     let t = unsafe {
                         Tile {
@@ -241,96 +247,72 @@ mod x86 {
                             load_c,
                         }
                     };
-                    // SAFETY: the tile's pointers address its rows and the panel.
-                    unsafe {
-                        match rows {
-                            12 => tile512::<12>(&t, masks),
-                            11 => tile512::<11>(&t, masks),
-                            10 => tile512::<10>(&t, masks),
-                            9 => tile512::<9>(&t, masks),
-                            8 => tile512::<8>(&t, masks),
-                            7 => tile512::<7>(&t, masks),
-                            6 => tile512::<6>(&t, masks),
-                            5 => tile512::<5>(&t, masks),
-                            4 => tile512::<4>(&t, masks),
-                            3 => tile512::<3>(&t, masks),
-                            2 => tile512::<2>(&t, masks),
-                            _ => tile512::<1>(&t, masks),
-                        }
-                    }
+                    tile(rows, &t, m);
                     i0 += rows;
                 }
             }
         }
     }
 
+    /// The product with 12 x 32 tiles in AVX-512 vectors.
+    #[target_feature(enable = "avx512f,avx2")]
+    pub(super) unsafe fn product_avx512(op: &Operands, panel: &mut Vec<f32>) {
+        let masks = |cols: usize| {
+            let mask = if cols == 32 {
+                u32::MAX
+            } else {
+                (1u32 << cols) - 1
+            };
+            (mask as u16, (mask >> 16) as u16)
+        };
+        // SAFETY (the tiles): the walk's tile pointers address its rows and the panel, and
+        // this function's caller has AVX-512F.
+        let tile = |rows: usize, t: &Tile, m: (u16, u16)| unsafe {
+            match rows {
+                12 => tile512::<12>(t, m),
+                11 => tile512::<11>(t, m),
+                10 => tile512::<10>(t, m),
+                9 => tile512::<9>(t, m),
+                8 => tile512::<8>(t, m),
+                7 => tile512::<7>(t, m),
+                6 => tile512::<6>(t, m),
+                5 => tile512::<5>(t, m),
+                4 => tile512::<4>(t, m),
+                3 => tile512::<3>(t, m),
+                2 => tile512::<2>(t, m),
+                _ => tile512::<1>(t, m),
+            }
+        };
+        // SAFETY: the caller's contract.
+        unsafe { walk(op, panel, (32, 12), masks, tile) }
+    }
+
     /// The product with 6 x 16 tiles in AVX2 vectors.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn product_avx2(op: &Operands, panel: &mut Vec<f32>) {
-        const NR: usize = 16;
-        let p = op.p;
-        panel.resize(KC * NR, 0.0);
-        for j0 in (0..p.n).step_by(NR) {
-            let cols = (p.n - j0).min(NR);
-            let lane = |l: i32| if (l as usize) < cols { -1 } else { 0 };
-            let masks = (
-                _mm256_setr_epi32(
-                    lane(0),
-                    lane(1),
-                    lane(2),
-                    lane(3),
-                    lane(4),
-                    lane(5),
-                    lane(6),
-                    lane(7),
-                ),
-                _mm256_setr_epi32(
-                    lane(8),
-                    lane(9),
-                    lane(10),
-                    lane(11),
-                    lane(12),
-                    lane(13),
-                    lane(14),
-                    lane(15),
-                ),
-            );
-            for q0 in (0..p.k).step_by(KC) {
-                let kc = (p.k - q0).min(KC);
-                // SAFETY: the block is inside b; the panel holds KC rows of NR.
-                unsafe { pack(op, panel, NR, q0, kc, j0, cols) };
-                let load_c = p.accumulate || q0 > 0;
-                let mut i0 = 0;
-                while i0 < p.m {
-                    let rows = (p.m - i0).min(6);
-                    // SAFETY: rows i0 .. i0 + rows of a from column q0, of c from column j0.
-                    let t = unsafe {
-                        Tile {
-                            a: op.a.add(i0 * op.a_rs + q0 * op.a_ps),
-                            a_rs: op.a_rs,
-                            a_ps: op.a_ps,
-                            b: panel.as_ptr(),
-                            c: op.c.add(i0 * p.n + j0),
-                            ldc: p.n,
-                            kc,
-                            load_c,
-                        }
-                    };
-                    // SAFETY: the tile's pointers address its rows and the panel.
-                    unsafe {
-                        match rows {
-                            6 => tile256::<6>(&t, masks),
-                            5 => tile256::<5>(&t, masks),
-                            4 => tile256::<4>(&t, masks),
-                            3 => tile256::<3>(&t, masks),
-                            2 => tile256::<2>(&t, masks),
-                            _ => tile256::<1>(&t, masks),
-                        }
-                    }
-                    i0 += rows;
-                }
+        let masks = |cols: usize| {
+            let lanes: [i32; 16] = std::array::from_fn(|l| if l < cols { -1 } else { 0 });
+            // SAFETY: each load reads 8 of the 16 lanes.
+            unsafe {
+                (
+                    _mm256_loadu_si256(lanes.as_ptr().cast()),
+                    _mm256_loadu_si256(lanes.as_ptr().add(8).cast()),
+                )
             }
-        }
+        };
+        // SAFETY (the tiles): as in `product_avx512`, on AVX2 and FMA.
+        let tile = |rows: usize, t: &Tile, m: (__m256i, __m256i)| unsafe {
+            match rows {
+                6 => tile256::<6>(t, m),
+                5 => tile256::<5>(t, m),
+                4 => tile256::<4>(t, m),
+                3 => tile256::<3>(t, m),
+                2 => tile256::<2>(t, m),
+                _ => tile256::<1>(t, m),
+            }
+        };
+        // SAFETY: the caller's contract.
+        unsafe { walk(op, panel, (16, 6), masks, tile) }
     }
 
     /// One register tile: `a`'s rows from its block's first column, the panel, `c`'s rows from
