@@ -14,16 +14,26 @@ use std::time::Instant;
 
 use apc_rl::sac::products::Matmul;
 
-/// `c = a b` for row-major `a` `[m, k]`, `b` `[k, n]`, `c` `[m, n]`, with gemm.
-fn multiply(a: &[f32], b: &[f32], c: &mut [f32], (m, k, n): (usize, usize, usize), threads: usize) {
+/// `c = a b` for row-major `a` `[m, k]` (stored `[k, m]` when `a_t`), `b` `[k, n]` (stored
+/// `[n, k]` when `b_t`), `c` `[m, n]`, with gemm on `threads` threads.
+fn multiply(
+    a: &[f32],
+    b: &[f32],
+    c: &mut [f32],
+    (m, k, n): (usize, usize, usize),
+    (a_t, b_t): (bool, bool),
+    threads: usize,
+) {
     assert!(a.len() == m * k && b.len() == k * n && c.len() == m * n);
     let parallelism = if threads == 1 {
         gemm::Parallelism::None
     } else {
         gemm::Parallelism::Rayon(threads)
     };
-    // SAFETY: the three buffers have the sizes of their shapes (checked above), row-major
-    // strides, and `c` does not alias `a` or `b`.
+    let (a_cs, a_rs) = if a_t { (m, 1) } else { (1, k) };
+    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
+    // SAFETY: the three buffers have the sizes of their shapes (checked above), the strides
+    // address them in their layouts, and `c` does not alias `a` or `b`.
     unsafe {
         gemm::gemm(
             m,
@@ -34,11 +44,11 @@ fn multiply(a: &[f32], b: &[f32], c: &mut [f32], (m, k, n): (usize, usize, usize
             n as isize,
             false,
             a.as_ptr(),
-            1,
-            k as isize,
+            a_cs as isize,
+            a_rs as isize,
             b.as_ptr(),
-            1,
-            n as isize,
+            b_cs as isize,
+            b_rs as isize,
             0.0,
             1.0,
             false,
@@ -61,11 +71,11 @@ pub fn time_matmul(m: usize, k: usize, n: usize, threads: usize, reps: usize) ->
     let (a, b) = operands(m, k, n);
     let mut c = vec![0.0f32; m * n];
     for _ in 0..3 {
-        multiply(&a, &b, &mut c, (m, k, n), threads);
+        multiply(&a, &b, &mut c, (m, k, n), (false, false), threads);
     }
     let start = Instant::now();
     for _ in 0..reps {
-        multiply(&a, &b, &mut c, (m, k, n), threads);
+        multiply(&a, &b, &mut c, (m, k, n), (false, false), threads);
     }
     std::hint::black_box(&c);
     start.elapsed().as_secs_f64() / reps as f64
@@ -93,39 +103,11 @@ pub fn layouts(matmuls: &[Matmul], reps: usize) -> Vec<Layout> {
             let (a, b) = operands(m, k, n);
             let mut c = vec![0.0f32; m * n];
             let p = Product::new(m, k, n).a_t(mm.a_t).b_t(mm.b_t);
-            let (a_cs, a_rs) = if mm.a_t { (m, 1) } else { (1, k) };
-            let (b_cs, b_rs) = if mm.b_t { (k, 1) } else { (1, n) };
-            let with_gemm = |c: &mut [f32]| {
-                // SAFETY: the buffers hold their shapes in the strides given, `c` aliases neither.
-                unsafe {
-                    gemm::gemm(
-                        m,
-                        n,
-                        k,
-                        c.as_mut_ptr(),
-                        1,
-                        n as isize,
-                        false,
-                        a.as_ptr(),
-                        a_cs as isize,
-                        a_rs as isize,
-                        b.as_ptr(),
-                        b_cs as isize,
-                        b_rs as isize,
-                        0.0,
-                        1.0,
-                        false,
-                        false,
-                        false,
-                        gemm::Parallelism::None,
-                    );
-                }
-            };
             let (mut gemm_s, mut own_s) = (0.0, 0.0);
             for round in 0..11 {
                 let start = Instant::now();
                 for _ in 0..reps {
-                    with_gemm(&mut c);
+                    multiply(&a, &b, &mut c, (m, k, n), (mm.a_t, mm.b_t), 1);
                 }
                 let g = start.elapsed().as_secs_f64();
                 let start = Instant::now();
@@ -225,16 +207,25 @@ mod tests {
 
     #[test]
     fn gemm_multiplies_as_a_plain_loop_does() {
-        // The product timed, checked against a plain triple loop, on one thread and on two.
+        // The product timed, checked against a plain triple loop in each layout, on one thread and
+        // on two.
         let (m, k, n) = (5, 7, 3);
         let (a, b) = operands(m, k, n);
         for threads in [1, 2] {
-            let mut c = vec![0.0f32; m * n];
-            multiply(&a, &b, &mut c, (m, k, n), threads);
-            for i in 0..m {
-                for j in 0..n {
-                    let want: f32 = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
-                    assert!((c[i * n + j] - want).abs() < 1e-5);
+            for (a_t, b_t) in [(false, false), (true, false), (false, true)] {
+                let mut c = vec![0.0f32; m * n];
+                multiply(&a, &b, &mut c, (m, k, n), (a_t, b_t), threads);
+                for i in 0..m {
+                    for j in 0..n {
+                        let want: f32 = (0..k)
+                            .map(|p| {
+                                let av = if a_t { a[p * m + i] } else { a[i * k + p] };
+                                let bv = if b_t { b[j * k + p] } else { b[p * n + j] };
+                                av * bv
+                            })
+                            .sum();
+                        assert!((c[i * n + j] - want).abs() < 1e-5, "a_t {a_t} b_t {b_t}");
+                    }
                 }
             }
         }
