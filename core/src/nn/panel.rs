@@ -63,6 +63,8 @@ pub(crate) unsafe fn rows(
     debug_assert!(p.m == 0 || a_start + (p.m - 1) * a_rs + (p.k - 1) * a_ps < a.len());
     debug_assert_eq!(b.len(), p.k * p.n);
     let op = Operands {
+        // SAFETY: row `first` of `a` (column `first` when stored transposed) lies inside `a`,
+        // whose shape holds rows `first .. first + p.m` (the caller's contract, `p.m > 0`).
         a: unsafe { a.as_ptr().add(a_start) },
         a_rs,
         a_ps,
