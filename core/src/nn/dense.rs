@@ -252,14 +252,15 @@ impl DenseNet {
         d_rows: Vec<f32>,
         from: usize,
     ) -> Vec<f32> {
-        // Every layer's output for those rows; the input itself is not read without the
-        // parameters' gradients.
+        // Every hidden layer's output for those rows: the backward reads no more (the input only
+        // for the parameters' gradients, the output not at all).
+        let last = trace.acts.len().saturating_sub(1);
         let acts = trace
             .acts
             .iter()
             .enumerate()
             .map(|(i, act)| {
-                if i == 0 || trace.rows == 0 {
+                if i == 0 || i == last || trace.rows == 0 {
                     return Vec::new();
                 }
                 let width = act.len() / trace.rows;
