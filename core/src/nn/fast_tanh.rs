@@ -96,23 +96,14 @@ pub fn bias_tanh_rows(values: &mut [f32], bias: &[f32]) {
     bias_tanh_rows_on(super::simd::Path::best(), values, bias);
 }
 
-/// [`bias_tanh_rows`] in `path`'s vectors (the baseline's where this CPU lacks `path`): every
-/// path gives the same values bit for bit (tested).
-///
-/// # Panics
-/// If `values` is not a whole number of rows.
-pub fn bias_tanh_rows_on(path: super::simd::Path, values: &mut [f32], bias: &[f32]) {
+#[inline(always)]
+fn bias_tanh_rows_plain(values: &mut [f32], bias: &[f32]) {
     assert!(
         !bias.is_empty() && values.len().is_multiple_of(bias.len()),
         "bias_tanh_rows: {} values in rows of {}",
         values.len(),
         bias.len()
     );
-    bias_tanh_rows_paths(path, values, bias);
-}
-
-#[inline(always)]
-fn bias_tanh_rows_plain(values: &mut [f32], bias: &[f32]) {
     for row in values.chunks_exact_mut(bias.len()) {
         for (v, &b) in row.iter_mut().zip(bias) {
             *v = tanh_approx(*v + b);
@@ -121,8 +112,12 @@ fn bias_tanh_rows_plain(values: &mut [f32], bias: &[f32]) {
 }
 
 on_every_path! {
-    /// The bias-and-tanh loop in `path`'s vectors.
-    fn bias_tanh_rows_paths(values: &mut [f32], bias: &[f32]) = bias_tanh_rows_plain;
+    /// [`bias_tanh_rows`] in `path`'s vectors (the baseline's where this CPU lacks `path`): every
+    /// path gives the same values bit for bit (tested).
+    ///
+    /// # Panics
+    /// If `values` is not a whole number of rows.
+    pub fn bias_tanh_rows_on(values: &mut [f32], bias: &[f32]) = bias_tanh_rows_plain;
 }
 
 /// The loop for the build's baseline target.
