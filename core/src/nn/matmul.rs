@@ -53,6 +53,24 @@ impl Product {
         }
     }
 
+    /// Where `a(i, q)` lies in `a`'s buffer, as the product stores it.
+    pub fn a_index(&self, i: usize, q: usize) -> usize {
+        if self.a_t {
+            q * self.m + i
+        } else {
+            i * self.k + q
+        }
+    }
+
+    /// Where `b(q, j)` lies in `b`'s buffer, as the product stores it.
+    pub fn b_index(&self, q: usize, j: usize) -> usize {
+        if self.b_t {
+            j * self.k + q
+        } else {
+            q * self.n + j
+        }
+    }
+
     /// Checks the buffers against the shapes and settles a product with nothing to sum (no rows
     /// or columns, or `k == 0`); true when nothing is left to do.
     ///
@@ -173,16 +191,16 @@ unsafe fn rows_raw(c: Out, a: &[f32], first: usize, b: &[f32], p: Product, m_all
         b_t,
         accumulate,
     } = p;
-    // (column stride, row stride) of each operand as the product reads it, and where row
-    // `first` of `a` starts.
-    let (a_cs, a_rs) = if a_t { (m_all, 1) } else { (1, k) };
-    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
     let path = super::simd::Path::best();
     if super::panel::takes(path, &p) {
         // SAFETY: the caller's contract is the panel product's; `takes` checked the path.
         unsafe { super::panel::rows(path, c.0, a, first, b, p, m_all) };
         return;
     }
+    // (column stride, row stride) of each operand as the product reads it, and where row
+    // `first` of `a` starts.
+    let (a_cs, a_rs) = if a_t { (m_all, 1) } else { (1, k) };
+    let (b_cs, b_rs) = if b_t { (k, 1) } else { (1, n) };
     let a_start = first * a_rs;
     debug_assert!(a_start + (m - 1) * a_rs + (k - 1) * a_cs < a.len());
     // SAFETY: from `a_start` the strides address rows `first .. first + m` of `a` only, `b`
@@ -220,16 +238,14 @@ pub fn plain_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product, operand: im
         m,
         k,
         n,
-        a_t,
-        b_t,
         accumulate,
+        ..
     } = p;
     for i in 0..m {
         for j in 0..n {
             let mut s = 0.0f64;
             for q in 0..k {
-                let av = if a_t { a[q * m + i] } else { a[i * k + q] };
-                let bv = if b_t { b[j * k + q] } else { b[q * n + j] };
+                let (av, bv) = (a[p.a_index(i, q)], b[p.b_index(q, j)]);
                 s += f64::from(operand(av)) * f64::from(operand(bv));
             }
             let base = if accumulate {

@@ -13,7 +13,7 @@
 //!
 //! Every element of `c` is one chain of fused multiply-adds over `k` in order, from zero (or from
 //! its value, accumulating), whatever the path, tile or block: the two paths give the same
-//! values bit for bit, and those of the scalar chain [`fma_matmul`] (tested).
+//! values bit for bit, and those of a scalar chain of `f32::mul_add` (tested).
 
 use super::matmul::Product;
 use super::simd::Path;
@@ -95,30 +95,6 @@ struct Operands {
     b: *const f32,
     c: *mut f32,
     p: Product,
-}
-
-/// `c (+)= a · b` as `p` describes it, each element one chain of `f32::mul_add` over `k` in
-/// order: the values the kernels must give bit for bit.
-pub fn fma_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
-    let Product {
-        m,
-        k,
-        n,
-        a_t,
-        b_t,
-        accumulate,
-    } = p;
-    for i in 0..m {
-        for j in 0..n {
-            let mut s = if accumulate { c[i * n + j] } else { 0.0 };
-            for q in 0..k {
-                let av = if a_t { a[q * m + i] } else { a[i * k + q] };
-                let bv = if b_t { b[j * k + q] } else { b[q * n + j] };
-                s = av.mul_add(bv, s);
-            }
-            c[i * n + j] = s;
-        }
-    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -402,6 +378,27 @@ mod tests {
     use crate::nn::matmul::plain_matmul;
     use crate::nn::matmul::tests::close;
     use crate::rng::{normal_vec, stream};
+
+    /// `c (+)= a · b` as `p` describes it, each element one chain of `f32::mul_add` over `k`
+    /// in order: the values the kernels must give bit for bit.
+    fn fma_matmul(c: &mut [f32], a: &[f32], b: &[f32], p: Product) {
+        let Product {
+            m,
+            k,
+            n,
+            accumulate,
+            ..
+        } = p;
+        for i in 0..m {
+            for j in 0..n {
+                let mut s = if accumulate { c[i * n + j] } else { 0.0 };
+                for q in 0..k {
+                    s = a[p.a_index(i, q)].mul_add(b[p.b_index(q, j)], s);
+                }
+                c[i * n + j] = s;
+            }
+        }
+    }
 
     /// The panel product of `p` on `path` into a fresh buffer (or onto `c0` accumulating).
     fn on(path: Path, a: &[f32], b: &[f32], p: Product, c0: &[f32]) -> Vec<f32> {

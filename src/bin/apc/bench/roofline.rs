@@ -215,17 +215,11 @@ mod tests {
             for (a_t, b_t) in [(false, false), (true, false), (false, true)] {
                 let mut c = vec![0.0f32; m * n];
                 multiply(&a, &b, &mut c, (m, k, n), (a_t, b_t), threads);
-                for i in 0..m {
-                    for j in 0..n {
-                        let want: f32 = (0..k)
-                            .map(|p| {
-                                let av = if a_t { a[p * m + i] } else { a[i * k + p] };
-                                let bv = if b_t { b[j * k + p] } else { b[p * n + j] };
-                                av * bv
-                            })
-                            .sum();
-                        assert!((c[i * n + j] - want).abs() < 1e-5, "a_t {a_t} b_t {b_t}");
-                    }
+                let mut want = vec![0.0f32; m * n];
+                let p = apc_rl::nn::matmul::Product::new(m, k, n).a_t(a_t).b_t(b_t);
+                apc_rl::nn::matmul::plain_matmul(&mut want, &a, &b, p, |x| x);
+                for (got, want) in c.iter().zip(&want) {
+                    assert!((got - want).abs() < 1e-5, "a_t {a_t} b_t {b_t}");
                 }
             }
         }
