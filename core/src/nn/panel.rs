@@ -130,6 +130,7 @@ mod x86 {
             return;
         }
         // b(q, j) = stored[j * k + q]
+        // SAFETY: called for q < kc and j < cols only: inside the block, inside b.
         let at = |q: usize, j: usize| unsafe { *op.b.add((j0 + j) * k + q0 + q) };
         let full_j = cols - cols % 8;
         let full_q = kc - kc % 8;
