@@ -14,10 +14,12 @@
 
 use super::networks::{LOG_SQRT_2PI, SQUASH_EPS};
 use crate::nn::dense::{DenseNet, LayerGrad, Trace};
+use crate::nn::fast_tanh::tanh_approx;
 use crate::replay::Batch;
 
 /// The actor's squashed Gaussian head: `a = bound * tanh(mu + sigma * eps)` with
-/// `log sigma = min + (tanh(raw) + 1) * (max - min) / 2`.
+/// `log sigma = min + (tanh(raw) + 1) * (max - min) / 2`, both `tanh`s the hidden layers'
+/// [`tanh_approx`] (as `Actor`'s tensor code and the acting copy take them).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Head {
     pub act_dim: usize,
@@ -62,10 +64,10 @@ impl Head {
             let (mean, raw) = row.split_at(a);
             let mut log_pi = 0.0f32;
             for j in 0..a {
-                let t = raw[j].tanh();
+                let t = tanh_approx(raw[j]);
                 let log_std = (t + 1.0) * half + self.log_std_min;
                 let sigma = log_std.exp();
-                let y = (mean[j] + sigma * e[j]).tanh();
+                let y = tanh_approx(mean[j] + sigma * e[j]);
                 let normal = -0.5 * e[j] * e[j] - log_std - LOG_SQRT_2PI as f32;
                 let squash = (self.bound * (1.0 - y * y) + SQUASH_EPS as f32).ln();
                 log_pi += normal - squash;

@@ -4,6 +4,7 @@
 #[cfg(test)]
 use super::Actor;
 use super::own::Head;
+use crate::nn::fast_tanh::tanh_approx;
 use crate::nn::infer::Net;
 
 /// A SAC learner's acting networks: policy and twin critics.
@@ -61,12 +62,12 @@ impl SacNets {
             .map(|j| {
                 let u = match eps {
                     Some(eps) => {
-                        let log_std = (raw[j].tanh() + 1.0) * half_range + self.log_std_min;
+                        let log_std = (tanh_approx(raw[j]) + 1.0) * half_range + self.log_std_min;
                         mean[j] + log_std.exp() * eps[j]
                     }
                     None => mean[j],
                 };
-                u.tanh() * self.bound
+                tanh_approx(u) * self.bound
             })
             .collect()
     }

@@ -37,8 +37,7 @@ impl Actor {
         let mean = out.clone().slice([0..batch, 0..self.act_dim]);
         let raw = out.slice([0..batch, self.act_dim..2 * self.act_dim]);
         // Squash log sigma smoothly into [min, max] (CleanRL's bounded log-std).
-        let log_std = raw
-            .tanh()
+        let log_std = crate::nn::tanh(raw)
             .add_scalar(1.0)
             .mul_scalar(0.5 * (self.log_std_max - self.log_std_min))
             .add_scalar(self.log_std_min);
@@ -53,7 +52,7 @@ impl Actor {
     pub fn sample(&self, obs: Tensor<2>, eps: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let (mean, log_std) = self.forward(obs);
         let x_t = mean + log_std.clone().exp() * eps.clone(); // pre-squash sample u
-        let y_t = x_t.tanh();
+        let y_t = crate::nn::tanh(x_t);
         // log N(u; mu, sigma) with (u - mu) / sigma = eps.
         let normal_log_prob = eps.powi_scalar(2).mul_scalar(-0.5) - log_std - LOG_SQRT_2PI;
         let log_prob = normal_log_prob - self.squash_log_det(y_t.clone());
@@ -65,7 +64,7 @@ impl Actor {
     /// # Shapes
     /// - `obs`: `[batch, obs_dim]` -> `[batch, act_dim]`
     pub fn mean_action(&self, obs: Tensor<2>) -> Tensor<2> {
-        self.forward(obs).0.tanh().mul_scalar(self.bound)
+        crate::nn::tanh(self.forward(obs).0).mul_scalar(self.bound)
     }
 
     /// `log pi(a | s)` of given actions (used by the imitation term). Actions on or beyond the
