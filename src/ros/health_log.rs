@@ -7,7 +7,7 @@
 //! snapshot version acted with, commands, zero commands). Beside the resident memory, the
 //! allocator's own account (glibc's `mallinfo2`: bytes in use and bytes free inside its arenas)
 //! tells a growing structure (in use grows) from fragmentation (free grows); after a checkpoint
-//! the learners hand the free pages back ([`release_free_memory`]).
+//! the learners hand the free pages back (`apc_core::memory::release_free_memory`).
 //!
 //! The period's histograms are the node's [`Latency`] (fixed memory), emptied after each row, so
 //! a node that runs for days keeps the same footprint. bench/soak.sh reads the rows.
@@ -232,21 +232,6 @@ pub fn heap_kb() -> Option<(u64, u64)> {
 pub fn heap_kb() -> Option<(u64, u64)> {
     None
 }
-
-/// Hands the allocator's free pages back to the system (glibc's `malloc_trim`), after work
-/// that allocates large buffers once in a while (a checkpoint): glibc otherwise keeps them
-/// for reuse, and the process's resident memory stays at its high-water mark.
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
-pub fn release_free_memory() {
-    // SAFETY: malloc_trim only walks the allocator's own arenas; 0 keeps no pad.
-    unsafe {
-        libc::malloc_trim(0);
-    }
-}
-
-/// Not glibc: nothing to hand back.
-#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-pub fn release_free_memory() {}
 
 fn parse_vm_rss(status: &str) -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;

@@ -608,7 +608,7 @@ impl Worker {
         let saved = checkpoint::save(&self.agent, &self.config.agent_spec(), path)
             .map(|()| self.agent.counters().steps)
             .map_err(|e| e.to_string());
-        crate::ros::health_log::release_free_memory();
+        apc_core::memory::release_free_memory();
         saved
     }
 

@@ -188,6 +188,8 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
 }
 
 fn main() {
+    // Before any thread allocates: an update round's buffers stay mapped for the next round.
+    apc_core::memory::keep_freed_memory();
     // ROS 2's own arguments (`--ros-args ... [--]`, e.g. from launch_ros) are taken out before
     // clap sees the rest; only `apc run` accepts them.
     let (args, ros) = apc_rl::ros::args::split(std::env::args().collect());

@@ -318,7 +318,7 @@ pub fn learn(options: LearnOptions, stop: Arc<AtomicBool>) -> Result<LearnSummar
             )
         })?;
         *ledger = saved;
-        crate::ros::health_log::release_free_memory();
+        apc_core::memory::release_free_memory();
         Ok(())
     };
     let clock = crate::ros::cpu::CpuClock::start();
