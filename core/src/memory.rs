@@ -25,8 +25,8 @@ const MMAP_THRESHOLD: i32 = 32 << 20;
 const TRIM_THRESHOLD: i32 = 64 << 20;
 
 /// Keeps freed memory mapped for reuse (see the module's doc). Call it once, early in `main`,
-/// before the threads that allocate start; later calls change nothing. False where the
-/// allocator refused a setting (and on other allocators, which keep their own policy).
+/// before the threads that allocate start; later calls change nothing. False where glibc
+/// refused a setting; true on other allocators, which keep their own policy.
 pub fn keep_freed_memory() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
@@ -37,7 +37,7 @@ pub fn keep_freed_memory() -> bool {
         }
     }
     #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-    false
+    true
 }
 
 /// Hands the allocator's free pages back to the system (glibc's `malloc_trim`), after work

@@ -1,11 +1,12 @@
 //! A fast `tanh` for burn's pure-Rust `flex` backend, as a burn backend extension.
 //!
 //! `tanh` is the hidden activation of every SAC network, so it runs on every hidden unit of every
-//! forward and backward pass (and the actor's Gaussian head squashes with it too). flex 0.22 evaluates it with scalar `f32::tanh` per element and its
-//! autodiff backward re-computes `tanh` from the saved input; measured on this project's 2-core
-//! machine, that made one [512, 256] SAC update spend more time in `tanh` than in the matrix
-//! products. No crate offers a vectorisable `tanh` that plugs into burn's autodiff graph, so this
-//! module writes one by hand:
+//! forward and backward pass (and the actor's Gaussian head squashes with it too). flex 0.22
+//! evaluates it with scalar `f32::tanh` per element and its autodiff backward re-computes
+//! `tanh` from the saved input; measured on this project's 2-core machine, that made one
+//! [512, 256] SAC update spend more time in `tanh` than in the matrix products. No crate offers
+//! a vectorisable `tanh` that plugs into burn's autodiff graph, so this module writes one by
+//! hand:
 //!
 //! - forward: a branch-free rational approximation (odd degree-13 numerator over even degree-6
 //!   denominator, the form Eigen and XLA use), within 5e-7 of `f32::tanh` (tested; 7 ulp near

@@ -189,7 +189,11 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
 
 fn main() {
     // Before any thread allocates: an update round's buffers stay mapped for the next round.
-    apc_core::memory::keep_freed_memory();
+    if !apc_core::memory::keep_freed_memory() {
+        eprintln!(
+            "warning: the allocator refused its thresholds; every update round faults its buffers in again"
+        );
+    }
     // ROS 2's own arguments (`--ros-args ... [--]`, e.g. from launch_ros) are taken out before
     // clap sees the rest; only `apc run` accepts them.
     let (args, ros) = apc_rl::ros::args::split(std::env::args().collect());
