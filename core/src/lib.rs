@@ -23,7 +23,7 @@
 //!   what an agent is built from, atomic whole-agent checkpoints, the one place the compute
 //!   backend is chosen, seeded random streams.
 //! - [`memory`]: the allocator's policy for a learning process (freed buffers kept mapped from
-//!   one update round to the next), set once by the program's `main`.
+//!   one update round to the next), set once by a program that learns.
 //!
 //! The core knows no ROS, DDS, bags, Python or command line: its dependency tree has none of
 //! them, and the ROS package (the crate apc_rl, with the run file's `config`) depends on it,

@@ -7,8 +7,9 @@
 //! dynamic threshold has risen past them) keeps them in an arena whose free top it hands back
 //! to the kernel as soon as it exceeds twice the largest block it has mapped. Either way every
 //! round faulted its buffers in again page by page, and each fault zeroes a page in the kernel.
-//! [`keep_freed_memory`] sets both thresholds once for the process, so that a round's buffers
-//! stay mapped for the next; the resident memory is the rounds' high-water mark, as before.
+//! [`keep_freed_memory`] sets both thresholds once for a process that learns, so that a
+//! round's buffers stay mapped for the next; the resident memory is the rounds' high-water
+//! mark, as before, plus what the arenas keep free (up to the trim threshold each).
 //! [`release_free_memory`] hands the free pages back on purpose, after work that allocates
 //! large buffers once in a while (a checkpoint).
 //!
@@ -24,8 +25,9 @@ const MMAP_THRESHOLD: i32 = 32 << 20;
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 const TRIM_THRESHOLD: i32 = 64 << 20;
 
-/// Keeps freed memory mapped for reuse (see the module's doc). Call it once, early in `main`,
-/// before the threads that allocate start; later calls change nothing. False where glibc
+/// Keeps freed memory mapped for reuse (see the module's doc), for the whole process from the
+/// call on: call it before learning starts, in a process that learns (one that only acts
+/// gains nothing and keeps more memory). Calling it again changes nothing. False where glibc
 /// refused a setting; true on other allocators, which keep their own policy.
 pub fn keep_freed_memory() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]

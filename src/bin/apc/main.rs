@@ -188,16 +188,16 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
 }
 
 fn main() {
-    // Before any thread allocates: an update round's buffers stay mapped for the next round.
-    if !apc_core::memory::keep_freed_memory() {
-        eprintln!(
-            "warning: the allocator refused its thresholds; every update round faults its buffers in again"
-        );
-    }
     // ROS 2's own arguments (`--ros-args ... [--]`, e.g. from launch_ros) are taken out before
     // clap sees the rest; only `apc run` accepts them.
     let (args, ros) = apc_rl::ros::args::split(std::env::args().collect());
     let cli = Cli::parse_from(args);
+    // Every command but the node learns, or may: an update round's buffers stay mapped for the
+    // next round. The node decides when it starts its learner (a robot whose learner is
+    // remote keeps the allocator's defaults).
+    if !matches!(cli.command, Command::Run(_)) {
+        apc_rl::ros::learner::keep_freed_memory();
+    }
     let result = apc_rl::ros::args::RosArgs::parse(&ros)
         .map_err(anyhow::Error::from)
         .and_then(|ros_args| {
