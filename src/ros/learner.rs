@@ -35,21 +35,6 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Sets the allocator's policy for a process that learns (`apc_core::memory`), once: the
-/// update rounds' freed buffers stay mapped for the next round. A process that only acts
-/// (a robot whose learner is remote) keeps the allocator's defaults and hands back what it
-/// frees. Said, not silent, where the allocator refuses.
-pub fn keep_freed_memory() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        if !apc_core::memory::keep_freed_memory() {
-            tracing::warn!(
-                "the allocator refused its thresholds: every update round faults its buffers in again"
-            );
-        }
-    });
-}
-
 /// Locks `m` even if a thread panicked while holding it: the counters and the policy snapshot
 /// stay usable, and the control loop never panics on a poisoned lock.
 pub fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -200,8 +185,12 @@ impl Learner {
         let windows_csv = windows_csv
             .map(|p| super::run_logs::CsvLog::open(&p, super::run_logs::WINDOWS_HEADER))
             .transpose()?;
-        if link.is_none() {
-            keep_freed_memory();
+        // A node that learns keeps its update rounds' freed buffers (`apc_core::memory`); a
+        // robot whose learner is remote keeps the allocator's defaults.
+        if link.is_none() && !apc_core::memory::keep_freed_memory() {
+            tracing::warn!(
+                "the allocator refused its thresholds: every update round faults its buffers in again"
+            );
         }
         let (requests, rx) = std::sync::mpsc::channel();
         let (ready_tx, ready_rx) = std::sync::mpsc::channel();

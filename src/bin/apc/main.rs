@@ -194,9 +194,11 @@ fn main() {
     let cli = Cli::parse_from(args);
     // Every command but the node learns, or may: an update round's buffers stay mapped for the
     // next round. The node decides when it starts its learner (a robot whose learner is
-    // remote keeps the allocator's defaults).
-    if !matches!(cli.command, Command::Run(_)) {
-        apc_rl::ros::learner::keep_freed_memory();
+    // remote keeps the allocator's defaults). Logging is not up yet: said on stderr.
+    if !matches!(cli.command, Command::Run(_)) && !apc_core::memory::keep_freed_memory() {
+        eprintln!(
+            "warning: the allocator refused its thresholds: every update round faults its buffers in again"
+        );
     }
     let result = apc_rl::ros::args::RosArgs::parse(&ros)
         .map_err(anyhow::Error::from)
